@@ -1,0 +1,36 @@
+# gyrorod: every target bootstraps .venv from the pinned lock file on first use.
+# A second run finds the stamp newer than the lock and pyproject and installs nothing.
+VENV    := .venv
+PY      := $(VENV)/bin/python
+STAMP   := $(VENV)/.gyrorod-installed
+PYTEST_ARGS ?=
+export OPENBLAS_NUM_THREADS ?= 1
+export OMP_NUM_THREADS ?= 1
+export MPLBACKEND ?= Agg
+export PYVISTA_OFF_SCREEN ?= true
+
+.PHONY: venv demo test test-slow clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.lock pyproject.toml
+	@set -e; if [ ! -x $(PY) ]; then \
+	  interp=$$(tools/find-python); \
+	  echo "creating $(VENV) with $$interp"; \
+	  "$$interp" -m venv $(VENV); \
+	fi
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.lock
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/gyrorod run runs/scenes/cantilever_straight.toml --out results/demo
+
+test: $(STAMP)
+	$(PY) -m pytest -q $(PYTEST_ARGS)
+
+test-slow: $(STAMP)
+	$(PY) -m pytest -q -m slow $(PYTEST_ARGS)
+
+clean:
+	rm -rf $(VENV) results .pytest_cache

@@ -1,0 +1,172 @@
+"""The dimensionless rod problem every solver takes, and the state every solver yields.
+
+This is the contract between the scene model (``runs.scene``, SI units) and the solvers
+(``fem.mol`` and ``fem.fe``). Variables and scalings follow the S.M. of the paper, section
+"Non-dimensionalization": lengths by L, time by t* = (rhoA L^4 / B)^(1/2), forces by B / L^2,
+X shifted by R - L so that X = 1 at the clamped outer end. In those units the dynamic elastica is
+(S.M. eq. "elasticasystem", written here for a section that may vary along the rod)
+
+    N_X' + m [C (1 - delta + delta X) + delta E Y + 2 w Y_t] = m X_tt + Upsilon X_t
+    N_Y' + m [delta C Y - E (1 - delta + delta X) - 2 w X_t] = m Y_tt + Upsilon Y_t
+    (b (theta' - kappa0))' - N_X sin(theta) + N_Y cos(theta) = 0,   X' = cos theta, Y' = sin theta
+
+with w = Omega t* (signed; w^2 = delta C), b(S) = B(S)/B_ref and m(S) = rhoA(S)/rhoA_ref. The
+reference section is the clamped outer end S = 1, so for a uniform beam b = m = 1 and the
+equations are the paper's. Damping eta is per unit length and uniform, so Upsilon carries no m.
+Boundary conditions (S.M. eq. "elasticaBCs"): X(1) = 1, Y(1) = 0, theta(1) = 0, and at S = 0
+either N = 0, theta'(0) = kappa0(0) (cantilever) or X(0) = chi, Y(0) = 0, theta(0) = 0 (arch).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fem.profile import Profile
+
+SUPPORTS = ("cantilever", "arch")
+
+
+@dataclass(frozen=True)
+class RodProblem:
+    """A dimensionless rod problem (see module docstring for the equations).
+
+    Attributes:
+        support: ``"cantilever"`` (free inner end) or ``"arch"`` (both ends clamped).
+        delta: L / R, the variation of the fictitious forces along the rod.
+        damping_number: Upsilon = eta L^4 / (B t*).
+        end_shortening: chi in (0, 1) for the arch (inner end at X = chi); unused otherwise.
+        kappa0: natural curvature L kappa0(S) (dimensionless, kappa0_hat for a uniform beam).
+        thickness_ratio: h(S) / h(1); bending stiffness b = ratio^3, mass m = ratio.
+        centrifugal_number: C(T) = rhoA Omega^2 R L^3 / B at dimensionless time T.
+        euler_number: E(T) = rhoA dOmega/dt R L^3 / B.
+        omega_tstar: Omega(T) t*, signed (the Coriolis coefficient is 2 Omega t*).
+        duration: dimensionless end time T_end.
+        breakpoints: dimensionless times where the loading program changes piece (for steppers).
+        centrifugal, euler, coriolis, damping, inertia: physics switches; a term switched off is
+            not assembled. Inertia off means quasi-static (and no Coriolis, no damping).
+    """
+
+    support: str
+    delta: float
+    damping_number: float
+    centrifugal_number: Callable[[float], float]
+    euler_number: Callable[[float], float]
+    omega_tstar: Callable[[float], float]
+    duration: float
+    end_shortening: float = 0.0
+    kappa0: Profile = field(default_factory=lambda: Profile.constant(0.0))
+    thickness_ratio: Profile = field(default_factory=lambda: Profile.constant(1.0))
+    breakpoints: tuple[float, ...] = ()
+    centrifugal: bool = True
+    euler: bool = True
+    coriolis: bool = True
+    damping: bool = True
+    inertia: bool = True
+
+    def __post_init__(self):
+        if self.support not in SUPPORTS:
+            raise ValueError(f"support: {self.support!r} is not one of {SUPPORTS}")
+
+    @property
+    def stiffness(self) -> Profile:
+        """b(S) = B(S)/B_ref = (h(S)/h_ref)^3 (width uniform)."""
+        tr = self.thickness_ratio
+        if tr.is_constant:
+            return Profile.constant(tr.values[0] ** 3)
+        return Profile.from_callable(lambda S: tr(S) ** 3)
+
+    @property
+    def mass(self) -> Profile:
+        """m(S) = rhoA(S)/rhoA_ref = h(S)/h_ref."""
+        return self.thickness_ratio
+
+    @property
+    def uniform(self) -> bool:
+        return self.thickness_ratio.is_constant
+
+    def loads(self, T: float) -> tuple[float, float, float]:
+        """(C, E, Omega t*) at time T with the switched-off terms set to zero."""
+        C = self.centrifugal_number(T) if self.centrifugal else 0.0
+        E = self.euler_number(T) if self.euler else 0.0
+        w = self.omega_tstar(T) if (self.coriolis and self.inertia) else 0.0
+        return C, E, w
+
+
+@dataclass
+class RodState:
+    """The rod at one dimensionless time, on the solver's output nodes (dimensionless).
+
+    Attributes:
+        T: dimensionless time.
+        S: arclength nodes in [0, 1], increasing.
+        X, Y: centreline (X shifted so the clamp is at X = 1), theta: tangent angle.
+        NX, NY: internal force resultant (in units of B_ref / L^2), if the solver has it.
+        kappa: curvature theta_S (dimensionless, in units of 1/L), if the solver has it.
+        extra: solver-specific arrays (velocities, multipliers, ...).
+    """
+
+    T: float
+    S: np.ndarray
+    X: np.ndarray
+    Y: np.ndarray
+    theta: np.ndarray
+    NX: np.ndarray | None = None
+    NY: np.ndarray | None = None
+    kappa: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+
+    def midpoint_deflection(self) -> float:
+        """Ym = y(s = L/2) / L."""
+        return float(np.interp(0.5, self.S, self.Y))
+
+    def tip(self) -> tuple[float, float]:
+        """(X, Y) of the inner end S = 0."""
+        return float(self.X[0]), float(self.Y[0])
+
+
+def natural_shape(kappa0: Profile, S: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stress-free cantilever shape: theta(S) = -int_S^1 kappa0, X, Y from the clamp at (1, 0).
+
+    For a uniform kappa0 this is the S.M.'s closed form theta = -kappa0 (1 - S),
+    X = 1 - sin[kappa0 (1 - S)] / kappa0, Y = (1 - cos[kappa0 (1 - S)]) / kappa0.
+    """
+    S = np.asarray(S, dtype=float)
+    if kappa0.is_constant:
+        k = kappa0.values[0]
+        theta = -k * (1.0 - S)
+        if k == 0.0:
+            return S.copy(), np.zeros_like(S), theta
+        return 1.0 - np.sin(k * (1.0 - S)) / k, (1.0 - np.cos(k * (1.0 - S))) / k, theta
+    from scipy.integrate import quad
+
+    K = kappa0.integral(S)
+    theta = K - kappa0.integral(1.0)
+    th = lambda s: float(kappa0.integral(s) - kappa0.integral(1.0))  # noqa: E731
+    X = np.array([1.0 - quad(lambda s: np.cos(th(s)), si, 1.0, limit=200)[0] for si in S])
+    Y = np.array([-quad(lambda s: np.sin(th(s)), si, 1.0, limit=200)[0] for si in S])
+    return X, Y, theta
+
+
+class SolverError(RuntimeError):
+    """A solver could not advance: says which step, which time, which residual and why.
+
+    Solvers are generators: every state yielded before the error was raised is valid, so the
+    caller keeps (and writes) everything computed up to the last good step.
+    """
+
+    def __init__(self, message: str, step: int | None = None, T: float | None = None,
+                 residual: float | None = None, reason: str | None = None):
+        parts = [message]
+        if step is not None:
+            parts.append(f"step {step}")
+        if T is not None:
+            parts.append(f"T = {T:.6g}")
+        if residual is not None:
+            parts.append(f"residual norm {residual:.3e}")
+        if reason is not None:
+            parts.append(f"reason {reason}")
+        super().__init__("; ".join(parts))
+        self.step, self.T, self.residual, self.reason = step, T, residual, reason

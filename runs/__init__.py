@@ -1,0 +1,1 @@
+"""Scenes, the command line, sweeps and benchmarks of gyrorod."""

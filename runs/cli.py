@@ -1,0 +1,118 @@
+"""The ``gyrorod`` command line.
+
+    gyrorod run SCENE [--solver mol|fe] [--set section.key=value ...] [--out DIR] [--quiet]
+                      [-rod_<petsc option> [value] ...]
+    gyrorod keys          # every scene key with unit, default, allowed range
+    gyrorod scenes        # the scene files shipped in runs/scenes
+
+SCENE is a TOML path or the name of a shipped scene (e.g. ``cantilever_straight``).
+"""
+
+from __future__ import annotations
+
+import os
+
+# Small dense solves: threaded BLAS on 2 cores made Radau's LU ~10x slower. Must precede numpy.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+SCENES_DIR = Path(__file__).resolve().parent / "scenes"
+
+
+def resolve_scene_path(text: str) -> Path:
+    p = Path(text)
+    if p.exists() or p.suffix == ".toml":
+        return p
+    shipped = SCENES_DIR / f"{text}.toml"
+    return shipped if shipped.exists() else p
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="gyrorod", description="Slender elastic rods on "
+                                 "unsteadily rotating frames (FE and MoL solvers).")
+    sub = ap.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run a scene and write its results")
+    run.add_argument("scene", help="scene TOML file or shipped scene name")
+    run.add_argument("--solver", choices=("mol", "fe"), help="override [solver] kind")
+    run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                     help="override a scene key (repeatable), e.g. geometry.length=0.05")
+    run.add_argument("--out", help="output directory (default results/<scene>-<solver>)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar or report")
+    sub.add_parser("keys", help="list every scene key with unit, default and range")
+    sub.add_parser("scenes", help="list the shipped scenes")
+    return ap
+
+
+def cmd_run(args, extra) -> int:
+    from fem.problem import SolverError
+    from runs.runner import petsc_args_to_dict, run_scene
+    from runs.scene import load_scene
+
+    petsc = petsc_args_to_dict(extra)
+    scene = load_scene(resolve_scene_path(args.scene), args.set)
+    kind = args.solver or scene.solver.kind
+    out = Path(args.out) if args.out else Path("results") / f"{scene.name}-{kind}"
+    if not args.quiet:
+        g = scene.groups()
+        print(f"gyrorod: scene {scene.name!r}, solver {kind}, t* = {g.t_star:.4g} s, "
+              f"delta = {g.delta:.4g}, Upsilon = {g.damping_number:.4g}, "
+              f"kappa0_hat = {g.kappa0_hat:.4g}, C/Omega^2 = {g.centrifugal_per_omega2:.4g} s^2")
+    try:
+        res = run_scene(scene, kind, out, quiet=args.quiet, petsc_options=petsc)
+    except SolverError as exc:
+        print(f"gyrorod: solver failed: {exc}\n  results up to the last good step are in "
+              f"{out} (summary.json marked incomplete)", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print(f"gyrorod: interrupted; results so far are in {out} (marked incomplete)",
+              file=sys.stderr)
+        return 130
+    if not args.quiet:
+        s = res.summary
+        cc = "none" if s.get("C_c") is None else f"{s['C_c']:.4g} (Omega_c {s['Omega_c']:.4g})"
+        print(f"  C_c = {cc}, final Ym = {s['Ym_final']:.4g}, wall {s['wall_time']:.2f} s"
+              f" -> {out}")
+    return 0
+
+
+def cmd_keys() -> int:
+    from runs.scene import key_table
+
+    print("| key | unit | default | allowed | meaning |\n|---|---|---|---|---|")
+    for row in key_table():
+        print("| " + " | ".join(x.replace("|", "\\|") for x in row) + " |")
+    return 0
+
+
+def cmd_scenes() -> int:
+    for p in sorted(SCENES_DIR.glob("*.toml")):
+        first = next((ln[1:].strip() for ln in p.read_text().splitlines()
+                      if ln.startswith("#")), "")
+        print(f"{p.stem:28s} {first}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    from runs.scene import SceneError
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = _parser()
+    args, extra = ap.parse_known_args(argv)
+    try:
+        if args.command == "run":
+            return cmd_run(args, extra)
+        if extra:
+            ap.error(f"unrecognized arguments: {' '.join(extra)}")
+        if args.command == "keys":
+            return cmd_keys()
+        return cmd_scenes()
+    except SceneError as exc:
+        print(f"gyrorod: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

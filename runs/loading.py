@@ -1,0 +1,155 @@
+"""Angular-velocity programs Omega(t): the paper's two-stage protocol, constant, or user-given.
+
+The S.M. ("Experimental protocol", "Rotational loading model") describes a pre-load ramp from 0
+to Omega_0 at 5 rad/s^2, a 2 s hold, then a ramp from Omega_0 to Omega_e at alpha whose
+acceleration rises from 0 to alpha and falls back through smootherstep S2 jerk intervals of
+t_j = 0.1 s, with ramp duration Delta t = (Omega_e - Omega_0)/alpha + t_j.
+
+The paper does not say how the pre-load ramp starts and ends. We smooth its ends with the same
+S2 jerk intervals: an abrupt step in dOmega/dt is an inconsistent start for the time integrators
+(it costs generalized-alpha an order of accuracy) and sets off transients the hold would then
+have to damp. Omega(t) is the exact integral of dOmega/dt, so Omega at the end of each ramp equals
+its target to round-off.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def smootherstep(t, t0: float, t1: float, a0: float, a1: float):
+    """S.M.'s S2(t; t0, t1, a0, a1) = a0 + (a1 - a0)(6u^5 - 15u^4 + 10u^3), u = (t-t0)/(t1-t0).
+
+    Clamped to a0 before t0 and a1 after t1.
+    """
+    u = np.clip((np.asarray(t, dtype=float) - t0) / (t1 - t0), 0.0, 1.0)
+    return a0 + (a1 - a0) * u**3 * (10.0 + u * (-15.0 + 6.0 * u))
+
+
+def _s2_integral(u):
+    """int_0^u (6v^5 - 15v^4 + 10v^3) dv = u^6 - 3u^5 + 2.5u^4."""
+    return u**4 * (2.5 + u * (-3.0 + u))
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """Omega from ``start`` to ``end`` at acceleration ``alpha`` beginning at ``t0``.
+
+    The acceleration rises from 0 to alpha during the first ``jerk_time`` seconds and falls back
+    during the last ones; jerk_time = 0 is an abrupt (sudden) start and stop.
+    """
+
+    t0: float
+    start: float
+    end: float
+    alpha: float
+    jerk_time: float
+
+    @property
+    def duration(self) -> float:
+        """(end - start)/alpha + t_j, so that Omega(t0 + duration) = end."""
+        return (self.end - self.start) / self.alpha + self.jerk_time
+
+    @property
+    def t1(self) -> float:
+        return self.t0 + self.duration
+
+    def _phases(self, t):
+        tau = np.asarray(t, dtype=float) - self.t0
+        tj, D = self.jerk_time, self.duration
+        return tau, tj, D
+
+    def domega(self, t):
+        tau, tj, D = self._phases(t)
+        a = self.alpha
+        if tj == 0.0:
+            return np.where((tau >= 0) & (tau < D), a, 0.0)
+        up = smootherstep(tau, 0.0, tj, 0.0, a)
+        down = smootherstep(tau, D - tj, D, a, 0.0)
+        out = np.where(tau < tj, up, np.where(tau < D - tj, a, down))
+        return np.where((tau < 0) | (tau >= D), 0.0, out)
+
+    def omega(self, t):
+        tau, tj, D = self._phases(t)
+        a, w0 = self.alpha, self.start
+        tau = np.clip(tau, 0.0, D)
+        if tj == 0.0:
+            return w0 + a * tau
+        u1 = np.clip(tau / tj, 0.0, 1.0)
+        u3 = np.clip((tau - (D - tj)) / tj, 0.0, 1.0)
+        w_rise = w0 + a * tj * _s2_integral(u1)
+        w_mid = w0 + 0.5 * a * tj + a * (tau - tj)
+        w_end_mid = w0 + 0.5 * a * tj + a * (D - 2.0 * tj)
+        w_fall = w_end_mid + a * tj * (u3 - _s2_integral(u3))
+        return np.where(tau < tj, w_rise, np.where(tau < D - tj, w_mid, w_fall))
+
+    def breakpoints(self) -> tuple[float, ...]:
+        if self.jerk_time == 0.0:
+            return (self.t0, self.t1)
+        return (self.t0, self.t0 + self.jerk_time, self.t1 - self.jerk_time, self.t1)
+
+
+@dataclass(frozen=True)
+class AngularVelocityProgram:
+    """Omega(t) [rad/s] and dOmega/dt(t) [rad/s^2] for t in [0, duration] [s].
+
+    Built from ramps (the paper's protocol), a constant value, or user callables.
+    """
+
+    duration: float
+    ramps: tuple[Ramp, ...] = ()
+    constant: float = 0.0
+    omega_func: Callable | None = None
+    domega_func: Callable | None = None
+    label: str = ""
+
+    def omega(self, t):
+        if self.omega_func is not None:
+            return np.asarray(self.omega_func(t), dtype=float)
+        out = np.full_like(np.asarray(t, dtype=float), self.constant)
+        for r in self.ramps:
+            # Each ramp adds its own increment, so consecutive ramps chain exactly.
+            out = out + (r.omega(t) - r.start)
+        return out
+
+    def domega(self, t):
+        if self.domega_func is not None:
+            return np.asarray(self.domega_func(t), dtype=float)
+        out = np.zeros_like(np.asarray(t, dtype=float))
+        for r in self.ramps:
+            out = out + r.domega(t)
+        return out
+
+    def breakpoints(self) -> tuple[float, ...]:
+        pts = {0.0, self.duration}
+        for r in self.ramps:
+            pts.update(r.breakpoints())
+        return tuple(sorted(p for p in pts if 0.0 <= p <= self.duration))
+
+
+def paper_protocol(omega_0: float, omega_e: float, alpha: float, jerk_time: float = 0.1,
+                   preload_alpha: float = 5.0, hold_time: float = 2.0,
+                   final_hold: float = 0.0) -> AngularVelocityProgram:
+    """The S.M.'s two-stage protocol; times in s, Omega in rad/s, accelerations in rad/s^2.
+
+    Pre-load 0 -> omega_0 at preload_alpha (ends smoothed, see module docstring), hold for
+    hold_time, ramp omega_0 -> omega_e at alpha, then hold omega_e for final_hold.
+    """
+    ramps = []
+    t = 0.0
+    if omega_0 > 0.0:
+        pre = Ramp(0.0, 0.0, omega_0, preload_alpha, jerk_time)
+        ramps.append(pre)
+        t = pre.t1 + hold_time
+    main = Ramp(t, omega_0, omega_e, alpha, jerk_time)
+    ramps.append(main)
+    return AngularVelocityProgram(duration=main.t1 + final_hold, ramps=tuple(ramps),
+                                  label="protocol")
+
+
+def loading_start_time(program: AngularVelocityProgram) -> float:
+    """Start of the main loading ramp (the last ramp), 0 for other programs."""
+    return program.ramps[-1].t0 if program.ramps else 0.0

@@ -1,0 +1,512 @@
+"""Scene model: a simulation described in SI units, read from TOML into typed dataclasses.
+
+A scene file has the sections ``[material]``, ``[geometry]``, ``[support]``, ``[loading]``,
+``[physics]``, ``[discretization]``, ``[output]`` and ``[solver]`` (with ``[solver.petsc]``).
+Every key has a unit, a default and an allowed range, declared once below with the field; the
+README's key table is generated from the same declarations (``gyrorod keys``). Validation runs
+before any solve and raises :class:`SceneError` naming the field, the value and the allowed range.
+
+The dimensionless groups (t*, delta, Upsilon, kappa0_hat, C(t), E(t)) are computed in one place,
+:meth:`Scene.groups`, and the dimensionless problem handed to the solvers by
+:meth:`Scene.rod_problem`.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from collections.abc import Callable
+from dataclasses import MISSING, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fem.problem import RodProblem
+from fem.profile import Profile
+from runs.loading import AngularVelocityProgram, loading_start_time, paper_protocol
+
+
+class SceneError(ValueError):
+    """A scene value is missing, misspelled, of the wrong type or out of range."""
+
+
+# --- field declarations -----------------------------------------------------------------------
+
+def _key(default, unit: str, doc: str, kind: str = "float", lo=None, hi=None,
+         lo_open=False, hi_open=False, choices=None):
+    """Declare a scene key: its default, SI unit, meaning and allowed values."""
+    meta = dict(unit=unit, doc=doc, kind=kind, lo=lo, hi=hi, lo_open=lo_open,
+                hi_open=hi_open, choices=choices)
+    if isinstance(default, (dict, list)):
+        return field(default_factory=lambda d=default: type(d)(d), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _range_text(m) -> str:
+    if m["choices"]:
+        return "one of " + ", ".join(repr(c) for c in m["choices"])
+    if m["kind"] == "bool":
+        return "true or false"
+    lo, hi = m["lo"], m["hi"]
+    if lo is None and hi is None:
+        return "any finite number" if m["kind"] in ("float", "profile") else m["kind"]
+    left = "(" if (lo is None or m["lo_open"]) else "["
+    right = ")" if (hi is None or m["hi_open"]) else "]"
+    return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
+
+
+@dataclass(frozen=True)
+class Material:
+    """Linear elastic material with viscous damping."""
+
+    youngs_modulus: float = _key(1.164e6, "Pa", "Young's modulus E (paper: VPS32 1.164 MPa, "
+                                 "VPS22 863 kPa)", lo=0, lo_open=True)
+    density: float = _key(1170.0, "kg/m^3", "density rho (VPS32 1170, VPS22 1190)",
+                          lo=0, lo_open=True)
+    damping: float = _key(0.0323, "Pa s", "viscous damping coefficient eta per unit length "
+                          "(paper: 0.0323 VPS32, 0.0427 VPS22)", lo=0)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Rectangular section b x h, length L, clamp at radius R from the rotation axis."""
+
+    length: float = _key(0.04, "m", "beam length L (paper: 0.04 to 0.10)", lo=0, lo_open=True)
+    width: float = _key(0.01, "m", "section width b (paper: 0.010)", lo=0, lo_open=True)
+    thickness: Any = _key(0.00185, "m", "section thickness h: a number, {inner=, outer=} for a "
+                          "linear taper, or {s=[...], values=[...]} (s in m from the inner end); "
+                          "paper: 0.0018 to 0.0023", kind="profile", lo=0, lo_open=True)
+    radius: float = _key(0.35, "m", "radius R of the clamped outer end (paper: 0.35 to 0.70)",
+                         lo=0, lo_open=True)
+    natural_curvature: Any = _key(0.0, "1/m", "natural curvature kappa0 (same forms as "
+                                  "thickness; paper: -5 to 5)", kind="profile")
+
+
+@dataclass(frozen=True)
+class Support:
+    """How the inner end is held; the outer end is always clamped along e_x at radius R."""
+
+    kind: str = _key("cantilever", "-", "cantilever (free inner end) or arch (clamped inner "
+                     "end, L(1 - chi) inwards of the outer one)", kind="str",
+                     choices=("cantilever", "arch"))
+    end_shortening: float = _key(0.05, "-", "arch end-to-end shortening chi (arch only)",
+                                 lo=0, hi=1, lo_open=True, hi_open=True)
+
+
+@dataclass(frozen=True)
+class Loading:
+    """The angular-velocity program Omega(t) (see ``runs.loading``)."""
+
+    kind: str = _key("protocol", "-", "protocol (the paper's pre-load + ramp) or constant",
+                     kind="str", choices=("protocol", "constant"))
+    omega_0: float = _key(5.0, "rad/s", "protocol: pre-load angular velocity Omega_0", lo=0)
+    omega_e: float = _key(15.0, "rad/s", "protocol: final angular velocity Omega_e",
+                          lo=0, lo_open=True)
+    alpha: float = _key(5.0, "rad/s^2", "protocol: ramp acceleration alpha", lo=0, lo_open=True)
+    jerk_time: float = _key(0.1, "s", "protocol: smootherstep jerk interval t_j at each end "
+                            "of every ramp (0: sudden start)", lo=0)
+    preload_alpha: float = _key(5.0, "rad/s^2", "protocol: pre-load ramp acceleration",
+                                lo=0, lo_open=True)
+    hold_time: float = _key(2.0, "s", "protocol: hold at Omega_0 before the ramp", lo=0)
+    final_hold: float = _key(0.0, "s", "protocol: hold at Omega_e after the ramp", lo=0)
+    omega: float = _key(10.0, "rad/s", "constant: the angular velocity, switched on at t = 0")
+    duration: float = _key(5.0, "s", "constant: simulated time", lo=0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Physics:
+    """Which effects are in the model; a term switched off is not assembled at all."""
+
+    centrifugal: bool = _key(True, "-", "centrifugal force rhoA Omega^2 r", kind="bool")
+    euler: bool = _key(True, "-", "Euler force -rhoA dOmega/dt e_z x r", kind="bool")
+    coriolis: bool = _key(True, "-", "Coriolis force -2 rhoA Omega e_z x v", kind="bool")
+    damping: bool = _key(True, "-", "viscous damping -eta v", kind="bool")
+    inertia: bool = _key(True, "-", "inertia rhoA a (false: quasi-static, no Coriolis, no "
+                         "damping)", kind="bool")
+
+
+@dataclass(frozen=True)
+class Discretization:
+    """Mesh and time-stepping controls (each solver reads the keys that apply to it)."""
+
+    elements: int = _key(100, "-", "elements (FE) or intervals N (MoL, N + 1 points)",
+                         kind="int", lo=2, hi=100000)
+    time_step: float = _key(1e-3, "s", "FE: fixed time step", lo=0, lo_open=True)
+    rho_inf: float = _key(0.8, "-", "FE: generalized-alpha spectral radius at infinity",
+                          lo=0, hi=1)
+    rtol: float = _key(1e-8, "-", "MoL: Radau relative tolerance", lo=0, hi=1, lo_open=True,
+                       hi_open=True)
+    atol: float = _key(1e-10, "-", "MoL: Radau absolute tolerance", lo=0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Output:
+    """What to write and how often; outputs not listed are not computed or written."""
+
+    interval: float = _key(0.002, "s", "time between rows of timeseries.csv", lo=0, lo_open=True)
+    frame_interval: float = _key(0.02, "s", "time between centreline / VTU frames",
+                                 lo=0, lo_open=True)
+    fields: list = _key(["timeseries", "centreline", "plots", "vtu"], "-",
+                        "outputs to write, any of timeseries, centreline, plots, vtu "
+                        "(summary.json and scene.toml are always written)", kind="list",
+                        choices=("timeseries", "centreline", "plots", "vtu"))
+
+
+@dataclass(frozen=True)
+class Solver:
+    """Which solver runs the scene; ``[solver.petsc]`` holds PETSc options for the FE solver."""
+
+    kind: str = _key("mol", "-", "mol (method-of-lines reference) or fe (finite elements)",
+                     kind="str", choices=("mol", "fe"))
+    petsc: dict = _key({}, "-", "PETSc options for the FE solver (prefix rod_), e.g. "
+                       "snes_monitor = true", kind="dict")
+
+
+SECTIONS: dict[str, type] = {
+    "material": Material, "geometry": Geometry, "support": Support, "loading": Loading,
+    "physics": Physics, "discretization": Discretization, "output": Output, "solver": Solver,
+}
+
+
+# --- derived quantities -----------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class DimensionlessGroups:
+    """The dimensionless numbers of a scene (S.M. "Non-dimensionalization").
+
+    Attributes:
+        t_star: inertia-bending time (rhoA L^4 / B)^(1/2) in s.
+        delta: L / R.
+        damping_number: Upsilon = eta L^4 / (B t*).
+        kappa0_hat: L kappa0 at the inner end (the paper's kappa0_hat for a uniform beam).
+        EI: bending stiffness B of the reference (outer-end) section in N m^2.
+        rhoA: mass per length of the reference section in kg/m.
+        centrifugal_per_omega2: C / Omega^2 = rhoA R L^3 / B in s^2 (E / dOmega has the same).
+    """
+
+    t_star: float
+    delta: float
+    damping_number: float
+    kappa0_hat: float
+    EI: float
+    rhoA: float
+    centrifugal_per_omega2: float
+
+    def centrifugal_number(self, omega):
+        return self.centrifugal_per_omega2 * np.asarray(omega) ** 2
+
+    def euler_number(self, domega):
+        return self.centrifugal_per_omega2 * np.asarray(domega)
+
+    def omega_for_centrifugal_number(self, C: float) -> float:
+        return math.sqrt(C / self.centrifugal_per_omega2)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A complete simulation description in SI units (see the README's key table)."""
+
+    material: Material = field(default_factory=Material)
+    geometry: Geometry = field(default_factory=Geometry)
+    support: Support = field(default_factory=Support)
+    loading: Loading = field(default_factory=Loading)
+    physics: Physics = field(default_factory=Physics)
+    discretization: Discretization = field(default_factory=Discretization)
+    output: Output = field(default_factory=Output)
+    solver: Solver = field(default_factory=Solver)
+    name: str = "scene"
+    omega_program: AngularVelocityProgram | None = field(default=None, compare=False)
+
+    # -- profiles in dimensionless S --
+    def _profile(self, value, scale: float) -> Profile:
+        L = self.geometry.length
+        if callable(value):
+            return Profile.from_callable(lambda S: scale * np.asarray(value(np.asarray(S) * L)))
+        if isinstance(value, dict):
+            if "inner" in value:
+                return Profile.linear(scale * value["inner"], scale * value["outer"])
+            return Profile.table(np.asarray(value["s"]) / L, scale * np.asarray(value["values"]))
+        return Profile.constant(scale * value)
+
+    def thickness_at(self, s) -> np.ndarray:
+        """h(s) in m at arclength s in m from the inner end."""
+        return self._profile(self.geometry.thickness, 1.0)(np.asarray(s) / self.geometry.length)
+
+    @property
+    def reference_thickness(self) -> float:
+        """h at the clamped outer end, the section that sets B, rhoA, t*, C and E."""
+        return float(self.thickness_at(self.geometry.length))
+
+    def groups(self) -> DimensionlessGroups:
+        g, m = self.geometry, self.material
+        h = self.reference_thickness
+        EI = m.youngs_modulus * g.width * h**3 / 12.0
+        rhoA = m.density * g.width * h
+        t_star = math.sqrt(rhoA * g.length**4 / EI)
+        kappa_hat = float(self._profile(g.natural_curvature, g.length)(0.0))
+        return DimensionlessGroups(
+            t_star=t_star, delta=g.length / g.radius,
+            damping_number=m.damping * g.length**4 / (EI * t_star),
+            kappa0_hat=kappa_hat, EI=EI, rhoA=rhoA,
+            centrifugal_per_omega2=rhoA * g.radius * g.length**3 / EI)
+
+    def program(self) -> AngularVelocityProgram:
+        """Omega(t) in SI: the Python-supplied program, else the [loading] section's."""
+        if self.omega_program is not None:
+            return self.omega_program
+        ld = self.loading
+        if ld.kind == "constant":
+            return AngularVelocityProgram(duration=ld.duration, constant=ld.omega,
+                                          label="constant")
+        return paper_protocol(ld.omega_0, ld.omega_e, ld.alpha, ld.jerk_time, ld.preload_alpha,
+                              ld.hold_time, ld.final_hold)
+
+    def loading_start(self) -> float:
+        """Time in s at which the main loading ramp starts (0 unless protocol)."""
+        return loading_start_time(self.program())
+
+    def rod_problem(self) -> RodProblem:
+        """The dimensionless problem handed to the solvers."""
+        gr, prog, ph = self.groups(), self.program(), self.physics
+        ts, k = gr.t_star, gr.centrifugal_per_omega2
+        h_ref = self.reference_thickness
+        return RodProblem(
+            support=self.support.kind, delta=gr.delta,
+            damping_number=gr.damping_number if ph.damping else 0.0,
+            centrifugal_number=lambda T: float(k * prog.omega(T * ts) ** 2),
+            euler_number=lambda T: float(k * prog.domega(T * ts)),
+            omega_tstar=lambda T: float(prog.omega(T * ts) * ts),
+            duration=prog.duration / ts,
+            end_shortening=self.support.end_shortening,
+            kappa0=self._profile(self.geometry.natural_curvature, self.geometry.length),
+            thickness_ratio=self._profile(self.geometry.thickness, 1.0 / h_ref),
+            breakpoints=tuple(b / ts for b in prog.breakpoints()),
+            centrifugal=ph.centrifugal, euler=ph.euler,
+            coriolis=ph.coriolis and ph.inertia, damping=ph.damping and ph.inertia,
+            inertia=ph.inertia)
+
+    def with_program(self, omega: Callable, domega: Callable, duration: float) -> Scene:
+        """A copy driven by a user-supplied Omega(t) [rad/s], dOmega/dt(t) [rad/s^2]."""
+        if not (math.isfinite(duration) and duration > 0):
+            raise SceneError(f"duration: {duration!r} is not allowed; allowed (0, inf) s")
+        prog = AngularVelocityProgram(duration=duration, omega_func=omega, domega_func=domega,
+                                      label="function")
+        return replace(self, omega_program=prog)
+
+    def to_dict(self) -> dict:
+        out = {}
+        for name in SECTIONS:
+            sec = getattr(self, name)
+            d = {}
+            for f in fields(sec):
+                v = getattr(sec, f.name)
+                if callable(v):
+                    continue
+                d[f.name] = v
+            out[name] = d
+        return out
+
+
+# --- reading and validation -------------------------------------------------------------------
+
+def _type_name(v) -> str:
+    """The TOML type of a value, with its article: 'an integer', 'a string', ..."""
+    name = {bool: "boolean", int: "integer", float: "number", str: "string", list: "array",
+            dict: "table"}.get(type(v), type(v).__name__)
+    return ("an " if name[0] in "aeiou" else "a ") + name
+
+
+def _check_number(path: str, v, m, integer=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and isinstance(v, float)):
+        want = "an integer" if integer else "a number"
+        raise SceneError(f"{path}: {v!r} is {_type_name(v)}, expected {want} "
+                         f"(allowed {_range_text(m)}{'' if m['unit'] == '-' else ' ' + m['unit']})")
+    if not math.isfinite(v):
+        raise SceneError(f"{path}: {v!r} is not finite; allowed {_range_text(m)}")
+    lo, hi = m["lo"], m["hi"]
+    bad = ((lo is not None and (v < lo or (m["lo_open"] and v == lo)))
+           or (hi is not None and (v > hi or (m["hi_open"] and v == hi))))
+    if bad:
+        unit = "" if m["unit"] == "-" else " " + m["unit"]
+        raise SceneError(f"{path}: {v!r} is out of range; allowed {_range_text(m)}{unit}")
+    return int(v) if integer else float(v)
+
+
+def _check_profile(path: str, v, m, length: float | None):
+    if callable(v):
+        return v
+    if isinstance(v, dict):
+        keys = set(v)
+        if keys == {"inner", "outer"}:
+            return {k: _check_number(f"{path}.{k}", v[k], m) for k in ("inner", "outer")}
+        if keys == {"s", "values"}:
+            s, vals = v["s"], v["values"]
+            if not (isinstance(s, list) and isinstance(vals, list) and len(s) == len(vals) >= 2):
+                raise SceneError(f"{path}: s and values must be arrays of equal length >= 2")
+            s = [_check_number(f"{path}.s", x, dict(m, lo=0, hi=None, lo_open=False)) for x in s]
+            vals = [_check_number(f"{path}.values", x, m) for x in vals]
+            if any(b <= a for a, b in zip(s, s[1:])):
+                raise SceneError(f"{path}.s: {s!r} must increase strictly")
+            if length is not None and (abs(s[0]) > 1e-12 or abs(s[-1] - length) > 1e-9 * length):
+                raise SceneError(f"{path}.s: must run from 0 to geometry.length = {length} m, "
+                                 f"got {s[0]} to {s[-1]}")
+            return {"s": s, "values": vals}
+        raise SceneError(f"{path}: a table must have keys inner/outer or s/values, got "
+                         f"{sorted(keys)}")
+    return _check_number(path, v, m)
+
+
+def _check_value(path: str, v, m, length=None):
+    kind = m["kind"]
+    if kind == "float":
+        return _check_number(path, v, m)
+    if kind == "int":
+        return _check_number(path, v, m, integer=True)
+    if kind == "profile":
+        return _check_profile(path, v, m, length)
+    if kind == "bool":
+        if not isinstance(v, bool):
+            raise SceneError(f"{path}: {v!r} is {_type_name(v)}, expected true or false")
+        return v
+    if kind == "str":
+        if not isinstance(v, str) or v not in m["choices"]:
+            raise SceneError(f"{path}: {v!r} is not allowed; allowed {_range_text(m)}")
+        return v
+    if kind == "list":
+        if not isinstance(v, list) or any(x not in m["choices"] for x in v):
+            raise SceneError(f"{path}: {v!r} is not allowed; allowed a list of "
+                             + ", ".join(m["choices"]))
+        return list(dict.fromkeys(v))
+    if kind == "dict":
+        if not isinstance(v, dict):
+            raise SceneError(f"{path}: {v!r} is {_type_name(v)}, expected a table")
+        for k, x in v.items():
+            if not isinstance(x, (bool, int, float, str)):
+                raise SceneError(f"{path}.{k}: {x!r} must be a boolean, number or string")
+        return dict(v)
+    raise AssertionError(kind)
+
+
+def _unknown(path: str, key: str, known) -> SceneError:
+    near = difflib.get_close_matches(key, list(known), n=1)
+    hint = f"; did you mean {near[0]!r}?" if near else ""
+    return SceneError(f"{path}{key}: unknown key{hint} (known: {', '.join(known)})")
+
+
+def scene_from_dict(data: dict, name: str = "scene") -> Scene:
+    """Validate a nested dict (as read from TOML) and build a :class:`Scene`."""
+    if not isinstance(data, dict):
+        raise SceneError(f"scene: expected a table of sections, got {_type_name(data)}")
+    for key in data:
+        if key not in SECTIONS:
+            raise _unknown("", key, SECTIONS)
+    length = data.get("geometry", {}).get("length", Geometry.length) \
+        if isinstance(data.get("geometry", {}), dict) else None
+    length = length if isinstance(length, (int, float)) and not isinstance(length, bool) else None
+    built = {}
+    for sec_name, cls in SECTIONS.items():
+        raw = data.get(sec_name, {})
+        if not isinstance(raw, dict):
+            raise SceneError(f"{sec_name}: expected a table [{sec_name}], got {_type_name(raw)}")
+        names = {f.name: f for f in fields(cls)}
+        for key in raw:
+            if key not in names:
+                raise _unknown(f"{sec_name}.", key, names)
+        kw = {k: _check_value(f"{sec_name}.{k}", raw[k], names[k].metadata, length)
+              for k in raw}
+        built[sec_name] = cls(**kw)
+    scene = Scene(**built, name=name)
+    _check_consistency(scene)
+    return scene
+
+
+def _check_consistency(scene: Scene) -> None:
+    """Checks that involve several keys."""
+    g = scene.geometry
+    h_all = scene.thickness_at(np.linspace(0.0, g.length, 201))
+    h_max = float(np.max(h_all))
+    if h_max >= g.width:
+        raise SceneError(f"geometry.thickness: {h_max!r} m is not below geometry.width = "
+                         f"{g.width} m; a planar rod needs h < b (bending about the thin axis)")
+    if g.width >= g.length:
+        raise SceneError(f"geometry.width: {g.width!r} m is not below geometry.length = "
+                         f"{g.length} m; a rod model needs b < L")
+    if np.any(h_all <= 0):
+        raise SceneError("geometry.thickness: must be positive along the whole rod")
+    ld = scene.loading
+    if ld.kind == "protocol":
+        if ld.omega_e <= ld.omega_0:
+            raise SceneError(f"loading.omega_e: {ld.omega_e!r} rad/s must exceed "
+                             f"loading.omega_0 = {ld.omega_0} rad/s")
+        for what, dw, a in (("alpha", ld.omega_e - ld.omega_0, ld.alpha),
+                            ("preload_alpha", ld.omega_0, ld.preload_alpha)):
+            if dw > 0 and dw / a < ld.jerk_time:
+                raise SceneError(f"loading.{what}: {a!r} rad/s^2 makes the ramp ({dw / a:.4g} s "
+                                 f"at full acceleration) shorter than loading.jerk_time = "
+                                 f"{ld.jerk_time} s; allowed {what} <= {dw / ld.jerk_time:.4g}")
+    out = scene.output
+    if out.frame_interval < out.interval:
+        raise SceneError(f"output.frame_interval: {out.frame_interval!r} s must be at least "
+                         f"output.interval = {out.interval} s")
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``section.key=value`` -> (["section", "key"], value), value parsed as TOML."""
+    if "=" not in text:
+        raise SceneError(f"--set {text!r}: expected section.key=value")
+    path, raw = text.split("=", 1)
+    parts = [p.strip() for p in path.strip().split(".")]
+    if len(parts) < 2 or not all(parts):
+        raise SceneError(f"--set {text!r}: expected section.key=value, e.g. geometry.length=0.05")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()  # a bare word such as arch or fe
+    return parts, value
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for text in overrides:
+        parts, value = parse_override(text)
+        node = data
+        for p in parts[:-1]:
+            nxt = node.setdefault(p, {})
+            if not isinstance(nxt, dict):
+                raise SceneError(f"--set {text!r}: {p} is not a section")
+            node[p] = nxt = dict(nxt)
+            node = nxt
+        node[parts[-1]] = value
+    return data
+
+
+def load_scene(path: str | Path | None = None, overrides: list[str] = ()) -> Scene:
+    """Read a TOML scene file (or the defaults if path is None) and apply ``--set`` overrides."""
+    data: dict = {}
+    name = "scene"
+    if path is not None:
+        p = Path(path)
+        try:
+            text = p.read_text()
+        except OSError as exc:
+            raise SceneError(f"scene file {str(p)!r}: cannot read ({exc.strerror})") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise SceneError(f"scene file {str(p)!r}: malformed TOML: {exc}") from None
+        name = p.stem
+    return scene_from_dict(apply_overrides(data, list(overrides)), name=name)
+
+
+def key_table() -> list[tuple[str, str, str, str, str]]:
+    """(key, unit, default, allowed, meaning) for every scene key: the README's table."""
+    rows = []
+    for sec_name, cls in SECTIONS.items():
+        for f in fields(cls):
+            m = f.metadata
+            default = f.default_factory() if f.default_factory is not MISSING else f.default
+            rows.append((f"{sec_name}.{f.name}", m["unit"], repr(default), _range_text(m),
+                         m["doc"]))
+    return rows

@@ -1,0 +1,70 @@
+"""The loading protocol of the S.M.: smootherstep ramps, exact end values, smooth pre-load."""
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from runs.loading import Ramp, paper_protocol, smootherstep
+
+
+def test_smootherstep_end_values_and_flat_ends():
+    t0, t1, a0, a1 = 0.3, 0.4, 2.0, 7.0
+    assert smootherstep(t0, t0, t1, a0, a1) == pytest.approx(a0, abs=1e-15)
+    assert smootherstep(t1, t0, t1, a0, a1) == pytest.approx(a1, abs=1e-14)
+    h = 1e-6
+    slope_max = 1.875 * (a1 - a0) / (t1 - t0)  # S2' at the midpoint
+    curv_max = 5.7735 * (a1 - a0) / (t1 - t0) ** 2  # max |S2''|, at u = (3 -+ sqrt 3)/6
+    for t in (t0, t1):
+        f = lambda s: float(smootherstep(s, t0, t1, a0, a1))  # noqa: E731
+        # one-sided differences from inside the interval: first and second derivatives vanish
+        sgn = 1.0 if t == t0 else -1.0
+        d1 = (f(t + sgn * h) - f(t)) / h
+        d2 = (f(t + 2 * sgn * h) - 2 * f(t + sgn * h) + f(t)) / h**2
+        assert abs(d1) < 1e-6 * slope_max and abs(d2) < 1e-3 * curv_max
+    # monotonic in between, and the midpoint value is the mean
+    s = smootherstep(np.linspace(t0, t1, 101), t0, t1, a0, a1)
+    assert np.all(np.diff(s) > 0)
+    assert smootherstep(0.35, t0, t1, a0, a1) == pytest.approx(4.5, rel=1e-12)
+
+
+@pytest.mark.parametrize("alpha, tj", [(1.5, 0.1), (10.0, 0.1), (5.0, 0.0)])
+def test_ramp_reaches_target_exactly(alpha, tj):
+    r = Ramp(t0=1.0, start=5.0, end=15.0, alpha=alpha, jerk_time=tj)
+    assert r.duration == pytest.approx(10.0 / alpha + tj)
+    assert float(r.omega(r.t1)) == pytest.approx(15.0, abs=1e-12)
+    assert float(r.omega(r.t0)) == pytest.approx(5.0, abs=1e-12)
+
+
+def test_omega_is_the_integral_of_domega():
+    prog = paper_protocol(5.0, 15.0, 10.0, 0.1)
+    pts = prog.breakpoints()
+    for ta, tb in zip(pts, pts[1:]):
+        integral = quad(lambda t: float(prog.domega(t)), ta, tb, epsabs=1e-13)[0]
+        assert float(prog.omega(tb) - prog.omega(ta)) == pytest.approx(integral, abs=1e-11)
+    assert float(prog.omega(prog.duration)) == pytest.approx(15.0, abs=1e-12)
+
+
+def test_protocol_stages():
+    prog = paper_protocol(5.0, 15.0, 2.5, jerk_time=0.1, preload_alpha=5.0, hold_time=2.0)
+    pre_end = 5.0 / 5.0 + 0.1
+    # pre-load ends at Omega_0 with zero acceleration, then holds for 2 s
+    assert float(prog.omega(pre_end)) == pytest.approx(5.0, abs=1e-12)
+    hold = np.linspace(pre_end, pre_end + 2.0, 50)
+    assert np.allclose(prog.omega(hold), 5.0, atol=1e-12)
+    assert np.allclose(prog.domega(hold[:-1]), 0.0)
+    # the pre-load ramp starts smoothly too (our choice, documented): no step in dOmega
+    assert float(prog.domega(1e-6)) < 1e-9
+    assert float(prog.domega(0.5)) == pytest.approx(5.0)
+    # main ramp at alpha, duration (15 - 5)/2.5 + 0.1
+    t_ramp = pre_end + 2.0
+    assert prog.duration == pytest.approx(t_ramp + 10.0 / 2.5 + 0.1)
+    assert float(prog.domega(t_ramp + 1.0)) == pytest.approx(2.5)
+    assert float(prog.omega(t_ramp + 1.0)) == pytest.approx(5.0 + 2.5 * (1.0 - 0.05))
+
+
+def test_domega_is_continuous_at_every_breakpoint():
+    prog = paper_protocol(5.0, 15.0, 10.0, 0.1)
+    for tb in prog.breakpoints():
+        a = float(prog.domega(tb - 1e-9))
+        b = float(prog.domega(tb + 1e-9))
+        assert abs(a - b) < 1e-6, tb

@@ -12,9 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-TIMESERIES_COLUMNS = ("t", "T", "Omega", "dOmega", "C", "E", "Ym", "tip_x", "tip_y")
+TIMESERIES_COLUMNS = ("t", "T", "Omega", "dOmega", "C", "E", "Ym", "tip_x", "tip_y",
+                      "N_clamp_x", "N_clamp_y")
 """t [s], T = t/t* [-], Omega [rad/s], dOmega [rad/s^2], C, E [-], Ym = y(L/2)/L [-],
-tip_x, tip_y [m]: the inner end in the rotating frame, origin on the rotation axis."""
+tip_x, tip_y [m]: the inner end in the rotating frame, origin on the rotation axis;
+N_clamp_x, N_clamp_y [N]: internal force at the clamped outer end (NaN if the solver has none)."""
 
 
 def atomic_write_text(path: Path, text: str) -> None:

@@ -2,6 +2,8 @@
 
     gyrorod run SCENE [--solver mol|fe] [--set section.key=value ...] [--out DIR] [--quiet]
                       [-rod_<petsc option> [value] ...]
+    gyrorod convergence SCENE --elements 8,16,32,64 [--dt ...] [--quantity Ym|tip|N]
+    gyrorod buckling [--delta D ...] [--out FILE.json]
     gyrorod keys          # every scene key with unit, default, allowed range
     gyrorod scenes        # the scene files shipped in runs/scenes
 
@@ -41,6 +43,20 @@ def _parser() -> argparse.ArgumentParser:
                      help="override a scene key (repeatable), e.g. geometry.length=0.05")
     run.add_argument("--out", help="output directory (default results/<scene>-<solver>)")
     run.add_argument("--quiet", action="store_true", help="no progress bar or report")
+    conv = sub.add_parser("convergence", help="mesh or time-step convergence study of a scene")
+    conv.add_argument("scene")
+    conv.add_argument("--solver", choices=("mol", "fe"))
+    conv.add_argument("--elements", default=None, help="comma list, e.g. 8,16,32,64")
+    conv.add_argument("--dt", default=None, help="comma list of time steps in s")
+    conv.add_argument("--quantity", default="Ym", choices=("Ym", "tip", "N"))
+    conv.add_argument("--reference", default="finest", choices=("finest", "richardson"))
+    conv.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    conv.add_argument("--out", help="output directory (default results/<scene>-convergence)")
+    buck = sub.add_parser("buckling", help="buckling threshold C*(delta) and weakly-nonlinear "
+                          "constants c1, c2, c3 of the straight cantilever")
+    buck.add_argument("--delta", type=float, action="append", metavar="D",
+                      help="L/R (repeatable; default 0)")
+    buck.add_argument("--out", help="write the table as JSON to this file")
     sub.add_parser("keys", help="list every scene key with unit, default and range")
     sub.add_parser("scenes", help="list the shipped scenes")
     return ap
@@ -78,6 +94,50 @@ def cmd_run(args, extra) -> int:
     return 0
 
 
+def _numbers(text, kind, name):
+    from runs.scene import SceneError
+
+    try:
+        return [kind(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise SceneError(f"--{name}: {text!r} is not a comma-separated list of numbers") from None
+
+
+def cmd_convergence(args) -> int:
+    from runs.convergence import convergence_study, write_report
+    from runs.scene import load_scene
+
+    scene = load_scene(resolve_scene_path(args.scene), args.set)
+    els = _numbers(args.elements, int, "elements") if args.elements else \
+        [scene.discretization.elements]
+    dts = _numbers(args.dt, float, "dt") if args.dt else [scene.discretization.time_step]
+    levels = convergence_study(scene, els, dts, args.quantity, args.solver, args.reference)
+    out = Path(args.out) if args.out else Path("results") / f"{scene.name}-convergence"
+    print(write_report(levels, out, args.quantity, spatial=len(els) > 1))
+    print(f"-> {out}/convergence.csv, convergence.png")
+    return 0
+
+
+def cmd_buckling(args) -> int:
+    import json
+
+    from fem.weakly_nonlinear import table
+    from runs.scene import SceneError
+
+    deltas = args.delta or [0.0]
+    for d in deltas:
+        if not (0.0 <= d <= 5.0):
+            raise SceneError(f"--delta: {d!r} is out of range; allowed [0, 5]")
+    rows = table(deltas)
+    print(f"{'delta':>7} {'C*':>12} {'c1':>11} {'c2':>11} {'c3':>11} {'E_c/kappa0':>11}")
+    for r in rows:
+        print(f"{r['delta']:7.4g} {r['C_star']:12.8f} {r['c1']:11.7f} {r['c2']:11.7f} "
+              f"{r['c3']:11.7f} {r['E_c_over_kappa']:11.5g}")
+    if args.out:
+        Path(args.out).write_text(json.dumps(rows, indent=2) + "\n")
+    return 0
+
+
 def cmd_keys() -> int:
     from runs.scene import key_table
 
@@ -104,8 +164,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             return cmd_run(args, extra)
+        if args.command == "convergence" and not extra:
+            return cmd_convergence(args)
         if extra:
             ap.error(f"unrecognized arguments: {' '.join(extra)}")
+        if args.command == "buckling":
+            return cmd_buckling(args)
         if args.command == "keys":
             return cmd_keys()
         return cmd_scenes()

@@ -19,7 +19,7 @@ import tomli_w
 
 from fem.problem import RodState, SolverError
 from postprocess import metrics
-from postprocess.io import TimeseriesWriter, write_centreline, write_summary
+from postprocess.io import TIMESERIES_COLUMNS, TimeseriesWriter, write_centreline, write_summary
 from runs.scene import Scene, SceneError
 
 
@@ -122,6 +122,7 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
     problem = scene.rod_problem()
     stiff = problem.stiffness
     k0 = problem.kappa0
+    force = g.EI / L**2
     ts_writer = TimeseriesWriter(out / "timeseries.csv") if "timeseries" in fields_ else None
     pvd = None
     if "vtu" in fields_:
@@ -129,8 +130,7 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
 
         pvd = PVDWriter(out, L, R, g.EI)
 
-    rows: dict[str, list] = {c: [] for c in
-                             ("t", "T", "Omega", "dOmega", "C", "E", "Ym", "tip_x", "tip_y")}
+    rows: dict[str, list] = {c: [] for c in TIMESERIES_COLUMNS}
     frames: list[RodState] = []
     frame_t: list[float] = []
     error: Exception | None = None
@@ -152,7 +152,10 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
             row = {"t": t, "T": float(T), "Omega": w, "dOmega": dw,
                    "C": float(g.centrifugal_number(w)), "E": float(g.euler_number(dw)),
                    "Ym": state.midpoint_deflection(),
-                   "tip_x": R - L + L * tip_X, "tip_y": L * tip_Y}
+                   "tip_x": R - L + L * tip_X, "tip_y": L * tip_Y,
+                   # reaction at the clamp (the internal force at S = 1), N
+                   "N_clamp_x": np.nan if state.NX is None else force * float(state.NX[-1]),
+                   "N_clamp_y": np.nan if state.NY is None else force * float(state.NY[-1])}
             for c, v in row.items():
                 rows[c].append(v)
             if ts_writer is not None:

@@ -4,6 +4,7 @@
                       [-rod_<petsc option> [value] ...]
     gyrorod convergence SCENE --elements 8,16,32,64 [--dt ...] [--quantity Ym|tip|N]
     gyrorod buckling [--delta D ...] [--out FILE.json]
+    gyrorod sweep SCENE --grid key=start:stop:num ... [--bisect key=lo:hi:tol --criterion ...]
     gyrorod keys          # every scene key with unit, default, allowed range
     gyrorod scenes        # the scene files shipped in runs/scenes
 
@@ -57,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
     buck.add_argument("--delta", type=float, action="append", metavar="D",
                       help="L/R (repeatable; default 0)")
     buck.add_argument("--out", help="write the table as JSON to this file")
+    from runs import sweep
+
+    sweep.add_parser(sub)
     sub.add_parser("keys", help="list every scene key with unit, default and range")
     sub.add_parser("scenes", help="list the shipped scenes")
     return ap
@@ -164,6 +168,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             return cmd_run(args, extra)
+        if args.command == "sweep" and not extra:
+            from runs import sweep
+
+            return sweep.cmd(args)
         if args.command == "convergence" and not extra:
             return cmd_convergence(args)
         if extra:

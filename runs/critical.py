@@ -1,0 +1,245 @@
+"""Critical values by bracketing and bisection, on top of the sweep's point store.
+
+The onset of buckling (the C or Omega where |Ym| first reaches 0.15) is already a per-run
+quantity (``postprocess.metrics.onset``). What needs many runs is a threshold in a *scene
+parameter*, found here by bisection on one scalar key, e.g. ``loading.alpha`` (the Euler
+number E = (C/Omega^2) alpha):
+
+``direction``
+    the buckling direction: the sign of Ym where |Ym| first reaches 0.15, else the sign of the
+    final Ym (0 if the rod did not move). Its switch in E is where a curved cantilever stops
+    buckling with its curvature and starts buckling against it (main text Fig. 3).
+``snapped``
+    whether an arch snapped: its midpoint ends on the other side of the chord *and stays
+    there* (:func:`snapped_settled`), so a large excursion that comes back does not count.
+``onset``
+    whether |Ym| reached 0.15 within the run at all (e.g. the smallest constant Omega, or the
+    largest damping, that buckles the rod within the simulated time).
+
+Every evaluation goes through :class:`runs.sweep.PointEvaluator`, i.e. the same
+``DIR/points/<hash>.json`` store as a grid sweep: a bisection reuses the grid's runs (and vice
+versa) whenever a value coincides, and an interrupted bisection resumes from its stored runs.
+
+Method: the criterion's label is evaluated at ``scan`` (>= 2) evenly spaced values in [lo, hi];
+the first pair of neighbours with different labels is the initial bracket, which is halved until
+it is no wider than ``tol``. The final bracket [lo, hi] always has label(lo) = the label at the
+scan's low end and label(hi) != label(lo): it encloses the *first* change of the label from the
+low end. If the scan sees no change the status is ``no_change`` (widen the range or raise
+``scan``); more than one change in the scan is reported in ``changes`` (the threshold is not
+unique in the range).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from postprocess import metrics
+
+
+# --- a snapping detector that tells a snap from an excursion that returns --------------------
+
+def snap_residence(t, Ym, floor: float = 0.1) -> float:
+    """Time the midpoint has spent on the far side at the end of the run (0 if it ends on the
+    start side). "Far side": the sign opposite to Ym[0] and |Ym| > floor |Ym[0]|."""
+    t, Ym = np.asarray(t, float), np.asarray(Ym, float)
+    if Ym.size < 2 or Ym[0] == 0.0:
+        return 0.0
+    far = (np.sign(Ym) == -np.sign(Ym[0])) & (np.abs(Ym) > floor * abs(Ym[0]))
+    if not far[-1]:
+        return 0.0
+    not_far = np.flatnonzero(~far)
+    first = int(not_far[-1]) + 1 if not_far.size else 0
+    return float(t[-1] - t[first])
+
+
+def snapped_settled(t, Ym, hold: float | None = None) -> bool:
+    """An arch snapped if its midpoint ends on the other side of the chord and stays there.
+
+    The contract of :func:`postprocess.metrics.snapped` (the final sign decides; a large
+    excursion that comes back does not count), plus: the midpoint has been on the far side
+    without interruption for at least ``hold`` (default 10 % of the run) when the run ends,
+    so a run that ends in the middle of an excursion is not counted as snapped.
+    """
+    t = np.asarray(t, float)
+    if not metrics.snapped(Ym):
+        return False
+    if hold is None:
+        hold = 0.1 * float(t[-1] - t[0])
+    hold = min(hold, 0.5 * float(t[-1] - t[0]))
+    return snap_residence(t, Ym) >= hold
+
+
+# --- criteria: a run's stored result -> a label -----------------------------------------------
+
+class CriterionError(ValueError):
+    """The criterion cannot be decided for a run (it failed, or lacks the quantity)."""
+
+
+def label_direction(result: dict) -> int:
+    d = result.get("direction")
+    if d is not None and not (isinstance(d, float) and math.isnan(d)):
+        return int(np.sign(d))
+    ym = result.get("Ym_final")
+    if ym is None or (isinstance(ym, float) and math.isnan(ym)):
+        raise CriterionError("direction: the run has neither a buckling direction nor Ym_final")
+    return int(np.sign(ym))
+
+
+def label_snapped(result: dict) -> bool:
+    s = result.get("snapped")
+    if s is None:
+        raise CriterionError("snapped: the run has no snapping result (arches only)")
+    return bool(s)
+
+
+def label_onset(result: dict) -> bool:
+    return result.get("C_c") is not None
+
+
+CRITERIA: dict[str, Callable[[dict], Any]] = {
+    "direction": label_direction, "snapped": label_snapped, "onset": label_onset}
+
+
+# --- bracketing and bisection -----------------------------------------------------------------
+
+@dataclass
+class CriticalResult:
+    """A bisection's outcome: the final bracket [lo, hi] and how it was found.
+
+    ``estimate`` is the bracket's midpoint; ``n_runs`` counts evaluations (stored or not),
+    ``n_new`` those computed afresh; ``history`` lists (value, label, point hash).
+    """
+
+    key: str
+    criterion: str
+    tol: float
+    lo: float | None = None
+    hi: float | None = None
+    estimate: float | None = None
+    label_lo: Any = None
+    label_hi: Any = None
+    n_runs: int = 0
+    n_new: int = 0
+    changes: int = 0
+    status: str = "ok"          # ok | no_change | failed | max_runs
+    error: str | None = None
+    history: list = field(default_factory=list)
+
+
+def bracket_and_bisect(label_at: Callable[[float], tuple[Any, str | None]], lo: float,
+                       hi: float, tol: float, scan: int = 2, max_runs: int = 60,
+                       key: str = "x", criterion: str = "label") -> CriticalResult:
+    """Find where ``label_at(x)[0]`` first changes from its value at ``lo``, to ``tol``.
+
+    ``label_at(x)`` returns (label, point hash); it raises :class:`CriterionError` when the
+    label cannot be decided (the result is then ``failed``, with the bracket reached so far).
+    """
+    res = CriticalResult(key=key, criterion=criterion, tol=tol, lo=lo, hi=hi)
+
+    def lab(x):
+        if res.n_runs >= max_runs:
+            raise _MaxRuns
+        res.n_runs += 1
+        v, h = label_at(x)
+        res.history.append((x, v, h))
+        return v
+
+    try:
+        xs = [float(x) for x in np.linspace(lo, hi, scan)]
+        labels = [lab(x) for x in xs]
+        res.changes = sum(a != b for a, b in zip(labels, labels[1:]))
+        j = next((i for i in range(len(xs) - 1) if labels[i] != labels[i + 1]), None)
+        if j is None:
+            res.status = "no_change"
+            res.label_lo = res.label_hi = labels[0]
+            res.lo, res.hi = xs[0], xs[-1]
+            return res
+        a, b, la, lb = xs[j], xs[j + 1], labels[j], labels[j + 1]
+        res.lo, res.hi, res.label_lo, res.label_hi = a, b, la, lb
+        while b - a > tol:
+            m = 0.5 * (a + b)
+            lm = lab(m)
+            if lm == la:
+                a = m
+            else:
+                b, lb = m, lm
+            res.lo, res.hi, res.label_hi = a, b, lb
+        res.estimate = 0.5 * (a + b)
+    except CriterionError as exc:
+        res.status, res.error = "failed", str(exc)
+    except _MaxRuns:
+        res.status = "max_runs"
+        res.error = f"stopped after {max_runs} runs with bracket width {res.hi - res.lo:.3g}"
+    if res.estimate is None and res.label_lo is not None:
+        res.estimate = 0.5 * (res.lo + res.hi)
+    return res
+
+
+class _MaxRuns(Exception):
+    pass
+
+
+def find_critical(ev, overrides: dict, spec) -> tuple[CriticalResult, list[dict]]:
+    """Bisect ``spec.key`` at the grid point ``overrides`` with evaluator ``ev``.
+
+    ``ev`` is a :class:`runs.sweep.PointEvaluator` (so every run is stored and reused) and
+    ``spec`` a :class:`runs.sweep.BisectSpec`. Returns the result and the point records used.
+    """
+    criterion = CRITERIA[spec.criterion]
+    records: list[dict] = []
+    fresh0 = ev.fresh
+
+    def label_at(x):
+        rec, _ = ev.point({**overrides, spec.key: x})
+        records.append(rec)
+        if rec["status"] != "ok":
+            raise CriterionError(f"{spec.key} = {x:.10g}: run failed: {rec['error']}")
+        try:
+            return criterion(rec.get("result") or {}), rec["hash"]
+        except CriterionError as exc:
+            raise CriterionError(f"{spec.key} = {x:.10g}: {exc}") from None
+
+    res = bracket_and_bisect(label_at, spec.lo, spec.hi, spec.tol, spec.scan, spec.max_runs,
+                             key=spec.key, criterion=spec.criterion)
+    res.n_new = ev.fresh - fresh0
+    return res, records
+
+
+def find_threshold(scene, key: str, lo: float, hi: float, tol: float,
+                   criterion: str = "direction", sets=(), solver: str | None = None,
+                   out=None, evaluate=None, scan: int = 2,
+                   overrides: dict | None = None) -> CriticalResult:
+    """One bisection from Python: ``scene`` (file, shipped name, Scene or dict) + ``sets``.
+
+    Runs are stored in ``out`` (a sweep directory; a temporary one if None), so calling this
+    again, or a ``gyrorod sweep`` into the same ``out``, reuses them.
+    """
+    import tempfile
+
+    from runs.sweep import (BisectSpec, PointEvaluator, SweepContext, base_scene_data,
+                            validate_axes)
+
+    base, name = base_scene_data(scene, sets)
+    spec = BisectSpec(key, float(lo), float(hi), float(tol), criterion, scan)
+    if criterion not in CRITERIA:
+        from runs.scene import SceneError
+
+        raise SceneError(f"--criterion {criterion!r}: allowed one of {', '.join(CRITERIA)}")
+    validate_axes(base, [], name, spec)
+    tmp = None
+    if out is None:
+        tmp = tempfile.TemporaryDirectory()
+        out = tmp.name
+    try:
+        ctx = SweepContext(base=base, name=name, solver=solver or base["solver"]["kind"],
+                           out=str(out), evaluate=evaluate)
+        res, _ = find_critical(PointEvaluator(ctx), dict(overrides or {}), spec)
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    return res

@@ -1,0 +1,630 @@
+"""Finite-element solver of the rotating rod: mixed P2-P2-DG1, generalized-alpha, PETSc SNES.
+
+Discretization
+    Mesh: the reference configuration S in [0, 1], ``elements`` uniform cells (never moved).
+    Unknowns: positions r = (X, Y) in P_k, tangent angle theta in P_k, contact force
+    N = (N_X, N_Y) in DG_{k-1} (``fem.spaces.recommended_pair``; k = ``degree``, default 2). The
+    weak form is ``forms.rod``. Dirichlet conditions: clamp at S = 1 (X = 1, Y = 0, theta = 0);
+    the arch also clamps S = 0 (X = chi, Y = 0, theta = 0); the cantilever's free end is natural
+    (N(0) = 0, theta'(0) = kappa0(0)).
+    Sections: b(S) = thickness^3, m(S) = thickness, kappa0(S) enter as UFL expressions of the
+    coordinate (``fem.Constant`` for uniform and linear profiles, so a new value never
+    recompiles); profiles given as arbitrary callables are interpolated into P4.
+
+Time stepping (inertia on)
+    Generalized-alpha, Arnold-Bruls placement, Chung-Hulbert parameters from rho_inf
+    (``fem.generalized_alpha``). Each step is one SNES Newton solve (LU by MUMPS) of
+    ``(1/c_a) (force + moment) + constraint = 0`` for (r_{n+1}, theta_{n+1}, N~_{n+1}), where
+    N~ = N / c_a is the scaled multiplier: with rows and multiplier scaled by the step, the
+    Jacobian stays O(1) as the step shrinks (unscaled it grows like h^-4 and Newton meets a
+    round-off floor in the residual). The tolerances below are for the scaled residual.
+    The start is consistent: if the loads at T = 0 do not vanish, the initial accelerations and
+    contact force come from one linear solve (force balance, moment balance and the constraint
+    differentiated twice in time) at the rest state.
+    Newton starts from a predictor: constant acceleration for r, linear extrapolation of theta
+    and N from the last two steps (two Newton iterations per step instead of three). A step
+    whose SNES solve fails is retried as two half steps (``max_step_halvings`` levels) before
+    SolverError is raised.
+    rho_inf: 0.8 (default) for cantilevers; for snap-through (arch) runs use 0.5. After the
+    snap the inextensible arch is arrested violently and, with rho_inf >= 0.6, the multiplier
+    alternates step to step with growing amplitude until Newton fails, at any step size tried
+    (see the report / README).
+
+Quasi-static (inertia off)
+    No inertia, damping or Coriolis term is in the form; one static SNES solve per output time,
+    continuing from the previous solution (if it fails, the load interval is bisected, up to
+    8 levels, before SolverError is raised).
+
+Output (``RodState``)
+    S: sorted coordinates of the position dofs (vertices and, for P2, midpoints); X, Y, theta:
+    their nodal values. NX, NY and kappa = theta' are discontinuous for P2-P2-DG1: each is
+    evaluated in every cell at the position nodes and averaged over the cells sharing a node
+    (the two one-sided values at a vertex, the single value at a midpoint). ``extra`` holds
+    ``velocity_X``, ``velocity_Y`` (dynamic runs) on the same nodes.
+
+PETSc options: prefix ``rod_``. Defaults (below) < the ``petsc_options`` dict (keys without the
+prefix, the scene's ``[solver.petsc]``) < anything already in the PETSc options database, e.g.
+``-rod_snes_monitor`` given on the command line through ``petsc4py.init``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterable, Iterator
+
+import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
+import numpy as np
+import ufl
+from dolfinx import fem
+from dolfinx.fem.petsc import NonlinearProblem
+from petsc4py import PETSc
+
+from fem.generalized_alpha import FEHistory, Scheme
+from fem.problem import RodProblem, RodState, SolverError, natural_shape
+from fem.profile import Profile
+from fem.spaces import ElementPair, interval_mesh, mixed_space, recommended_pair, subspace_map
+from forms.rod import Physics, RodCoefficients, initial_acceleration_residual, rod_residual
+
+OPTIONS_PREFIX = "rod_"
+
+DEFAULT_PETSC_OPTIONS = {
+    "snes_type": "newtonls",
+    "snes_linesearch_type": "bt",
+    "snes_rtol": 1e-8,
+    "snes_atol": 1e-13,
+    "snes_stol": 1e-10,
+    "snes_max_it": 25,
+    "ksp_type": "preonly",
+    "pc_type": "lu",
+    "pc_factor_mat_solver_type": "mumps",
+}
+
+_REASONS = {getattr(PETSc.SNES.ConvergedReason, k): k
+            for k in dir(PETSc.SNES.ConvergedReason) if not k.startswith("_")}
+
+
+def reason_name(code: int) -> str:
+    return _REASONS.get(int(code), str(code))
+
+
+def _option_value(v):
+    if v is True:
+        return ""
+    if v is False:
+        return "false"
+    return str(v)
+
+
+def configure_snes(snes, options: dict | None) -> None:
+    """Apply defaults and ``options`` under the SNES prefix; existing database entries win."""
+    opts = PETSc.Options()
+    prefix = snes.getOptionsPrefix() or ""
+    merged = dict(DEFAULT_PETSC_OPTIONS)
+    merged.update(options or {})
+    mine = []
+    for k, v in merged.items():
+        name = prefix + str(k).lstrip("-")
+        if opts.hasName(name):
+            continue
+        opts[name] = _option_value(v)
+        mine.append(name)
+    snes.setFromOptions()
+    for name in mine:
+        opts.delValue(name)
+
+
+def _profile_coefficient(profile: Profile, S, msh, power: int = 1):
+    """A UFL coefficient for profile(S)**power; Constants for constant and linear profiles."""
+    if profile.kind == "constant":
+        return fem.Constant(msh, float(profile.values[0]) ** power)
+    if profile.kind == "linear":
+        a = fem.Constant(msh, float(profile.values[0]))
+        b = fem.Constant(msh, float(profile.values[1]))
+        return (a + (b - a) * S) ** power
+    expr = profile.ufl(S)
+    if expr is not None:
+        return expr**power
+    V4 = fem.functionspace(msh, ("Lagrange", 4))
+    f = fem.Function(V4)
+    f.interpolate(lambda x: np.asarray(profile(x[0]), dtype=float) ** power)
+    return f
+
+
+class _Timed:
+    """Wraps the SNES residual/Jacobian callbacks to accumulate assembly time."""
+
+    def __init__(self, snes):
+        self.time = 0.0
+        b, (f, fargs, fkargs) = snes.getFunction()
+        A, P, (j, jargs, jkargs) = snes.getJacobian()
+
+        def timed_f(*args, **kw):
+            t = time.perf_counter()
+            f(*args, **kw)
+            self.time += time.perf_counter() - t
+
+        def timed_j(*args, **kw):
+            t = time.perf_counter()
+            j(*args, **kw)
+            self.time += time.perf_counter() - t
+
+        snes.setFunction(timed_f, b, args=fargs, kargs=fkargs)
+        snes.setJacobian(timed_j, A, P, args=jargs, kargs=jkargs)
+
+
+class RodDiscretization:
+    """Mesh, mixed space, coefficients and boundary conditions shared by every solve."""
+
+    def __init__(self, problem: RodProblem, elements: int, pair: ElementPair, comm=None):
+        self.problem = problem
+        self.pair = pair
+        self.mesh = msh = interval_mesh(elements, comm)
+        self.W = W = mixed_space(msh, pair)
+        self.w = fem.Function(W, name="q")
+        self.dx = ufl.Measure("dx", domain=msh,
+                              metadata={"quadrature_degree": pair.quadrature_degree})
+        S = ufl.SpatialCoordinate(msh)[0]
+        self.S_ufl = S
+        c = lambda v=0.0: fem.Constant(msh, float(v))  # noqa: E731
+        tr = problem.thickness_ratio
+        self.coeffs = RodCoefficients(
+            C=c(), E=c(), w=c(), delta=c(problem.delta), Upsilon=c(problem.damping_number),
+            b=_profile_coefficient(tr, S, msh, 3), m=_profile_coefficient(tr, S, msh, 1),
+            kappa0=_profile_coefficient(problem.kappa0, S, msh, 1))
+        self.chi = c(problem.end_shortening)
+
+        # sub-space index maps into the mixed vector
+        self.V_r, self.idx_r = subspace_map(W, 0)
+        self.V_X, self.idx_X = subspace_map(W, 0, 0)
+        _, self.idx_Y = subspace_map(W, 0, 1)
+        self.V_t, self.idx_t = subspace_map(W, 1)
+        self.V_N, self.idx_N = subspace_map(W, 2)
+        xs = self.V_X.tabulate_dof_coordinates()[:, 0]
+        self.order = np.argsort(xs, kind="stable")
+        self.S = xs[self.order]
+        if pair.theta_degree == pair.position_degree:
+            xt = self.V_t.tabulate_dof_coordinates()[:, 0]
+            self.order_t = np.argsort(xt, kind="stable")
+        else:
+            self.order_t = None
+        xr = self.V_r.tabulate_dof_coordinates()[:, 0]
+        self.order_r = np.argsort(xr, kind="stable")
+
+        self.bcs, self.bcs_zero = self._boundary_conditions()
+        self._nodal_expr = None
+
+    # -- boundary conditions --
+    def _boundary_conditions(self):
+        from dolfinx import mesh as dmesh
+
+        msh, W = self.mesh, self.W
+        tdim = msh.topology.dim
+        clamp = dmesh.locate_entities_boundary(msh, tdim - 1, lambda x: np.isclose(x[0], 1.0))
+        inner = dmesh.locate_entities_boundary(msh, tdim - 1, lambda x: np.isclose(x[0], 0.0))
+        subs = [W.sub(0).sub(0), W.sub(0).sub(1), W.sub(1)]
+        values = [1.0, 0.0, 0.0]
+        sets = [(clamp, values)]
+        if self.problem.support == "arch":
+            sets.append((inner, [self.problem.end_shortening, 0.0, 0.0]))
+        bcs, zero = [], []
+        for facets, vals in sets:
+            for sub, v in zip(subs, vals):
+                dofs = fem.locate_dofs_topological(sub, tdim - 1, facets)
+                bcs.append(fem.dirichletbc(PETSc.ScalarType(v), dofs, sub))
+                zero.append(fem.dirichletbc(PETSc.ScalarType(0.0), dofs, sub))
+        return bcs, zero
+
+    def set_loads(self, T: float):
+        C, E, w = self.problem.loads(T)
+        self.coeffs.C.value = C
+        self.coeffs.E.value = E
+        self.coeffs.w.value = w
+
+    def forms(self, physics: Physics, n_scale=None, r_t=None, r_tt=None, w=None):
+        """The rod forms with unknown ``w`` (default self.w); N = N~ / n_scale if given."""
+        w = self.w if w is None else w
+        r, th, Nt = ufl.split(w)
+        N = Nt if n_scale is None else Nt / n_scale
+        tests = ufl.TestFunctions(self.W)
+        return rod_residual((r, th, N), tests, self.coeffs, physics, r_t=r_t, r_tt=r_tt,
+                            dx=self.dx)
+
+    def nonlinear_problem(self, F, w=None, bcs=None, petsc_options=None):
+        w = self.w if w is None else w
+        J = ufl.derivative(F, w, ufl.TrialFunction(self.W))
+        prob = NonlinearProblem(F, w, bcs=self.bcs if bcs is None else bcs, J=J,
+                                petsc_options_prefix=OPTIONS_PREFIX)
+        configure_snes(prob.solver, petsc_options)
+        return prob
+
+    # -- nodal sampling --
+    def nodal_fields(self, w=None):
+        """(N_X, N_Y, theta') averaged at the sorted position nodes, from the raw unknown w."""
+        w = self.w if w is None else w
+        if self._nodal_expr is None or self._nodal_w is not w:
+            _, th, Nt = ufl.split(w)
+            expr = ufl.as_vector([Nt[0], Nt[1], th.dx(0)])
+            pts = self.V_X.element.interpolation_points
+            self._nodal_expr = fem.Expression(expr, pts)
+            self._nodal_w = w
+            ncells = self.mesh.topology.index_map(self.mesh.topology.dim).size_local
+            self._cells = np.arange(ncells, dtype=np.int32)
+            self._cell_dofs = self.V_X.dofmap.list
+            counts = np.zeros(self.V_X.dofmap.index_map.size_local)
+            np.add.at(counts, self._cell_dofs.ravel(), 1.0)
+            self._counts = counts
+        vals = self._nodal_expr.eval(self.mesh, self._cells)  # (ncells, npts, 3)
+        out = np.zeros((self._counts.size, 3))
+        np.add.at(out, self._cell_dofs.ravel(), vals.reshape(-1, 3))
+        out /= self._counts[:, None]
+        out = out[self.order]
+        return out[:, 0], out[:, 1], out[:, 2]
+
+    def state(self, T: float, n_scale: float = 1.0, extra: dict | None = None) -> RodState:
+        a = self.w.x.array
+        X = a[self.idx_X][self.order]
+        Y = a[self.idx_Y][self.order]
+        if self.order_t is not None:
+            theta = a[self.idx_t][self.order_t]
+        else:
+            theta = self._theta_at_nodes()
+        NX, NY, kappa = self.nodal_fields()
+        return RodState(T=float(T), S=self.S.copy(), X=X.copy(), Y=Y.copy(),
+                        theta=theta.copy(), NX=NX / n_scale, NY=NY / n_scale, kappa=kappa,
+                        extra=extra or {})
+
+    def _theta_at_nodes(self):
+        th = fem.Function(self.V_X)
+        th.interpolate(self.w.sub(1))
+        return th.x.array[self.order]
+
+
+class FESolver:
+    """Mixed finite-element solver of a :class:`fem.problem.RodProblem`.
+
+    Args:
+        problem: the dimensionless problem.
+        elements: number of uniform cells on S in [0, 1].
+        time_step: maximal dimensionless step (units of t*); steps are shortened to land on the
+            output times and on ``problem.breakpoints``.
+        rho_inf: generalized-alpha spectral radius at infinity, in [0, 1].
+        petsc_options: PETSc options without the ``rod_`` prefix (the scene's [solver.petsc]).
+        degree: k of the P_k - P_k - DG_{k-1} pair.
+        pair: another :class:`fem.spaces.ElementPair` (for studies; overrides ``degree``).
+        consistent_start: compute consistent initial accelerations and N when the loads at
+            T = 0 do not vanish (default); False starts from rest with zero acceleration (an
+            inconsistent start, kept for studies of the multiplier's transient).
+        max_step_halvings: a dynamic step whose SNES solve fails is retried as two half steps,
+            recursively up to this depth (0: raise at the first failure). A snap-through can
+            need it at steps that resolve the rest of the motion well.
+
+    Attributes:
+        stats (of the latest ``solve`` run): steps (accepted), newton_iterations (total),
+            newton_max (per solve),
+            snes_failures (failed solves, including those retried), step_halvings, wall_time,
+            setup_time, assembly_time (residual and Jacobian callbacks), solve_time (SNES
+            minus assembly: LU, line search, ...), other_time (predictor, history, output).
+    """
+
+    def __init__(self, problem: RodProblem, elements: int = 64, time_step: float = 0.01,
+                 rho_inf: float = 0.8, petsc_options: dict | None = None, degree: int = 2,
+                 *, pair: ElementPair | None = None, consistent_start: bool = True,
+                 max_step_halvings: int = 4, comm=None):
+        if not (isinstance(elements, (int, np.integer)) and elements >= 1):
+            raise ValueError(f"elements: {elements!r} must be a positive integer")
+        if not (time_step > 0 and math.isfinite(time_step)):
+            raise ValueError(f"time_step: {time_step!r} must be positive")
+        t0 = time.perf_counter()
+        self.problem = problem
+        self.elements = int(elements)
+        self.time_step = float(time_step)
+        self.scheme = Scheme(rho_inf)
+        self.petsc_options = dict(petsc_options or {})
+        self.consistent_start = bool(consistent_start)
+        self.max_bisections = 8  # quasi-static: load bisections before giving up
+        self.max_step_halvings = max_step_halvings
+        self.pair = pair or recommended_pair(degree)
+        self.disc = d = RodDiscretization(problem, elements, self.pair, comm)
+        self.physics = Physics.of(problem)
+        self.stats = dict(steps=0, newton_iterations=0, newton_max=0, snes_failures=0,
+                          step_halvings=0,
+                          wall_time=0.0, setup_time=0.0, assembly_time=0.0, solve_time=0.0,
+                          other_time=0.0)
+        self._static = None
+        self._dynamic = None
+        self._n_scale = 1.0
+        self._rest: RodState | None = None
+        if problem.inertia:
+            self.history = FEHistory(self.scheme, d.V_r)
+            self._s = fem.Constant(d.mesh, 1.0)  # row scale 1 / c_a
+            r = ufl.split(d.w)[0]
+            forms = d.forms(self.physics, n_scale=self._s, r_t=self.history.velocity(r),
+                            r_tt=self.history.acceleration(r))
+            self.dynamic_forms = forms
+            self._dynamic = d.nonlinear_problem(forms.residual(self._s),
+                                                petsc_options=self.petsc_options)
+            self._dyn_timer = _Timed(self._dynamic.solver)
+        self._build_static()  # rest state (and quasi-static solves)
+        self.stats["setup_time"] = time.perf_counter() - t0
+
+    # -- pieces --
+    def _build_static(self):
+        if self._static is None:
+            phys = Physics(centrifugal=self.physics.centrifugal, euler=self.physics.euler,
+                           coriolis=False, damping=False, inertia=False)
+            self.static_forms = self.disc.forms(phys)
+            self._static = self.disc.nonlinear_problem(self.static_forms.residual(),
+                                                       petsc_options=self.petsc_options)
+            self._static_timer = _Timed(self._static.solver)
+        return self._static
+
+    def _set_n_scale(self, scale: float):
+        if scale != self._n_scale:
+            self.disc.w.x.array[self.disc.idx_N] *= scale / self._n_scale
+            self._n_scale = scale
+
+    def _solve(self, prob, timer, step, T):
+        t = time.perf_counter()
+        a0 = timer.time
+        snes = prob.solver
+        try:
+            prob.solve()
+        except PETSc.Error as exc:  # e.g. a factorization failing on a singular matrix
+            self.stats["snes_failures"] += 1
+            raise SolverError("PETSc error in the SNES solve", step=step, T=T,
+                              reason=f"PETSC_ERROR_{exc.args[0] if exc.args else '?'}") from exc
+        reason = snes.getConvergedReason()
+        its = snes.getIterationNumber()
+        el = time.perf_counter() - t
+        self.stats["assembly_time"] += timer.time - a0
+        self.stats["solve_time"] += el - (timer.time - a0)
+        self.stats["newton_iterations"] += its
+        self.stats["newton_max"] = max(self.stats["newton_max"], its)
+        if reason <= 0:
+            self.stats["snes_failures"] += 1
+            raise SolverError("SNES did not converge", step=step, T=T,
+                              residual=float(snes.getFunctionNorm()),
+                              reason=reason_name(reason))
+        self.disc.w.x.scatter_forward()
+        return its
+
+    def _initial_guess_rest(self):
+        """The rest state's initial condition / initial guess, written into w (N unscaled)."""
+        d, p = self.disc, self.problem
+        w = d.w
+        w.x.array[:] = 0.0
+        if p.support == "cantilever":
+            Vr, Vt = d.V_r, d.V_t
+            fr = fem.Function(Vr)
+            fr.interpolate(lambda x: np.vstack(natural_shape(p.kappa0, x[0])[:2]))
+            ft = fem.Function(Vt)
+            ft.interpolate(lambda x: natural_shape(p.kappa0, x[0])[2])
+            w.x.array[d.idx_r] = fr.x.array
+            w.x.array[d.idx_t] = ft.x.array
+        else:
+            chi = p.end_shortening
+            sq = math.sqrt(chi)
+            fr = fem.Function(d.V_r)
+            fr.interpolate(lambda x: np.vstack([x[0], sq * (1 - np.cos(2 * np.pi * x[0])) / np.pi]))
+            ft = fem.Function(d.V_t)
+            ft.interpolate(lambda x: 2 * sq * np.sin(2 * np.pi * x[0]))
+            fN = fem.Function(d.V_N)
+            fN.interpolate(lambda x: np.vstack([-4 * np.pi**2 + 0 * x[0], 0 * x[0]]))
+            w.x.array[d.idx_r] = fr.x.array
+            w.x.array[d.idx_t] = ft.x.array
+            w.x.array[d.idx_N] = fN.x.array
+        self._n_scale = 1.0
+
+    def rest_state(self) -> RodState:
+        """The unloaded equilibrium: the natural shape (cantilever) or the pre-buckled arch.
+
+        Both are the *discrete* equilibrium at C = E = 0, a static SNES solve started from the
+        interpolated natural shape (cantilever; it converges in one or two iterations and moves
+        the nodes by O(h^4), e.g. 1e-6 at 8 elements for kappa0 = 2: the interpolant of the exact
+        shape does not satisfy X' = cos(theta) against DG1 exactly) or from the S.M.'s mode-1
+        guess (arch). A dynamic run without loads therefore stays at rest to round-off.
+        Leaves the solver's unknown at the rest state.
+        """
+        d = self.disc
+        self._initial_guess_rest()
+        prob = self._build_static()
+        for c in (d.coeffs.C, d.coeffs.E, d.coeffs.w):
+            c.value = 0.0
+        self._solve(prob, self._static_timer, 0, 0.0)
+        self._rest = d.state(0.0, 1.0)
+        return self._rest
+
+    def _consistent_start(self):
+        """Initial accelerations and N at T = 0 from the rest state (only if loads act at 0)."""
+        d, p = self.disc, self.problem
+        C, E, w0 = p.loads(0.0)
+        r0 = d.w.x.array[d.idx_r].copy()
+        if (C == 0.0 and E == 0.0) or not self.consistent_start:
+            return r0, np.zeros_like(r0)
+        z = fem.Function(d.W, name="accelerations")
+        q0 = ufl.split(d.w)
+        unknowns = ufl.split(z)
+        zero2 = ufl.as_vector([0.0, 0.0])
+        F = initial_acceleration_residual(q0, zero2, 0.0, unknowns, ufl.TestFunctions(d.W),
+                                          d.coeffs, self.physics, dx=d.dx)
+        d.set_loads(0.0)
+        J = ufl.derivative(F, z, ufl.TrialFunction(d.W))
+        # Linear in z: one linear solve (ksponly) under its own prefix rod_init_, with the
+        # user's linear-solver options.
+        prob = NonlinearProblem(F, z, bcs=d.bcs_zero, J=J,
+                                petsc_options_prefix=OPTIONS_PREFIX + "init_")
+        configure_snes(prob.solver, {**self.petsc_options, "snes_type": "ksponly"})
+        prob.solve()
+        reason = prob.solver.getConvergedReason()
+        if reason <= 0:
+            raise SolverError("consistent initial acceleration: SNES did not converge", step=0,
+                              T=0.0, reason=reason_name(reason))
+        rdd0 = z.x.array[d.idx_r].copy()
+        d.w.x.array[d.idx_N] = z.x.array[d.idx_N]  # N at T = 0 (unscaled)
+        return r0, rdd0
+
+    # -- the generator --
+    def solve(self, output_times: Iterable[float]) -> Iterator[tuple[int, float, RodState]]:
+        """Yield (k, T, RodState) for the k-th requested time T (ascending; T = 0: rest state)."""
+        outs = [float(t) for t in output_times]
+        if any(t < 0 for t in outs) or any(b < a for a, b in zip(outs, outs[1:])):
+            raise ValueError("output_times must be non-negative and ascending")
+        # stats describe the latest run (as the MoL's); setup_time stays
+        self.stats.update(steps=0, newton_iterations=0, newton_max=0, snes_failures=0,
+                          step_halvings=0, wall_time=0.0, assembly_time=0.0, solve_time=0.0,
+                          other_time=0.0)
+        wall0 = time.perf_counter()
+        base = self.stats["assembly_time"] + self.stats["solve_time"]
+        try:
+            if self.problem.inertia:
+                yield from self._solve_dynamic(outs)
+            else:
+                yield from self._solve_quasistatic(outs)
+        finally:
+            wall = time.perf_counter() - wall0
+            self.stats["wall_time"] += wall
+            used = self.stats["assembly_time"] + self.stats["solve_time"] - base
+            self.stats["other_time"] += wall - used
+
+    def _solve_quasistatic(self, outs):
+        d = self.disc
+        prob = self._build_static()
+        self.rest_state()
+        T_prev = 0.0
+        for k, T in enumerate(outs):
+            self._continue_static(prob, T_prev, T, k)
+            T_prev = T
+            yield k, T, d.state(T, 1.0)
+
+    def _continue_static(self, prob, Ta, Tb, k, depth=0):
+        """Static solve at loads(Tb) from the solution at Ta; on failure bisect [Ta, Tb]."""
+        d = self.disc
+        backup = d.w.x.array.copy()
+        d.set_loads(Tb)
+        try:
+            self._solve(prob, self._static_timer, k, Tb)
+            self.stats["steps"] += 1
+        except SolverError:
+            if depth >= self.max_bisections or Tb == Ta:
+                raise
+            d.w.x.array[:] = backup
+            Tm = 0.5 * (Ta + Tb)
+            self._continue_static(prob, Ta, Tm, k, depth + 1)
+            self._continue_static(prob, Tm, Tb, k, depth + 1)
+
+    def _stops(self, outs):
+        if not outs:
+            return []
+        end = outs[-1]
+        tol = 1e-12 * max(1.0, end)
+        pts = sorted(set(outs) | {b for b in self.problem.breakpoints if 0.0 < b < end})
+        merged = []
+        for p in pts:
+            if p <= tol:
+                continue
+            if merged and p - merged[-1] <= tol:
+                continue
+            merged.append(p)
+        return merged
+
+    def _solve_dynamic(self, outs):
+        d, hist = self.disc, self.history
+        rest = self.rest_state()
+        r0, rdd0 = self._consistent_start()
+        hist.initialize(r0, None, rdd0)
+        # N in w is unscaled here; the dynamic unknown is N~ = N s.
+        self._n_scale = 1.0
+        self._alg_hist = None
+        self._alg_last = self._algebraic()
+        k_out = 0
+        T = 0.0
+        while k_out < len(outs) and outs[k_out] <= 1e-12 * max(1.0, outs[-1]):
+            yield k_out, outs[k_out], self._dyn_state(0.0) if (rdd0 != 0).any() else rest
+            k_out += 1
+        step = 0
+        for stop in self._stops(outs):
+            n = max(1, math.ceil((stop - T) / self.time_step - 1e-9))
+            h = (stop - T) / n
+            T_start = T
+            for i in range(1, n + 1):
+                T_new = stop if i == n else T_start + i * h
+                step += 1
+                self._step(h, T_new, step)
+            T = stop
+            while k_out < len(outs) and abs(outs[k_out] - stop) <= 1e-12 * max(1.0, stop):
+                yield k_out, outs[k_out], self._dyn_state(stop)
+                k_out += 1
+
+    def _algebraic(self):
+        """(theta, physical N) of the current unknown, for the extrapolating predictor."""
+        d = self.disc
+        a = d.w.x.array
+        return a[d.idx_t].copy(), a[d.idx_N] / self._n_scale
+
+    def _step(self, h, T_new, step, depth=0):
+        """One generalized-alpha step to T_new; on SNES failure retry as two half steps."""
+        d, hist = self.disc, self.history
+        saved = (d.w.x.array.copy(), self._n_scale, hist.r.copy(), hist.v.copy(),
+                 hist.a.copy(), hist.rdd.copy(), self._alg_hist)
+        s = self.scheme.row_scale(h)
+        if s != self._s.value:
+            self._s.value = s
+        self._set_n_scale(s)
+        d.set_loads(T_new)
+        hist.prepare(h)
+        a = d.w.x.array
+        a[d.idx_r] = hist.predictor()
+        if self._alg_hist is not None:  # linear extrapolation of theta and N
+            (th1, n1), (th0, n0), h_prev = self._alg_hist
+            f = h / h_prev
+            a[d.idx_t] = th1 + f * (th1 - th0)
+            a[d.idx_N] = (n1 + f * (n1 - n0)) * s
+        try:
+            self._solve(self._dynamic, self._dyn_timer, step, T_new)
+        except SolverError:
+            if depth >= self.max_step_halvings:
+                raise
+            d.w.x.array[:] = saved[0]
+            self._n_scale = saved[1]
+            hist.r, hist.v, hist.a, hist.rdd = saved[2:6]
+            self._alg_hist = saved[6]
+            self.stats["step_halvings"] += 1
+            self._step(0.5 * h, T_new - 0.5 * h, step, depth + 1)
+            self._step(0.5 * h, T_new, step, depth + 1)
+            return
+        hist.commit(d.w.x.array[d.idx_r])
+        cur = self._algebraic()
+        prev = self._alg_hist[0] if self._alg_hist is not None else self._alg_last
+        self._alg_hist = (cur, prev, h) if prev is not None else None
+        self._alg_last = cur
+        self.stats["steps"] += 1
+
+    def static_jacobian(self):
+        """The static Jacobian at the current unknown as a scipy CSR matrix (rows of Dirichlet
+        dofs are identity rows), for stability studies; needs the static problem."""
+        import scipy.sparse as sp
+        from dolfinx.fem.petsc import assemble_matrix
+
+        prob = self._build_static()
+        A = assemble_matrix(prob.J, bcs=self.disc.bcs)
+        A.assemble()
+        ai, aj, av = A.getValuesCSR()
+        n = A.getSize()[0]
+        A.destroy()
+        return sp.csr_matrix((av, aj, ai), shape=(n, n))
+
+    def multiplier_dofs(self):
+        """(S, N_X, N_Y) at the dofs of the multiplier space, unaveraged, in physical units."""
+        d = self.disc
+        VN = d.V_N
+        xs = VN.tabulate_dof_coordinates()[:, 0]
+        vals = d.w.x.array[d.idx_N].reshape(-1, 2) / self._n_scale
+        o = np.argsort(xs, kind="stable")
+        return xs[o], vals[o, 0], vals[o, 1]
+
+    def _dyn_state(self, T):
+        d, hist = self.disc, self.history
+        v = hist.v.reshape(-1, 2)[d.order_r]
+        return d.state(T, self._n_scale, extra={"velocity_X": v[:, 0].copy(),
+                                                 "velocity_Y": v[:, 1].copy()})

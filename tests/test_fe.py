@@ -1,0 +1,376 @@
+"""FESolver: rest states, static equilibria against independent references, the time loop's
+bookkeeping, PETSc options, conservation laws, and agreement with the MoL reference.
+
+References are independent of the FE code: scipy ``solve_bvp`` of the static elastica
+(``runs.element_pairs.static_reference``) and the MoL solver (``fem.mol``), which solves the
+paper's theta-only integro-differential equation by finite differences and Radau.
+"""
+
+import math
+
+import dolfinx_solver  # noqa: F401
+import numpy as np
+import pytest
+import ufl
+from dolfinx import fem
+from petsc4py import PETSc
+
+from fem.fe import DEFAULT_PETSC_OPTIONS, FESolver
+from fem.problem import RodProblem, SolverError, natural_shape
+from fem.profile import Profile
+from fem.spaces import ElementPair
+from runs.element_pairs import static_reference, static_reference_path
+
+
+def smooth(u):
+    u = np.clip(u, 0.0, 1.0)
+    return u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+
+
+def dsmooth(u):
+    u = np.asarray(u, dtype=float)
+    return np.where((u > 0) & (u < 1), 30.0 * u**2 * (1.0 - u) ** 2, 0.0)
+
+
+def problem(support="cantilever", C=0.0, E=0.0, delta=0.1, ups=0.5, w=None, duration=2.0,
+            **kw):
+    """Constant loads (as callables); w defaults to the consistent sqrt(delta C)."""
+    wv = math.sqrt(delta * C) if w is None else w
+    return RodProblem(support=support, delta=delta, damping_number=ups,
+                      centrifugal_number=lambda T: C, euler_number=lambda T: E,
+                      omega_tstar=lambda T: wv, duration=duration, **kw)
+
+
+def ramp_problem(Cmax=12.0, Tr=1.0, delta=0.1, ups=0.5, Ek=0.3, duration=2.0, support="cantilever",
+                 **kw):
+    """C ramps smoothly (smootherstep) from 0 to Cmax over [0, Tr], E = Ek Cmax S2'(T/Tr)."""
+    return RodProblem(
+        support=support, delta=delta, damping_number=ups,
+        centrifugal_number=lambda T: Cmax * float(smooth(T / Tr)),
+        euler_number=lambda T: Ek * Cmax * float(dsmooth(T / Tr)),
+        omega_tstar=lambda T: math.sqrt(delta * Cmax * float(smooth(T / Tr))),
+        duration=duration, breakpoints=(Tr,), **kw)
+
+
+# --- rest states -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kappa0", [Profile.constant(2.0), Profile.linear(-1.0, 3.0)])
+def test_cantilever_rest_state_is_the_natural_shape_and_stays_at_rest(kappa0):
+    p = problem(kappa0=kappa0)
+    s = FESolver(p, elements=8, time_step=0.05)
+    st = s.rest_state()
+    X, Y, th = natural_shape(kappa0, st.S)
+    # theta is linear or quadratic here, so P2 holds it exactly; X, Y are the discrete
+    # equilibrium, within O(h^4) of the exact shape at the nodes
+    np.testing.assert_allclose(st.theta, th, atol=1e-12)
+    np.testing.assert_allclose(st.X, X, atol=2e-5)
+    np.testing.assert_allclose(st.Y, Y, atol=2e-5)
+    np.testing.assert_allclose(st.kappa, kappa0(st.S), atol=1e-10)
+    assert np.max(np.abs(st.NX)) < 1e-10 and np.max(np.abs(st.NY)) < 1e-10
+    # with no loads the rest state is a discrete equilibrium: nothing moves
+    last = list(s.solve([0.0, 0.5]))[-1][2]
+    np.testing.assert_allclose(last.X, st.X, atol=1e-11)
+    np.testing.assert_allclose(last.Y, st.Y, atol=1e-11)
+
+
+def test_arch_rest_state_against_bvp_and_exact_thrust():
+    from fem.mol import arch_thrust_exact
+
+    chi = 0.05
+    s = FESolver(problem("arch", end_shortening=chi), elements=16)
+    st = s.rest_state()
+    ref = static_reference("arch", 0.0, 0.0, 0.1, chi=chi)(st.S)
+    assert st.X[0] == pytest.approx(chi, abs=1e-14) and st.X[-1] == pytest.approx(1.0, abs=1e-14)
+    assert np.max(np.abs(st.Y - ref[1])) < 1e-5  # measured 1e-6 at 16 elements
+    assert st.midpoint_deflection() > 0.1  # buckled upwards, as the S.M.'s mode-1 guess
+    # N is constant for the exact solution; the DG multiplier reproduces that to round-off
+    _, NX, NY = s.multiplier_dofs()
+    assert np.ptp(NX) < 1e-9 and np.max(np.abs(NY)) < 1e-9
+    assert NX[0] == pytest.approx(ref[4, 0], rel=1e-4)
+    assert NX[0] == pytest.approx(arch_thrust_exact(chi), rel=1e-4)  # N_X, i.e. compressive
+
+
+# --- static equilibria and the failure mode of unstable pairs
+
+@pytest.fixture(scope="module")
+def postbuckled_reference():
+    return static_reference_path("cantilever", 12.0, 0.5, 0.1)
+
+
+def _quasistatic(pair=None, elements=16):
+    p = RodProblem(support="cantilever", delta=0.1, damping_number=0.0,
+                   centrifugal_number=lambda T: 12.0 * T, euler_number=lambda T: 0.5,
+                   omega_tstar=lambda T: 0.0, duration=1.0, inertia=False)
+    s = FESolver(p, elements=elements, pair=pair,
+                 petsc_options={"snes_rtol": 1e-12, "snes_atol": 1e-13})
+    return s, list(s.solve(np.linspace(0.0, 1.0, 13)))[-1][2]
+
+
+def test_static_postbuckled_cantilever_against_bvp(postbuckled_reference):
+    s, st = _quasistatic()
+    y = postbuckled_reference(st.S)
+    # tolerances from the measured errors (1.8e-6, 2.2e-6, 3.3e-5 rel.) with margin
+    assert math.hypot(st.X[0] - y[0, 0], st.Y[0] - y[1, 0]) < 1e-5
+    assert np.max(np.abs(st.theta - y[2])) < 2e-5
+    Sn, NX, NY = s.multiplier_dofs()
+    yn = postbuckled_reference(Sn)
+    assert max(np.max(np.abs(NX - yn[4])), np.max(np.abs(NY - yn[5]))) < 1e-3
+    assert st.tip()[1] < -0.5  # buckled in the direction of the Euler force (-y for E > 0)
+    assert s.stats["snes_failures"] == 0
+
+
+def test_unstable_pair_converges_to_a_wrong_answer_and_the_reference_check_catches_it(
+        postbuckled_reference):
+    """P2-P2-DG0: SNES reports convergence, the answer is wrong. Only the comparison with an
+    independent solution sees it, so that comparison is what the tests above rely on."""
+    s, st = _quasistatic(pair=ElementPair.parse("P2-P2-DG0"))
+    assert s.stats["snes_failures"] == 0  # SNES was happy...
+    y = postbuckled_reference(st.S)
+    assert np.max(np.abs(st.X - y[0])) > 0.1  # ...and the answer is wrong
+
+
+def test_quasistatic_has_no_dynamic_terms():
+    p = problem(C=3.0, E=0.5, inertia=False, coriolis=False, damping=False)
+    s = FESolver(p, elements=4)
+    assert s._dynamic is None
+    assert {"inertia", "damping", "coriolis"}.isdisjoint(s.static_forms.terms)
+    states = [st for _, _, st in s.solve([0.0, 1.0])]
+    assert states[1].tip()[1] < 0.0 and "velocity_X" not in states[1].extra
+
+
+# --- time loop bookkeeping ---------------------------------------------------------------------
+
+def test_steps_land_on_outputs_and_breakpoints():
+    p = problem(C=2.0, E=0.5, breakpoints=(0.6,))
+    s = FESolver(p, elements=4, time_step=0.1)
+    out = list(s.solve([0.0, 0.25, 1.0]))
+    assert [k for k, _, _ in out] == [0, 1, 2]
+    assert [T for _, T, _ in out] == [0.0, 0.25, 1.0]
+    assert [st.T for _, _, st in out] == [0.0, 0.25, 1.0]
+    # [0, 0.25]: 3 steps, [0.25, 0.6]: 4 steps, [0.6, 1]: 4 steps
+    assert s.stats["steps"] == 11
+    assert s.stats["newton_iterations"] >= s.stats["steps"]
+    for key in ("wall_time", "assembly_time", "solve_time", "other_time"):
+        assert s.stats[key] >= 0.0
+    with pytest.raises(ValueError):
+        list(s.solve([0.5, 0.25]))
+
+
+def test_solver_error_carries_step_time_reason_and_earlier_states_stay_valid():
+    p = problem(C=2.0, E=1.0)
+    s = FESolver(p, elements=4, time_step=0.1, max_step_halvings=0,
+                 petsc_options={"snes_max_it": 1, "snes_rtol": 1e-14, "snes_atol": 1e-12,
+                                "snes_stol": 1e-30})
+    got = []
+    with pytest.raises(SolverError) as err:
+        for k, T, st in s.solve([0.0, 0.3]):
+            got.append((k, T, st))
+    assert [T for _, T, _ in got] == [0.0]
+    e = err.value
+    assert e.step == 1 and e.T == pytest.approx(0.1) and e.reason == "DIVERGED_MAX_IT"
+    assert e.residual is not None and e.residual > 0
+    assert s.stats["snes_failures"] == 1
+    assert np.all(np.isfinite(got[0][2].X))
+
+
+def test_petsc_options_precedence():
+    opts = PETSc.Options()
+    opts["rod_snes_max_it"] = 7  # as if given on the command line: wins
+    try:
+        s = FESolver(problem(C=1.0), elements=4,
+                     petsc_options={"snes_max_it": 3, "snes_rtol": 1e-9})
+        rtol, atol, stol, max_it = s._dynamic.solver.getTolerances()[:4]
+        assert max_it == 7
+        assert rtol == pytest.approx(1e-9)  # the dict beats the default
+        assert stol == pytest.approx(DEFAULT_PETSC_OPTIONS["snes_stol"])  # default
+        assert s._dynamic.solver.getKSP().getPC().getType() == "lu"
+        # our entries are removed again, the command-line one is left alone
+        assert not opts.hasName("rod_snes_rtol")
+        assert opts.getInt("rod_snes_max_it") == 7
+    finally:
+        opts.delValue("rod_snes_max_it")
+
+
+# --- conservation: the Jacobi integral of the rotating frame --------------------------------------
+
+def _jacobi_integral(s, delta, C):
+    """H = int m|v|^2/2 + b (theta' - kappa0)^2 / 2 - m C [(1 - delta + delta X)^2 + (delta Y)^2]
+    / (2 delta): conserved without damping and Euler force (Coriolis does no work)."""
+    d = s.disc
+    v = fem.Function(d.V_r)
+    r, th, _ = ufl.split(d.w)
+    co = d.coeffs
+    dx = d.dx
+    H = (0.5 * co.m * ufl.inner(v, v) + 0.5 * co.b * (th.dx(0) - co.kappa0) ** 2
+         - co.m * C / (2 * delta) * ((1 - delta + delta * r[0]) ** 2 + (delta * r[1]) ** 2)) * dx
+    Hf = fem.form(H)
+    D = fem.form(ufl.inner(v, v) * dx)
+
+    def value():
+        v.x.array[:] = s.history.v
+        return fem.assemble_scalar(Hf), fem.assemble_scalar(D)
+
+    return value
+
+
+@pytest.mark.parametrize("ups", [0.0, 0.8])
+def test_energy_balance_rho_one(ups):
+    """Sudden start at constant C (consistent initial acceleration), natural curvature 1.5: the
+    Jacobi integral is conserved for Upsilon = 0 and decreases by Upsilon int int |v|^2 otherwise;
+    the discrepancy is second order in the step. A wrong sign of the centrifugal (potential) or
+    damping term, or a wrong initial acceleration, breaks it."""
+    delta, C = 0.2, 4.0
+    T_end = 1.0
+    errs = []
+    dts = (0.04, 0.02, 0.01, 0.005)
+    for dt in dts:
+        p = problem(C=C, E=0.0, delta=delta, ups=ups, kappa0=Profile.constant(1.5),
+                    euler=False)
+        s = FESolver(p, elements=8, time_step=dt, rho_inf=1.0)
+        val = None
+        Hs, Ds = [], []
+        for _, _, _ in s.solve(np.arange(0.0, T_end + 1e-12, dt)):
+            if val is None:
+                val = _jacobi_integral(s, delta, C)
+            H, Dv = val()
+            Hs.append(H)
+            Ds.append(Dv)
+        Hs, Ds = np.array(Hs), np.array(Ds)
+        diss = np.concatenate([[0.0], np.cumsum(0.5 * (Ds[1:] + Ds[:-1]) * dt)]) * ups
+        balance = Hs - Hs[0] + diss
+        kinetic = 0.5 * Ds.max()
+        assert kinetic > 0.05  # it does move
+        errs.append(np.max(np.abs(balance)) / kinetic)
+    assert errs[-1] < 1e-4
+    # the max over time of an oscillating error: local ratios scatter (2.2, 1.7, 2.0 measured)
+    assert np.polyfit(np.log(dts), np.log(errs), 1)[0] > 1.8, errs
+
+
+# --- against the MoL reference -----------------------------------------------------------------
+
+def _ym(solver, times):
+    return np.array([st.midpoint_deflection() for _, _, st in solver.solve(times)])
+
+
+def test_cantilever_ramp_matches_mol():
+    """Short smooth ramp through the buckling threshold: Ym(t) within 1e-3 of the MoL, same
+    direction and onset. MoL at 80 intervals is within ~1e-4 of its own limit here."""
+    from fem.mol import MoLSolver
+
+    p = ramp_problem(Cmax=12.0, Tr=1.0, duration=1.0)
+    ts = np.linspace(0.0, 1.0, 41)
+    fe = _ym(FESolver(p, elements=24, time_step=0.005), ts)
+    mol = _ym(MoLSolver(p, elements=80, rtol=1e-8, atol=1e-10), ts)
+    assert np.max(np.abs(fe - mol)) < 1e-3
+    assert np.sign(fe[-1]) == np.sign(mol[-1]) == -1.0
+    onset = lambda y: ts[np.argmax(np.abs(y) > 0.05)]  # noqa: E731
+    assert onset(fe) == onset(mol)
+
+
+def test_coriolis_matters_and_matches_mol():
+    """Large delta so that Coriolis is not negligible: the FE with and without Coriolis differ
+    by much more than the FE-MoL difference (a sign error in the Coriolis term would show)."""
+    from fem.mol import MoLSolver
+
+    p = ramp_problem(Cmax=10.0, Tr=0.6, delta=0.8, ups=0.2, Ek=1.0, duration=1.0,
+                     kappa0=Profile.constant(1.0))
+    q = ramp_problem(Cmax=10.0, Tr=0.6, delta=0.8, ups=0.2, Ek=1.0, duration=1.0,
+                     kappa0=Profile.constant(1.0), coriolis=False)
+    ts = np.linspace(0.0, 1.0, 21)
+    fe = _ym(FESolver(p, elements=16, time_step=0.005), ts)
+    fe_nc = _ym(FESolver(q, elements=16, time_step=0.005), ts)
+    mol = _ym(MoLSolver(p, elements=60, rtol=1e-8, atol=1e-10), ts)
+    diff = np.max(np.abs(fe - mol))
+    assert diff < 1e-3
+    assert np.max(np.abs(fe - fe_nc)) > 20 * diff
+
+
+def _arch_problem(duration=None):
+    """The arch scene (chi = 0.05, delta = 0.138, Upsilon = 1.07) with 0.3 s holds; it snaps
+    under the Euler force at T = 2.62 (both solvers)."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from runs.scene import load_scene
+
+    sc = load_scene(Path(__file__).parent.parent / "runs" / "scenes" / "arch.toml",
+                    ["loading.hold_time=0.3", "loading.final_hold=0.3"])
+    p = sc.rod_problem()
+    return p if duration is None else replace(p, duration=duration)
+
+
+def test_arch_preload_matches_mol():
+    """Arch during the pre-load ramp (C to 60, E = 13): Ym within 1e-3 of the MoL (whose own
+    error at 40 intervals is about 3e-4 here)."""
+    from fem.mol import MoLSolver
+
+    p = _arch_problem(duration=1.2)
+    ts = np.linspace(0.0, 1.2, 25)
+    fe = _ym(FESolver(p, elements=16, time_step=0.005, rho_inf=0.5), ts)
+    mol = _ym(MoLSolver(p, elements=40, rtol=1e-8, atol=1e-10), ts)
+    assert np.max(np.abs(fe - mol)) < 1e-3
+    assert fe[-1] < fe[0]  # the loads flatten it
+
+
+def test_arch_snaps_through_with_rho_half():
+    """The whole shortened arch protocol at the scene's step (2 ms = 3.35e-3 t*): with
+    rho_inf = 0.5 the FE passes the snap (at T = 2.62, as the MoL) without a failed solve.
+    (rho_inf >= 0.6 fails shortly after the snap, see fem.fe.)"""
+    p = _arch_problem()
+    ts = np.linspace(0.0, p.duration, 200)
+    s = FESolver(p, elements=32, time_step=3.35e-3, rho_inf=0.5)
+    ym = _ym(s, ts)
+    assert s.stats["snes_failures"] == 0
+    assert ym[0] > 0.13 and ym[-1] < -0.05
+    assert ts[np.argmax(ym < 0.0)] == pytest.approx(2.62, abs=0.02)
+
+
+# --- full protocols (slow): the scenes of runs/scenes against the MoL ---------------------------
+
+CANTILEVER_SCENES = ("cantilever_straight", "cantilever_curved_plus", "cantilever_curved_minus",
+                     "cantilever_tapered")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", CANTILEVER_SCENES)
+def test_protocol_scene_matches_mol(name):
+    """The shipped cantilever scenes, whole protocol, both solvers at the scene resolution
+    (100 elements / intervals, FE at the scene's 1 ms step, rho_inf = 0.8): Ym(t) within 1e-3;
+    same buckling direction and onset (|Ym| > 0.05) to within one output interval."""
+    from pathlib import Path
+
+    from fem.mol import MoLSolver
+    from runs.scene import load_scene
+
+    sc = load_scene(Path(__file__).parent.parent / "runs" / "scenes" / f"{name}.toml")
+    p = sc.rod_problem()
+    dt = sc.discretization.time_step / sc.groups().t_star
+    ts = np.linspace(0.0, p.duration, 801)
+    fe = _ym(FESolver(p, elements=100, time_step=dt, rho_inf=0.8), ts)
+    mol = _ym(MoLSolver(p, elements=100, rtol=1e-8, atol=1e-10), ts)
+    assert np.max(np.abs(fe - mol)) < 1e-3
+    assert np.sign(fe[-1]) == np.sign(mol[-1])
+    i_fe, i_mol = np.argmax(np.abs(fe) > 0.05), np.argmax(np.abs(mol) > 0.05)
+    assert abs(int(i_fe) - int(i_mol)) <= 1
+
+
+@pytest.mark.slow
+def test_arch_snap_matches_mol():
+    """The arch snaps under the Euler force (holds shortened to 0.3 s). Before the snap Ym
+    agrees within 1e-3; the snap happens at the same time (Ym changes sign within 0.01 t*)
+    and both end snapped. After the snap the inextensible arch is arrested violently (N spikes
+    of several hundred, sub-1e-3 t* dynamics): the MoL takes ~1.5e5 Radau steps there, the FE
+    needs rho_inf = 0.5 and a step ~5e-4; Ym there is not compared pointwise. (MoL at 40
+    intervals: about 13 minutes.)"""
+    from fem.mol import MoLSolver
+
+    p = _arch_problem()
+    ts = np.linspace(0.0, p.duration, 400)
+    fe = _ym(FESolver(p, elements=32, time_step=5e-4, rho_inf=0.5), ts)
+    mol = _ym(MoLSolver(p, elements=40, rtol=1e-8, atol=1e-10), ts)
+    i_fe, i_mol = int(np.argmax(fe < 0.0)), int(np.argmax(mol < 0.0))
+    assert fe[i_fe] < 0 and mol[i_mol] < 0
+    assert abs(ts[i_fe] - ts[i_mol]) < 0.01
+    pre = ts < ts[min(i_fe, i_mol)] - 0.15
+    assert np.max(np.abs(fe[pre] - mol[pre])) < 1e-3
+    assert fe[-1] < -0.05 and mol[-1] < -0.05

@@ -158,8 +158,8 @@ class Output:
 class Solver:
     """Which solver runs the scene; ``[solver.petsc]`` holds PETSc options for the FE solver."""
 
-    kind: str = _key("mol", "-", "mol (method-of-lines reference) or fe (finite elements)",
-                     kind="str", choices=("mol", "fe"))
+    kind: str = _key("fe", "-", "fe (finite elements) or mol (method-of-lines reference)",
+                     kind="str", choices=("fe", "mol"))
     petsc: dict = _key({}, "-", "PETSc options for the FE solver (prefix rod_), e.g. "
                        "snes_monitor = true", kind="dict")
 

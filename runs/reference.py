@@ -3,7 +3,7 @@
     python -m runs.reference [--out tests/data/reference] [--case NAME ...] [--elements N]
 
 Each verification case is a shipped scene plus overrides. For each, the MoL reference runs at
-N = 200, rtol = 1e-9 (cantilevers) and the time series (t, C, E, Ym, tip_x, tip_y) is stored as a
+N = 100, rtol = 1e-8 (cantilevers; the paper used N = 100) and the time series (t, C, E, Ym, tip_x, tip_y) is stored as a
 small CSV with a JSON sidecar holding the onset C_c, the buckling direction and, for arches, the
 snapping outcome. The arch cases use shortened holds (0.3 s) and N = 60, rtol = 1e-7: after a
 snap the MoL needs ~1e5 Radau steps (steps ~1e-5 t*) and the full protocol at N = 100 did not
@@ -29,8 +29,8 @@ from runs.runner import run_scene  # noqa: E402
 from runs.scene import load_scene  # noqa: E402
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "tests" / "data" / "reference"
-REFERENCE_DISCRETIZATION = ["discretization.elements=200", "discretization.rtol=1e-9",
-                            "discretization.atol=1e-11", "output.interval=0.01",
+REFERENCE_DISCRETIZATION = ["discretization.elements=100", "discretization.rtol=1e-8",
+                            "discretization.atol=1e-10", "output.interval=0.01",
                             "output.frame_interval=0.01"]
 
 ARCH_SHORT = ["loading.hold_time=0.3", "loading.final_hold=0.0"]
@@ -85,12 +85,67 @@ def read_reference(name: str, directory: Path = DATA_DIR) -> tuple[dict, dict]:
     return cols, json.loads((directory / f"{name}.json").read_text())
 
 
+FE_CANTILEVER = ["discretization.elements=32", "discretization.time_step=1e-3",
+                 "discretization.rho_inf=0.8", "output.interval=0.01",
+                 "output.frame_interval=0.01"]
+FE_ARCH = ["discretization.elements=32", "discretization.time_step=5e-4",
+           "discretization.rho_inf=0.5", "output.interval=0.005", "output.frame_interval=0.005"]
+
+
+def snap_time(t, Ym) -> float | None:
+    """First output time at which the midpoint is on the other side of the chord."""
+    flip = np.flatnonzero(np.sign(Ym) != np.sign(Ym[0]))
+    return None if flip.size == 0 else float(t[flip[0]])
+
+
+def compare(name: str, directory: Path = DATA_DIR) -> dict:
+    """Run the FE solver on a verification case and compare it with the stored reference.
+
+    For arches the Ym error is taken before the snap (t < t_snap - 0.05 s): after it neither
+    solver is converged at affordable cost (see the module docstring).
+    """
+    ref, meta = read_reference(name, directory)
+    arch = CASES[name][0] == "arch"
+    res = run_scene(case_scene(name, FE_ARCH if arch else FE_CANTILEVER), solver="fe",
+                    out_dir=None, quiet=True)
+    t, Ym = res.columns["t"], res.columns["Ym"]
+    if t.size != ref["t"].size or np.max(np.abs(t - ref["t"])) > 1e-9:
+        raise ValueError(f"{name}: FE output times differ from the reference's")
+    t_ref_snap = snap_time(ref["t"], ref["Ym"]) if arch else None
+    window = t < (t_ref_snap - 0.05 if t_ref_snap is not None else np.inf)
+    s = res.summary
+    return {"case": name, "max_abs_dYm": float(np.max(np.abs(Ym[window] - ref["Ym"][window]))),
+            "C_c_fe": s.get("C_c"), "C_c_mol": meta["C_c"],
+            "direction_fe": s.get("direction"), "direction_mol": meta["direction"],
+            "snapped_fe": s.get("snapped"), "snapped_mol": meta["snapped"],
+            "t_snap_fe": snap_time(t, Ym) if arch else None, "t_snap_mol": t_ref_snap,
+            "fe_wall_time": s["wall_time"], "mol_wall_time": meta["wall_time"]}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m runs.reference", description=__doc__.split(
         "\n\n")[0])
     ap.add_argument("--out", default=str(DATA_DIR))
     ap.add_argument("--case", action="append", choices=sorted(CASES))
+    ap.add_argument("--compare", action="store_true",
+                    help="run the FE solver on the cases and print its agreement with the "
+                         "stored references instead of regenerating them")
     args = ap.parse_args(argv)
+    if args.compare:
+        print("| case | max \\|dYm\\| | C_c FE | C_c MoL | dir FE/MoL | snapped FE/MoL | "
+              "t_snap FE/MoL [s] | wall FE/MoL [s] |\n|---|---|---|---|---|---|---|---|")
+        def f(v, p=4):
+            if v is None:
+                return "-"
+            return ("yes" if v else "no") if isinstance(v, bool) else f"{v:.{p}g}"
+
+        for name in args.case or CASES:
+            r = compare(name, Path(args.out))
+            print(f"| {name} | {r['max_abs_dYm']:.1e} | {f(r['C_c_fe'])} | {f(r['C_c_mol'])} | "
+                  f"{f(r['direction_fe'])}/{f(r['direction_mol'])} | {f(r['snapped_fe'])}/"
+                  f"{f(r['snapped_mol'])} | {f(r['t_snap_fe'])}/{f(r['t_snap_mol'])} | "
+                  f"{r['fe_wall_time']:.1f}/{r['mol_wall_time']:.1f} |", flush=True)
+        return 0
     for name in args.case or CASES:
         meta = write_reference(name, Path(args.out))
         print(f"{name:24s} C_c={meta['C_c']} dir={meta['direction']} snapped={meta['snapped']}"

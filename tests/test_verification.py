@@ -1,0 +1,54 @@
+"""The FE solver against the MoL reference on the paper's scenes (stored reference data).
+
+The reference files in tests/data/reference were computed by the repo's MoL solver with
+``python -m runs.reference`` (rerun it after changing the MoL solver or the scenes; the slow test
+below checks that a stored file is still what the command produces); ``python -m runs.reference
+--compare`` prints the table these tests assert on. The FE solver must agree: Ym(t) within 1e-3
+(units of L) over the whole run, the same buckling direction, onset C_c within 1 %, and for the
+arches the same snapping outcome, the same snap time and the same pre-snap curve.
+"""
+
+import numpy as np
+import pytest
+
+from runs.reference import CASES, DATA_DIR, compare, read_reference, write_reference
+
+CANTILEVERS = [n for n in CASES if CASES[n][0] != "arch"]
+ARCHES = [n for n in CASES if CASES[n][0] == "arch"]
+
+
+@pytest.mark.parametrize("name", CANTILEVERS)
+def test_cantilever_matches_mol_reference(name):
+    r = compare(name)
+    assert r["max_abs_dYm"] < 1e-3
+    assert r["C_c_mol"] is not None, "every verification cantilever buckles"
+    assert r["direction_fe"] == r["direction_mol"]
+    assert r["C_c_fe"] == pytest.approx(r["C_c_mol"], rel=0.01)
+
+
+@pytest.mark.parametrize("name", ARCHES)
+def test_arch_matches_mol_reference(name):
+    r = compare(name)
+    assert r["snapped_fe"] == r["snapped_mol"]
+    assert (r["t_snap_fe"] is None) == (r["t_snap_mol"] is None)
+    assert r["max_abs_dYm"] < 1e-3
+    if r["t_snap_mol"] is not None:
+        assert r["t_snap_fe"] == pytest.approx(r["t_snap_mol"], abs=0.011)
+
+
+def test_references_cover_the_required_cases():
+    """Straight at alpha 1.5, 5, 10; curved +-1.5 1/m at low and high alpha; snap / no snap."""
+    metas = {n: read_reference(n)[1] for n in CASES}
+    assert {metas[n]["direction"] for n in ("curved_plus_alpha2", "curved_plus_alpha10")} == \
+        {1, -1}, "curvature wins at low alpha, the Euler force at high alpha"
+    assert metas["arch_snap"]["snapped"] is True
+    assert metas["arch_nosnap"]["snapped"] is False
+
+
+@pytest.mark.slow
+def test_stored_reference_is_what_the_command_produces(tmp_path):
+    name = "straight_alpha10"
+    write_reference(name, tmp_path)
+    fresh, _ = read_reference(name, tmp_path)
+    stored, _ = read_reference(name, DATA_DIR)
+    assert np.max(np.abs(fresh["Ym"] - stored["Ym"])) < 1e-8

@@ -3,7 +3,8 @@
     gyrorod run SCENE [--solver mol|fe] [--set section.key=value ...] [--out DIR] [--quiet]
                       [-rod_<petsc option> [value] ...]
     gyrorod convergence SCENE --elements 8,16,32,64 [--dt ...] [--quantity Ym|tip|N]
-    gyrorod buckling [--delta D ...] [--out FILE.json]
+    gyrorod buckling [--delta D ...] [--fe-elements N] [--out FILE.json]
+    gyrorod branch SCENE --param C|E|Omega --to VALUE [--out DIR]
     gyrorod sweep SCENE --grid key=start:stop:num ... [--bisect key=lo:hi:tol --criterion ...]
     gyrorod keys          # every scene key with unit, default, allowed range
     gyrorod scenes        # the scene files shipped in runs/scenes
@@ -58,9 +59,12 @@ def _parser() -> argparse.ArgumentParser:
     buck.add_argument("--delta", type=float, action="append", metavar="D",
                       help="L/R (repeatable; default 0)")
     buck.add_argument("--out", help="write the table as JSON to this file")
-    from runs import sweep
+    buck.add_argument("--fe-elements", type=int, default=32, metavar="N",
+                      help="P2 elements of the FE linear buckling eigenproblem (0: skip FE)")
+    from runs import branch, sweep
 
     sweep.add_parser(sub)
+    branch.add_parser(sub)
     sub.add_parser("keys", help="list every scene key with unit, default and range")
     sub.add_parser("scenes", help="list the shipped scenes")
     return ap
@@ -133,10 +137,23 @@ def cmd_buckling(args) -> int:
         if not (0.0 <= d <= 5.0):
             raise SceneError(f"--delta: {d!r} is out of range; allowed [0, 5]")
     rows = table(deltas)
-    print(f"{'delta':>7} {'C*':>12} {'c1':>11} {'c2':>11} {'c3':>11} {'E_c/kappa0':>11}")
+    if args.fe_elements:
+        from fem.stability import fe_buckling_table
+
+        if args.fe_elements < 2:
+            raise SceneError(f"--fe-elements: {args.fe_elements!r} is out of range; allowed >= 2")
+        for r, fe in zip(rows, fe_buckling_table(deltas, args.fe_elements, with_reference=False)):
+            r.update({k: fe[k] for k in ("C_star_fe", "c1_fe", "c2_fe", "c3_fe", "elements")})
+    print("shooting (S.M. eq. phiproblem)" + (f"; FE: P2, {args.fe_elements} elements"
+                                              if args.fe_elements else ""))
+    print(f"{'delta':>7} {'C*':>12} {'c1':>11} {'c2':>11} {'c3':>11} {'E_c/kappa0':>11}"
+          + (f" {'C* FE':>12} {'c1 FE':>11}" if args.fe_elements else ""))
     for r in rows:
-        print(f"{r['delta']:7.4g} {r['C_star']:12.8f} {r['c1']:11.7f} {r['c2']:11.7f} "
-              f"{r['c3']:11.7f} {r['E_c_over_kappa']:11.5g}")
+        line = (f"{r['delta']:7.4g} {r['C_star']:12.8f} {r['c1']:11.7f} {r['c2']:11.7f} "
+                f"{r['c3']:11.7f} {r['E_c_over_kappa']:11.5g}")
+        if args.fe_elements:
+            line += f" {r['C_star_fe']:12.8f} {r['c1_fe']:11.7f}"
+        print(line)
     if args.out:
         Path(args.out).write_text(json.dumps(rows, indent=2) + "\n")
     return 0
@@ -168,6 +185,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             return cmd_run(args, extra)
+        if args.command == "branch" and not extra:
+            from runs import branch
+
+            return branch.cmd(args)
         if args.command == "sweep" and not extra:
             from runs import sweep
 

@@ -35,10 +35,14 @@ class Level:
     order: float = math.nan
 
 
-def _rescene(scene: Scene, elements: int, dt: float) -> Scene:
-    data = apply_overrides(scene.to_dict(), [f"discretization.elements={elements}",
-                                             f"discretization.time_step={dt!r}"])
-    return scene_from_dict(data, name=scene.name)
+def _rescene(scene: Scene, elements: int, dt: float, interval: float | None) -> Scene:
+    sets = [f"discretization.elements={elements}", f"discretization.time_step={dt!r}"]
+    if interval is not None:
+        # A temporal ladder must not be cut by the output grid (steps land on output times):
+        # sample every level on the coarsest step.
+        frame = max(interval, scene.output.frame_interval)
+        sets += [f"output.interval={interval!r}", f"output.frame_interval={frame!r}"]
+    return scene_from_dict(apply_overrides(scene.to_dict(), sets), name=scene.name)
 
 
 def observed_orders(h, err) -> np.ndarray:
@@ -78,10 +82,16 @@ def convergence_study(scene: Scene, elements: list[int], time_steps: list[float]
     if max(len(elements), len(time_steps)) < 2 + (reference == "richardson"):
         raise SceneError("convergence: the ladder needs at least 2 levels (3 for richardson)")
     cols = QUANTITIES[quantity]
+    interval = None
+    if len(time_steps) > 1 and scene.output.interval < max(time_steps):
+        interval = max(time_steps)
+        if any(abs(interval / dt - round(interval / dt)) > 1e-9 for dt in time_steps):
+            raise SceneError(f"--dt: every step must divide the largest ({interval!r} s) so all "
+                             "levels share output times")
     levels = []
     for n in elements:
         for dt in time_steps:
-            res = run_scene(_rescene(scene, n, dt), solver=solver, out_dir=None, quiet=True)
+            res = run_scene(_rescene(scene, n, dt, interval), solver=solver, out_dir=None, quiet=True)
             series = np.concatenate([res.columns[c] for c in cols])
             levels.append(Level(n, dt, series, res.summary["wall_time"]))
     spatial = len(elements) > 1

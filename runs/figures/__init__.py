@@ -1,0 +1,1 @@
+"""Figure scripts: each writes PNG + PDF + CSV under results/figures/."""

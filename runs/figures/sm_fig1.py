@@ -1,0 +1,119 @@
+"""S.M. Fig. 1: the buckling mode phi0(S) for several delta (left) and C*(delta), c1, c2, c3
+versus delta (right), shooting (``fem.weakly_nonlinear``, lines) and FE (``fem.stability``,
+markers: the SLEPc eigenmode of the FE linearization about the straight state).
+
+    python -m runs.figures.sm_fig1 [--out results/figures] [--elements 32]
+
+Writes sm_fig1.png, sm_fig1.pdf, sm_fig1_modes.csv (S, phi0 per delta, shooting and FE) and
+sm_fig1_constants.csv (delta, C*, c1, c2, c3 by shooting and FE, FE relative error of C*).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+MODE_DELTAS = (0.0, 0.5, 1.0, 2.0, 3.0, 5.0)
+
+
+def compute(elements: int = 32, n_delta: int = 26):
+    from fem.stability import (StaticSystem, fe_weakly_nonlinear_constants, linear_buckling,
+                               straight_cantilever)
+    from fem.weakly_nonlinear import leading_order, weakly_nonlinear_constants
+
+    sysm = StaticSystem(straight_cantilever(0.0), elements)
+    S = np.linspace(0.0, 1.0, 201)
+    modes = {"S": S}
+    for d in MODE_DELTAS:
+        lo = leading_order(d)
+        modes[f"shooting_delta{d:g}"] = lo.phi(S)
+        res = linear_buckling(d, system=sysm)
+        modes[f"fe_delta{d:g}"] = np.interp(S, res.S, res.phi)
+        modes.setdefault("_fe_nodes", {})[d] = (res.S, res.phi)
+    rows = []
+    for d in np.linspace(0.0, 5.0, n_delta):
+        ref = weakly_nonlinear_constants(float(d))
+        res = linear_buckling(float(d), system=sysm)
+        fe = fe_weakly_nonlinear_constants(res)
+        rows.append({"delta": float(d), "C_star_shooting": ref["C_star"], "C_star_fe": res.C_star,
+                     "c1_shooting": ref["c1"], "c1_fe": fe["c1"], "c2_shooting": ref["c2"],
+                     "c2_fe": fe["c2"], "c3_shooting": ref["c3"], "c3_fe": fe["c3"],
+                     "C_star_rel_error": abs(res.C_star - ref["C_star"]) / ref["C_star"],
+                     "elements": elements})
+    return modes, rows
+
+
+def plot(modes, rows, stem: Path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    S = modes["S"]
+    for i, d in enumerate(MODE_DELTAS):
+        a.plot(S, modes[f"shooting_delta{d:g}"], color=f"C{i}", label=rf"$\delta={d:g}$")
+        Sn, ph = modes["_fe_nodes"][d]
+        step = max(1, len(Sn) // 16)
+        a.plot(Sn[::step], ph[::step], "o", color=f"C{i}", ms=3.5, mfc="none")
+    a.set_xlabel("S")
+    a.set_ylabel(r"$\phi^{(0)}(S)$")
+    a.legend(fontsize=8, title="lines: shooting, o: FE", title_fontsize=8)
+    dl = np.array([r["delta"] for r in rows])
+    b2 = b.twinx()
+    b.plot(dl, [r["C_star_shooting"] for r in rows], "k-", label=r"$C^\star$")
+    b.plot(dl, [r["C_star_fe"] for r in rows], "ko", ms=3.5, mfc="none")
+    for j, key in enumerate(("c1", "c2", "c3")):
+        b2.plot(dl, [r[f"{key}_shooting"] for r in rows], "-", color=f"C{j + 1}",
+                label=rf"$c_{j + 1}$")
+        b2.plot(dl, [r[f"{key}_fe"] for r in rows], "s", color=f"C{j + 1}", ms=3, mfc="none")
+    b2.axhline(0.0, color="0.7", lw=0.5)
+    b.set_xlabel(r"$\delta = L/R$")
+    b.set_ylabel(r"$C^\star$")
+    b2.set_ylabel(r"$c_1, c_2, c_3$")
+    h1, l1 = b.get_legend_handles_labels()
+    h2, l2 = b2.get_legend_handles_labels()
+    b.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(f"{stem}.png", dpi=150)
+    fig.savefig(f"{stem}.pdf")
+    plt.close(fig)
+
+
+def write(modes, rows, out: Path):
+    out.mkdir(parents=True, exist_ok=True)
+    keys = [k for k in modes if not k.startswith("_")]
+    with open(out / "sm_fig1_modes.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(keys)
+        for i in range(len(modes["S"])):
+            w.writerow([modes[k][i] for k in keys])
+    with open(out / "sm_fig1_constants.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    plot(modes, rows, out / "sm_fig1")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default="results/figures")
+    ap.add_argument("--elements", type=int, default=32)
+    args = ap.parse_args(argv)
+    modes, rows = compute(args.elements)
+    write(modes, rows, Path(args.out))
+    worst = max(r["C_star_rel_error"] for r in rows)
+    print(f"-> {args.out}/sm_fig1.png/.pdf, sm_fig1_modes.csv, sm_fig1_constants.csv "
+          f"(max FE rel. error of C*: {worst:.2e} at {args.elements} elements)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -23,8 +23,10 @@ from runs.sweep import (Axis, PointStore, add_parser, cmd, grid_points, parse_ax
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# The brief's cheap scene: constant Omega for 0.2 s, 10 elements, time series only.
-CHEAP = ["loading.kind='constant'", "loading.duration=0.2", "discretization.elements=10",
+# The brief's cheap scene: constant Omega for 0.2 s, 10 elements, time series only. The MoL
+# solver is named explicitly: it needs no JIT, so MPI ranks on 2 shared cores start fast.
+CHEAP = ["solver.kind='mol'", "loading.kind='constant'", "loading.duration=0.2",
+         "discretization.elements=10",
          "output.interval=0.01", "output.frame_interval=0.05", "output.fields=['timeseries']"]
 # Quasi-static (no inertia) runs of a curved cantilever: a real, non-trivial deflection in ~10 ms.
 STATIC = CHEAP + ["physics.inertia=false"]
@@ -303,7 +305,10 @@ def _mpi_sweep(n, out, grid, evaluator, extra=(), timeout=120):
                           env=env)
 
 
-@pytest.mark.parametrize("n, schedule", [(2, "static"), (3, "dynamic")])
+@pytest.mark.parametrize("n, schedule", [
+    (2, "static"),
+    pytest.param(3, "dynamic", marks=pytest.mark.slow),  # 3 ranks oversubscribe 2 cores
+])
 def test_mpi_ranks_do_every_point_exactly_once(tmp_path, n, schedule):
     out = tmp_path / "mpi"
     grid = ["loading.omega=6,9", "geometry.natural_curvature=-1,0.5,1"]

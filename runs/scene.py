@@ -452,6 +452,14 @@ def _check_consistency(scene: Scene) -> None:
                          f"output.interval = {out.interval} s")
 
 
+def parse_value(raw: str):
+    """A value as ``--set`` reads it: TOML, else a bare word (arch, fe, ...)."""
+    try:
+        return tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw.strip()
+
+
 def parse_override(text: str) -> tuple[list[str], Any]:
     """``section.key=value`` -> (["section", "key"], value), value parsed as TOML."""
     if "=" not in text:
@@ -460,11 +468,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     parts = [p.strip() for p in path.strip().split(".")]
     if len(parts) < 2 or not all(parts):
         raise SceneError(f"--set {text!r}: expected section.key=value, e.g. geometry.length=0.05")
-    try:
-        value = tomllib.loads(f"v = {raw.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw.strip()  # a bare word such as arch or fe
-    return parts, value
+    return parts, parse_value(raw)
 
 
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
@@ -482,21 +486,22 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
     return data
 
 
+def read_scene_data(path: str | Path) -> tuple[dict, str]:
+    """The raw (unvalidated) tables of a TOML scene file and the scene's name (the file stem)."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise SceneError(f"scene file {str(p)!r}: cannot read ({exc.strerror})") from None
+    try:
+        return tomllib.loads(text), p.stem
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"scene file {str(p)!r}: malformed TOML: {exc}") from None
+
+
 def load_scene(path: str | Path | None = None, overrides: list[str] = ()) -> Scene:
     """Read a TOML scene file (or the defaults if path is None) and apply ``--set`` overrides."""
-    data: dict = {}
-    name = "scene"
-    if path is not None:
-        p = Path(path)
-        try:
-            text = p.read_text()
-        except OSError as exc:
-            raise SceneError(f"scene file {str(p)!r}: cannot read ({exc.strerror})") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise SceneError(f"scene file {str(p)!r}: malformed TOML: {exc}") from None
-        name = p.stem
+    data, name = read_scene_data(path) if path is not None else ({}, "scene")
     return scene_from_dict(apply_overrides(data, list(overrides)), name=name)
 
 

@@ -66,13 +66,19 @@ import socket  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
-import tomllib  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
 from dataclasses import asdict, dataclass, field, replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
-from runs.scene import Scene, SceneError, apply_overrides, scene_from_dict  # noqa: E402
+from runs.scene import (  # noqa: E402
+    Scene,
+    SceneError,
+    apply_overrides,
+    parse_value,
+    read_scene_data,
+    scene_from_dict,
+)
 
 STORE_VERSION = 1
 """Bumped when the meaning of a stored point changes (part of every point's hash)."""
@@ -126,12 +132,7 @@ def _split_top_level(text: str, sep: str = ",") -> list[str]:
     return [p.strip() for p in parts]
 
 
-def _toml_value(raw: str):
-    """A value as ``--set`` reads it: TOML, else a bare word (arch, fe, ...)."""
-    try:
-        return tomllib.loads(f"v = {raw.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        return raw.strip()
+_toml_value = parse_value
 
 
 def _clean_float(v: float) -> float:
@@ -285,16 +286,7 @@ def base_scene_data(scene: str | Path | Scene | dict | None, sets: Sequence[str]
     else:
         from runs.cli import resolve_scene_path
 
-        p = resolve_scene_path(str(scene))
-        try:
-            text = p.read_text()
-        except OSError as exc:
-            raise SceneError(f"scene file {str(p)!r}: cannot read ({exc.strerror})") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise SceneError(f"scene file {str(p)!r}: malformed TOML: {exc}") from None
-        name = p.stem
+        data, name = read_scene_data(resolve_scene_path(str(scene)))
     built = scene_from_dict(apply_overrides(data, list(sets)), name=name)
     return built.to_dict(), name
 

@@ -1,0 +1,190 @@
+"""Shared helpers of the paper-figure scripts (fig2b, fig2c, fig2d, fig3ab, fig3c, fig3d, fig4).
+
+Every run goes through :func:`runs.sweep.run_sweep` / :func:`runs.critical.find_threshold` with
+the evaluator :func:`timeseries_point`, into one point store ``<out>/_store`` shared by all the
+figure scripts: a point asked for by two figures (e.g. the alpha = 5 straight cantilever of
+Fig. 2b and of Fig. 2c) is computed once, and a rerun recomputes nothing.
+
+The evaluator keeps the summary metrics of :func:`runs.sweep.run_point` plus the time series
+``t, Omega, dOmega, C, E, Ym`` subsampled to ``SERIES_DT`` (the raw output interval is 2 ms):
+the figures are drawn from these stored series, so every plotted number comes from a run.
+
+Numerics (the FE solver, P2 elements). Cantilevers: ``discretization.elements = 16``,
+``time_step = 2e-3`` s (:data:`CANTILEVER_SETS`); checked once against elements = 32,
+time_step = 1e-3 s on the alpha = 5 straight protocol (with a 0.5 s hold): max |Delta Ym|
+over the whole run 1.2e-4, C_c 7.78788 vs 7.78790 (2e-5), at half the cost (2.6 s vs 5.1 s). Arches: ``rho_inf = 0.5``,
+``time_step = 5e-4`` s, 32 elements, ``loading.hold_time = 0.3`` s (:data:`ARCH_SETS`).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+CANTILEVER_SETS = ("discretization.elements=16", "discretization.time_step=2e-3",
+                   "output.fields=['timeseries']")
+CANTILEVER_QUICK_SETS = ("discretization.elements=8", "discretization.time_step=4e-3",
+                         "output.fields=['timeseries']", "loading.hold_time=0.5")
+ARCH_SETS = ("discretization.elements=32", "discretization.time_step=5e-4",
+             "discretization.rho_inf=0.5", "loading.hold_time=0.3",
+             "output.fields=['timeseries']")
+ARCH_QUICK_SETS = ("discretization.elements=16", "discretization.time_step=1e-3",
+                   "discretization.rho_inf=0.5", "loading.hold_time=0.3",
+                   "output.fields=['timeseries']")
+
+SERIES_DT = 0.01
+"""Spacing [s] of the time series kept per point (every 5th row of the 2 ms output)."""
+
+SERIES = ("t", "Omega", "dOmega", "C", "E", "Ym")
+EVALUATOR = "runs.figures._common:timeseries_point"
+L_STRAIGHT = 0.04
+"""Length of the shipped cantilevers [m]: kappa0_hat = kappa0 * L."""
+
+
+def timeseries_point(scene, solver, run_dir) -> dict:
+    """Sweep evaluator: :func:`runs.sweep.run_point`'s metrics + a subsampled time series.
+
+    A run that fails part-way (SolverError) keeps its series and onset up to the failure, with
+    ``complete = False`` and the error text (the figures say which runs stopped early).
+    """
+    from runs.critical import snap_residence, snapped_settled
+    from runs.runner import run_scene
+    from runs.sweep import METRICS
+
+    import tempfile
+
+    from fem.problem import SolverError
+    from postprocess import metrics
+    from postprocess.io import read_summary, read_timeseries
+
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(run_dir) if run_dir is not None else Path(tmp)
+        try:
+            res = run_scene(scene, solver=solver, out_dir=d, quiet=True)
+            cols, s = res.columns, res.summary
+        except SolverError as exc:
+            # keep the series up to the failure: an onset before it is still valid
+            cols, s = read_timeseries(d / "timeseries.csv"), read_summary(d / "summary.json")
+            if not cols["t"].size:
+                raise
+            s.update(metrics.onset(cols), Ym_final=float(cols["Ym"][-1]),
+                     t_end=float(cols["t"][-1]),
+                     error=f"{type(exc).__name__}: {exc}")
+    out = {k: s.get(k) for k in METRICS}
+    out["solver_wall_time"] = s.get("wall_time")
+    out["complete"] = bool(s.get("complete"))
+    out["error"] = s.get("error")
+    out["snapped"] = None
+    t = cols["t"]
+    if scene.support.kind == "arch" and t.size:
+        out["snapped_final_sign"] = s.get("snapped")
+        out["snapped"] = snapped_settled(t, cols["Ym"], hold=scene.groups().t_star)
+        out["snap_residence"] = snap_residence(t, cols["Ym"])
+    step = max(1, int(round(SERIES_DT / scene.output.interval)))
+    idx = np.arange(0, t.size, step)
+    if t.size and idx[-1] != t.size - 1:
+        idx = np.append(idx, t.size - 1)
+    out["series"] = {c: [float(v) for v in cols[c][idx]] for c in SERIES}
+    out["groups"] = s.get("groups")
+    return out
+
+
+def store_dir(out: Path) -> Path:
+    return Path(out) / "_store"
+
+
+def sweep_points(scene: str, grid: list[str], sets, out: Path, workers: int = 2) -> list[dict]:
+    """Run (or read back) a grid through the shared store; returns one record per grid point
+    in grid order, each ``{"overrides": {...}, "status", "error", "result": {...}}``."""
+    from runs.sweep import PointEvaluator, SweepContext, base_scene_data, parse_grid, grid_points
+    from runs.sweep import run_sweep
+
+    store = store_dir(out)
+    run_sweep(scene, grid, list(sets), solver="fe", workers=workers, out=store,
+              evaluate=EVALUATOR, quiet=True)
+    base, name = base_scene_data(scene, list(sets))
+    ev = PointEvaluator(SweepContext(base=base, name=name, solver="fe", out=str(store),
+                                     evaluate=EVALUATOR))
+    recs = []
+    for p in grid_points(parse_grid(grid)):
+        h, _, _ = ev.resolve(p)
+        rec = ev.store.get(h)
+        recs.append(dict(rec or {"status": "missing", "error": "not stored", "result": {}},
+                         overrides=p))
+    return recs
+
+
+def series(rec: dict) -> dict[str, np.ndarray]:
+    s = (rec.get("result") or {}).get("series") or {}
+    return {k: np.asarray(v, float) for k, v in s.items()}
+
+
+def groups(scene_name: str, sets=()) -> "object":
+    """Scene.groups() of a shipped scene with overrides."""
+    from runs.cli import resolve_scene_path
+    from runs.scene import load_scene
+
+    return load_scene(resolve_scene_path(scene_name), list(sets)).groups()
+
+
+def value_at(x: np.ndarray, y: np.ndarray, x0: float) -> float:
+    """y at the first time x reaches x0 (x increasing through x0), linear interpolation."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    hit = np.flatnonzero(x >= x0)
+    if hit.size == 0 or hit[0] == 0:
+        return float("nan")
+    j = int(hit[0])
+    w = (x0 - x[j - 1]) / (x[j] - x[j - 1])
+    return float((1 - w) * y[j - 1] + w * y[j])
+
+
+def write_csv(path: Path, columns: list[str], rows: list[dict]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(columns)
+        for r in rows:
+            w.writerow(["" if r.get(c) is None else (f"{r[c]:.8g}" if isinstance(r[c], float)
+                                                     else r[c]) for c in columns])
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save(fig, out: Path, name: str) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"{name}.png", out / f"{name}.pdf"]
+    fig.savefig(paths[0], dpi=150)
+    fig.savefig(paths[1])
+    return paths
+
+
+def parser(doc: str):
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="results/figures", help="output directory")
+    ap.add_argument("--quick", action="store_true", help="coarse version (tests)")
+    ap.add_argument("--workers", type=int, default=2, help="parallel runs")
+    return ap
+
+
+class Timer:
+    def __init__(self):
+        self.t0 = time.perf_counter()
+
+    def __str__(self):
+        return f"{time.perf_counter() - self.t0:.1f} s"

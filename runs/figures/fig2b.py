@@ -1,0 +1,132 @@
+"""Main-text Fig. 2(b): Ym vs Omega of the straight cantilever at alpha = 1.5, 5, 10 rad/s^2.
+
+    python -m runs.figures.fig2b [--out results/figures] [--quick] [--branch auto|none]
+
+Runs: the ``cantilever_straight`` scene (VPS32, L = 40 mm, h = 1.85 mm, R = 350 mm; protocol
+Omega_0 = 5 -> Omega_e = 15 rad/s, 2 s hold, t_j = 0.1 s) with the FE solver (16 P2 elements,
+time step 2 ms; see ``runs.figures._common``) at the paper's three ramp accelerations
+alpha = 1.5, 5, 10 rad/s^2 (E = 0.118, 0.395, 0.789). Stars: the onset |Ym| = 0.15 (the
+run's ``Omega_c``). ``--quick``: 8 elements, 4 ms, a 0.5 s hold.
+
+Equilibrium overlay (the paper's dashed curve): with ``--branch auto`` (default) the quasi-static
+branches of the sibling script ``runs.figures.fig2b_branch`` are drawn if its CSV
+``<out>/fig2b_branch.csv`` exists (run ``python -m runs.figures.fig2b_branch`` first); otherwise
+the hook :func:`equilibrium_overlay` returns nothing and the figure says so. The perfect
+(alpha = 0) branches are drawn: stable dashed, unstable dotted.
+
+Writes ``fig2b.png``, ``fig2b.pdf``, ``fig2b.csv`` (alpha, E, t, Omega, C, Ym: the series) and
+``fig2b_onset.csv`` (alpha, E, Omega_c, C_c, direction).
+
+Paper's figure: experiments (symbols) at the three alpha; a higher alpha lowers the onset and
+smooths the pitchfork; the beam buckles towards -y (the Euler force); the dashed equilibrium
+branch agrees with the experiments at small alpha.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from pathlib import Path
+
+from runs.figures import _common as cm
+
+ALPHAS = (1.5, 5.0, 10.0)
+SCENE = "cantilever_straight"
+
+
+def compute(out: Path, quick: bool = False, workers: int = 2):
+    sets = cm.CANTILEVER_QUICK_SETS if quick else cm.CANTILEVER_SETS
+    recs = cm.sweep_points(SCENE, ["loading.alpha=" + ",".join(f"{a}" for a in ALPHAS)],
+                           sets, out, workers)
+    k = cm.groups(SCENE, sets).centrifugal_per_omega2
+    return recs, k
+
+
+def equilibrium_overlay(out: Path, mode: str = "auto"):
+    """Hook for the equilibrium branch: [(label, Omega[], Ym[], stable[])] or [].
+
+    Reads ``<out>/fig2b_branch.csv`` (written by the sibling ``runs.figures.fig2b_branch``:
+    columns alpha, branch, Omega, C, E, Ym, stable, lam_min). Only the perfect problem
+    (alpha = 0) is drawn, as in the paper.
+    """
+    p = Path(out) / "fig2b_branch.csv"
+    if mode == "none" or not p.exists():
+        return []
+    curves: dict[str, list] = {}
+    for r in csv.DictReader(open(p)):
+        if float(r["alpha"]) != 0.0:
+            continue
+        curves.setdefault(r["branch"], []).append((float(r["Omega"]), float(r["Ym"]),
+                                                   int(r["stable"])))
+    return [(lab, [v[0] for v in pts], [v[1] for v in pts], [v[2] for v in pts])
+            for lab, pts in curves.items()]
+
+
+def write(recs, k, out: Path, branch_mode="auto") -> dict:
+    rows, onset = [], []
+    plt = cm.pyplot()
+    fig, ax = plt.subplots(figsize=(5.2, 3.8))
+    for i, rec in enumerate(recs):
+        a = float(rec["overrides"]["loading.alpha"])
+        s = cm.series(rec)
+        res = rec.get("result") or {}
+        if not s:
+            print(f"fig2b: alpha = {a}: run {rec['status']}: {rec.get('error')}",
+                  file=sys.stderr)
+            continue
+        for j in range(s["t"].size):
+            rows.append({"alpha": a, "E": k * a, "t": s["t"][j], "Omega": s["Omega"][j],
+                         "C": s["C"][j], "Ym": s["Ym"][j]})
+        ax.plot(s["Omega"], s["Ym"], color=f"C{i}",
+                label=rf"$\alpha$ = {a:g} rad/s$^2$ ($\mathcal{{E}}$ = {k * a:.3f})")
+        onset.append({"alpha": a, "E": k * a, "Omega_c": res.get("Omega_c"),
+                      "C_c": res.get("C_c"), "direction": res.get("direction"),
+                      "Ym_final": res.get("Ym_final")})
+        if res.get("Omega_c") is not None:
+            ax.plot(res["Omega_c"], 0.15 * res["direction"], "*", ms=12, color=f"C{i}",
+                    mec="k", zorder=5)
+    eq = equilibrium_overlay(out, branch_mode)
+    import numpy as np
+
+    for n, (lab, om, ym, st) in enumerate(eq):
+        om, ym, st = np.asarray(om), np.asarray(ym), np.asarray(st, bool)
+        ax.plot(om, np.where(st, ym, np.nan), "k--", lw=1,
+                label="equilibrium, perfect (fig2b_branch): stable" if n == 0 else None)
+        ax.plot(om, np.where(~st, ym, np.nan), "k:", lw=0.8,
+                label="unstable" if n == 0 else None)
+    if not eq:
+        ax.text(0.02, 0.02, "equilibrium branch: not overlaid (no fig2b_branch.csv)",
+                transform=ax.transAxes, fontsize=6, color="0.4")
+    ax.axhline(0.15, color="0.8", lw=0.6, ls=":")
+    ax.axhline(-0.15, color="0.8", lw=0.6, ls=":")
+    ax.set_xlabel(r"$\Omega$ [rad/s]")
+    ax.set_ylabel(r"$Y_\mathrm{m} = y_\mathrm{m}/L$")
+    ax.set_xlim(5, 15)
+    ax.set_title("Fig. 2(b): straight cantilever, FE simulation", fontsize=9)
+    ax.legend(fontsize=6.5, loc="upper left")
+    fig.tight_layout()
+    cm.save(fig, out, "fig2b")
+    plt.close(fig)
+    cm.write_csv(out / "fig2b.csv", ["alpha", "E", "t", "Omega", "C", "Ym"], rows)
+    cm.write_csv(out / "fig2b_onset.csv",
+                 ["alpha", "E", "Omega_c", "C_c", "direction", "Ym_final"], onset)
+    return {"onset": onset, "equilibrium_overlaid": bool(eq)}
+
+
+def main(argv=None) -> int:
+    ap = cm.parser(__doc__)
+    ap.add_argument("--branch", choices=("auto", "none"), default="auto")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    tm = cm.Timer()
+    recs, k = compute(out, args.quick, args.workers)
+    info = write(recs, k, out, args.branch)
+    for o in info["onset"]:
+        print(f"fig2b: alpha = {o['alpha']:g}: E = {o['E']:.3f}, Omega_c = {o['Omega_c']}, "
+              f"C_c = {o['C_c']}, direction = {o['direction']}")
+    print(f"fig2b: wrote {out}/fig2b.png/.pdf/.csv in {tm}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""Main-text Fig. 2(d): critical centrifugal number C_c vs Euler number E, three models.
+
+    python -m runs.figures.fig2d [--out results/figures] [--quick]
+
+Runs: the ``cantilever_straight`` scene (FE, 16 P2 elements, 2 ms; protocol Omega_0 = 5 ->
+Omega_e = 15 rad/s) at alpha in ALPHAS = {0.5, 1, 1.5, 2.5, 5, 7.5, 10, 15, 20} rad/s^2
+(E = k alpha, k = C/Omega^2 = 0.0789 s^2: E = 0.039 ... 1.58), for
+
+(i)   the full dynamic model;
+(ii)  quasi-static with the Euler force: ``physics.inertia = false`` (no inertia, Coriolis or
+      damping) following the same Omega(t) program, so E enters through dOmega/dt;
+(iii) dynamic without the Euler force: ``physics.euler = false``. The straight beam then has
+      no imperfection at all (y = 0 is an exact solution and the run stays at |Ym| ~ 1e-3), so
+      a tiny seed curvature kappa0 = 0.0025 1/m (kappa0_hat = 1e-4, about 1/100 of the
+      smallest Euler "imperfection" c1 E here) is added, and Omega_e is raised to 20 rad/s
+      (C_e = 31.6) so that the delayed onset happens within the ramp; the ramp below
+      Omega = 15 is the same program as in (i), (ii).
+
+C_c is where |Ym| first reaches 0.15 (the run's ``C_c``). The dotted line is C*(delta) of the
+weakly-nonlinear analysis at the scene's delta (``fem.weakly_nonlinear``). ``--quick``: 8
+elements, 4 ms, 0.5 s hold, 3 alpha values. These runs (model (i)) are shared with Figs. 2(b)
+and 2(c) through the point store.
+
+Writes ``fig2d.png/.pdf`` and ``fig2d.csv`` (model, alpha, E, C_c, Omega_c, direction,
+complete, error).
+
+Paper's figure: full (squares) and quasi-static (triangles) simulations agree with the
+experiments, C_c decreasing with E; the simulations without the Euler force (circles) deviate
+significantly (inset), i.e. the Euler-force imperfection, not the unsteadiness, sets the onset.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from runs.figures import _common as cm
+
+SCENE = "cantilever_straight"
+ALPHAS = (0.5, 1.0, 1.5, 2.5, 5.0, 7.5, 10.0, 15.0, 20.0)
+QUICK_ALPHAS = (1.5, 5.0, 10.0)
+SEED_KAPPA0 = 0.0025
+MODELS = {
+    "full": ((), "full dynamic model"),
+    "quasistatic": (("physics.inertia=false",), "quasi-static, with Euler force"),
+    "no_euler": (("physics.euler=false", f"geometry.natural_curvature={SEED_KAPPA0}",
+                  "loading.omega_e=20.0"),
+                 r"dynamic, Euler force omitted ($\hat\kappa_0$ = 1e-4 seed)"),
+}
+
+
+def compute(out: Path, quick: bool = False, workers: int = 2, alphas=None):
+    alphas = alphas or (QUICK_ALPHAS if quick else ALPHAS)
+    base = cm.CANTILEVER_QUICK_SETS if quick else cm.CANTILEVER_SETS
+    grid = ["loading.alpha=" + ",".join(f"{a}" for a in alphas)]
+    recs = {m: cm.sweep_points(SCENE, grid, list(base) + list(extra), out, workers)
+            for m, (extra, _) in MODELS.items()}
+    k = cm.groups(SCENE, base).centrifugal_per_omega2
+    delta = cm.groups(SCENE, base).delta
+    return recs, k, delta
+
+
+def c_star(delta: float) -> float | None:
+    try:
+        from fem.weakly_nonlinear import weakly_nonlinear_constants
+
+        return float(weakly_nonlinear_constants(delta)["C_star"])
+    except Exception as exc:  # noqa: BLE001 - the guide line is optional
+        print(f"fig2d: no C*(delta) line: {exc}", file=sys.stderr)
+        return None
+
+
+def write(recs, k, delta, out: Path) -> list[dict]:
+    rows = []
+    for m, rs in recs.items():
+        for rec in rs:
+            a = float(rec["overrides"]["loading.alpha"])
+            res = rec.get("result") or {}
+            rows.append({"model": m, "alpha": a, "E": k * a, "C_c": res.get("C_c"),
+                         "Omega_c": res.get("Omega_c"), "direction": res.get("direction"),
+                         "complete": res.get("complete"),
+                         "error": res.get("error") or rec.get("error")})
+    cs = c_star(delta)
+    plt = cm.pyplot()
+    fig, ax = plt.subplots(figsize=(5.2, 3.8))
+    marks = {"full": ("s", "C0"), "quasistatic": ("^", "C1"), "no_euler": ("o", "C2")}
+    for m, (_, lab) in MODELS.items():
+        pts = [(r["E"], r["C_c"]) for r in rows if r["model"] == m and r["C_c"] is not None]
+        if pts:
+            e, c = zip(*pts)
+            mk, col = marks[m]
+            ax.plot(e, c, mk + "-", color=col, mfc="none" if m == "no_euler" else col,
+                    label=lab, lw=0.8)
+    if cs is not None:
+        ax.axhline(cs, color="k", ls=":", lw=0.8,
+                   label=rf"$\mathcal{{C}}^\star(\delta={delta:.3f})$ = {cs:.2f}")
+    ax.set_xlabel(r"$\mathcal{E}$")
+    ax.set_ylabel(r"$\mathcal{C}_c$ ($|Y_\mathrm{m}|$ = 0.15)")
+    ax.set_title("Fig. 2(d): straight cantilever, FE simulations", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    cm.save(fig, out, "fig2d")
+    plt.close(fig)
+    cm.write_csv(out / "fig2d.csv", ["model", "alpha", "E", "C_c", "Omega_c", "direction",
+                                     "complete", "error"], rows)
+    return rows
+
+
+def main(argv=None) -> int:
+    args = cm.parser(__doc__).parse_args(argv)
+    out = Path(args.out)
+    tm = cm.Timer()
+    recs, k, delta = compute(out, args.quick, args.workers)
+    for r in write(recs, k, delta, out):
+        print(f"fig2d: {r['model']:12s} alpha = {r['alpha']:5g} E = {r['E']:.3f} "
+              f"C_c = {r['C_c']}" + (f"  [{r['error']}]" if r["error"] else ""))
+    print(f"fig2d: wrote {out}/fig2d.png/.pdf/.csv in {tm}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

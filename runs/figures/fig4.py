@@ -1,0 +1,193 @@
+"""Main-text Fig. 4(a, c): snap-through of the pre-arched beam -- phase diagram in (E, chi)
+at C_e = 373, and profiles at rest and rotating at Omega = 15 rad/s.
+
+    python -m runs.figures.fig4 [--out results/figures] [--quick]
+
+(a) Runs: the ``arch`` scene (VPS22, h = 2 mm, R = 700 mm, L = 96.35 mm; protocol Omega_0 = 5
+-> Omega_e = 12 rad/s, so C_e = 373; 1 s final hold) with the FE solver at 32 P2 elements,
+time step 5e-4 s, rho_inf = 0.5 and a 0.3 s hold at Omega_0 (``runs.figures._common``), for
+chi in {0.02, 0.035, 0.05, 0.07, 0.09}. Per chi, ``runs.sweep`` + ``runs.critical`` scan
+alpha = 3, 11, 19, 27 rad/s^2 (E = k alpha, k = 2.59 s^2: E = 7.8 ... 70) and bisect the
+first change of ``snapped`` (the midpoint ends on the other side of the chord and stays there
+>= t*) from the low end to a bracket of 2.5 rad/s^2 (6.5 in E). With Omega_0, Omega_e fixed
+the Euler impulse (alpha x ramp time = 7 rad/s) is the same for every alpha, so at large alpha
+the push may be too short to snap (a second change, reported as ``changes``). Every evaluated run is a point of the phase
+diagram (filled: snapped, open: not); E_c (bracket midpoint) is joined by a line. Guide: a
+chi^(1/2) law E = A chi^(1/2) with A fitted (least squares) to the E_c found -- the paper's
+dashed curve, whose prefactor it does not give.
+
+(c) Profiles: for chi = 0.035 and 0.050, the shape at rest (t = 0, the buckled arch) and after a
+slow ramp to Omega = 15 rad/s (alpha = 2 rad/s^2, E = 5.2, below every E_c found; 1 s hold),
+from the runs' centreline frames (X, Y in units of L, rotating frame; the inner clamp is at
+X = chi, the outer one at X = 1).
+
+``--quick``: 16 elements, 1e-3 s, chi = 0.035, 0.05, scan alpha = 4, 22, 40, tol 18; profiles
+with the same coarse numerics.
+
+Writes ``fig4.png/.pdf``, ``fig4a.csv`` (chi, alpha, E, snapped, Ym_final, complete, error),
+``fig4a_critical.csv`` (chi, E_c, E_lo, E_hi, status, n_runs, A_fit) and ``fig4c.csv``
+(chi, state, Omega, S, X, Y).
+
+Paper's figure: (a) snapping above a boundary consistent with E ~ chi^(1/2); (c) the arch at
+rest is symmetric, rotating at Omega = 15 rad/s it becomes asymmetric (centrifugal force).
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from runs.figures import _common as cm
+
+SCENE = "arch"
+CHIS = (0.02, 0.035, 0.05, 0.07, 0.09)
+QUICK_CHIS = (0.035, 0.05)
+SCAN = (3.0, 27.0, 4)
+QUICK_SCAN = (4.0, 40.0, 3)
+TOL, QUICK_TOL = 2.5, 18.0
+PROFILE_CHIS = (0.035, 0.05)
+PROFILE_ALPHA = 2.0
+
+
+def sets(quick: bool) -> list[str]:
+    return list(cm.ARCH_QUICK_SETS if quick else cm.ARCH_SETS)
+
+
+def compute_a(out: Path, quick: bool = False, workers: int = 2):
+    from runs.sweep import run_sweep
+
+    chis = QUICK_CHIS if quick else CHIS
+    lo, hi, n = QUICK_SCAN if quick else SCAN
+    tol = QUICK_TOL if quick else TOL
+    res = run_sweep(SCENE, ["support.end_shortening=" + ",".join(repr(c) for c in chis)],
+                    sets(quick), solver="fe", workers=workers, out=cm.store_dir(out),
+                    bisect=f"loading.alpha={lo!r}:{hi!r}:{tol!r}", criterion="snapped",
+                    scan=n, evaluate=cm.EVALUATOR, quiet=True)
+    k = cm.groups(SCENE, sets(quick)).centrifugal_per_omega2
+    pts = []
+    for r in res.rows:
+        pts.append({"chi": float(r["support.end_shortening"]), "alpha": float(r["loading.alpha"]),
+                    "E": k * float(r["loading.alpha"]), "snapped": r.get("snapped"),
+                    "Ym_final": r.get("Ym_final"), "status": r.get("status"),
+                    "error": r.get("error")})
+    crit = []
+    for c in res.critical:
+        ok = c.get("status") == "ok"
+        crit.append({"chi": float(c["support.end_shortening"]),
+                     "E_c": k * c["estimate"] if ok else None,
+                     "E_lo": k * c["lo"] if ok else None, "E_hi": k * c["hi"] if ok else None,
+                     "status": c.get("status"), "n_runs": c.get("n_runs"),
+                     "error": c.get("error")})
+    good = [c for c in crit if c["E_c"] is not None]
+    A = None
+    if good:
+        s = np.sqrt([c["chi"] for c in good])
+        e = np.array([c["E_c"] for c in good])
+        A = float(s @ e / (s @ s))
+    for c in crit:
+        c["A_fit"] = A
+    return pts, sorted(crit, key=lambda c: c["chi"]), A
+
+
+def compute_c(quick: bool = False):
+    from postprocess.io import read_centreline
+    from runs.cli import resolve_scene_path
+    from runs.runner import run_scene
+    from runs.scene import load_scene
+
+    prof = []
+    for chi in PROFILE_CHIS:
+        sc = load_scene(resolve_scene_path(SCENE),
+                        sets(quick) + [f"support.end_shortening={chi}", "loading.omega_e=15.0",
+                                       f"loading.alpha={PROFILE_ALPHA}",
+                                       "output.fields=['timeseries', 'centreline']",
+                                       "output.frame_interval=0.1"])
+        with tempfile.TemporaryDirectory() as d:
+            r = run_scene(sc, solver="fe", out_dir=d, quiet=True)
+            cl = read_centreline(Path(d) / "centreline.npz")
+        om = r.columns["Omega"]
+        for state, i in (("rest", 0), ("Omega=15", -1)):
+            prof.append({"chi": chi, "state": state, "Omega": float(om[0 if i == 0 else -1]),
+                         "S": cl["S"], "X": cl["X"][i], "Y": cl["Y"][i],
+                         "snapped": r.summary.get("snapped")})
+    return prof
+
+
+def write(pts, crit, A, prof, out: Path):
+    plt = cm.pyplot()
+    fig, axs = plt.subplots(1, 3, figsize=(11, 3.6),
+                            gridspec_kw={"width_ratios": [1.3, 1, 1]})
+    ax = axs[0]
+    for snapped, mk in ((True, "o"), (False, "o")):
+        p = [(q["E"], q["chi"]) for q in pts if q["snapped"] is snapped]
+        if p:
+            ax.plot(*zip(*p), mk, color="C3", mfc="C3" if snapped else "none", ms=5,
+                    ls="none", label="snapped" if snapped else "no snap")
+    f = [(q["E"], q["chi"]) for q in pts if q["snapped"] is None]
+    if f:
+        ax.plot(*zip(*f), "kx", label="run failed")
+    g = [c for c in crit if c["E_c"] is not None]
+    if g:
+        ax.errorbar([c["E_c"] for c in g], [c["chi"] for c in g],
+                    xerr=[[c["E_c"] - c["E_lo"] for c in g], [c["E_hi"] - c["E_c"] for c in g]],
+                    fmt="-", color="0.3", lw=1, label=r"$\mathcal{E}_c$ (bisection)")
+    if A is not None:
+        chi = np.linspace(0.01, 0.1, 100)
+        ax.plot(A * np.sqrt(chi), chi, "k--", lw=1,
+                label=rf"$\mathcal{{E}} = {A:.0f}\,\chi^{{1/2}}$ (fit)")
+    ax.set_xlabel(r"$\mathcal{E}$")
+    ax.set_ylabel(r"$\chi$")
+    ax.set_title(r"(a) snapping, $\mathcal{C}_e$ = 373", fontsize=9)
+    ax.legend(fontsize=6.5)
+    for j, chi in enumerate(PROFILE_CHIS):
+        ax = axs[1 + j]
+        for p in prof:
+            if p["chi"] != chi:
+                continue
+            rest = p["state"] == "rest"
+            ax.plot(p["X"], p["Y"], color="0.25" if rest else "0.65", lw=2,
+                    label="at rest" if rest else rf"$\Omega$ = {p['Omega']:.0f} rad/s"
+                    + (" (snapped)" if p["snapped"] else ""))
+        ax.set_ylim(-0.01, 0.2)         # y exaggerated ~3x against x
+        ax.set_xlabel(r"$X$ = x/L (rotating frame, outer clamp at 1)")
+        ax.set_title(rf"(c) $\chi$ = {chi:.3f}", fontsize=9)
+        ax.legend(fontsize=7, loc="upper left")
+    axs[1].set_ylabel(r"$Y$ = y/L (scale exaggerated)")
+    fig.tight_layout()
+    cm.save(fig, out, "fig4")
+    plt.close(fig)
+    cm.write_csv(out / "fig4a.csv", ["chi", "alpha", "E", "snapped", "Ym_final", "status",
+                                     "error"], pts)
+    cm.write_csv(out / "fig4a_critical.csv", ["chi", "E_c", "E_lo", "E_hi", "status", "n_runs",
+                                              "A_fit", "error"], crit)
+    rows = [{"chi": p["chi"], "state": p["state"], "Omega": p["Omega"], "S": float(s),
+             "X": float(x), "Y": float(y)}
+            for p in prof for s, x, y in zip(p["S"], p["X"], p["Y"])]
+    cm.write_csv(out / "fig4c.csv", ["chi", "state", "Omega", "S", "X", "Y"], rows)
+
+
+def main(argv=None) -> int:
+    ap = cm.parser(__doc__)
+    ap.add_argument("--skip-profiles", action="store_true")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    tm = cm.Timer()
+    pts, crit, A = compute_a(out, args.quick, args.workers)
+    prof = [] if args.skip_profiles else compute_c(args.quick)
+    write(pts, crit, A, prof, out)
+    for c in crit:
+        print(f"fig4: chi = {c['chi']:g}: E_c = {c['E_c']} [{c['E_lo']}, {c['E_hi']}] "
+              f"({c['status']}, {c['n_runs']} runs)")
+    print(f"fig4: E = A chi^(1/2) fit: A = {A}")
+    for p in prof:
+        print(f"fig4: chi = {p['chi']}: {p['state']}: Omega = {p['Omega']:.2f}, "
+              f"max|Y| = {np.abs(p['Y']).max():.4f}, snapped = {p['snapped']}")
+    print(f"fig4: wrote {out}/fig4.png/.pdf/.csv in {tm}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -25,6 +25,20 @@ Time stepping (inertia on)
     and N from the last two steps (two Newton iterations per step instead of three). A step
     whose SNES solve fails is retried as two half steps (``max_step_halvings`` levels) before
     SolverError is raised.
+    Adaptive steps (``adaptive=True``; fixed steps stay the default): after each converged step
+    the local position error is estimated as e = (beta - 1/6) h^2 (a_{n+1} - a_n)
+    (Zienkiewicz-Xie 1991: the Newmark update against the Taylor expansion with the acceleration
+    linear over the step); the controlled norm is the RMS over the position dofs of
+    e / (h tol (1 + |r|)), an error per unit step, so the global error is about proportional to
+    ``tolerance`` (a per-step norm gives tol^(2/3)). Step accepted if the norm is <= 1, else
+    rejected and repeated; next step h clip(0.9 norm^(-1/2), 0.2, 2) (no growth right after a
+    rejection), limited to [min_step, max_step], shortened to land on every output time and
+    breakpoint (split in two when a single step would leave a sliver). When h changes, the
+    offset a_n - rdd_n = O(h) of the auxiliary acceleration is rescaled by h_new / h_old: a_n
+    lives at t_n + (alpha_m - alpha_f) h, and without the rescaling every step change kicks
+    a on the constrained dofs (the tip's X) and the estimate chases the kick down to tiny
+    steps. A failed SNES solve cuts the step by 4 and retries (``max_step_halvings`` times)
+    before SolverError is raised. ``time_step`` is the first step.
     rho_inf: 0.8 (default) for cantilevers; for snap-through (arch) runs use 0.5. After the
     snap the inextensible arch is arrested violently and, with rho_inf >= 0.6, the multiplier
     alternates step to step with growing amplitude until Newton fails, at any step size tried
@@ -297,12 +311,21 @@ class FESolver:
             inconsistent start, kept for studies of the multiplier's transient).
         max_step_halvings: a dynamic step whose SNES solve fails is retried as two half steps,
             recursively up to this depth (0: raise at the first failure). A snap-through can
-            need it at steps that resolve the rest of the motion well.
+            need it at steps that resolve the rest of the motion well. Adaptive: the number of
+            cuts (by ``SNES_CUT``) of one step after SNES failures.
+        adaptive: variable steps by local error control (module docstring); ``time_step`` is
+            then the first step.
+        tolerance: absolute and relative tolerance of the positions' local error per unit
+            (dimensionless) time.
+        min_step, max_step: dimensionless step limits (default 1e-10 max(1, T_end) and none);
+            an error above tolerance at min_step raises SolverError.
 
     Attributes:
         stats (of the latest ``solve`` run): steps (accepted), newton_iterations (total),
             newton_max (per solve),
-            snes_failures (failed solves, including those retried), step_halvings, wall_time,
+            snes_failures (failed solves, including those retried), step_halvings,
+            rejected_error, rejected_snes (adaptive: steps repeated for error / SNES failure),
+            min_step, max_step (accepted step lengths), wall_time,
             setup_time, assembly_time (residual and Jacobian callbacks), solve_time (SNES
             minus assembly: LU, line search, ...), other_time (predictor, history, output).
     """
@@ -310,7 +333,8 @@ class FESolver:
     def __init__(self, problem: RodProblem, elements: int = 64, time_step: float = 0.01,
                  rho_inf: float = 0.8, petsc_options: dict | None = None, degree: int = 2,
                  *, pair: ElementPair | None = None, consistent_start: bool = True,
-                 max_step_halvings: int = 4, comm=None):
+                 max_step_halvings: int = 4, adaptive: bool = False, tolerance: float = 1e-4,
+                 min_step: float | None = None, max_step: float | None = None, comm=None):
         if not (isinstance(elements, (int, np.integer)) and elements >= 1):
             raise ValueError(f"elements: {elements!r} must be a positive integer")
         if not (time_step > 0 and math.isfinite(time_step)):
@@ -324,11 +348,25 @@ class FESolver:
         self.consistent_start = bool(consistent_start)
         self.max_bisections = 8  # quasi-static: load bisections before giving up
         self.max_step_halvings = max_step_halvings
+        self.adaptive = bool(adaptive)
+        if not (tolerance > 0 and math.isfinite(tolerance)):
+            raise ValueError(f"tolerance: {tolerance!r} must be positive")
+        self.tolerance = float(tolerance)
+        self.min_step = None if min_step is None else float(min_step)
+        self.max_step = None if max_step is None else float(max_step)
+        if self.min_step is not None and not self.min_step > 0:
+            raise ValueError(f"min_step: {min_step!r} must be positive")
+        if self.max_step is not None and not self.max_step > 0:
+            raise ValueError(f"max_step: {max_step!r} must be positive")
+        if (self.min_step is not None and self.max_step is not None
+                and self.min_step > self.max_step):
+            raise ValueError("min_step must not exceed max_step")
         self.pair = pair or recommended_pair(degree)
         self.disc = d = RodDiscretization(problem, elements, self.pair, comm)
         self.physics = Physics.of(problem)
         self.stats = dict(steps=0, newton_iterations=0, newton_max=0, snes_failures=0,
-                          step_halvings=0,
+                          step_halvings=0, rejected_error=0, rejected_snes=0,
+                          min_step=None, max_step=None,
                           wall_time=0.0, setup_time=0.0, assembly_time=0.0, solve_time=0.0,
                           other_time=0.0)
         self._static = None
@@ -472,8 +510,9 @@ class FESolver:
             raise ValueError("output_times must be non-negative and ascending")
         # stats describe the latest run (as the MoL's); setup_time stays
         self.stats.update(steps=0, newton_iterations=0, newton_max=0, snes_failures=0,
-                          step_halvings=0, wall_time=0.0, assembly_time=0.0, solve_time=0.0,
-                          other_time=0.0)
+                          step_halvings=0, rejected_error=0, rejected_snes=0,
+                          min_step=None, max_step=None, wall_time=0.0, assembly_time=0.0,
+                          solve_time=0.0, other_time=0.0)
         wall0 = time.perf_counter()
         base = self.stats["assembly_time"] + self.stats["solve_time"]
         try:
@@ -542,6 +581,9 @@ class FESolver:
         while k_out < len(outs) and outs[k_out] <= 1e-12 * max(1.0, outs[-1]):
             yield k_out, outs[k_out], self._dyn_state(0.0) if (rdd0 != 0).any() else rest
             k_out += 1
+        if self.adaptive:
+            yield from self._solve_adaptive(outs, k_out)
+            return
         step = 0
         for stop in self._stops(outs):
             n = max(1, math.ceil((stop - T) / self.time_step - 1e-9))
@@ -599,6 +641,142 @@ class FESolver:
         self._alg_hist = (cur, prev, h) if prev is not None else None
         self._alg_last = cur
         self.stats["steps"] += 1
+        self._record_step(h)
+
+    def _record_step(self, h):
+        st = self.stats
+        st["min_step"] = h if st["min_step"] is None else min(st["min_step"], h)
+        st["max_step"] = h if st["max_step"] is None else max(st["max_step"], h)
+
+    # -- adaptive time stepping --
+    SAFETY = 0.9  # controller: h_new = h clip(SAFETY err^(-1/ORDER), FAC_MIN, FAC_MAX)
+    ORDER = 2.0  # the controlled quantity (error per unit step) is O(h^2)
+    FAC_MIN = 0.2
+    FAC_MAX = 2.0
+    SNES_CUT = 0.25  # step factor after a failed SNES solve
+
+    def _save(self):
+        d, hist = self.disc, self.history
+        return (d.w.x.array.copy(), self._n_scale, hist.r.copy(), hist.v.copy(),
+                hist.a.copy(), hist.rdd.copy(), self._alg_hist, self._alg_last)
+
+    def _restore(self, saved):
+        d, hist = self.disc, self.history
+        d.w.x.array[:] = saved[0]
+        self._n_scale = saved[1]
+        hist.r, hist.v, hist.a, hist.rdd = (x.copy() for x in saved[2:6])
+        self._alg_hist, self._alg_last = saved[6], saved[7]
+
+    def _attempt(self, h, T_new, step):
+        """One generalized-alpha step of size h to T_new (as ``_step`` without the retries);
+        commits the history. Raises SolverError if SNES fails (the caller restores)."""
+        d, hist = self.disc, self.history
+        h_prev = self._h_accepted
+        if h_prev is not None and h != h_prev:
+            # a_n is the acceleration at t_n + (alpha_m - alpha_f) h, not at t_n: a_n - rdd_n
+            # = O(h). Rescale that offset to the new step, or every step change kicks the
+            # constrained (index-3) dofs' a and the estimate below chases the kick.
+            hist.a = hist.rdd + (hist.a - hist.rdd) * (h / h_prev)
+        self._a_start = hist.a.copy()
+        s = self.scheme.row_scale(h)
+        if s != self._s.value:
+            self._s.value = s
+        self._set_n_scale(s)
+        d.set_loads(T_new)
+        hist.prepare(h)
+        a = d.w.x.array
+        a[d.idx_r] = hist.predictor()
+        if self._alg_hist is not None:
+            (th1, n1), (th0, n0), h_prev = self._alg_hist
+            f = h / h_prev
+            a[d.idx_t] = th1 + f * (th1 - th0)
+            a[d.idx_N] = (n1 + f * (n1 - n0)) * s
+        self._solve(self._dynamic, self._dyn_timer, step, T_new)
+        hist.commit(d.w.x.array[d.idx_r])
+        cur = self._algebraic()
+        prev = self._alg_hist[0] if self._alg_hist is not None else self._alg_last
+        self._alg_hist = (cur, prev, h) if prev is not None else None
+        self._alg_last = cur
+
+    def _error_norm(self, h, r_old, a_old):
+        """Weighted RMS of the local position error estimate per unit step.
+
+        Local error (Zienkiewicz-Xie 1991): e_{n+1} = (beta - 1/6) h^2 (a_{n+1} - a_n), the
+        difference between the Newmark position update (beta-weighted acceleration) and the
+        third-order Taylor expansion with the acceleration linear over the step, O(h^3).
+        Controlled: e_{n+1} / h (error per unit step, O(h^2)), so that the global error, the
+        sum of local errors over 1/h steps, is proportional to the tolerance (per step it would
+        fall only like tol^(2/3)). Weights tol (1 + max(|r_n|, |r_{n+1}|)) per position dof
+        (absolute + relative, both = tol)."""
+        hist = self.history
+        e = (self.scheme.beta - 1.0 / 6.0) * h * (hist.a - a_old)
+        w = self.tolerance * (1.0 + np.maximum(np.abs(r_old), np.abs(hist.r)))
+        return float(np.sqrt(np.mean((e / w) ** 2)))
+
+    def _solve_adaptive(self, outs, k_out):
+        """Variable steps from the local error estimate; lands exactly on every stop."""
+        end = outs[-1] if outs else 0.0
+        h_min = self.min_step if self.min_step is not None else 1e-10 * max(1.0, end)
+        h_max = self.max_step if self.max_step is not None else math.inf
+        h_next = min(self.time_step, h_max)
+        self._h_accepted = None
+        grow_ok = True
+        step = 0
+        T = 0.0
+        for stop in self._stops(outs):
+            while T < stop:
+                remaining = stop - T
+                h = max(min(h_next, h_max), h_min)
+                if remaining <= 1.01 * h:
+                    h, T_new = remaining, stop
+                elif remaining < 2.0 * h:
+                    h = 0.5 * remaining
+                    T_new = T + h
+                else:
+                    T_new = T + h
+                step += 1
+                saved = self._save()
+                cuts = 0
+                while True:
+                    try:
+                        self._attempt(h, T_new, step)
+                    except SolverError:
+                        self._restore(saved)
+                        self.stats["rejected_snes"] += 1
+                        cuts += 1
+                        if cuts > self.max_step_halvings or self.SNES_CUT * h < h_min:
+                            raise
+                        h *= self.SNES_CUT
+                        T_new = T + h
+                        grow_ok = False
+                        continue
+                    err = self._error_norm(h, saved[2], self._a_start)
+                    fac = (self.SAFETY * (1.0 / err) ** (1.0 / self.ORDER) if err > 0
+                           else self.FAC_MAX)
+                    fac = min(max(fac, self.FAC_MIN), self.FAC_MAX if grow_ok else 1.0)
+                    if err <= 1.0 or h <= h_min * (1.0 + 1e-12):
+                        if err > 1.0:
+                            self._restore(saved)
+                            raise SolverError(
+                                "adaptive step: local error above tolerance at the minimal "
+                                "step", step=step, T=T_new, reason=f"ERROR_NORM_{err:.3g}")
+                        break
+                    self._restore(saved)
+                    self.stats["rejected_error"] += 1
+                    h = max(h * fac, h_min)
+                    T_new = T + h
+                    grow_ok = False
+                # accepted
+                self._h_accepted = h
+                self.stats["steps"] += 1
+                self._record_step(h)
+                T = T_new
+                truncated = T_new == stop and h < h_next
+                h_next = h * fac if not truncated else max(h_next, h * fac)
+                grow_ok = True
+            while k_out < len(outs) and abs(outs[k_out] - stop) <= 1e-12 * max(1.0, stop):
+                yield k_out, outs[k_out], self._dyn_state(stop)
+                k_out += 1
 
     def static_jacobian(self):
         """The static Jacobian at the current unknown as a scipy CSR matrix (rows of Dirichlet

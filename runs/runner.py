@@ -49,7 +49,7 @@ def make_solver(scene: Scene, kind: str | None = None, petsc_options: dict | Non
         opts = {**scene.solver.petsc, **(petsc_options or {})}
         return FESolver(problem, elements=d.elements,
                         time_step=d.time_step / scene.groups().t_star, rho_inf=d.rho_inf,
-                        petsc_options=opts)
+                        petsc_options=opts, adaptive=d.adaptive, tolerance=d.tolerance)
     raise SceneError(f"solver.kind: {kind!r} is not allowed; allowed one of 'mol', 'fe'")
 
 

@@ -133,7 +133,13 @@ class Discretization:
 
     elements: int = _key(100, "-", "elements (FE) or intervals N (MoL, N + 1 points)",
                          kind="int", lo=2, hi=100000)
-    time_step: float = _key(1e-3, "s", "FE: fixed time step", lo=0, lo_open=True)
+    time_step: float = _key(1e-3, "s", "FE: fixed time step (the first step if adaptive)",
+                            lo=0, lo_open=True)
+    adaptive: bool = _key(False, "-", "FE: adaptive generalized-alpha steps (local error "
+                          "estimate, rejection; steps still land on output times)", kind="bool")
+    tolerance: float = _key(1e-4, "-", "FE adaptive: local error tolerance per unit "
+                            "dimensionless time (absolute + relative)", lo=0, hi=1,
+                            lo_open=True, hi_open=True)
     rho_inf: float = _key(0.8, "-", "FE: generalized-alpha spectral radius at infinity",
                           lo=0, hi=1)
     rtol: float = _key(1e-8, "-", "MoL: Radau relative tolerance", lo=0, hi=1, lo_open=True,

@@ -1,0 +1,177 @@
+"""FESolver(adaptive=True): error control by the local error estimate of generalized-alpha.
+
+References are fixed-step runs of the same discretization (8 elements) at a step 10-20 times
+below the coarsest one compared, so only the time-discretization error is measured.
+"""
+
+import math
+
+import dolfinx_solver  # noqa: F401
+import numpy as np
+import pytest
+
+from fem.fe import FESolver
+from fem.problem import RodProblem, SolverError
+from tests.test_fe import dsmooth, problem, ramp_problem, smooth
+
+
+def _ym(solver, times):
+    return np.array([st.midpoint_deflection() for _, _, st in solver.solve(times)])
+
+
+def protocol_problem(C1=2.0, C2=12.0, t1=0.5, t2=4.0, t3=4.3, end=4.8, delta=0.1, ups=2.0,
+                     Ek=0.3):
+    """A protocol in miniature: spin up to C1 (below buckling), a long hold in which the rod
+    comes to rest, then a fast ramp to C2 that buckles it."""
+
+    def C(T):
+        if T <= t1:
+            return C1 * float(smooth(T / t1))
+        if T <= t2:
+            return C1
+        return C1 + (C2 - C1) * float(smooth((T - t2) / (t3 - t2)))
+
+    def E(T):
+        if T <= t1:
+            return Ek * C1 * float(dsmooth(T / t1))
+        if t2 < T < t3:
+            return Ek * (C2 - C1) * float(dsmooth((T - t2) / (t3 - t2)))
+        return 0.0
+
+    return RodProblem(support="cantilever", delta=delta, damping_number=ups,
+                      centrifugal_number=C, euler_number=E,
+                      omega_tstar=lambda T: math.sqrt(delta * C(T)), duration=end,
+                      breakpoints=(t1, t2, t3))
+
+
+def test_error_is_proportional_to_the_tolerance():
+    p = ramp_problem(Cmax=12.0, Tr=1.0, duration=1.5)
+    ts = np.linspace(0.0, 1.5, 31)
+    ref = _ym(FESolver(p, elements=8, time_step=5e-4), ts)
+    tols = np.array([1e-3, 1e-4, 1e-5])
+    errs, steps = [], []
+    for tol in tols:
+        s = FESolver(p, elements=8, time_step=0.01, adaptive=True, tolerance=tol)
+        errs.append(np.max(np.abs(_ym(s, ts) - ref)))
+        st = s.stats
+        steps.append(st["steps"])
+        assert st["min_step"] <= st["max_step"]
+        assert st["rejected_snes"] == 0
+    errs = np.array(errs)
+    # measured 3.7e-4, 4.4e-5, 7.1e-6 (err / tol = 0.37, 0.44, 0.71); slope 0.85
+    assert np.all(errs <= tols), errs
+    slope = np.polyfit(np.log(tols), np.log(errs), 1)[0]
+    assert 0.7 < slope < 1.3, (slope, errs)
+    assert steps[0] < steps[1] < steps[2]
+
+
+def test_adaptive_needs_fewer_steps_than_fixed_steps_of_equal_accuracy():
+    p = protocol_problem()
+    ts = np.linspace(0.0, p.duration, 25)
+    ref = _ym(FESolver(p, elements=8, time_step=5e-4), ts)
+    assert ref[-1] < -0.1  # it does buckle in the fast phase
+    fixed = {}
+    for dt in (0.01, 0.005):
+        s = FESolver(p, elements=8, time_step=dt)
+        fixed[dt] = (np.max(np.abs(_ym(s, ts) - ref)), s.stats["steps"])
+    # second order: halving the step divides the error by about 4 (measured 4.2)
+    ratio = fixed[0.01][0] / fixed[0.005][0]
+    assert 3.0 < ratio < 5.5, fixed
+    s = FESolver(p, elements=8, time_step=0.01, adaptive=True, tolerance=1e-4)
+    err = np.max(np.abs(_ym(s, ts) - ref))
+    work = s.stats["steps"] + s.stats["rejected_error"] + s.stats["rejected_snes"]
+    # the fixed step of equal accuracy, from err ~ h^2 through the h = 0.005 run
+    e5, n5 = fixed[0.005]
+    n_equal = n5 * math.sqrt(e5 / err)
+    # measured: err 9.7e-5, 322 solves against ~770 fixed steps
+    assert work < 0.6 * n_equal, (err, work, n_equal, fixed)
+    assert s.stats["max_step"] > 10 * s.stats["min_step"]  # long steps in the hold
+
+
+def test_outputs_and_breakpoints_are_hit_exactly():
+    p = problem(C=2.0, E=0.5, breakpoints=(0.6,))
+    s = FESolver(p, elements=4, time_step=0.1, adaptive=True, tolerance=1e-4)
+    seen = []
+    set_loads = s.disc.set_loads
+
+    def spy(T):
+        seen.append(T)
+        set_loads(T)
+
+    s.disc.set_loads = spy
+    outs = [0.0, 0.25, 0.7, 1.0]
+    out = list(s.solve(outs))
+    assert [T for _, T, _ in out] == outs
+    assert [st.T for _, _, st in out] == outs
+    for t in (0.25, 0.6, 0.7, 1.0):
+        assert t in seen  # a step ends exactly there
+    assert max(seen) == 1.0
+    assert s.stats["steps"] >= 4
+
+
+def test_fixed_steps_stay_the_default():
+    p = ramp_problem(Cmax=12.0, Tr=0.5, duration=0.6)
+    ts = [0.0, 0.2, 0.6]
+
+    def run(**kw):
+        s = FESolver(p, elements=4, time_step=0.02, **kw)
+        sts = [st for _, _, st in s.solve(ts)]
+        return np.concatenate([np.r_[st.X, st.Y, st.theta, st.NX, st.NY] for st in sts]), s
+
+    a, sa = run()
+    b, sb = run(adaptive=False, tolerance=1e-2, min_step=1e-3, max_step=0.5)
+    c, sc = run(adaptive=True, tolerance=1e-2)
+    assert np.array_equal(a, b)
+    # fixed: ceil(0.2 / 0.02) + 0.3 / 0.02 + 0.1 / 0.02 steps of equal length per interval
+    assert sa.stats["steps"] == sb.stats["steps"] == 10 + 15 + 5
+    assert sa.stats["rejected_error"] == 0
+    assert sc.stats["steps"] != sa.stats["steps"]
+    assert not np.array_equal(a, c)
+
+
+def test_snes_failure_cuts_the_step_then_raises():
+    p = problem(C=2.0, E=1.0)
+    s = FESolver(p, elements=4, time_step=0.1, adaptive=True, max_step_halvings=2,
+                 petsc_options={"snes_max_it": 1, "snes_rtol": 1e-14, "snes_atol": 1e-12,
+                                "snes_stol": 1e-30})
+    got = []
+    with pytest.raises(SolverError) as err:
+        for k, T, st in s.solve([0.0, 0.3]):
+            got.append(T)
+    assert got == [0.0]
+    e = err.value
+    assert e.reason == "DIVERGED_MAX_IT" and e.step == 1
+    assert e.T == pytest.approx(0.1 * FESolver.SNES_CUT**2)
+    assert e.residual is not None and e.residual > 0
+    assert s.stats["rejected_snes"] == 3 and s.stats["snes_failures"] == 3
+
+
+
+def test_snes_failure_is_recovered_by_a_shorter_step():
+    """Solves with a step above 0.03 are made to fail (after a real solve, so the state is
+    dirty): the controller cuts the step, the run completes, and matches an undisturbed run
+    with the same step limit."""
+    p = ramp_problem(Cmax=12.0, Tr=0.5, duration=0.6)
+    ts = [0.0, 0.3, 0.6]
+    s = FESolver(p, elements=4, time_step=0.1, adaptive=True, tolerance=1e-3)
+    attempt = s._attempt
+
+    def flaky(h, T_new, step):
+        attempt(h, T_new, step)
+        if h > 0.03:
+            raise SolverError("forced failure", step=step, T=T_new, reason="FORCED")
+
+    s._attempt = flaky
+    y = _ym(s, ts)
+    assert s.stats["rejected_snes"] >= 1
+    assert s.stats["max_step"] <= 0.03
+    ref = _ym(FESolver(p, elements=4, time_step=0.002), ts)
+    assert np.max(np.abs(y - ref)) < 1e-3
+
+
+@pytest.mark.parametrize("kw", [dict(tolerance=0.0), dict(tolerance=-1.0),
+                                dict(min_step=0.0), dict(max_step=-1.0),
+                                dict(min_step=0.1, max_step=0.01)])
+def test_bad_arguments(kw):
+    with pytest.raises(ValueError):
+        FESolver(problem(C=1.0), elements=2, adaptive=True, **kw)

@@ -568,7 +568,7 @@ class FESolver:
         return merged
 
     def _solve_dynamic(self, outs):
-        d, hist = self.disc, self.history
+        hist = self.history
         rest = self.rest_state()
         r0, rdd0 = self._consistent_start()
         hist.initialize(r0, None, rdd0)
@@ -604,11 +604,10 @@ class FESolver:
         a = d.w.x.array
         return a[d.idx_t].copy(), a[d.idx_N] / self._n_scale
 
-    def _step(self, h, T_new, step, depth=0):
-        """One generalized-alpha step to T_new; on SNES failure retry as two half steps."""
+    def _predict(self, h, T_new):
+        """Set the step's scaling, loads and history, and the Newton start: constant
+        acceleration for r, linear extrapolation of theta and N from the last two steps."""
         d, hist = self.disc, self.history
-        saved = (d.w.x.array.copy(), self._n_scale, hist.r.copy(), hist.v.copy(),
-                 hist.a.copy(), hist.rdd.copy(), self._alg_hist)
         s = self.scheme.row_scale(h)
         if s != self._s.value:
             self._s.value = s
@@ -617,11 +616,18 @@ class FESolver:
         hist.prepare(h)
         a = d.w.x.array
         a[d.idx_r] = hist.predictor()
-        if self._alg_hist is not None:  # linear extrapolation of theta and N
+        if self._alg_hist is not None:
             (th1, n1), (th0, n0), h_prev = self._alg_hist
             f = h / h_prev
             a[d.idx_t] = th1 + f * (th1 - th0)
             a[d.idx_N] = (n1 + f * (n1 - n0)) * s
+
+    def _step(self, h, T_new, step, depth=0):
+        """One generalized-alpha step to T_new; on SNES failure retry as two half steps."""
+        d, hist = self.disc, self.history
+        saved = (d.w.x.array.copy(), self._n_scale, hist.r.copy(), hist.v.copy(),
+                 hist.a.copy(), hist.rdd.copy(), self._alg_hist)
+        self._predict(h, T_new)
         try:
             self._solve(self._dynamic, self._dyn_timer, step, T_new)
         except SolverError:
@@ -678,19 +684,7 @@ class FESolver:
             # constrained (index-3) dofs' a and the estimate below chases the kick.
             hist.a = hist.rdd + (hist.a - hist.rdd) * (h / h_prev)
         self._a_start = hist.a.copy()
-        s = self.scheme.row_scale(h)
-        if s != self._s.value:
-            self._s.value = s
-        self._set_n_scale(s)
-        d.set_loads(T_new)
-        hist.prepare(h)
-        a = d.w.x.array
-        a[d.idx_r] = hist.predictor()
-        if self._alg_hist is not None:
-            (th1, n1), (th0, n0), h_prev = self._alg_hist
-            f = h / h_prev
-            a[d.idx_t] = th1 + f * (th1 - th0)
-            a[d.idx_N] = (n1 + f * (n1 - n0)) * s
+        self._predict(h, T_new)
         self._solve(self._dynamic, self._dyn_timer, step, T_new)
         hist.commit(d.w.x.array[d.idx_r])
         cur = self._algebraic()

@@ -81,6 +81,19 @@ from fem.problem import RodProblem, RodState, SolverError, natural_shape
 
 
 
+def _bordered(A, su, cu, wu):
+    """A bordered by the arch's multipliers: columns (sin, -cos) for P, Q and the rows of the
+    (differentiated) trapezium constraints int cos theta = 1 - chi, int sin theta = 0."""
+    n = A.shape[0]
+    B = np.zeros((n + 2, n + 2))
+    B[:n, :n] = A
+    B[:n, n] = su
+    B[:n, n + 1] = -cu
+    B[n, :n] = -wu * su
+    B[n + 1, :n] = wu * cu
+    return B
+
+
 def arch_thrust_exact(chi: float) -> float:
     """Exact elastica thrust P = N_X of the clamped-clamped arch's first mode.
 
@@ -230,15 +243,7 @@ class MoLSolver:
         A = self._mass_matrix(cu, su)
         if not self.arch:
             return A
-        n = self.n
-        wu = self.w[1:self.N]
-        B = np.zeros((n + 2, n + 2))
-        B[:n, :n] = A
-        B[:n, n] = su
-        B[:n, n + 1] = -cu
-        B[n, :n] = -wu * su
-        B[n + 1, :n] = wu * cu
-        return B
+        return _bordered(A, su, cu, self.w[1:self.N])
 
     def accelerations(self, T: float, th_u: np.ndarray, v_u: np.ndarray):
         """theta_TT at the unknown nodes and (P, Q) (zero for the cantilever)."""
@@ -343,14 +348,7 @@ class MoLSolver:
         J = self.Km_u * (Sm * g[r][None, :] - Cm * hh[r][None, :]) - self.Lmat
         J[np.diag_indices(n)] += (dTm - C * self.M * c + E * self.M * s)[r] + P * cu + Q * su
         if self.arch:
-            wu = self.w[r]
-            Jb = np.zeros((n + 2, n + 2))
-            Jb[:n, :n] = J
-            Jb[:n, n] = su
-            Jb[:n, n + 1] = -cu
-            Jb[n, :n] = -wu * su
-            Jb[n + 1, :n] = wu * cu
-            J = Jb
+            J = _bordered(J, su, cu, self.w[r])
         return res, J
 
     def solve_static(self, x0: np.ndarray, T: float | None = None,

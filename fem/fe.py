@@ -409,6 +409,8 @@ class FESolver:
         try:
             prob.solve()
         except PETSc.Error as exc:  # e.g. a factorization failing on a singular matrix
+            if isinstance(exc.__cause__, KeyboardInterrupt):  # Ctrl-C inside a callback
+                raise KeyboardInterrupt from None
             self.stats["snes_failures"] += 1
             raise SolverError("PETSc error in the SNES solve", step=step, T=T,
                               reason=f"PETSC_ERROR_{exc.args[0] if exc.args else '?'}") from exc
@@ -503,11 +505,20 @@ class FESolver:
         return r0, rdd0
 
     # -- the generator --
-    def solve(self, output_times: Iterable[float]) -> Iterator[tuple[int, float, RodState]]:
-        """Yield (k, T, RodState) for the k-th requested time T (ascending; T = 0: rest state)."""
+    def solve(self, output_times: Iterable[float], resume: dict | None = None
+              ) -> Iterator[tuple[int, float, RodState]]:
+        """Yield (k, T, RodState) for the k-th requested time T (ascending; T = 0: rest state).
+
+        ``resume``: a :meth:`checkpoint` taken after output k of a run with the same problem,
+        discretization and output times; the run continues from there and yields outputs
+        k + 1, ... exactly as the uninterrupted run would (same steps, same predictor history).
+        """
         outs = [float(t) for t in output_times]
         if any(t < 0 for t in outs) or any(b < a for a, b in zip(outs, outs[1:])):
             raise ValueError("output_times must be non-negative and ascending")
+        if resume is not None:
+            self._check_resume(resume, outs)
+        self._ck = None
         # stats describe the latest run (as the MoL's); setup_time stays
         self.stats.update(steps=0, newton_iterations=0, newton_max=0, snes_failures=0,
                           step_halvings=0, rejected_error=0, rejected_snes=0,
@@ -517,23 +528,29 @@ class FESolver:
         base = self.stats["assembly_time"] + self.stats["solve_time"]
         try:
             if self.problem.inertia:
-                yield from self._solve_dynamic(outs)
+                yield from self._solve_dynamic(outs, resume)
             else:
-                yield from self._solve_quasistatic(outs)
+                yield from self._solve_quasistatic(outs, resume)
         finally:
             wall = time.perf_counter() - wall0
             self.stats["wall_time"] += wall
             used = self.stats["assembly_time"] + self.stats["solve_time"] - base
             self.stats["other_time"] += wall - used
 
-    def _solve_quasistatic(self, outs):
+    def _solve_quasistatic(self, outs, resume=None):
         d = self.disc
         prob = self._build_static()
-        self.rest_state()
-        T_prev = 0.0
-        for k, T in enumerate(outs):
+        if resume is None:
+            self.rest_state()
+            T_prev, k0 = 0.0, 0
+        else:
+            d.w.x.array[:] = resume["w"]
+            T_prev, k0 = float(resume["T"]), int(resume["k"]) + 1
+        for k in range(k0, len(outs)):
+            T = outs[k]
             self._continue_static(prob, T_prev, T, k)
             T_prev = T
+            self._ck = {"k": k, "T": T}
             yield k, T, d.state(T, 1.0)
 
     def _continue_static(self, prob, Ta, Tb, k, depth=0):
@@ -567,25 +584,30 @@ class FESolver:
             merged.append(p)
         return merged
 
-    def _solve_dynamic(self, outs):
+    def _solve_dynamic(self, outs, resume=None):
         hist = self.history
-        rest = self.rest_state()
-        r0, rdd0 = self._consistent_start()
-        hist.initialize(r0, None, rdd0)
-        # N in w is unscaled here; the dynamic unknown is N~ = N s.
-        self._n_scale = 1.0
-        self._alg_hist = None
-        self._alg_last = self._algebraic()
-        k_out = 0
-        T = 0.0
-        while k_out < len(outs) and outs[k_out] <= 1e-12 * max(1.0, outs[-1]):
-            yield k_out, outs[k_out], self._dyn_state(0.0) if (rdd0 != 0).any() else rest
-            k_out += 1
+        if resume is None:
+            rest = self.rest_state()
+            r0, rdd0 = self._consistent_start()
+            hist.initialize(r0, None, rdd0)
+            # N in w is unscaled here; the dynamic unknown is N~ = N s.
+            self._n_scale = 1.0
+            self._alg_hist = None
+            self._alg_last = self._algebraic()
+            self._h_accepted = None
+            k_out, T, step = 0, 0.0, 0
+            while k_out < len(outs) and outs[k_out] <= 1e-12 * max(1.0, outs[-1]):
+                self._ck = {"k": k_out, "T": 0.0, "step": 0}
+                yield k_out, outs[k_out], self._dyn_state(0.0) if (rdd0 != 0).any() else rest
+                k_out += 1
+        else:
+            k_out, T, step = self._restore_checkpoint(resume)
         if self.adaptive:
-            yield from self._solve_adaptive(outs, k_out)
+            yield from self._solve_adaptive(outs, k_out, T, step, resume)
             return
-        step = 0
         for stop in self._stops(outs):
+            if stop <= T * (1.0 + 1e-12):
+                continue
             n = max(1, math.ceil((stop - T) / self.time_step - 1e-9))
             h = (stop - T) / n
             T_start = T
@@ -595,8 +617,62 @@ class FESolver:
                 self._step(h, T_new, step)
             T = stop
             while k_out < len(outs) and abs(outs[k_out] - stop) <= 1e-12 * max(1.0, stop):
+                self._ck = {"k": k_out, "T": stop, "step": step}
                 yield k_out, outs[k_out], self._dyn_state(stop)
                 k_out += 1
+
+    # -- checkpoints --
+    def checkpoint(self) -> dict:
+        """The solver's complete state after the latest yielded output, as arrays and numbers
+        (``np.savez``-able): pass it as ``solve(..., resume=...)`` to continue from there."""
+        if getattr(self, "_ck", None) is None:
+            raise RuntimeError("checkpoint(): no output has been yielded yet")
+        d = self.disc
+        ck = {"solver": "fe", "elements": self.elements, "ndofs": d.w.x.array.size,
+              "adaptive": self.adaptive, **self._ck, "w": d.w.x.array.copy()}
+        if self.problem.inertia:
+            hist = self.history
+            ck.update(n_scale=self._n_scale, r=hist.r.copy(), v=hist.v.copy(),
+                      a=hist.a.copy(), rdd=hist.rdd.copy(), alg_last_theta=self._alg_last[0],
+                      alg_last_N=self._alg_last[1],
+                      h_accepted=np.nan if self._h_accepted is None else self._h_accepted)
+            if self._alg_hist is not None:
+                (th1, n1), (th0, n0), h_prev = self._alg_hist
+                ck.update(alg_theta1=th1, alg_N1=n1, alg_theta0=th0, alg_N0=n0,
+                          alg_h=h_prev)
+        return ck
+
+    def _check_resume(self, ck, outs):
+        def bad(what):
+            return ValueError(f"resume: checkpoint {what}; it belongs to another run")
+
+        if str(ck.get("solver")) != "fe":
+            raise bad(f"is from solver {ck.get('solver')!r}, not 'fe'")
+        if int(ck["elements"]) != self.elements or int(ck["ndofs"]) != self.disc.w.x.array.size:
+            raise bad(f"has {int(ck['elements'])} elements, this solver {self.elements}")
+        if bool(ck["adaptive"]) != self.adaptive:
+            raise bad("differs in adaptive stepping")
+        k = int(ck["k"])
+        if not (0 <= k < len(outs) and abs(outs[k] - float(ck["T"])) <= 1e-9 * max(1, outs[k])):
+            raise bad(f"is at output {k} (T = {float(ck['T']):.6g}), not one of these outputs")
+
+    def _restore_checkpoint(self, ck):
+        d, hist = self.disc, self.history
+        d.w.x.array[:] = ck["w"]
+        self._n_scale = float(ck["n_scale"])
+        hist.r, hist.v, hist.a, hist.rdd = (np.array(ck[k], float) for k in
+                                            ("r", "v", "a", "rdd"))
+        hist.h = None  # prepare() resets c_v, c_a
+        self._alg_last = (np.array(ck["alg_last_theta"]), np.array(ck["alg_last_N"]))
+        self._alg_hist = None
+        if "alg_h" in ck:
+            self._alg_hist = ((np.array(ck["alg_theta1"]), np.array(ck["alg_N1"])),
+                              (np.array(ck["alg_theta0"]), np.array(ck["alg_N0"])),
+                              float(ck["alg_h"]))
+        h_acc = float(ck["h_accepted"])
+        self._h_accepted = None if math.isnan(h_acc) else h_acc
+        self._ck = {k: ck[k] for k in ("k", "T", "step", "h_next", "grow_ok") if k in ck}
+        return int(ck["k"]) + 1, float(ck["T"]), int(ck["step"])
 
     def _algebraic(self):
         """(theta, physical N) of the current unknown, for the extrapolating predictor."""
@@ -707,17 +783,17 @@ class FESolver:
         w = self.tolerance * (1.0 + np.maximum(np.abs(r_old), np.abs(hist.r)))
         return float(np.sqrt(np.mean((e / w) ** 2)))
 
-    def _solve_adaptive(self, outs, k_out):
+    def _solve_adaptive(self, outs, k_out, T=0.0, step=0, resume=None):
         """Variable steps from the local error estimate; lands exactly on every stop."""
         end = outs[-1] if outs else 0.0
         h_min = self.min_step if self.min_step is not None else 1e-10 * max(1.0, end)
         h_max = self.max_step if self.max_step is not None else math.inf
-        h_next = min(self.time_step, h_max)
-        self._h_accepted = None
-        grow_ok = True
-        step = 0
-        T = 0.0
+        h_next, grow_ok = min(self.time_step, h_max), True
+        if resume is not None and "h_next" in resume:  # (a checkpoint at T = 0 has none)
+            h_next, grow_ok = float(resume["h_next"]), bool(resume["grow_ok"])
         for stop in self._stops(outs):
+            if stop <= T * (1.0 + 1e-12):
+                continue
             while T < stop:
                 remaining = stop - T
                 h = max(min(h_next, h_max), h_min)
@@ -769,6 +845,8 @@ class FESolver:
                 h_next = h * fac if not truncated else max(h_next, h * fac)
                 grow_ok = True
             while k_out < len(outs) and abs(outs[k_out] - stop) <= 1e-12 * max(1.0, stop):
+                self._ck = {"k": k_out, "T": stop, "step": step, "h_next": h_next,
+                            "grow_ok": grow_ok}
                 yield k_out, outs[k_out], self._dyn_state(stop)
                 k_out += 1
 

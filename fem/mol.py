@@ -445,14 +445,23 @@ class MoLSolver:
                         kappa=kappa, extra=extra)
 
     # --------------------------------------------------------------------------- solve
-    def solve(self, output_times):
-        """Yield (k, T, RodState) for each requested time (ascending, in [0, duration])."""
+    def solve(self, output_times, resume: dict | None = None):
+        """Yield (k, T, RodState) for each requested time (ascending, in [0, duration]).
+
+        ``resume``: a :meth:`checkpoint` taken after output k of a run with the same problem,
+        discretization and output times; outputs k + 1, ... follow. Radau restarts there from
+        the checkpointed state (its step-size history is not kept), so the continued run agrees
+        with the uninterrupted one to the integration tolerance, not bit for bit.
+        """
         times = np.asarray(output_times, dtype=float).ravel()
         if times.size == 0:
             return
         if np.any(np.diff(times) < 0) or times[0] < 0 or times[-1] > self.problem.duration * (
                 1 + 1e-12) + 1e-12:
             raise ValueError("output_times must be ascending and in [0, problem.duration]")
+        if resume is not None:
+            self._check_resume(resume, times)
+        self._ck = None
         self._nrhs = self._njev = self._nlu = 0
         self.stats = dict(steps=0, rejected_steps=0, rhs_evaluations=0, jacobian_evaluations=0,
                           lu_decompositions=0, wall_time=0.0)
@@ -460,9 +469,9 @@ class MoLSolver:
         self._paused = 0.0
         try:
             if self.problem.inertia:
-                yield from self._solve_dynamic(times, t_start)
+                yield from self._solve_dynamic(times, t_start, resume)
             else:
-                yield from self._solve_quasistatic(times, t_start)
+                yield from self._solve_quasistatic(times, t_start, resume)
         finally:
             self._update_stats(t_start)
 
@@ -482,25 +491,49 @@ class MoLSolver:
         _, _, theta = natural_shape(self.problem.kappa0, self.S)
         return theta[1:self.N], theta[1:self.N].copy()
 
-    def _solve_dynamic(self, times, t_start):
+    # --------------------------------------------------------------------- checkpoints
+    def checkpoint(self) -> dict:
+        """The state after the latest yielded output (``np.savez``-able), for ``resume``."""
+        if getattr(self, "_ck", None) is None:
+            raise RuntimeError("checkpoint(): no output has been yielded yet")
+        k, T, y = self._ck
+        return {"solver": "mol", "elements": self.N, "k": k, "T": T, "y": np.array(y)}
+
+    def _check_resume(self, ck, times):
+        def bad(what):
+            return ValueError(f"resume: checkpoint {what}; it belongs to another run")
+
+        if str(ck.get("solver")) != "mol":
+            raise bad(f"is from solver {ck.get('solver')!r}, not 'mol'")
+        if int(ck["elements"]) != self.N:
+            raise bad(f"has N = {int(ck['elements'])}, this solver {self.N}")
+        k = int(ck["k"])
+        if not (0 <= k < times.size and abs(times[k] - float(ck["T"])) <= 1e-9 * max(1,
+                                                                                     times[k])):
+            raise bad(f"is at output {k} (T = {float(ck['T']):.6g}), not one of these outputs")
+
+    def _solve_dynamic(self, times, t_start, resume=None):
         n = self.n
         th0, _ = self._rest_x()
         y = np.concatenate([th0, np.zeros(n)])
         T_end = float(times[-1])
-        bps = sorted(b for b in self.problem.breakpoints if 0.0 < b < T_end)
-        edges = [0.0] + [b for b in bps if b > 0.0] + [T_end]
-        k = 0
+        t0, k = 0.0, 0
+        if resume is not None:
+            y = np.array(resume["y"], dtype=float)
+            t0, k = float(resume["T"]), int(resume["k"]) + 1
+        bps = sorted(b for b in self.problem.breakpoints if t0 < b < T_end)
+        edges = [t0] + bps + [T_end]
         st = self.stats
         st["segments"] = []
 
         def emit(T, yy):
+            self._ck = (k, T, yy)
             a, P, Q = self.accelerations(T, yy[:n], yy[n:])
             return self._state(T, yy[:n], yy[n:], a, P, Q)
 
         while k < times.size and times[k] <= 0.0:
             yield from self._yield((k, float(times[k]), emit(0.0, y)))
             k += 1
-        t0 = 0.0
         for t1 in edges[1:]:
             if t1 <= t0:
                 continue
@@ -548,12 +581,16 @@ class MoLSolver:
         yield item
         self._paused += time.perf_counter() - t0
 
-    def _solve_quasistatic(self, times, t_start):
+    def _solve_quasistatic(self, times, t_start, resume=None):
         n = self.n
         _, x = self._rest_x()
-        T_prev, L_prev = 0.0, (0.0, 0.0)
-        for k, T in enumerate(times):
-            T = float(T)
+        T_prev, L_prev, k0 = 0.0, (0.0, 0.0), 0
+        if resume is not None:
+            x = np.array(resume["y"], dtype=float)
+            T_prev, k0 = float(resume["T"]), int(resume["k"]) + 1
+            L_prev = tuple(self.problem.loads(T_prev)[:2])
+        for k in range(k0, times.size):
+            T = float(times[k])
             x = self._continue_static(x, L_prev, T_prev, T)
             C, E, _ = self.problem.loads(T)
             T_prev, L_prev = T, (C, E)
@@ -561,6 +598,7 @@ class MoLSolver:
             state = self._state(T, x[:n], np.zeros(n), np.zeros(n), P, Q,
                                 loads=(C, E, 0.0, 0.0))
             self._update_stats(t_start)
+            self._ck = (k, T, x.copy())
             yield from self._yield((k, T, state))
 
     #: quasi-static continuation: largest accepted change of theta per load step (rad) and

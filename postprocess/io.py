@@ -1,7 +1,9 @@
 """Result files every solver writes, and their readers (numpy only).
 
 A run directory holds ``timeseries.csv``, ``summary.json``, ``centreline.npz``, ``scene.toml``,
-``Ym.png`` and, when asked, ``rod.pvd`` with ``frames/rod_NNNNNN.vtu``.
+``Ym.png`` and, when asked, ``rod.pvd`` with ``frames/rod_NNNNNN.vtu``; while a run goes (and
+after it is interrupted) also ``checkpoint.npz`` (the solver state at the last frame, for
+``gyrorod run --resume``) and ``centreline.part`` (the frames so far).
 """
 
 from __future__ import annotations
@@ -28,15 +30,27 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 
 class TimeseriesWriter:
-    """Appends rows to timeseries.csv and flushes each, so an interrupted run keeps its rows."""
+    """Appends rows to timeseries.csv and flushes each, so an interrupted run keeps its rows.
 
-    def __init__(self, path: Path, columns=TIMESERIES_COLUMNS):
+    ``keep_rows``: continue an existing file after its first ``keep_rows`` rows (resume); the
+    rows after them (written after the last checkpoint) are dropped.
+    """
+
+    def __init__(self, path: Path, columns=TIMESERIES_COLUMNS, keep_rows: int | None = None):
         self.columns = tuple(columns)
-        self._f = open(path, "w")
-        self._f.write(",".join(self.columns) + "\n")
+        path = Path(path)
+        if keep_rows is None:
+            self._f = open(path, "w")
+            self._f.write(",".join(self.columns) + "\n")
+        else:
+            lines = path.read_text().splitlines()
+            if not lines or lines[0] != ",".join(self.columns) or len(lines) - 1 < keep_rows:
+                raise ValueError(f"{path}: expected a header and at least {keep_rows} rows")
+            atomic_write_text(path, "\n".join(lines[:keep_rows + 1]) + "\n")
+            self._f = open(path, "a")
 
     def write(self, row: dict) -> None:
-        self._f.write(",".join(f"{row[c]:.12g}" for c in self.columns) + "\n")
+        self._f.write(",".join(f"{row[c]:.17g}" for c in self.columns) + "\n")  # round-trips
         self._f.flush()
 
     def close(self) -> None:
@@ -79,6 +93,50 @@ def write_centreline(path: Path, S, t, T, X, Y, theta, length: float, radius: fl
                         X=np.asarray(X), Y=np.asarray(Y), theta=np.asarray(theta),
                         length=length, radius=radius)
     os.replace(tmp, path)
+
+
+class CentrelineWriter:
+    """Streams centreline frames to ``centreline.part`` (raw float64 rows t, T, X, Y, theta)
+    and turns them into ``centreline.npz`` on ``close()``, so a long run holds no frames in
+    memory. ``keep_until``: resume, keeping the frames with t <= keep_until from an existing
+    ``centreline.part`` or ``centreline.npz`` and dropping later ones."""
+
+    def __init__(self, directory: Path, S, length: float, radius: float,
+                 keep_until: float | None = None):
+        self.dir = Path(directory)
+        self.S = np.asarray(S, float)
+        self.L, self.R = length, radius
+        self.part = self.dir / "centreline.part"
+        width = 2 + 3 * self.S.size
+        kept = np.zeros((0, width))
+        if keep_until is not None:
+            if self.part.exists():
+                kept = np.fromfile(self.part, dtype=np.float64)
+                kept = kept[: kept.size // width * width].reshape(-1, width)
+            elif (self.dir / "centreline.npz").exists():
+                c = read_centreline(self.dir)
+                if c["S"].size == self.S.size:
+                    kept = np.column_stack([c["t"], c["T"], c["X"], c["Y"], c["theta"]])
+            kept = kept[kept[:, 0] <= keep_until + 1e-12 * max(1.0, abs(keep_until))]
+        kept.astype(np.float64).tofile(self.part)
+        self.frames = kept.shape[0]
+        self._f = open(self.part, "ab")
+
+    def write(self, t: float, T: float, X, Y, theta) -> None:
+        np.concatenate([[t, T], X, Y, theta]).astype(np.float64).tofile(self._f)
+        self._f.flush()
+        self.frames += 1
+
+    def close(self) -> None:
+        self._f.close()
+        n = self.S.size
+        data = np.fromfile(self.part, dtype=np.float64)
+        data = data[: data.size // (2 + 3 * n) * (2 + 3 * n)].reshape(-1, 2 + 3 * n)
+        if data.shape[0]:
+            write_centreline(self.dir / "centreline.npz", self.S, data[:, 0], data[:, 1],
+                             data[:, 2:2 + n], data[:, 2 + n:2 + 2 * n], data[:, 2 + 2 * n:],
+                             self.L, self.R)
+        self.part.unlink()
 
 
 def read_centreline(path) -> dict[str, np.ndarray]:

@@ -23,13 +23,26 @@ class PVDWriter:
     Args:
         directory: run directory.
         length: L in m; radius: R in m; EI_ref: B of the reference section in N m^2.
+        keep_until: resume an existing collection: keep its frames with t <= keep_until (s),
+            delete the later ones.
     """
 
-    def __init__(self, directory: Path, length: float, radius: float, EI_ref: float):
+    def __init__(self, directory: Path, length: float, radius: float, EI_ref: float,
+                 keep_until: float | None = None):
         self.dir = Path(directory)
         (self.dir / "frames").mkdir(parents=True, exist_ok=True)
         self.L, self.R, self.B = length, radius, EI_ref
         self.entries: list[tuple[float, str]] = []
+        if keep_until is not None and (self.dir / "rod.pvd").exists():
+            tol = 1e-12 * max(1.0, abs(keep_until))
+            for t, path in read_pvd(self.dir):
+                if t <= keep_until + tol:
+                    self.entries.append((t, str(path.relative_to(self.dir))))
+            self._write_pvd()
+        keep = {name for _, name in self.entries}  # (a fresh run removes stale frames)
+        for f in (self.dir / "frames").glob("rod_*.vtu"):
+            if f"frames/{f.name}" not in keep:
+                f.unlink()
 
     def write(self, t: float, S, X, Y, theta, NX=None, NY=None, kappa=None,
               stiffness=None, kappa0=None) -> Path:

@@ -2,6 +2,7 @@
 
     gyrorod run SCENE [--solver mol|fe] [--set section.key=value ...] [--out DIR] [--quiet]
                       [-rod_<petsc option> [value] ...]
+    gyrorod run --resume DIR [--quiet] [-rod_...]   # continue an interrupted run
     gyrorod convergence SCENE --elements 8,16,32,64 [--dt ...] [--quantity Ym|tip|N]
     gyrorod buckling [--delta D ...] [--fe-elements N] [--out FILE.json]
     gyrorod branch SCENE --param C|E|Omega --to VALUE [--out DIR]
@@ -39,7 +40,9 @@ def _parser() -> argparse.ArgumentParser:
                                  "unsteadily rotating frames (FE and MoL solvers).")
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scene and write its results")
-    run.add_argument("scene", help="scene TOML file or shipped scene name")
+    run.add_argument("scene", nargs="?", help="scene TOML file or shipped scene name")
+    run.add_argument("--resume", metavar="DIR", help="continue the interrupted run in DIR "
+                     "from its last checkpoint (its scene.toml; no SCENE, --set or --solver)")
     run.add_argument("--solver", choices=("mol", "fe"), help="override [solver] kind")
     run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                      help="override a scene key (repeatable), e.g. geometry.length=0.05")
@@ -71,11 +74,19 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def cmd_run(args, extra) -> int:
-    from fem.problem import SolverError
-    from runs.runner import petsc_args_to_dict, run_scene
-    from runs.scene import load_scene
+    from runs.runner import petsc_args_to_dict, resume_run, run_scene
+    from runs.scene import SceneError, load_scene
 
     petsc = petsc_args_to_dict(extra)
+    if args.resume is not None:
+        if args.scene or args.set or args.solver or args.out:
+            raise SceneError("--resume DIR takes no SCENE, --set, --solver or --out: the run "
+                             "continues with the scene in DIR/scene.toml")
+        out = Path(args.resume)
+        return _run_reporting(lambda: resume_run(out, quiet=args.quiet, petsc_options=petsc),
+                              out, args.quiet)
+    if args.scene is None:
+        raise SceneError("run: give a SCENE (a TOML file or a shipped scene name) or --resume DIR")
     scene = load_scene(resolve_scene_path(args.scene), args.set)
     kind = args.solver or scene.solver.kind
     out = Path(args.out) if args.out else Path("results") / f"{scene.name}-{kind}"
@@ -84,17 +95,48 @@ def cmd_run(args, extra) -> int:
         print(f"gyrorod: scene {scene.name!r}, solver {kind}, t* = {g.t_star:.4g} s, "
               f"delta = {g.delta:.4g}, Upsilon = {g.damping_number:.4g}, "
               f"kappa0_hat = {g.kappa0_hat:.4g}, C/Omega^2 = {g.centrifugal_per_omega2:.4g} s^2")
+    return _run_reporting(lambda: run_scene(scene, kind, out, quiet=args.quiet,
+                                            petsc_options=petsc), out, args.quiet)
+
+
+def _request_stop(signum, frame):
+    """Ctrl-C or `kill` (SIGTERM): the run stops after the output being computed, with its
+    files closed, a checkpoint and the summary marked incomplete; a second signal stops at
+    once (KeyboardInterrupt, which the runner handles the same way, minus the last output)."""
+    from runs import runner
+
+    if runner.stop_requested():
+        raise KeyboardInterrupt
+    runner.request_stop()
+
+
+def _run_reporting(run, out, quiet) -> int:
+    import signal
+
+    import dolfinx_solver  # noqa: F401  (before petsc4py)
+    from petsc4py import PETSc
+
+    from fem.problem import SolverError
+
+    # PETSc installs its own SIGTERM handler (abort, no files closed) when it initialises; do
+    # that now and replace it, rather than inside the solver after ours was set.
+    PETSc.Sys.popSignalHandler()
+    previous = {sig: signal.signal(sig, _request_stop) for sig in (signal.SIGTERM,
+                                                                    signal.SIGINT)}
     try:
-        res = run_scene(scene, kind, out, quiet=args.quiet, petsc_options=petsc)
+        res = run()
     except SolverError as exc:
         print(f"gyrorod: solver failed: {exc}\n  results up to the last good step are in "
               f"{out} (summary.json marked incomplete)", file=sys.stderr)
         return 3
     except KeyboardInterrupt:
-        print(f"gyrorod: interrupted; results so far are in {out} (marked incomplete)",
-              file=sys.stderr)
+        print(f"gyrorod: interrupted; results so far are in {out} (marked incomplete); "
+              f"continue with: gyrorod run --resume {out}", file=sys.stderr)
         return 130
-    if not args.quiet:
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if not quiet:
         s = res.summary
         cc = "none" if s.get("C_c") is None else f"{s['C_c']:.4g} (Omega_c {s['Omega_c']:.4g})"
         print(f"  C_c = {cc}, final Ym = {s['Ym_final']:.4g}, wall {s['wall_time']:.2f} s"

@@ -3,13 +3,18 @@
 The solvers (``fem.mol.MoLSolver``, ``fem.fe.FESolver``) are generators yielding
 ``(k, T, RodState)`` at the requested dimensionless output times; this module turns each state
 into SI rows and frames and decides what to write. Files are written as the run goes (rows
-flushed, PVD rewritten per frame, summary first written as incomplete) so an interrupted or
-failed run leaves valid files up to its last good step.
+flushed, PVD rewritten per frame, centreline frames streamed, summary first written as
+incomplete, the solver's state checkpointed at every frame) so an interrupted or failed run
+leaves valid files up to its last good step and ``gyrorod run --resume DIR`` continues it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +24,8 @@ import tomli_w
 
 from fem.problem import RodState, SolverError
 from postprocess import metrics
-from postprocess.io import TIMESERIES_COLUMNS, TimeseriesWriter, write_centreline, write_summary
+from postprocess.io import (TIMESERIES_COLUMNS, CentrelineWriter, TimeseriesWriter, _jsonable,
+                            read_summary, read_timeseries, write_summary)
 from runs.scene import Scene, SceneError
 
 
@@ -94,9 +100,70 @@ def groups_summary(scene: Scene) -> dict:
     return out
 
 
+CHECKPOINT = "checkpoint.npz"
+_STOP = {"requested": False}
+
+
+def request_stop() -> None:
+    """Ask the running ``run_scene`` to stop after its current output (signal handlers)."""
+    _STOP["requested"] = True
+
+
+def stop_requested() -> bool:
+    return _STOP["requested"]
+
+
+def _write_checkpoint(path: Path, solver_ck: dict, meta: dict) -> None:
+    """checkpoint.npz, atomically: the solver's state plus the runner's bookkeeping."""
+    tmp = path.with_name("checkpoint.tmp.npz")
+    arrays = {f"solver.{k}": np.asarray(v) for k, v in solver_ck.items()}
+    arrays.update({f"run.{k}": np.asarray(v) for k, v in meta.items()})
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def read_checkpoint(path: Path) -> tuple[dict, dict]:
+    """(solver state, runner bookkeeping) from a checkpoint.npz."""
+    with np.load(path, allow_pickle=False) as f:
+        solver = {k[7:]: _scalar(f[k]) for k in f.files if k.startswith("solver.")}
+        meta = {k[4:]: _scalar(f[k]) for k in f.files if k.startswith("run.")}
+    return solver, meta
+
+
+def _scalar(a: np.ndarray):
+    return a.item() if a.ndim == 0 else a
+
+
+def _scene_digest(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def merge_stats(before: dict, after: dict) -> dict:
+    """Solver statistics of a run resumed once: counters and times add up, extrema combine."""
+    out = dict(before)
+    for k, v in after.items():
+        b = out.get(k)
+        if isinstance(v, (int, float)) and isinstance(b, (int, float)):
+            out[k] = (min(b, v) if k.startswith("min") else
+                      max(b, v) if k.startswith("max") or k.endswith("_max") else b + v)
+        elif isinstance(v, list) and isinstance(b, list):
+            out[k] = b + v
+        elif v is not None or k not in out:
+            out[k] = v
+    return out
+
+
 def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | None = None,
-              quiet: bool = False, petsc_options: dict | None = None) -> RunResult:
+              quiet: bool = False, petsc_options: dict | None = None,
+              resume: bool = False) -> RunResult:
     """Run ``scene`` and write its outputs to ``out_dir`` (nothing is written if None).
+
+    Frames (``RunResult.frames``) are kept in memory only when nothing is written (library
+    use); a run that writes streams them to centreline.npz / the VTU frames, so its memory does
+    not grow with the run's length. With ``resume``, ``out_dir`` holds an interrupted run of
+    this scene: the run continues from its ``checkpoint.npz`` (written at every frame while
+    ``checkpoint`` is among ``output.fields``) and appends to its files; see
+    :func:`resume_run`.
 
     Raises:
         SolverError: after writing everything up to the last good step, with the summary
@@ -108,14 +175,25 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
     L, R = scene.geometry.length, scene.geometry.radius
     fields_ = set(scene.output.fields) if out_dir is not None else set()
     out = Path(out_dir) if out_dir is not None else None
-    if out is not None:
+    scene_text = tomli_w.dumps(scene.to_dict())
+    t_out, is_frame = output_schedule(scene)
+    solver_ck, meta = None, {}
+    if resume:
+        if out is None:
+            raise SceneError("resume: needs the output directory of the interrupted run")
+        solver_ck, meta = _resume_state(out, scene_text, kind, t_out)
+    elif out is not None:
         _check_writable(out)
         (out / "scene.toml").write_text(
-            f"# resolved scene {scene.name!r}, solver {kind}\n" + tomli_w.dumps(scene.to_dict()))
+            f"# resolved scene {scene.name!r}, solver {kind}\n" + scene_text)
+        (out / CHECKPOINT).unlink(missing_ok=True)
 
-    t_out, is_frame = output_schedule(scene)
+    k_done = int(meta["k"]) if resume else -1  # last output already on disk
+    t_done = float(t_out[k_done]) if resume else None
     summary = {"scene": scene.name, "solver": kind, "complete": False, "error": None,
                "groups": groups_summary(scene), "outputs": sorted(fields_ | {"summary"})}
+    if resume:
+        summary["resumed_from"] = [*json.loads(str(meta["resumed_from"])), t_done]
     if out is not None:
         write_summary(out / "summary.json", summary)
 
@@ -123,14 +201,22 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
     stiff = problem.stiffness
     k0 = problem.kappa0
     force = g.EI / L**2
-    ts_writer = TimeseriesWriter(out / "timeseries.csv") if "timeseries" in fields_ else None
+    keep = k_done + 1 if resume else None
+    ts_writer = (TimeseriesWriter(out / "timeseries.csv", keep_rows=keep)
+                 if "timeseries" in fields_ else None)
     pvd = None
     if "vtu" in fields_:
         from postprocess.vtu import PVDWriter
 
-        pvd = PVDWriter(out, L, R, g.EI)
+        pvd = PVDWriter(out, L, R, g.EI, keep_until=t_done)
+    cl_writer = None
 
     rows: dict[str, list] = {c: [] for c in TIMESERIES_COLUMNS}
+    if resume:  # the columns so far, for the summary's metrics
+        before = (read_timeseries(out / "timeseries.csv") if "timeseries" in fields_ else
+                  {c: meta[f"col.{c}"] for c in TIMESERIES_COLUMNS})
+        for c in TIMESERIES_COLUMNS:
+            rows[c] = list(np.atleast_1d(before[c])[:k_done + 1])
     frames: list[RodState] = []
     frame_t: list[float] = []
     error: Exception | None = None
@@ -140,13 +226,16 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
         from tqdm import tqdm
 
         bar = tqdm(total=float(prog.duration), unit="s", delay=1.0, leave=False,
+                   initial=0.0 if t_done is None else t_done,
                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s simulated [{elapsed}<"
                               "{remaining}]")
     solver_obj = None
+    _STOP["requested"] = False
     try:
         solver_obj = make_solver(scene, kind, petsc_options)
-        for k, T, state in solver_obj.solve(t_out / g.t_star):
+        for k, T, state in solver_obj.solve(t_out / g.t_star, resume=solver_ck):
             t = float(t_out[k])
+            _check_finite(state, k, float(T))
             w, dw = float(prog.omega(t)), float(prog.domega(t))
             tip_X, tip_Y = state.tip()
             row = {"t": t, "T": float(T), "Omega": w, "dOmega": dw,
@@ -161,14 +250,33 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
             if ts_writer is not None:
                 ts_writer.write(row)
             if is_frame[k]:
-                if "centreline" in fields_ or out is None:
+                if out is None:
                     frames.append(state)
                     frame_t.append(t)
+                if "centreline" in fields_:
+                    if cl_writer is None:
+                        cl_writer = CentrelineWriter(out, state.S, L, R, keep_until=t_done)
+                    cl_writer.write(t, float(T), state.X, state.Y, state.theta)
                 if pvd is not None:
                     pvd.write(t, state.S, state.X, state.Y, state.theta, state.NX, state.NY,
                               state.kappa, stiff(state.S), k0(state.S))
+            if (is_frame[k] or _STOP["requested"]) and "checkpoint" in fields_ \
+                    and k < t_out.size - 1:
+                extra = ({} if "timeseries" in fields_ else
+                         {f"col.{c}": np.asarray(v, float) for c, v in rows.items()})
+                _write_checkpoint(out / CHECKPOINT, solver_obj.checkpoint(), {
+                    "k": k, "t": t, "scene_sha256": _scene_digest(scene_text),
+                    "solver": kind, "wall_time": float(meta.get("wall_time", 0.0))
+                    + time.perf_counter() - wall0,
+                    "stats": json.dumps(merge_stats(_json(meta.get("stats")),
+                                                    dict(solver_obj.stats)),
+                                        default=_jsonable),
+                    "resumed_from": json.dumps(summary.get("resumed_from", [])),
+                    **extra})
             if bar is not None:
                 bar.update(t - bar.n)
+            if _STOP["requested"]:
+                raise KeyboardInterrupt
     except (SolverError, KeyboardInterrupt) as exc:
         error = exc
     finally:
@@ -176,10 +284,13 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
             bar.close()
         if ts_writer is not None:
             ts_writer.close()
+        if cl_writer is not None:
+            cl_writer.close()
 
     columns = {c: np.asarray(v, float) for c, v in rows.items()}
-    summary["wall_time"] = time.perf_counter() - wall0
-    summary["solver_stats"] = dict(getattr(solver_obj, "stats", {}) or {})
+    summary["wall_time"] = float(meta.get("wall_time", 0.0)) + time.perf_counter() - wall0
+    stats = dict(getattr(solver_obj, "stats", {}) or {})
+    summary["solver_stats"] = merge_stats(_json(meta.get("stats")), stats) if resume else stats
     summary["t_end"] = float(columns["t"][-1]) if columns["t"].size else None
     if columns["t"].size:
         summary.update(metrics.onset(columns))
@@ -191,11 +302,8 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
         summary["error"] = f"{type(error).__name__}: {error}" if str(error) else \
             type(error).__name__
     if out is not None:
-        if "centreline" in fields_ and frames:
-            write_centreline(out / "centreline.npz", frames[0].S, frame_t,
-                             np.asarray(frame_t) / g.t_star,
-                             [f.X for f in frames], [f.Y for f in frames],
-                             [f.theta for f in frames], L, R)
+        if error is None:
+            (out / CHECKPOINT).unlink(missing_ok=True)
         if "plots" in fields_ and columns["t"].size > 1:
             from postprocess.plots import plot_midpoint_deflection
 
@@ -206,6 +314,62 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
     if error is not None:
         raise error
     return result
+
+
+def _check_finite(state: RodState, k: int, T: float) -> None:
+    """No NaN or Inf reaches an output file: such a state ends the run as a solver failure."""
+    for name in ("X", "Y", "theta", "NX", "NY", "kappa"):
+        v = getattr(state, name)
+        if v is not None and not np.all(np.isfinite(v)):
+            raise SolverError("non-finite state", step=k, T=T,
+                              reason=f"NaN/Inf in {name} at output {k}")
+
+
+def _json(text) -> dict:
+    return json.loads(str(text)) if text is not None else {}
+
+
+def _resume_state(out: Path, scene_text: str, kind: str, t_out: np.ndarray):
+    """Check that ``out`` holds an interrupted run of this scene; its checkpoint."""
+    summ = out / "summary.json"
+    if not summ.exists():
+        raise SceneError(f"--resume {str(out)!r}: no summary.json there (not a gyrorod run)")
+    if read_summary(summ).get("complete"):
+        raise SceneError(f"--resume {str(out)!r}: the run is complete; nothing to resume")
+    ck = out / CHECKPOINT
+    if not ck.exists():
+        raise SceneError(f"--resume {str(out)!r}: no {CHECKPOINT} (the run stopped before "
+                         "its first frame, or 'checkpoint' is not in output.fields); "
+                         "run it again instead")
+    solver_ck, meta = read_checkpoint(ck)
+    if str(meta["solver"]) != kind:
+        raise SceneError(f"--resume {str(out)!r}: the checkpoint is from solver "
+                         f"{str(meta['solver'])!r}, not {kind!r}")
+    if str(meta["scene_sha256"]) != _scene_digest(scene_text):
+        raise SceneError(f"--resume {str(out)!r}: the scene differs from the one the run "
+                         "started with (scene.toml); resume takes no overrides")
+    k = int(meta["k"])
+    if not (0 <= k < t_out.size - 1 and abs(t_out[k] - float(meta["t"])) <= 1e-12 * max(
+            1.0, t_out[k])):
+        raise SceneError(f"--resume {str(out)!r}: checkpoint time {float(meta['t'])} s is "
+                         "not an output time of this scene")
+    return solver_ck, meta
+
+
+def resume_run(out_dir: str | Path, quiet: bool = False,
+               petsc_options: dict | None = None) -> RunResult:
+    """Continue the interrupted run in ``out_dir`` from its last checkpoint (the scene and the
+    solver are the ones in its scene.toml and summary.json)."""
+    from runs.scene import load_scene
+
+    out = Path(out_dir)
+    if not (out / "scene.toml").exists():
+        raise SceneError(f"--resume {str(out)!r}: no scene.toml there (not a gyrorod run)")
+    scene = load_scene(out / "scene.toml")
+    summ = read_summary(out / "summary.json") if (out / "summary.json").exists() else {}
+    scene = dataclasses.replace(scene, name=summ.get("scene", scene.name))
+    return run_scene(scene, summ.get("solver"), out, quiet=quiet, petsc_options=petsc_options,
+                     resume=True)
 
 
 def petsc_args_to_dict(args: list[str], prefix: str = "-rod_") -> dict:

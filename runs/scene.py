@@ -154,10 +154,12 @@ class Output:
     interval: float = _key(0.002, "s", "time between rows of timeseries.csv", lo=0, lo_open=True)
     frame_interval: float = _key(0.02, "s", "time between centreline / VTU frames",
                                  lo=0, lo_open=True)
-    fields: list = _key(["timeseries", "centreline", "plots", "vtu"], "-",
-                        "outputs to write, any of timeseries, centreline, plots, vtu "
-                        "(summary.json and scene.toml are always written)", kind="list",
-                        choices=("timeseries", "centreline", "plots", "vtu"))
+    fields: list = _key(["timeseries", "centreline", "plots", "vtu", "checkpoint"], "-",
+                        "outputs to write, any of timeseries, centreline, plots, vtu, "
+                        "checkpoint (solver state at every frame for --resume; removed when "
+                        "the run completes); summary.json and scene.toml are always written",
+                        kind="list",
+                        choices=("timeseries", "centreline", "plots", "vtu", "checkpoint"))
 
 
 @dataclass(frozen=True)

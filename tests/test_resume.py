@@ -1,0 +1,194 @@
+"""Interrupted runs and `gyrorod run --resume DIR`.
+
+A run checkpoints the solver's state at every frame. Interrupted (a stop request as Ctrl-C or
+`kill` make, or a real SIGTERM), it leaves valid CSV / PVD / centreline files up to the last
+finished output and a summary marked incomplete; resumed, it must end with the same files as
+the uninterrupted run: bit for bit for the FE solver (fixed and adaptive steps, the stepping
+state is in the checkpoint), to the integration tolerance for the MoL (Radau restarts).
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from postprocess.io import read_centreline, read_summary, read_timeseries
+from postprocess.vtu import read_pvd
+from runs import runner
+from runs.cli import main
+from runs.runner import resume_run, run_scene
+from runs.scene import SceneError, load_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+SHORT = ["loading.kind='constant'", "loading.omega=11.0", "loading.duration=0.3",
+         "geometry.natural_curvature=1.5", "discretization.elements=12",
+         "discretization.time_step=2e-3", "output.interval=0.01", "output.frame_interval=0.05"]
+CASES = {
+    "fe": (SHORT, 0.0),
+    "fe_adaptive": ([*SHORT, "discretization.adaptive=true", "discretization.tolerance=1e-4"],
+                    0.0),
+    "fe_quasistatic": ([*SHORT, "physics.inertia=false"], 0.0),
+    "mol": ([*SHORT, "discretization.rtol=1e-8", "discretization.atol=1e-10"], 1e-6),
+}
+
+
+def _scene(case):
+    return load_scene(ROOT / "runs" / "scenes" / "cantilever_straight.toml", CASES[case][0])
+
+
+def _interrupt_after(monkeypatch, k_stop):
+    """Make the runner's solver request a stop (as the CLI's signal handler does) while it
+    computes output k_stop + 1: the run ends after writing that output."""
+    real = runner.make_solver
+
+    def make(*args, **kw):
+        solver = real(*args, **kw)
+        solve = solver.solve
+
+        def interrupted(times, resume=None):
+            for item in solve(times, resume=resume):
+                yield item
+                if item[0] == k_stop:
+                    runner.request_stop()
+
+        solver.solve = interrupted
+        return solver
+
+    monkeypatch.setattr(runner, "make_solver", make)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_resumed_run_matches_the_uninterrupted_run(case, tmp_path, monkeypatch):
+    kind = "mol" if case == "mol" else "fe"
+    full = run_scene(_scene(case), kind, tmp_path / "full", quiet=True)
+    assert full.summary["complete"]
+
+    out = tmp_path / "cut"
+    with monkeypatch.context() as m:
+        _interrupt_after(m, 12)  # stops at t = 0.13 s, between the frames at 0.10 and 0.15 s
+        with pytest.raises(KeyboardInterrupt):
+            run_scene(_scene(case), kind, out, quiet=True)
+    s = read_summary(out)
+    assert s["complete"] is False and "KeyboardInterrupt" in s["error"]
+    assert read_timeseries(out)["t"][-1] == pytest.approx(0.13)
+    assert [t for t, _ in read_pvd(out)] == pytest.approx([0.0, 0.05, 0.10])
+    assert (out / "checkpoint.npz").exists()
+
+    res = resume_run(out, quiet=True)
+    s = read_summary(out)
+    assert s["complete"] is True and s["resumed_from"] == pytest.approx([0.13])
+    assert not (out / "checkpoint.npz").exists() and not (out / "centreline.part").exists()
+    a, b = read_timeseries(tmp_path / "full"), read_timeseries(out)
+    assert a["t"] == pytest.approx(b["t"], abs=1e-12)
+    tol = CASES[case][1]
+    assert np.abs(b["Ym"]).max() > 0.03  # the beam bent: the comparison means something
+    assert np.abs(a["Ym"] - b["Ym"]).max() <= tol
+    assert np.abs(a["tip_y"] - b["tip_y"]).max() <= tol * 0.04
+    ca, cb = read_centreline(tmp_path / "full"), read_centreline(out)
+    assert ca["t"] == pytest.approx(cb["t"])
+    assert np.abs(ca["Y"] - cb["Y"]).max() <= tol
+    assert [t for t, _ in read_pvd(out)] == pytest.approx([t for t, _ in read_pvd(
+        tmp_path / "full")])
+    assert len(list((out / "frames").glob("*.vtu"))) == len(read_pvd(out))
+    assert res.summary["C_c"] == full.summary["C_c"] or tol > 0
+    if kind == "fe":
+        st_a, st_b = full.summary["solver_stats"], s["solver_stats"]
+        assert st_b["steps"] == st_a["steps"]  # steps before + after the cut add up
+        assert st_b["newton_iterations"] == st_a["newton_iterations"]
+
+
+def test_resume_refuses_what_it_cannot_continue(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    with monkeypatch.context() as m:
+        _interrupt_after(m, 7)
+        with pytest.raises(KeyboardInterrupt):
+            run_scene(_scene("fe"), "fe", out, quiet=True)
+    # a scene edited after the interruption
+    text = (out / "scene.toml").read_text()
+    (out / "scene.toml").write_text(text.replace("duration = 0.3", "duration = 0.4"))
+    with pytest.raises(SceneError, match="scene differs"):
+        resume_run(out, quiet=True)
+    (out / "scene.toml").write_text(text)
+    # options that would change the run
+    assert main(["run", "--resume", str(out), "--set", "loading.omega=12"]) == 2
+    assert main(["run", "--resume", str(out), "--quiet"]) == 0
+    with pytest.raises(SceneError, match="complete; nothing to resume"):
+        resume_run(out, quiet=True)
+    with pytest.raises(SceneError, match="no scene.toml"):
+        resume_run(tmp_path / "nothing-here", quiet=True)
+    # a run that wrote no checkpoint
+    sc = load_scene(ROOT / "runs" / "scenes" / "cantilever_straight.toml",
+                    [*SHORT, "output.fields=['timeseries']"])
+    with monkeypatch.context() as m:
+        _interrupt_after(m, 7)
+        with pytest.raises(KeyboardInterrupt):
+            run_scene(sc, "fe", tmp_path / "nock", quiet=True)
+    with pytest.raises(SceneError, match="no checkpoint.npz"):
+        resume_run(tmp_path / "nock", quiet=True)
+
+
+def test_sigterm_then_resume_on_the_command_line(tmp_path):
+    """A real `kill` of `gyrorod run`: exit 130, incomplete summary, then --resume completes
+    with the rows of an uninterrupted run."""
+    sets = [*SHORT, "loading.duration=3.0", "output.interval=0.005", "output.frame_interval=0.005",
+            "output.fields=['timeseries', 'checkpoint']"]
+    args = sum((["--set", s] for s in sets), [])
+    out = tmp_path / "killed"
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "runs.cli", "run", "cantilever_straight", "--quiet",
+           "--out", str(out), *args]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while not (out / "checkpoint.npz").exists() and time.time() - t0 < 120:
+        time.sleep(0.1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "--resume" in err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is False
+    t_cut = read_timeseries(out)["t"][-1]
+    assert 0.0 < t_cut < 3.0
+    rc = subprocess.run([sys.executable, "-m", "runs.cli", "run", "--resume", str(out),
+                         "--quiet"], cwd=ROOT, env=env, capture_output=True, text=True)
+    assert rc.returncode == 0, rc.stderr
+    assert read_summary(out)["complete"] is True
+    ref = tmp_path / "ref"
+    run_scene(load_scene(ROOT / "runs" / "scenes" / "cantilever_straight.toml", sets), "fe",
+              ref, quiet=True)
+    a, b = read_timeseries(ref), read_timeseries(out)
+    assert a["t"].size == b["t"].size
+    assert np.array_equal(a["Ym"], b["Ym"])
+
+
+def test_a_non_finite_state_never_reaches_the_files(tmp_path, monkeypatch):
+    """A solver that returns NaN (here a stand-in) ends the run as a solver failure: the rows
+    before it are kept, no NaN row is written, the summary is incomplete."""
+    from fem.problem import RodState, SolverError
+
+    class NaNAfterThree:
+        stats: dict = {}
+
+        def solve(self, times, resume=None):
+            S = np.linspace(0.0, 1.0, 5)
+            for k, T in enumerate(times):
+                Y = np.full(5, np.nan) if k == 3 else np.zeros(5)
+                yield k, T, RodState(T=T, S=S, X=S.copy(), Y=Y, theta=np.zeros(5))
+
+        def checkpoint(self):
+            return {"solver": "fe"}
+
+    monkeypatch.setattr(runner, "make_solver", lambda *a, **k: NaNAfterThree())
+    with pytest.raises(SolverError, match="non-finite state.*NaN/Inf in Y"):
+        run_scene(_scene("fe"), "fe", tmp_path, quiet=True)
+    ts = read_timeseries(tmp_path)
+    assert ts["t"].size == 3 and np.all(np.isfinite(ts["Ym"]))
+    assert read_summary(tmp_path)["complete"] is False

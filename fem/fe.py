@@ -13,7 +13,7 @@ Discretization
 
 Time stepping (inertia on)
     Generalized-alpha, Arnold-Bruls placement, Chung-Hulbert parameters from rho_inf
-    (``fem.generalized_alpha``). Each step is one SNES Newton solve (LU by MUMPS) of
+    (``fem.generalized_alpha``). Each step is one SNES Newton solve (LU: PETSc's, MUMPS as fallback) of
     ``(1/c_a) (force + moment) + constraint = 0`` for (r_{n+1}, theta_{n+1}, N~_{n+1}), where
     N~ = N / c_a is the scaled multiplier: with rows and multiplier scaled by the step, the
     Jacobian stays O(1) as the step shrinks (unscaled it grows like h^-4 and Newton meets a
@@ -91,8 +91,16 @@ DEFAULT_PETSC_OPTIONS = {
     "snes_max_it": 25,
     "ksp_type": "preonly",
     "pc_type": "lu",
-    "pc_factor_mat_solver_type": "mumps",
+    # PETSc's own sparse LU: ~2x less time per Newton iteration than MUMPS on these small
+    # banded systems (python -m runs.profile_step). It does not pivot and the multiplier block
+    # has zeros on the diagonal: in DOLFINx's own (natural) dof order it factors every pair and
+    # start tried; RCM or ND orderings hit a zero pivot on the straight start, and
+    # pc_factor_nonzeros_along_diagonal crashed PETSc (SEGV) on P3-P3-DG2. Should a
+    # factorization fail, the solver switches that SNES to MUMPS (pivoting) and repeats.
+    "pc_factor_mat_solver_type": "petsc",
+    "pc_factor_mat_ordering_type": "natural",
 }
+FALLBACK_LU = "mumps"
 
 _REASONS = {getattr(PETSc.SNES.ConvergedReason, k): k
             for k in dir(PETSc.SNES.ConvergedReason) if not k.startswith("_")}
@@ -371,6 +379,7 @@ class FESolver:
                           other_time=0.0)
         self._static = None
         self._dynamic = None
+        self._fallback_ok: dict[int, bool] = {}
         self._n_scale = 1.0
         self._rest: RodState | None = None
         if problem.inertia:
@@ -402,19 +411,47 @@ class FESolver:
             self.disc.w.x.array[self.disc.idx_N] *= scale / self._n_scale
             self._n_scale = scale
 
+    def _can_fall_back(self, snes) -> bool:
+        """True if this SNES factors with PETSc's LU by default (not by the user's choice)."""
+        ok = self._fallback_ok.get(snes.handle)
+        if ok is None:
+            pc = snes.getKSP().getPC()
+            ok = (pc.getType() == "lu" and pc.getFactorSolverType() == "petsc"
+                  and "pc_factor_mat_solver_type" not in self.petsc_options
+                  and not PETSc.Options().hasName(OPTIONS_PREFIX + "pc_factor_mat_solver_type"))
+            self._fallback_ok[snes.handle] = ok
+        return ok
+
+    def _fall_back(self, snes) -> None:
+        self._fallback_ok[snes.handle] = False
+        pc = snes.getKSP().getPC()
+        pc.reset()
+        pc.setType("lu")
+        pc.setFactorSolverType(FALLBACK_LU)
+        self.stats["lu_fallbacks"] = self.stats.get("lu_fallbacks", 0) + 1
+
     def _solve(self, prob, timer, step, T):
         t = time.perf_counter()
         a0 = timer.time
         snes = prob.solver
+        backup = self.disc.w.x.array.copy() if self._can_fall_back(snes) else None
         try:
             prob.solve()
         except PETSc.Error as exc:  # e.g. a factorization failing on a singular matrix
             if isinstance(exc.__cause__, KeyboardInterrupt):  # Ctrl-C inside a callback
                 raise KeyboardInterrupt from None
+            if backup is not None:
+                self.disc.w.x.array[:] = backup
+                self._fall_back(snes)
+                return self._solve(prob, timer, step, T)
             self.stats["snes_failures"] += 1
             raise SolverError("PETSc error in the SNES solve", step=step, T=T,
                               reason=f"PETSC_ERROR_{exc.args[0] if exc.args else '?'}") from exc
         reason = snes.getConvergedReason()
+        if (backup is not None and reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE):
+            self.disc.w.x.array[:] = backup  # a zero pivot: factor with pivoting instead
+            self._fall_back(snes)
+            return self._solve(prob, timer, step, T)
         its = snes.getIterationNumber()
         el = time.perf_counter() - t
         self.stats["assembly_time"] += timer.time - a0
@@ -494,7 +531,8 @@ class FESolver:
         # user's linear-solver options.
         prob = NonlinearProblem(F, z, bcs=d.bcs_zero, J=J,
                                 petsc_options_prefix=OPTIONS_PREFIX + "init_")
-        configure_snes(prob.solver, {**self.petsc_options, "snes_type": "ksponly"})
+        configure_snes(prob.solver, {"pc_factor_mat_solver_type": FALLBACK_LU,  # one solve
+                                     **self.petsc_options, "snes_type": "ksponly"})
         prob.solve()
         reason = prob.solver.getConvergedReason()
         if reason <= 0:

@@ -62,7 +62,38 @@ class Ramp:
         tj, D = self.jerk_time, self.duration
         return tau, tj, D
 
+    def _omega_scalar(self, t: float) -> float:
+        # the same formulas as omega() in plain floats: the solvers evaluate the loads at one
+        # time per step, where numpy's per-call overhead was ~0.1 ms of Python per step
+        tj, D, a, w0 = self.jerk_time, self.duration, self.alpha, self.start
+        tau = min(max(t - self.t0, 0.0), D)
+        if tj == 0.0:
+            return w0 + a * tau
+        if tau < tj:
+            return w0 + a * tj * _s2_integral(tau / tj)
+        if tau < D - tj:
+            return w0 + 0.5 * a * tj + a * (tau - tj)
+        u3 = min(max((tau - (D - tj)) / tj, 0.0), 1.0)
+        return w0 + 0.5 * a * tj + a * (D - 2.0 * tj) + a * tj * (u3 - _s2_integral(u3))
+
+    def _domega_scalar(self, t: float) -> float:
+        tj, D, a = self.jerk_time, self.duration, self.alpha
+        tau = t - self.t0
+        if tau < 0.0 or tau >= D:
+            return 0.0
+        if tj == 0.0:
+            return a
+        if tau < tj:
+            u = tau / tj
+            return a * u**3 * (10.0 + u * (-15.0 + 6.0 * u))
+        if tau < D - tj:
+            return a
+        u = min(max((tau - (D - tj)) / tj, 0.0), 1.0)
+        return a + (0.0 - a) * u**3 * (10.0 + u * (-15.0 + 6.0 * u))
+
     def domega(self, t):
+        if isinstance(t, (float, int)):
+            return self._domega_scalar(float(t))
         tau, tj, D = self._phases(t)
         a = self.alpha
         if tj == 0.0:
@@ -73,6 +104,8 @@ class Ramp:
         return np.where((tau < 0) | (tau >= D), 0.0, out)
 
     def omega(self, t):
+        if isinstance(t, (float, int)):
+            return self._omega_scalar(float(t))
         tau, tj, D = self._phases(t)
         a, w0 = self.alpha, self.start
         tau = np.clip(tau, 0.0, D)
@@ -109,6 +142,8 @@ class AngularVelocityProgram:
     def omega(self, t):
         if self.omega_func is not None:
             return np.asarray(self.omega_func(t), dtype=float)
+        if isinstance(t, (float, int)):  # plain floats (see Ramp._omega_scalar)
+            return self.constant + sum(r._omega_scalar(float(t)) - r.start for r in self.ramps)
         out = np.full_like(np.asarray(t, dtype=float), self.constant)
         for r in self.ramps:
             # Each ramp adds its own increment, so consecutive ramps chain exactly.
@@ -118,6 +153,8 @@ class AngularVelocityProgram:
     def domega(self, t):
         if self.domega_func is not None:
             return np.asarray(self.domega_func(t), dtype=float)
+        if isinstance(t, (float, int)):
+            return float(sum(r._domega_scalar(float(t)) for r in self.ramps))
         out = np.zeros_like(np.asarray(t, dtype=float))
         for r in self.ramps:
             out = out + r.domega(t)

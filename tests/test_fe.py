@@ -374,3 +374,30 @@ def test_arch_snap_matches_mol():
     pre = ts < ts[min(i_fe, i_mol)] - 0.15
     assert np.max(np.abs(fe[pre] - mol[pre])) < 1e-3
     assert fe[-1] < -0.05 and mol[-1] < -0.05
+
+
+def _protocol_start(petsc_options):
+    """The first 0.05 s of the straight protocol (a straight start at zero load)."""
+    from runs.reference import case_scene
+
+    sc = case_scene("straight_alpha10", [])
+    g = sc.groups()
+    s = FESolver(sc.rod_problem(), elements=8, time_step=2e-3 / g.t_star,
+                 petsc_options=petsc_options)
+    Y = np.array([st.Y for _, _, st in s.solve(np.linspace(0.0, 0.05, 6) / g.t_star)])
+    return s, Y
+
+
+def test_zero_pivot_in_the_default_lu_falls_back_to_mumps():
+    """PETSc's LU does not pivot; in RCM order the straight start has a zero pivot. With the
+    solver type left to the default, the solve is repeated with MUMPS and gives MUMPS's answer;
+    chosen explicitly, the failure is reported, not papered over."""
+    s, Y = _protocol_start({"pc_factor_mat_ordering_type": "rcm"})
+    assert s.stats["lu_fallbacks"] >= 1
+    _, Y_mumps = _protocol_start({"pc_factor_mat_solver_type": "mumps"})
+    assert np.abs(Y - Y_mumps).max() < 1e-12
+    _, Y_default = _protocol_start({})  # natural order: no zero pivot, no fallback
+    assert np.abs(Y_default - Y_mumps).max() < 1e-12
+    with pytest.raises(SolverError, match="DIVERGED_LINEAR_SOLVE"):
+        _protocol_start({"pc_factor_mat_solver_type": "petsc",
+                         "pc_factor_mat_ordering_type": "rcm"})

@@ -68,3 +68,16 @@ def test_domega_is_continuous_at_every_breakpoint():
         a = float(prog.domega(tb - 1e-9))
         b = float(prog.domega(tb + 1e-9))
         assert abs(a - b) < 1e-6, tb
+
+
+@pytest.mark.parametrize("jerk_time", [0.1, 0.0])
+def test_scalar_fast_path_equals_the_array_formulas(jerk_time):
+    """The solvers evaluate Omega at one float time per step through a plain-float path; it
+    must give the array formulas' values everywhere, across every piece and breakpoint."""
+    prog = paper_protocol(5.0, 15.0, 10.0, jerk_time=jerk_time)
+    t = np.concatenate([np.linspace(-0.1, prog.duration + 0.2, 4001), prog.breakpoints()])
+    w = np.array([prog.omega(float(x)) for x in t])
+    dw = np.array([prog.domega(float(x)) for x in t])
+    assert isinstance(prog.omega(1.0), float) and isinstance(prog.domega(1.0), float)
+    assert np.abs(w - prog.omega(t)).max() < 1e-13
+    assert np.abs(dw - prog.domega(t)).max() < 1e-12

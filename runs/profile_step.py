@@ -1,0 +1,204 @@
+"""Where an FE time step spends its time, and whether a run's memory stays flat.
+
+    python -m runs.profile_step [--elements 100] [--steps 1500] [--memory-steps 20000]
+
+Profile (the straight-cantilever alpha = 10 protocol, its first ``--steps`` steps of 1 ms, so
+the beam goes through the buckling onset), per Newton iteration, for PETSc's LU (the default)
+and MUMPS side by side:
+
+- factorisation: PETSc's own log (events MatLUFactorSym, MatLUFactorNum, MatSolve) of the run;
+- assembly: DOLFINx's assemble calls as the SNES callbacks make them (Jacobian: zero,
+  assemble_matrix, finalise; residual: assemble_vector, apply_lifting, ghost update, set_bc),
+  timed on their own, repeated at the final state: the compiled kernels plus their thin Python
+  wrappers, once per Jacobian and once per residual evaluation;
+- Python and the rest: the iteration's wall time minus the two (the SNES callbacks' glue,
+  copying the iterate into the Function, the generalized-alpha update, the loads, the
+  predictor, sampling the outputs).
+
+Target of the performance issue: Python below half of the iteration's time at N = 100.
+
+Memory: a long constant-Omega run writing every output (timeseries, centreline, VTU, checkpoint)
+to a temporary directory; the resident set size is read from /proc at 10 %, 50 % and 100 % of
+the outputs; the growth per 1000 steps after the first 10 % is printed (flat: well below 1 MB).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+
+import dolfinx_solver  # noqa: E402, F401  (before petsc4py)
+from petsc4py import PETSc  # noqa: E402
+
+PETSc.Log.begin()
+
+LU = {"petsc": {}, "mumps": {"pc_factor_mat_solver_type": "mumps"}}
+
+
+def _solver(elements: int, steps: int, lu: str):
+    from runs.reference import case_scene
+    from runs.runner import make_solver
+
+    scene = case_scene("straight_alpha10", [f"discretization.elements={elements}",
+                                            "discretization.time_step=1e-3"])
+    solver = make_solver(scene, "fe", petsc_options=LU[lu])
+    T_end = steps * 1e-3 / scene.groups().t_star
+    return solver, [T_end * k / 10 for k in range(11)]
+
+
+def _run(solver, times) -> float:
+    t0 = time.perf_counter()
+    for _ in solver.solve(times):
+        pass
+    return time.perf_counter() - t0
+
+
+def _kernel_times(solver, repeat: int = 200) -> tuple[float, float]:
+    """(Jacobian, residual) assembly time per call, as the SNES callbacks assemble them."""
+    from dolfinx.fem.petsc import apply_lifting, assemble_matrix, assemble_vector, set_bc
+
+    prob, bcs = solver._dynamic, solver.disc.bcs
+    A, b, x = prob.A, prob.b, prob.x
+
+    def jacobian():
+        A.zeroEntries()
+        assemble_matrix(A, prob.J, bcs=bcs)
+        A.assemble()
+
+    def residual():
+        with b.localForm() as loc:
+            loc.set(0.0)
+        assemble_vector(b, prob.F)
+        apply_lifting(b, [prob.J], bcs=[bcs], x0=[x], alpha=-1.0)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        set_bc(b, bcs, x, -1.0)
+
+    out = []
+    for f in (jacobian, residual):
+        f()
+        t0 = time.perf_counter()
+        for _ in range(repeat):
+            f()
+        out.append((time.perf_counter() - t0) / repeat)
+    return out[0], out[1]
+
+
+def _events(names) -> dict[str, float]:
+    return {n: PETSc.Log.Event(n).getPerfInfo()["time"] for n in names}
+
+
+FACTOR_EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatSolve")
+
+
+def profile(elements: int, steps: int) -> list[dict]:
+    rows = []
+    for lu in LU:
+        solver, times = _solver(elements, steps, lu)
+        _run(solver, times[:2])  # warm up (first solves, JIT caches)
+        ev0 = _events(FACTOR_EVENTS + ("SNESFunctionEval", "SNESJacobianEval"))
+        n0 = {n: PETSc.Log.Event(n).getPerfInfo()["count"] for n in
+              ("SNESFunctionEval", "SNESJacobianEval")}
+        wall = _run(solver, times)
+        ev1 = _events(FACTOR_EVENTS)
+        n1 = {n: PETSc.Log.Event(n).getPerfInfo()["count"] for n in n0}
+        its = solver.stats["newton_iterations"]
+        factor = sum(ev1[n] - ev0[n] for n in FACTOR_EVENTS) / its
+        t_jac, t_res = _kernel_times(solver)
+        n_jac = (n1["SNESJacobianEval"] - n0["SNESJacobianEval"]) / its
+        n_res = (n1["SNESFunctionEval"] - n0["SNESFunctionEval"]) / its
+        assembly = n_jac * t_jac + n_res * t_res
+        per_it = wall / its
+        python = per_it - factor - assembly
+        rows.append({"lu": lu, "steps": solver.stats["steps"], "iterations": its,
+                     "per_iteration_ms": 1e3 * per_it, "assembly_ms": 1e3 * assembly,
+                     "factorisation_ms": 1e3 * factor, "python_ms": 1e3 * python,
+                     "python_share": python / per_it, "residuals_per_iteration": n_res,
+                     "jacobians_per_iteration": n_jac})
+    return rows
+
+
+def rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return float(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def memory(elements: int, steps: int) -> dict:
+    """RSS along a long run that writes everything (see the module docstring)."""
+    from runs import runner
+    from runs.scene import load_scene
+
+    scene = load_scene(runner.Path(__file__).resolve().parent / "scenes" /
+                       "cantilever_straight.toml",
+                       ["loading.kind='constant'", "loading.omega=11.0",
+                        "geometry.natural_curvature=1.5", f"discretization.elements={elements}",
+                        "discretization.time_step=1e-3", f"loading.duration={steps * 1e-3}",
+                        "output.interval=0.002", "output.frame_interval=0.02"])
+    marks: dict[float, float] = {}
+    real = runner.make_solver
+    n_out = runner.output_schedule(scene)[0].size
+
+    def make(*a, **kw):
+        s = real(*a, **kw)
+        solve = s.solve
+
+        def watched(times, resume=None):
+            for item in solve(times, resume=resume):
+                yield item
+                frac = (item[0] + 1) / n_out
+                for m in (0.1, 0.5, 1.0):
+                    if m not in marks and frac >= m:
+                        marks[m] = rss_mb()
+
+        s.solve = watched
+        return s
+
+    runner.make_solver = make
+    try:
+        with tempfile.TemporaryDirectory() as d:
+            res = runner.run_scene(scene, "fe", d, quiet=True)
+    finally:
+        runner.make_solver = real
+    steps_done = res.summary["solver_stats"]["steps"]
+    growth = (marks[1.0] - marks[0.1]) / (0.9 * steps_done / 1000.0)
+    return {"steps": steps_done, "rss_10": marks[0.1], "rss_50": marks[0.5],
+            "rss_100": marks[1.0], "growth_mb_per_1000_steps": growth}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--elements", type=int, default=100)
+    ap.add_argument("--steps", type=int, default=1500)
+    ap.add_argument("--memory-steps", type=int, default=20000)
+    args = ap.parse_args(argv)
+    rows = profile(args.elements, args.steps)
+    print(f"FE step profile, {args.elements} P2 elements, straight_alpha10, "
+          f"{rows[0]['steps']} steps of 1 ms, per Newton iteration "
+          f"({rows[0]['residuals_per_iteration']:.2f} residuals, "
+          f"{rows[0]['jacobians_per_iteration']:.2f} Jacobians):")
+    print(f"{'LU':6s} {'iterations':>10s} {'total':>9s} {'assembly':>9s} {'factor':>9s} "
+          f"{'Python':>9s}  Python share")
+    for r in rows:
+        print(f"{r['lu']:6s} {r['iterations']:10d} {r['per_iteration_ms']:6.3f} ms "
+              f"{r['assembly_ms']:6.3f} ms {r['factorisation_ms']:6.3f} ms "
+              f"{r['python_ms']:6.3f} ms  {r['python_share']:.2f}")
+    a, b = rows[0], rows[1]
+    print(f"MUMPS / PETSc LU time per iteration: "
+          f"{b['per_iteration_ms'] / a['per_iteration_ms']:.2f}")
+    if args.memory_steps:
+        m = memory(min(args.elements, 32), args.memory_steps)
+        print(f"memory, {m['steps']} steps writing all outputs: RSS {m['rss_10']:.1f} / "
+              f"{m['rss_50']:.1f} / {m['rss_100']:.1f} MB at 10 / 50 / 100 %; growth "
+              f"{m['growth_mb_per_1000_steps']:.3f} MB per 1000 steps")
+    return rows
+
+
+if __name__ == "__main__":
+    main()

@@ -6,14 +6,17 @@ Profile (the straight-cantilever alpha = 10 protocol, its first ``--steps`` step
 the beam goes through the buckling onset), per Newton iteration, for PETSc's LU (the default)
 and MUMPS side by side:
 
-- factorisation: PETSc's own log (events MatLUFactorSym, MatLUFactorNum, MatSolve) of the run;
+- LU: PETSc's own log (events MatLUFactorSym, MatLUFactorNum, MatSolve) of the run;
 - assembly: DOLFINx's assemble calls as the SNES callbacks make them (Jacobian: zero,
   assemble_matrix, finalise; residual: assemble_vector, apply_lifting, ghost update, set_bc),
-  timed on their own, repeated at the final state: the compiled kernels plus their thin Python
-  wrappers, once per Jacobian and once per residual evaluation;
-- Python and the rest: the iteration's wall time minus the two (the SNES callbacks' glue,
-  copying the iterate into the Function, the generalized-alpha update, the loads, the
-  predictor, sampling the outputs).
+  timed on their own, repeated at the final state (the compiled kernels and their thin Python
+  wrappers), times the number of Jacobian and residual evaluations;
+- callbacks (Python): the time PETSc logs for the residual and Jacobian callbacks
+  (SNESFunctionEval, SNESJacobianEval) minus the assembly: DOLFINx's callback glue (copying
+  the iterate into the Function, ghost updates) and gyrorod's timers;
+- SNES rest: SNESSolve minus the callbacks and the LU (Newton loop, line search, norms);
+- stepping (Python): the wall time outside SNESSolve (loads, generalized-alpha history,
+  predictor, the generator).
 
 Target of the performance issue: Python below half of the iteration's time at N = 100.
 
@@ -31,6 +34,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import dolfinx_solver  # noqa: E402, F401  (before petsc4py)
 from petsc4py import PETSc  # noqa: E402
@@ -95,30 +99,48 @@ def _events(names) -> dict[str, float]:
 FACTOR_EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatSolve")
 
 
+EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatSolve", "SNESSolve", "SNESFunctionEval",
+          "SNESJacobianEval")
+
+
+def _log() -> dict[str, tuple[float, int]]:
+    out = {}
+    for n in EVENTS:
+        info = PETSc.Log.Event(n).getPerfInfo()
+        out[n] = (info["time"], info["count"])
+    return out
+
+
 def profile(elements: int, steps: int) -> list[dict]:
+    """Per Newton iteration: assembly calls, LU, the callbacks' Python glue, the rest of SNES,
+    and gyrorod's stepping outside SNES (all in s)."""
     rows = []
     for lu in LU:
         solver, times = _solver(elements, steps, lu)
         _run(solver, times[:2])  # warm up (first solves, JIT caches)
-        ev0 = _events(FACTOR_EVENTS + ("SNESFunctionEval", "SNESJacobianEval"))
-        n0 = {n: PETSc.Log.Event(n).getPerfInfo()["count"] for n in
-              ("SNESFunctionEval", "SNESJacobianEval")}
+        e0 = _log()
         wall = _run(solver, times)
-        ev1 = _events(FACTOR_EVENTS)
-        n1 = {n: PETSc.Log.Event(n).getPerfInfo()["count"] for n in n0}
+        e1 = _log()
+        d = {n: e1[n][0] - e0[n][0] for n in EVENTS}
+        cnt = {n: e1[n][1] - e0[n][1] for n in EVENTS}
         its = solver.stats["newton_iterations"]
-        factor = sum(ev1[n] - ev0[n] for n in FACTOR_EVENTS) / its
         t_jac, t_res = _kernel_times(solver)
-        n_jac = (n1["SNESJacobianEval"] - n0["SNESJacobianEval"]) / its
-        n_res = (n1["SNESFunctionEval"] - n0["SNESFunctionEval"]) / its
-        assembly = n_jac * t_jac + n_res * t_res
-        per_it = wall / its
-        python = per_it - factor - assembly
+        assembly = cnt["SNESJacobianEval"] * t_jac + cnt["SNESFunctionEval"] * t_res
+        lu_time = d["MatLUFactorSym"] + d["MatLUFactorNum"] + d["MatSolve"]
+        callbacks = d["SNESFunctionEval"] + d["SNESJacobianEval"]
+        glue = max(0.0, callbacks - assembly)
+        snes_other = max(0.0, d["SNESSolve"] - callbacks - lu_time)
+        stepping = max(0.0, wall - d["SNESSolve"])
+        python = glue + stepping
         rows.append({"lu": lu, "steps": solver.stats["steps"], "iterations": its,
-                     "per_iteration_ms": 1e3 * per_it, "assembly_ms": 1e3 * assembly,
-                     "factorisation_ms": 1e3 * factor, "python_ms": 1e3 * python,
-                     "python_share": python / per_it, "residuals_per_iteration": n_res,
-                     "jacobians_per_iteration": n_jac})
+                     "per_iteration_ms": 1e3 * wall / its, "assembly_ms": 1e3 * assembly / its,
+                     "factorisation_ms": 1e3 * lu_time / its,
+                     "callback_python_ms": 1e3 * glue / its,
+                     "snes_other_ms": 1e3 * snes_other / its,
+                     "stepping_python_ms": 1e3 * stepping / its,
+                     "python_share": python / wall,
+                     "residuals_per_iteration": cnt["SNESFunctionEval"] / its,
+                     "jacobians_per_iteration": cnt["SNESJacobianEval"] / its})
     return rows
 
 
@@ -135,8 +157,7 @@ def memory(elements: int, steps: int) -> dict:
     from runs import runner
     from runs.scene import load_scene
 
-    scene = load_scene(runner.Path(__file__).resolve().parent / "scenes" /
-                       "cantilever_straight.toml",
+    scene = load_scene(Path(__file__).resolve().parent / "scenes" / "cantilever_straight.toml",
                        ["loading.kind='constant'", "loading.omega=11.0",
                         "geometry.natural_curvature=1.5", f"discretization.elements={elements}",
                         "discretization.time_step=1e-3", f"loading.duration={steps * 1e-3}",
@@ -183,12 +204,17 @@ def main(argv=None):
           f"{rows[0]['steps']} steps of 1 ms, per Newton iteration "
           f"({rows[0]['residuals_per_iteration']:.2f} residuals, "
           f"{rows[0]['jacobians_per_iteration']:.2f} Jacobians):")
-    print(f"{'LU':6s} {'iterations':>10s} {'total':>9s} {'assembly':>9s} {'factor':>9s} "
-          f"{'Python':>9s}  Python share")
+    cols = ("per_iteration_ms", "assembly_ms", "factorisation_ms", "callback_python_ms",
+            "snes_other_ms", "stepping_python_ms")
+    heads = ("total", "assembly", "LU", "callbacks", "SNES rest", "stepping")
+    print(f"{'LU':6s} {'iterations':>10s} " + " ".join(f"{h:>10s}" for h in heads)
+          + "  Python share")
     for r in rows:
-        print(f"{r['lu']:6s} {r['iterations']:10d} {r['per_iteration_ms']:6.3f} ms "
-              f"{r['assembly_ms']:6.3f} ms {r['factorisation_ms']:6.3f} ms "
-              f"{r['python_ms']:6.3f} ms  {r['python_share']:.2f}")
+        print(f"{r['lu']:6s} {r['iterations']:10d} "
+              + " ".join(f"{r[c]:7.3f} ms" for c in cols) + f"  {r['python_share']:.2f}")
+    print("(assembly: DOLFINx's assemble calls; callbacks: the rest of the SNES residual and "
+          "Jacobian callbacks, Python; SNES rest: PETSc's Newton loop and line search; "
+          "stepping: gyrorod outside SNES, Python. Python share = (callbacks + stepping) / total)")
     a, b = rows[0], rows[1]
     print(f"MUMPS / PETSc LU time per iteration: "
           f"{b['per_iteration_ms'] / a['per_iteration_ms']:.2f}")

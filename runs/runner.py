@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+from array import array
 import json
 import math
 import os
@@ -211,12 +212,13 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
         pvd = PVDWriter(out, L, R, g.EI, keep_until=t_done)
     cl_writer = None
 
-    rows: dict[str, list] = {c: [] for c in TIMESERIES_COLUMNS}
+    # float64 arrays, not lists of Python floats: 8 bytes a value (a long run's memory)
+    rows: dict[str, array] = {c: array("d") for c in TIMESERIES_COLUMNS}
     if resume:  # the columns so far, for the summary's metrics
         before = (read_timeseries(out / "timeseries.csv") if "timeseries" in fields_ else
                   {c: meta[f"col.{c}"] for c in TIMESERIES_COLUMNS})
         for c in TIMESERIES_COLUMNS:
-            rows[c] = list(np.atleast_1d(before[c])[:k_done + 1])
+            rows[c] = array("d", np.atleast_1d(before[c])[:k_done + 1])
     frames: list[RodState] = []
     frame_t: list[float] = []
     error: Exception | None = None

@@ -4,13 +4,18 @@ Error: max over the run of |Ym(t) - Ym_ref(t)| on the reference's output times (
 reference: the stored MoL run ``tests/data/reference/straight_alpha10.csv`` (N = 100, rtol 1e-8)
 or, with ``--reference fe``, FE 32 elements at dt = 1.25e-4 s. Work: wall time of the run
 (setup included). Solvers: FE fixed steps (several dt), FE adaptive (several tolerances), MoL
-(N = 25, 50, 100; rtol 1e-6, 1e-8).
+(N = 25, 50, 100; rtol 1e-6, 1e-8) and, if PyElastica is installed (``pip install
+'gyrorod[peer]'``), the explicit Cosserat-rod peer ``runs.pyelastica_peer`` at several
+(elements, section radius) with PositionVerlet at 0.8 of its stability limit (family
+``pyelastica``; ``pyelastica_node_clamp``: the same with the library's usual node-on-clamp
+discretisation, first order in the element length). Its numba kernels are compiled before the
+first timed run.
 
     python -m runs.benchmark --out results/benchmark [--quick] [--reference mol|fe]
 
 writes ``benchmark.csv`` and ``benchmark.png`` (log-log error vs wall time) and prints the table
-and the FE / MoL wall-time ratio at equal error 1e-3 (log-log interpolation along each family's
-Pareto front; NaN if a family does not reach 1e-3).
+and the FE / MoL and FE / PyElastica wall-time ratios at equal error 1e-3 (log-log interpolation
+along each family's Pareto front; NaN if a family does not reach 1e-3).
 """
 
 from __future__ import annotations
@@ -62,6 +67,32 @@ def _run_fe_adaptive(tol, dt0, elements=FE_ELEMENTS):
     return t_out, ym, time.perf_counter() - wall0, dict(s.stats)
 
 
+def _peer_available() -> bool:
+    from runs import pyelastica_peer
+
+    return pyelastica_peer.available()
+
+
+_PEER_WARM = []
+
+
+def _run_pyelastica(n, radius, clamp="staggered"):
+    """The PyElastica peer on the scene (numba compiled once, before the first timed run)."""
+    from runs import pyelastica_peer
+
+    if not _PEER_WARM:
+        pyelastica_peer.warm_up()
+        _PEER_WARM.append(True)
+    return pyelastica_peer.run(_scene([]), n, section_radius=radius, clamp=clamp)
+
+
+def _peer_label(n, radius, clamp="staggered"):
+    from runs import pyelastica_peer
+
+    dt = pyelastica_peer.default_time_step(_scene([]), n, radius, clamp=clamp)
+    return f"n={n},r={radius * 1e3:.3g}mm,dt={dt * 1e6:.3g}us"
+
+
 def reference(kind: str):
     if kind == "mol":
         data = np.genfromtxt(REF_CSV, delimiter=",", names=True)
@@ -78,7 +109,7 @@ def max_error(t, ym, t_ref, ym_ref):
     return float(np.max(np.abs(ym[:n] - ym_ref[:n])))
 
 
-def cases(quick: bool):
+def cases(quick: bool, peer: bool = False):
     dts = (1e-2, 4e-3, 1e-3) if quick else (1e-2, 6e-3, 4e-3, 2e-3, 1e-3, 5e-4)
     tols = (1e-3, 1e-4) if quick else (1e-3, 1e-4, 1e-5, 1e-6)
     mol = ((25, 1e-6), (50, 1e-6)) if quick else ((25, 1e-6), (50, 1e-6), (100, 1e-6),
@@ -92,6 +123,19 @@ def cases(quick: bool):
         yield "mol", f"N={n},rtol={rtol:g}", lambda n=n, rtol=rtol: _run_scene(
             [f"discretization.elements={n}", f"discretization.rtol={rtol}",
              f"discretization.atol={rtol * 1e-2}"], "mol")
+    if not peer:
+        return
+    # (elements, section radius in m): the error is ~ a / n^2 (discretisation) plus
+    # ~ 1.7e-3 (r / 1 mm)^2 (the extensible, shearable circular section); dt ~ r^2 at small n
+    pe = ((10, 1e-3), (20, 1e-3)) if quick else (
+        (10, 1e-3), (20, 1e-3), (40, 1e-3), (20, 7.07e-4), (40, 7.07e-4), (40, 5e-4),
+        (80, 3.54e-4))
+    node = () if quick else ((20, 1e-3), (40, 1e-3))
+    for n, r in pe:
+        yield "pyelastica", _peer_label(n, r), lambda n=n, r=r: _run_pyelastica(n, r)
+    for n, r in node:
+        yield "pyelastica_node_clamp", _peer_label(n, r, "node"), \
+            lambda n=n, r=r: _run_pyelastica(n, r, "node")
 
 
 def time_at_error(rows, family, target):
@@ -122,8 +166,11 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_ref, ym_ref = reference(args.reference)
+    peer = _peer_available()
+    if not peer:
+        print("pyelastica: skipped (PyElastica not installed; pip install 'gyrorod[peer]')")
     rows = []
-    for family, label, run in cases(args.quick):
+    for family, label, run in cases(args.quick, peer):
         try:
             t, ym, wall, stats = run()
             err = max_error(t, ym, t_ref, ym_ref)
@@ -146,6 +193,12 @@ def main(argv=None):
         t_fe = time_at_error(rows, fam, 1e-3)
         print(f"at error 1e-3: {fam} {t_fe:.2f} s, mol {t_mol:.2f} s, "
               f"{fam}/mol wall-time ratio {t_fe / t_mol:.3g}")
+    if peer:
+        t_pe = time_at_error(rows, "pyelastica", 1e-3)
+        for fam in ("fe_fixed", "fe_adaptive"):
+            t_fe = time_at_error(rows, fam, 1e-3)
+            print(f"at error 1e-3: {fam} {t_fe:.2f} s, pyelastica {t_pe:.2f} s, "
+                  f"{fam}/pyelastica wall-time ratio {t_fe / t_pe:.3g}")
     try:
         import matplotlib
 
@@ -153,9 +206,11 @@ def main(argv=None):
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(6, 4.5))
-        for fam, mk in (("fe_fixed", "o-"), ("fe_adaptive", "s-"), ("mol", "^")):
+        for fam, mk in (("fe_fixed", "o-"), ("fe_adaptive", "s-"), ("mol", "^"),
+                        ("pyelastica", "D"), ("pyelastica_node_clamp", "x")):
             r = [x for x in rows if x["family"] == fam and math.isfinite(x["error"])]
-            ax.loglog([x["wall_time"] for x in r], [x["error"] for x in r], mk, label=fam)
+            if r:
+                ax.loglog([x["wall_time"] for x in r], [x["error"] for x in r], mk, label=fam)
         ax.axhline(1e-3, color="0.6", lw=0.8, ls="--")
         ax.set_xlabel("wall time [s]")
         ax.set_ylabel("max |Ym - Ym_ref|")

@@ -1,68 +1,81 @@
-"""Work-precision benchmark on the straight-cantilever protocol (case ``straight_alpha10``).
+"""Work-precision benchmark: error in Ym(t) against wall time, every solver side by side.
 
-Error: max over the run of |Ym(t) - Ym_ref(t)| on the reference's output times (every 0.01 s);
-reference: the stored MoL run ``tests/data/reference/straight_alpha10.csv`` (N = 100, rtol 1e-8)
-or, with ``--reference fe``, FE 32 elements at dt = 1.25e-4 s. Work: wall time of the run
-(setup included). Solvers: FE fixed steps (several dt), FE adaptive (several tolerances), MoL
-(N = 25, 50, 100; rtol 1e-6, 1e-8) and, if PyElastica is installed (``pip install
-'gyrorod[peer]'``), the explicit Cosserat-rod peer ``runs.pyelastica_peer`` at several
-(elements, section radius) with PositionVerlet at 0.8 of its stability limit (family
-``pyelastica``; ``pyelastica_node_clamp``: the same with the library's usual node-on-clamp
-discretisation, first order in the element length). Its numba kernels are compiled before the
-first timed run.
+Two scenes (``--scene cantilever|arch|all``):
 
-    python -m runs.benchmark --out results/benchmark [--quick] [--reference mol|fe]
+cantilever
+    The straight-cantilever protocol (case ``straight_alpha10``, 44 t*). Error: max over the
+    run of |Ym(t) - Ym_ref(t)| at the outputs (every 0.01 s); reference: the stored MoL run
+    ``tests/data/reference/straight_alpha10.csv`` (N = 100, rtol 1e-8) or, with
+    ``--reference fe``, FE 32 elements at dt = 1.25e-4 s. Families: FE fixed steps (32 P2
+    elements, several dt; 16 and 64 elements; rho_inf = 0.5 and 1.0 beside the default 0.8),
+    FE adaptive (several tolerances), MoL (N = 25, 50, 100; rtol 1e-6, 1e-8) and, if
+    PyElastica is installed (``pip install 'gyrorod[peer]'``), the explicit Cosserat-rod peer
+    ``runs.pyelastica_peer`` at several (elements, section radius) with PositionVerlet at 0.8 of
+    its stability limit (family ``pyelastica``; ``pyelastica_node_clamp``: the library's usual
+    node-on-clamp discretisation, first order in the element length). Its numba kernels are
+    compiled before the first timed run.
+arch
+    The arch snap-through (case ``arch_snap``: chi = 0.05, alpha = 20 rad/s^2, 0.3 s hold),
+    from rest through the snap to the arrest on the other side (t <= 1.60 s; the snap crosses
+    Ym = 0 at 1.57 s). After the arrest neither solver is converged at affordable cost (README,
+    known limitations), so the window ends there. Error: max |Ym - Ym_ref| every 5 ms against
+    FE 64 elements, dt = 2.5e-5 s, rho_inf = 0.5 (the stored MoL reference, N = 60, is itself
+    ~1e-3 off during the snap, where Ym changes by 3 per second). Families: FE fixed (32 P2
+    elements, several dt, and 16 elements; rho_inf = 0.5, and 0.8), FE adaptive, MoL (N = 30,
+    60, 120; rtol 1e-6, and N = 60 at 1e-8).
 
-writes ``benchmark.csv`` and ``benchmark.png`` (log-log error vs wall time) and prints the table
-and the FE / MoL and FE / PyElastica wall-time ratios at equal error 1e-3 (log-log interpolation
-along each family's Pareto front; NaN if a family does not reach 1e-3).
+Work: wall time of the run, setup included, in one process, one run at a time.
+
+    python -m runs.benchmark --out results/benchmark [--scene all] [--quick] [--reference mol|fe]
+
+writes ``benchmark.csv`` (scene, family, label, error, wall time, steps, rejected) and
+``benchmark_<scene>.png`` (log-log error against wall time) and prints the tables and the wall-
+time ratios at equal error 1e-3 by log-log interpolation
+along each family's Pareto front (NaN if a family does not reach the error).
 """
 
 from __future__ import annotations
 
-import argparse
-import csv
-import math
-import time
-from pathlib import Path
+import os
 
-import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import math  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 CASE = "straight_alpha10"
 REF_CSV = Path(__file__).resolve().parents[1] / "tests" / "data" / "reference" / f"{CASE}.csv"
 OUTPUT = ["output.interval=0.01", "output.frame_interval=0.01"]
 FE_ELEMENTS = 32
+ARCH_CASE = "arch_snap"
+ARCH_OUTPUT = ["output.interval=0.005", "output.frame_interval=0.005"]
+ARCH_WINDOW = 1.60  # s: through the snap to the arrest
+TARGETS = {"cantilever": 1e-3, "arch": 1e-3}
 
 
-def _scene(extra):
+def _scene(extra, case=CASE):
     from runs.reference import case_scene
 
-    return case_scene(CASE, [*OUTPUT, *extra])
+    return case_scene(case, [*(OUTPUT if case == CASE else ARCH_OUTPUT), *extra])
 
 
-def _run_scene(extra, solver):
-    from runs.runner import run_scene
+def _run(extra, solver, case=CASE, t_end=None):
+    """One run: (t, Ym, wall time with set-up, solver stats); outputs up to t_end (s) only,
+    and the solvers integrate no further than the last output."""
+    from runs.runner import make_solver, output_schedule
 
-    res = run_scene(_scene(extra), solver=solver, out_dir=None, quiet=True)
-    if res.error is not None:
-        raise res.error
-    c = res.columns
-    return c["t"], c["Ym"], res.summary["wall_time"], res.summary.get("solver_stats", {})
-
-
-def _run_fe_adaptive(tol, dt0, elements=FE_ELEMENTS):
-    """The adaptive FE solver on the scene (the runner has no adaptive keys yet)."""
-    from fem.fe import FESolver
-    from runs.runner import output_schedule
-
-    scene = _scene([f"discretization.elements={elements}", f"discretization.time_step={dt0}"])
+    scene = _scene(extra, case)
     g = scene.groups()
-    d = scene.discretization
     t_out, _ = output_schedule(scene)
+    if t_end is not None:
+        t_out = t_out[t_out <= t_end + 1e-12]
     wall0 = time.perf_counter()
-    s = FESolver(scene.rod_problem(), elements=d.elements, time_step=d.time_step / g.t_star,
-                 rho_inf=d.rho_inf, petsc_options=dict(scene.solver.petsc), adaptive=True,
-                 tolerance=tol)
+    s = make_solver(scene, solver)
     ym = np.array([st.midpoint_deflection() for _, _, st in s.solve(t_out / g.t_star)])
     return t_out, ym, time.perf_counter() - wall0, dict(s.stats)
 
@@ -93,12 +106,16 @@ def _peer_label(n, radius, clamp="staggered"):
     return f"n={n},r={radius * 1e3:.3g}mm,dt={dt * 1e6:.3g}us"
 
 
-def reference(kind: str):
+def reference(kind: str, scene: str = "cantilever"):
+    if scene == "arch":
+        t, ym, _, _ = _run(["discretization.elements=64", "discretization.time_step=2.5e-5",
+                            "discretization.rho_inf=0.5"], "fe", ARCH_CASE, ARCH_WINDOW)
+        return t, ym
     if kind == "mol":
         data = np.genfromtxt(REF_CSV, delimiter=",", names=True)
         return data["t"], data["Ym"]
-    t, ym, _, _ = _run_scene([f"discretization.elements={FE_ELEMENTS}",
-                              "discretization.time_step=1.25e-4"], "fe")
+    t, ym, _, _ = _run([f"discretization.elements={FE_ELEMENTS}",
+                        "discretization.time_step=1.25e-4"], "fe")
     return t, ym
 
 
@@ -109,20 +126,40 @@ def max_error(t, ym, t_ref, ym_ref):
     return float(np.max(np.abs(ym[:n] - ym_ref[:n])))
 
 
+def _fe(elements, dt, rho_inf=None, adaptive_tol=None):
+    sets = [f"discretization.elements={elements}", f"discretization.time_step={dt}"]
+    if rho_inf is not None:
+        sets.append(f"discretization.rho_inf={rho_inf}")
+    if adaptive_tol is not None:
+        sets += ["discretization.adaptive=true", f"discretization.tolerance={adaptive_tol}"]
+    return sets
+
+
+def _mol(n, rtol):
+    return [f"discretization.elements={n}", f"discretization.rtol={rtol}",
+            f"discretization.atol={rtol * 1e-2}"]
+
+
 def cases(quick: bool, peer: bool = False):
+    """(family, label, run) of the cantilever benchmark."""
     dts = (1e-2, 4e-3, 1e-3) if quick else (1e-2, 6e-3, 4e-3, 2e-3, 1e-3, 5e-4)
     tols = (1e-3, 1e-4) if quick else (1e-3, 1e-4, 1e-5, 1e-6)
     mol = ((25, 1e-6), (50, 1e-6)) if quick else ((25, 1e-6), (50, 1e-6), (100, 1e-6),
                                                    (25, 1e-8), (50, 1e-8), (100, 1e-8))
     for dt in dts:
-        yield "fe_fixed", f"dt={dt:g}", lambda dt=dt: _run_scene(
-            [f"discretization.elements={FE_ELEMENTS}", f"discretization.time_step={dt}"], "fe")
+        yield "fe_fixed", f"N={FE_ELEMENTS},dt={dt:g}", lambda dt=dt: _run(
+            _fe(FE_ELEMENTS, dt), "fe")
+    if not quick:
+        for n, dt in ((16, 6e-3), (16, 2e-3), (64, 6e-3), (64, 2e-3)):
+            yield "fe_fixed", f"N={n},dt={dt:g}", lambda n=n, dt=dt: _run(_fe(n, dt), "fe")
+        for rho in (0.5, 1.0):
+            yield "fe_fixed", f"N={FE_ELEMENTS},dt=0.004,rho_inf={rho:g}", \
+                lambda rho=rho: _run(_fe(FE_ELEMENTS, 4e-3, rho), "fe")
     for tol in tols:
-        yield "fe_adaptive", f"tol={tol:g}", lambda tol=tol: _run_fe_adaptive(tol, 1e-3)
+        yield "fe_adaptive", f"N={FE_ELEMENTS},tol={tol:g}", lambda tol=tol: _run(
+            _fe(FE_ELEMENTS, 1e-3, adaptive_tol=tol), "fe")
     for n, rtol in mol:
-        yield "mol", f"N={n},rtol={rtol:g}", lambda n=n, rtol=rtol: _run_scene(
-            [f"discretization.elements={n}", f"discretization.rtol={rtol}",
-             f"discretization.atol={rtol * 1e-2}"], "mol")
+        yield "mol", f"N={n},rtol={rtol:g}", lambda n=n, rtol=rtol: _run(_mol(n, rtol), "mol")
     if not peer:
         return
     # (elements, section radius in m): the error is ~ a / n^2 (discretisation) plus
@@ -136,6 +173,24 @@ def cases(quick: bool, peer: bool = False):
     for n, r in node:
         yield "pyelastica_node_clamp", _peer_label(n, r, "node"), \
             lambda n=n, r=r: _run_pyelastica(n, r, "node")
+
+
+def arch_cases(quick: bool):
+    """(family, label, run) of the arch snap-through benchmark (t <= ARCH_WINDOW)."""
+    def run(sets, kind):
+        return lambda: _run(sets, kind, ARCH_CASE, ARCH_WINDOW)
+
+    dts = (1e-3, 2.5e-4) if quick else (2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4)
+    for dt in dts:
+        yield "fe_fixed", f"N=32,dt={dt:g}", run(_fe(32, dt, 0.5), "fe")
+    if not quick:
+        yield "fe_fixed", "N=16,dt=0.0005", run(_fe(16, 5e-4, 0.5), "fe")
+        yield "fe_fixed", "N=32,dt=0.0005,rho_inf=0.8", run(_fe(32, 5e-4, 0.8), "fe")
+    for tol in ((1e-3,) if quick else (1e-2, 1e-3, 1e-4)):
+        yield "fe_adaptive", f"N=32,tol={tol:g}", run(_fe(32, 5e-4, 0.5, tol), "fe")
+    mol = ((30, 1e-6),) if quick else ((30, 1e-6), (60, 1e-6), (120, 1e-6), (60, 1e-8))
+    for n, rtol in mol:
+        yield "mol", f"N={n},rtol={rtol:g}", run(_mol(n, rtol), "mol")
 
 
 def time_at_error(rows, family, target):
@@ -157,69 +212,99 @@ def time_at_error(rows, family, target):
     return math.nan
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="results/benchmark")
-    ap.add_argument("--reference", choices=("mol", "fe"), default="mol")
-    ap.add_argument("--quick", action="store_true", help="fewer runs")
-    args = ap.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    t_ref, ym_ref = reference(args.reference)
-    peer = _peer_available()
-    if not peer:
-        print("pyelastica: skipped (PyElastica not installed; pip install 'gyrorod[peer]')")
+def _measure(scene, family_cases, t_ref, ym_ref):
     rows = []
-    for family, label, run in cases(args.quick, peer):
+    for family, label, run in family_cases:
         try:
             t, ym, wall, stats = run()
             err = max_error(t, ym, t_ref, ym_ref)
         except Exception as exc:  # noqa: BLE001  (a failed run is a row, not a crash)
-            print(f"{family:12s} {label:22s} FAILED: {exc}")
+            print(f"{scene:10s} {family:12s} {label:28s} FAILED: {exc}")
             wall, err, stats = math.nan, math.nan, {}
         steps = stats.get("steps", "")
-        row = dict(family=family, label=label, error=err, wall_time=wall, steps=steps,
+        row = dict(scene=scene, family=family, label=label, error=err, wall_time=wall,
+                   steps=steps,
                    rejected=(stats.get("rejected_error", 0) or 0)
                    + (stats.get("rejected_snes", 0) or 0) if family == "fe_adaptive" else "")
         rows.append(row)
-        print(f"{family:12s} {label:22s} error {err:10.3e}  wall {wall:8.2f} s  steps {steps}",
-              flush=True)
-    with open(out / "benchmark.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    t_mol = time_at_error(rows, "mol", 1e-3)
-    for fam in ("fe_fixed", "fe_adaptive"):
-        t_fe = time_at_error(rows, fam, 1e-3)
-        print(f"at error 1e-3: {fam} {t_fe:.2f} s, mol {t_mol:.2f} s, "
-              f"{fam}/mol wall-time ratio {t_fe / t_mol:.3g}")
-    if peer:
-        t_pe = time_at_error(rows, "pyelastica", 1e-3)
-        for fam in ("fe_fixed", "fe_adaptive"):
-            t_fe = time_at_error(rows, fam, 1e-3)
-            print(f"at error 1e-3: {fam} {t_fe:.2f} s, pyelastica {t_pe:.2f} s, "
-                  f"{fam}/pyelastica wall-time ratio {t_fe / t_pe:.3g}")
+        print(f"{scene:10s} {family:12s} {label:28s} error {err:10.3e}  wall {wall:8.2f} s  "
+              f"steps {steps}", flush=True)
+    return rows
+
+
+def ratios(rows, target, base="fe_fixed"):
+    """{(fe family, other family): wall-time ratio fe / other at equal error target}."""
+    out = {}
+    fams = sorted({r["family"] for r in rows})
+    for fe in ("fe_fixed", "fe_adaptive"):
+        t_fe = time_at_error(rows, fe, target)
+        for other in fams:
+            if other.startswith("fe_"):
+                continue
+            t_o = time_at_error(rows, other, target)
+            out[(fe, other)] = (t_fe, t_o, t_fe / t_o if t_o else math.nan)
+    return out
+
+
+def _plot(rows, scene, target, out, ref_label):
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(6, 4.5))
-        for fam, mk in (("fe_fixed", "o-"), ("fe_adaptive", "s-"), ("mol", "^"),
-                        ("pyelastica", "D"), ("pyelastica_node_clamp", "x")):
-            r = [x for x in rows if x["family"] == fam and math.isfinite(x["error"])]
-            if r:
-                ax.loglog([x["wall_time"] for x in r], [x["error"] for x in r], mk, label=fam)
-        ax.axhline(1e-3, color="0.6", lw=0.8, ls="--")
-        ax.set_xlabel("wall time [s]")
-        ax.set_ylabel("max |Ym - Ym_ref|")
-        ax.set_title(f"{CASE}: work-precision (ref {args.reference})")
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(out / "benchmark.png", dpi=130)
     except ImportError:
-        pass
+        return
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for fam, mk in (("fe_fixed", "o"), ("fe_adaptive", "s-"), ("mol", "^"),
+                    ("pyelastica", "D"), ("pyelastica_node_clamp", "x")):
+        r = [x for x in rows if x["family"] == fam and math.isfinite(x["error"])]
+        if r:
+            ax.loglog([x["wall_time"] for x in r], [x["error"] for x in r], mk, label=fam)
+    ax.axhline(target, color="0.6", lw=0.8, ls="--")
+    ax.set_xlabel("wall time [s]")
+    ax.set_ylabel("max |Ym - Ym_ref|")
+    ax.set_title(f"{scene}: work-precision (ref {ref_label})")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / f"benchmark_{scene}.png", dpi=130)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="results/benchmark")
+    ap.add_argument("--scene", choices=("cantilever", "arch", "all"), default="all")
+    ap.add_argument("--reference", choices=("mol", "fe"), default="mol",
+                    help="cantilever reference (the arch's is always a fine FE run)")
+    ap.add_argument("--quick", action="store_true", help="fewer runs")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenes = ("cantilever", "arch") if args.scene == "all" else (args.scene,)
+    rows = []
+    for scene in scenes:
+        if scene == "cantilever":
+            t_ref, ym_ref = reference(args.reference)
+            peer = _peer_available()
+            if not peer:
+                print("pyelastica: skipped (PyElastica not installed; "
+                      "pip install 'gyrorod[peer]')")
+            these = _measure(scene, cases(args.quick, peer), t_ref, ym_ref)
+            ref_label = args.reference
+        else:
+            t_ref, ym_ref = reference("fe", "arch")
+            these = _measure(scene, arch_cases(args.quick), t_ref, ym_ref)
+            ref_label = "fe"
+        target = TARGETS[scene]
+        for (fe, other), (t_fe, t_o, r) in ratios(these, target).items():
+            print(f"{scene}: at error {target:g}: {fe} {t_fe:.2f} s, {other} {t_o:.2f} s, "
+                  f"{fe}/{other} wall-time ratio {r:.3g} ({1 / r:.3g}x)")
+        _plot(these, scene, target, out, ref_label)
+        rows += these
+    with open(out / "benchmark.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
     return rows
 
 

@@ -1,0 +1,38 @@
+"""The work-precision bookkeeping of runs.benchmark (the runs themselves are the benchmark)."""
+
+import math
+
+import pytest
+
+from runs.benchmark import max_error, ratios, time_at_error
+
+
+def _rows(family, pts):
+    return [{"family": family, "wall_time": w, "error": e} for w, e in pts]
+
+
+def test_time_at_error_interpolates_log_log_along_the_pareto_front():
+    # error ~ wall^-2: 1e-2 at 1 s, 1e-4 at 10 s; a dominated run (slower, worse) is ignored
+    rows = _rows("a", [(1.0, 1e-2), (10.0, 1e-4), (5.0, 5e-2), (math.nan, math.nan)])
+    assert time_at_error(rows, "a", 1e-3) == pytest.approx(10 ** 0.5)
+    assert time_at_error(rows, "a", 1e-2) == pytest.approx(1.0)
+    assert math.isnan(time_at_error(rows, "a", 1e-5))  # never reached
+    assert time_at_error(rows, "a", 1.0) == pytest.approx(1.0)  # the cheapest already beats it
+
+
+def test_ratios_pair_each_fe_family_with_each_peer():
+    rows = _rows("fe_fixed", [(1.0, 1e-2), (4.0, 1e-4)]) + _rows("mol", [(10.0, 1e-2),
+                                                                          (40.0, 1e-4)])
+    r = ratios(rows, 1e-3)
+    t_fe, t_mol, ratio = r[("fe_fixed", "mol")]
+    assert ratio == pytest.approx(0.1) and t_fe == pytest.approx(2.0)
+    assert math.isnan(r[("fe_adaptive", "mol")][2])
+
+
+def test_max_error_on_common_times_or_by_interpolation():
+    import numpy as np
+
+    t = np.linspace(0.0, 1.0, 11)
+    assert max_error(t, t**2, t, t**2 + 0.5 * t) == pytest.approx(0.5)
+    fine = np.linspace(0.0, 1.0, 101)
+    assert max_error(t, 2 * t, fine, 2 * fine) == pytest.approx(0.0, abs=1e-12)

@@ -5,9 +5,11 @@
 Runs: the ``arch`` scene with the arch numerics of ``runs.figures._common`` (FE, 32 P2
 elements, 5e-4 s, rho_inf = 0.5, 0.3 s hold), Omega_e = (C_e / k)^(1/2) for the paper's
 C_e in {151, 198, 250, 309, 373, 445, 522, 605} (k = C/Omega^2 = 2.59 s^2), and chi in
-{0.035, 0.07} (a coarse choice: two chi per C_e keep the run count near 100). Per point,
-``runs.critical`` scans alpha = 3, 11, 19, 27 rad/s^2 and bisects the first change of
-``snapped`` to a bracket of 1 rad/s^2 (2.6 in E), sharing the point store with ``fig4``.
+{0.02, 0.035, 0.05, 0.07} (~220 runs). Per point, ``runs.critical`` scans alpha = 3, 11, 19,
+27 rad/s^2 and bisects the first change of ``snapped`` to a bracket of 1 rad/s^2 (2.6 in E),
+sharing the point store with ``fig4``. At C_e = 151 the ramp from Omega_0 = 5 rad/s is too
+short for alpha > 26.35 rad/s^2 (the jerk intervals would overlap), so that column scans
+alpha = 3 ... 26.
 
 Writes ``fig4b.png/.pdf`` and ``fig4b.csv`` (C_e, Omega_e, chi, E_c, E_lo, E_hi, status, n_runs).
 
@@ -24,8 +26,9 @@ from runs.figures.fig4 import SCENE, sets
 
 C_E = (151, 198, 250, 309, 373, 445, 522, 605)
 QUICK_C_E = (151, 605)
-CHIS = (0.035, 0.07)
+CHIS = (0.02, 0.035, 0.05, 0.07)
 SCAN, TOL = (3.0, 27.0, 4), 1.0
+SHORT_RAMP_C_E, SHORT_RAMP_SCAN = (151,), (3.0, 26.0, 4)  # alpha <= 26.35 there
 QUICK_SCAN, QUICK_TOL = (4.0, 40.0, 3), 18.0
 
 
@@ -35,14 +38,22 @@ def compute(out: Path, quick: bool = False, workers: int = 2) -> list[dict]:
     k = cm.groups(SCENE, sets(quick)).centrifugal_per_omega2
     ces = QUICK_C_E if quick else C_E
     omegas = {round((c / k) ** 0.5, 6): c for c in ces}
-    lo, hi, n = QUICK_SCAN if quick else SCAN
-    res = run_sweep(SCENE, ["loading.omega_e=" + ",".join(repr(w) for w in omegas),
-                            "support.end_shortening=" + ",".join(repr(c) for c in CHIS)],
-                    sets(quick), solver="fe", workers=workers, out=cm.store_dir(out),
-                    bisect=f"loading.alpha={lo!r}:{hi!r}:{QUICK_TOL if quick else TOL!r}",
-                    criterion="snapped", scan=n, evaluate=cm.EVALUATOR, quiet=True)
+    chis = CHIS[1::2] if quick else CHIS
+    groups = [([w for w, c in omegas.items() if c not in SHORT_RAMP_C_E], QUICK_SCAN if quick
+               else SCAN),
+              ([w for w, c in omegas.items() if c in SHORT_RAMP_C_E], SHORT_RAMP_SCAN)]
+    critical = []
+    for ws, (lo, hi, n) in groups:
+        if not ws:
+            continue
+        res = run_sweep(SCENE, ["loading.omega_e=" + ",".join(repr(w) for w in ws),
+                                "support.end_shortening=" + ",".join(repr(c) for c in chis)],
+                        sets(quick), solver="fe", workers=workers, out=cm.store_dir(out),
+                        bisect=f"loading.alpha={lo!r}:{hi!r}:{QUICK_TOL if quick else TOL!r}",
+                        criterion="snapped", scan=n, evaluate=cm.EVALUATOR, quiet=True)
+        critical += res.critical
     rows = []
-    for c in res.critical:
+    for c in critical:
         ok = c.get("status") == "ok"
         w = float(c["loading.omega_e"])
         rows.append({"C_e": omegas.get(round(w, 6), k * w * w), "Omega_e": w,

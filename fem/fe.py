@@ -327,6 +327,9 @@ class FESolver:
             (dimensionless) time.
         min_step, max_step: dimensionless step limits (default 1e-10 max(1, T_end) and none);
             an error above tolerance at min_step raises SolverError.
+        max_steps: step budget (None: unlimited). Fixed steps: a run that needs more raises
+            SolverError before its first step; adaptive: when the budget is spent (a step size
+            collapsing without rejections would otherwise look like a hang).
 
     Attributes:
         stats (of the latest ``solve`` run): steps (accepted), newton_iterations (total),
@@ -342,7 +345,8 @@ class FESolver:
                  rho_inf: float = 0.8, petsc_options: dict | None = None, degree: int = 2,
                  *, pair: ElementPair | None = None, consistent_start: bool = True,
                  max_step_halvings: int = 4, adaptive: bool = False, tolerance: float = 1e-4,
-                 min_step: float | None = None, max_step: float | None = None, comm=None):
+                 min_step: float | None = None, max_step: float | None = None,
+                 max_steps: int | None = None, comm=None):
         if not (isinstance(elements, (int, np.integer)) and elements >= 1):
             raise ValueError(f"elements: {elements!r} must be a positive integer")
         if not (time_step > 0 and math.isfinite(time_step)):
@@ -360,6 +364,9 @@ class FESolver:
         if not (tolerance > 0 and math.isfinite(tolerance)):
             raise ValueError(f"tolerance: {tolerance!r} must be positive")
         self.tolerance = float(tolerance)
+        if max_steps is not None and not (int(max_steps) >= 1):
+            raise ValueError(f"max_steps: {max_steps!r} must be a positive integer")
+        self.max_steps = None if max_steps is None else int(max_steps)
         self.min_step = None if min_step is None else float(min_step)
         self.max_step = None if max_step is None else float(max_step)
         if self.min_step is not None and not self.min_step > 0:
@@ -643,6 +650,16 @@ class FESolver:
         if self.adaptive:
             yield from self._solve_adaptive(outs, k_out, T, step, resume)
             return
+        if self.max_steps is not None:
+            need, T0 = step, T
+            for stop in self._stops(outs):
+                if stop > T0 * (1.0 + 1e-12):
+                    need += max(1, math.ceil((stop - T0) / self.time_step - 1e-9))
+                    T0 = stop
+            if need > self.max_steps:
+                raise SolverError(f"the run needs {need} steps of {self.time_step:.3g} t*, more "
+                                  f"than discretization.max_steps = {self.max_steps}", step=step,
+                                  T=T, reason="MAX_STEPS")
         for stop in self._stops(outs):
             if stop <= T * (1.0 + 1e-12):
                 continue
@@ -843,6 +860,11 @@ class FESolver:
                 else:
                     T_new = T + h
                 step += 1
+                if self.max_steps is not None and step > self.max_steps:
+                    raise SolverError(
+                        f"adaptive stepping spent discretization.max_steps = {self.max_steps} "
+                        f"steps (last step {self._h_accepted or h:.3g} t*)", step=step, T=T,
+                        reason="MAX_STEPS")
                 saved = self._save()
                 cuts = 0
                 while True:

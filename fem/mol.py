@@ -94,6 +94,27 @@ def _bordered(A, su, cu, wu):
     return B
 
 
+#: Largest N the MoL accepts. Its kernels, mass matrix and Radau's Jacobian and LU factors are
+#: dense: about MEMORY_PER_N2 * N^2 bytes, and O(N^3) work per right-hand side (a dense solve)
+#: and per Jacobian. Measured on one core: N = 800 takes 0.03 s per right-hand side and 0.7 s
+#: per complex LU; N = 2000 about 0.4 s and 10 s (0.6 GB); N = 4000 would need ~2.6 GB and
+#: ~3 s per right-hand side, hours for a run. The FE solver is sparse; use it for fine meshes.
+MAX_ELEMENTS = 2000
+MEMORY_PER_N2 = 160  # bytes: 4 (n x n) float kernels + (2n)^2 Jacobian, real and complex LU
+
+
+def check_size(elements: int) -> None:
+    """Raise SolverError (before anything is allocated) if N is beyond :data:`MAX_ELEMENTS`."""
+    N = int(elements)
+    if N > MAX_ELEMENTS:
+        gb = MEMORY_PER_N2 * N**2 / 1e9
+        raise SolverError(
+            f"MoL: discretization.elements = {N} is out of range for the method-of-lines "
+            f"reference; allowed [3, {MAX_ELEMENTS}]",
+            reason=f"its matrices are dense (~{gb:.2g} GB at N = {N}, O(N^3) work per step); "
+                   "use the FE solver for fine meshes")
+
+
 def arch_thrust_exact(chi: float) -> float:
     """Exact elastica thrust P = N_X of the clamped-clamped arch's first mode.
 
@@ -129,6 +150,7 @@ class MoLSolver:
                  atol: float = 1e-10):
         if elements < 3:
             raise ValueError("elements must be >= 3")
+        check_size(elements)
         self.problem = problem
         self.N = N = int(elements)
         self.rtol, self.atol = float(rtol), float(atol)

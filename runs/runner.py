@@ -27,7 +27,7 @@ from fem.problem import RodState, SolverError
 from postprocess import metrics
 from postprocess.io import (TIMESERIES_COLUMNS, CentrelineWriter, TimeseriesWriter, _jsonable,
                             read_summary, read_timeseries, write_summary)
-from runs.scene import Scene, SceneError
+from runs.scene import Scene, SceneError, check_solver_limits
 
 
 @dataclass
@@ -44,6 +44,7 @@ class RunResult:
 def make_solver(scene: Scene, kind: str | None = None, petsc_options: dict | None = None):
     """The solver object for a scene (``kind`` overrides ``[solver] kind``)."""
     kind = kind or scene.solver.kind
+    check_solver_limits(scene, kind)
     problem = scene.rod_problem()
     d = scene.discretization
     if kind == "mol":
@@ -56,7 +57,8 @@ def make_solver(scene: Scene, kind: str | None = None, petsc_options: dict | Non
         opts = {**scene.solver.petsc, **(petsc_options or {})}
         return FESolver(problem, elements=d.elements,
                         time_step=d.time_step / scene.groups().t_star, rho_inf=d.rho_inf,
-                        petsc_options=opts, adaptive=d.adaptive, tolerance=d.tolerance)
+                        petsc_options=opts, adaptive=d.adaptive, tolerance=d.tolerance,
+                        max_steps=d.max_steps)
     raise SceneError(f"solver.kind: {kind!r} is not allowed; allowed one of 'mol', 'fe'")
 
 
@@ -171,6 +173,7 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
             marked incomplete.
     """
     kind = solver or scene.solver.kind
+    check_solver_limits(scene, kind)  # before anything is written
     g = scene.groups()
     prog = scene.program()
     L, R = scene.geometry.length, scene.geometry.radius

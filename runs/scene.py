@@ -140,8 +140,11 @@ class Discretization:
     tolerance: float = _key(1e-4, "-", "FE adaptive: local error tolerance per unit "
                             "dimensionless time (absolute + relative)", lo=0, hi=1,
                             lo_open=True, hi_open=True)
-    rho_inf: float = _key(0.8, "-", "FE: generalized-alpha spectral radius at infinity",
+    rho_inf: float = _key(0.8, "-", "FE: generalized-alpha spectral radius at infinity "
+                          "(undamped runs: at most 0.9, see the README's known limitations)",
                           lo=0, hi=1)
+    max_steps: int = _key(2000000, "-", "FE: step budget; a run that needs more stops with a "
+                          "clear error (fixed steps: before the first step)", kind="int", lo=1)
     rtol: float = _key(1e-8, "-", "MoL: Radau relative tolerance", lo=0, hi=1, lo_open=True,
                        hi_open=True)
     atol: float = _key(1e-10, "-", "MoL: Radau absolute tolerance", lo=0, lo_open=True)
@@ -454,10 +457,28 @@ def _check_consistency(scene: Scene) -> None:
                 raise SceneError(f"loading.{what}: {a!r} rad/s^2 makes the ramp ({dw / a:.4g} s "
                                  f"at full acceleration) shorter than loading.jerk_time = "
                                  f"{ld.jerk_time} s; allowed {what} <= {dw / ld.jerk_time:.4g}")
+    check_solver_limits(scene, scene.solver.kind)
     out = scene.output
     if out.frame_interval < out.interval:
         raise SceneError(f"output.frame_interval: {out.frame_interval!r} s must be at least "
                          f"output.interval = {out.interval} s")
+
+
+def check_solver_limits(scene: Scene, kind: str) -> None:
+    """Limits that depend on the solver: the MoL reference is dense (O(N^2) memory, O(N^3) work
+    per step), so it takes 3 <= N <= fem.mol.MAX_ELEMENTS; the FE solver takes the key's range.
+    Called for ``[solver] kind`` at validation; call it again when a run overrides the kind."""
+    if kind != "mol":
+        return
+    from fem.mol import MAX_ELEMENTS, MEMORY_PER_N2
+
+    n = scene.discretization.elements
+    if not 3 <= n <= MAX_ELEMENTS:
+        why = (f" (the MoL's matrices are dense: ~{MEMORY_PER_N2 * n**2 / 1e9:.2g} GB and O(N^3) "
+               "work per step; use solver.kind = 'fe' for fine meshes)" if n > MAX_ELEMENTS
+               else "")
+        raise SceneError(f"discretization.elements: {n!r} is out of range for solver.kind = "
+                         f"'mol'; allowed [3, {MAX_ELEMENTS}]{why}")
 
 
 def parse_value(raw: str):

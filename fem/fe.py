@@ -175,6 +175,40 @@ class _Timed:
         snes.setJacobian(timed_j, A, P, args=jargs, kargs=jkargs)
 
 
+def _lean_callbacks(prob, w, bcs) -> None:
+    """Replace DOLFINx's generic SNES residual/Jacobian callbacks by lean serial ones.
+
+    DOLFINx's residual callback lifts the Dirichlet values into the residual (apply_lifting,
+    which packs the Jacobian form's coefficients at every residual evaluation). Every iterate
+    here satisfies the Dirichlet conditions already (the rest state, the predictor and the
+    Newton updates, whose Dirichlet rows are identity rows with zero right-hand side, keep the
+    clamp's values), so the lifting term J (g - x) is zero and the residual is the assembled
+    form with the Dirichlet rows set to x - g. At 16 elements this halves the callbacks' time
+    (python -m runs.profile_step --elements 16); results agree with the generic callbacks to
+    round-off (tests/test_fe.py).
+    """
+    from dolfinx.fem.petsc import assemble_matrix, assemble_vector, set_bc
+
+    F, J, A, b = prob.F, prob.J, prob.A, prob.b
+    arr = w.x.array
+
+    def residual(snes, x, b_):
+        arr[:] = x.getArray(readonly=True)
+        with b_.localForm() as loc:
+            loc.set(0.0)
+        assemble_vector(b_, F)
+        set_bc(b_, bcs, x, -1.0)
+
+    def jacobian(snes, x, A_, P_):
+        arr[:] = x.getArray(readonly=True)
+        A_.zeroEntries()
+        assemble_matrix(A_, J, bcs=bcs, diag=1.0)
+        A_.assemble()
+
+    prob.solver.setFunction(residual, b)
+    prob.solver.setJacobian(jacobian, A, A)
+
+
 class RodDiscretization:
     """Mesh, mixed space, coefficients and boundary conditions shared by every solve."""
 
@@ -254,10 +288,11 @@ class RodDiscretization:
 
     def nonlinear_problem(self, F, w=None, bcs=None, petsc_options=None):
         w = self.w if w is None else w
+        bcs = self.bcs if bcs is None else bcs
         J = ufl.derivative(F, w, ufl.TrialFunction(self.W))
-        prob = NonlinearProblem(F, w, bcs=self.bcs if bcs is None else bcs, J=J,
-                                petsc_options_prefix=OPTIONS_PREFIX)
+        prob = NonlinearProblem(F, w, bcs=bcs, J=J, petsc_options_prefix=OPTIONS_PREFIX)
         configure_snes(prob.solver, petsc_options)
+        _lean_callbacks(prob, w, bcs)
         return prob
 
     # -- nodal sampling --

@@ -401,3 +401,27 @@ def test_zero_pivot_in_the_default_lu_falls_back_to_mumps():
     with pytest.raises(SolverError, match="DIVERGED_LINEAR_SOLVE"):
         _protocol_start({"pc_factor_mat_solver_type": "petsc",
                          "pc_factor_mat_ordering_type": "rcm"})
+
+
+@pytest.mark.parametrize("case", ["curved_plus_alpha10", "arch_snap"])
+def test_lean_snes_callbacks_agree_with_dolfinx_generic_ones(case, monkeypatch):
+    """fem.fe replaces DOLFINx's SNES callbacks by lean ones without the Dirichlet lifting
+    (every iterate satisfies the clamp values); the states must agree to round-off, for the
+    cantilever and for the arch, whose inner clamp sits at X = chi."""
+    import fem.fe as fe_module
+    from runs.reference import case_scene
+
+    sc = case_scene(case, [])
+    g = sc.groups()
+    times = np.linspace(0.0, 0.6, 7) / g.t_star
+
+    def run():
+        s = FESolver(sc.rod_problem(), elements=8, time_step=2e-3 / g.t_star, rho_inf=0.5)
+        return np.array([np.concatenate([st.X, st.Y, st.NX]) for _, _, st in s.solve(times)])
+
+    lean = run()
+    monkeypatch.setattr(fe_module, "_lean_callbacks", lambda *a, **k: None)
+    generic = run()
+    assert np.abs(lean).max() > 0.1
+    # (the arch's first rest-state Newton step differs; both converge to the SNES tolerance)
+    assert np.abs(lean - generic).max() < 1e-10 * np.abs(generic).max()

@@ -281,6 +281,8 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     scenes = ("cantilever", "arch") if args.scene == "all" else (args.scene,)
+    import fem.fe  # noqa: F401  (DOLFINx's import, ~0.3 s, is not the first FE run's work)
+
     rows = []
     for scene in scenes:
         if scene == "cantilever":

@@ -44,6 +44,14 @@ Time stepping (inertia on)
     alternates step to step with growing amplitude until Newton fails, at any step size tried
     (see the report / README).
 
+Midpoint rule (``integrator="midpoint"``, for undamped runs)
+    Generalized-alpha on this index-3 system needs rho_inf < 1: at rho_inf -> 1 the
+    multiplier's error is not damped and, undamped, grows until Newton fails. The midpoint
+    rule instead takes the force and moment balance at t_{n+1/2} (r, theta averaged, velocity
+    (r_{n+1} - r_n)/h, acceleration 2 (v_{n+1/2} - v_n)/h, loads at t_{n+1/2}) and the
+    constraint at t_{n+1} (SHAKE-type); N is the step's midpoint multiplier. No numerical
+    dissipation; the energy error is second order and bounded. Fixed steps only.
+
 Quasi-static (inertia off)
     No inertia, damping or Coriolis term is in the form; one static SNES solve per output time,
     continuing from the previous solution (if it fails, the load interval is bisected, up to
@@ -362,6 +370,9 @@ class FESolver:
             (dimensionless) time.
         min_step, max_step: dimensionless step limits (default 1e-10 max(1, T_end) and none);
             an error above tolerance at min_step raises SolverError.
+        integrator: "generalized-alpha" (default) or "midpoint": a SHAKE-type implicit midpoint
+            rule (module docstring) for undamped runs, where generalized-alpha needs
+            rho_inf < 1 and so dissipates; fixed steps only, rho_inf unused.
         max_steps: step budget (None: unlimited). Fixed steps: a run that needs more raises
             SolverError before its first step; adaptive: when the budget is spent (a step size
             collapsing without rejections would otherwise look like a hang).
@@ -381,7 +392,8 @@ class FESolver:
                  *, pair: ElementPair | None = None, consistent_start: bool = True,
                  max_step_halvings: int = 4, adaptive: bool = False, tolerance: float = 1e-4,
                  min_step: float | None = None, max_step: float | None = None,
-                 max_steps: int | None = None, comm=None):
+                 max_steps: int | None = None, integrator: str = "generalized-alpha",
+                 comm=None):
         if not (isinstance(elements, (int, np.integer)) and elements >= 1):
             raise ValueError(f"elements: {elements!r} must be a positive integer")
         if not (time_step > 0 and math.isfinite(time_step)):
@@ -399,6 +411,12 @@ class FESolver:
         if not (tolerance > 0 and math.isfinite(tolerance)):
             raise ValueError(f"tolerance: {tolerance!r} must be positive")
         self.tolerance = float(tolerance)
+        if integrator not in ("generalized-alpha", "midpoint"):
+            raise ValueError(f"integrator: {integrator!r} is not one of 'generalized-alpha', "
+                             "'midpoint'")
+        if integrator == "midpoint" and adaptive:
+            raise ValueError("integrator 'midpoint' has fixed steps only (adaptive = False)")
+        self.integrator = integrator
         if max_steps is not None and not (int(max_steps) >= 1):
             raise ValueError(f"max_steps: {max_steps!r} must be a positive integer")
         self.max_steps = None if max_steps is None else int(max_steps)
@@ -424,7 +442,9 @@ class FESolver:
         self._fallback_ok: dict[int, bool] = {}
         self._n_scale = 1.0
         self._rest: RodState | None = None
-        if problem.inertia:
+        if problem.inertia and integrator == "midpoint":
+            self._build_midpoint()
+        elif problem.inertia:
             self.history = FEHistory(self.scheme, d.V_r)
             self._s = fem.Constant(d.mesh, 1.0)  # row scale 1 / c_a
             r = ufl.split(d.w)[0]
@@ -438,6 +458,89 @@ class FESolver:
         self.stats["setup_time"] = time.perf_counter() - t0
 
     # -- pieces --
+    def _build_midpoint(self):
+        """Forms of the midpoint rule: force and moment balance at t_{n+1/2} with
+        r_mid = (r_n + r_{n+1})/2, theta_mid, v_mid = (r_{n+1} - r_n)/h and r_tt = 2 (v_mid -
+        v_n)/h; the constraint at t_{n+1}; N is the step's (midpoint) multiplier. Rows and
+        multiplier scaled by h^2/2 as in the generalized-alpha step."""
+        d = self.disc
+        self._mp_h = fem.Constant(d.mesh, 1.0)
+        self._s = fem.Constant(d.mesh, 1.0)  # row scale h^2 / 2
+        self._mp_r = fem.Function(d.V_r, name="r_n")
+        self._mp_v = fem.Function(d.V_r, name="v_n")
+        self._mp_th = fem.Function(d.V_t, name="theta_n")
+        r, th, Nt = ufl.split(d.w)
+        N = Nt / self._s
+        h = self._mp_h
+        v_mid = (r - self._mp_r) / h
+        acc = 2.0 * (v_mid - self._mp_v) / h
+        tests = ufl.TestFunctions(d.W)
+        mid = rod_residual((0.5 * (r + self._mp_r), 0.5 * (th + self._mp_th), N), tests,
+                           d.coeffs, self.physics, r_t=v_mid, r_tt=acc, dx=d.dx)
+        end = rod_residual((r, th, N), tests, d.coeffs, self.physics, r_t=v_mid, r_tt=acc,
+                           dx=d.dx)
+        self.dynamic_forms = mid
+        F = self._s * (mid.force + mid.moment) + end.constraint
+        self._dynamic = d.nonlinear_problem(F, petsc_options=self.petsc_options)
+        self._dyn_timer = _Timed(self._dynamic.solver)
+
+    def _solve_midpoint(self, outs, resume=None):
+        d = self.disc
+        a = d.w.x.array
+        if resume is None:
+            rest = self.rest_state()
+            self._mp_r.x.array[:] = a[d.idx_r]
+            self._mp_th.x.array[:] = a[d.idx_t]
+            self._mp_v.x.array[:] = 0.0
+            self._n_scale = 1.0
+            k_out, T, step = 0, 0.0, 0
+            while k_out < len(outs) and outs[k_out] <= 1e-12 * max(1.0, outs[-1]):
+                self._ck = {"k": k_out, "T": 0.0, "step": 0}
+                yield k_out, outs[k_out], rest
+                k_out += 1
+        else:
+            a[:] = resume["w"]
+            self._n_scale = float(resume["n_scale"])
+            self._mp_r.x.array[:] = resume["r"]
+            self._mp_v.x.array[:] = resume["v"]
+            self._mp_th.x.array[:] = resume["theta_n"]
+            k_out, T, step = int(resume["k"]) + 1, float(resume["T"]), int(resume["step"])
+            self._ck = {k: resume[k] for k in ("k", "T", "step")}
+        for stop in self._stops(outs):
+            if stop <= T * (1.0 + 1e-12):
+                continue
+            n = max(1, math.ceil((stop - T) / self.time_step - 1e-9))
+            h = (stop - T) / n
+            if self.max_steps is not None and step + n > self.max_steps:
+                raise SolverError(f"the run needs more than discretization.max_steps = "
+                                  f"{self.max_steps} steps", step=step, T=T, reason="MAX_STEPS")
+            T_start = T
+            for i in range(1, n + 1):
+                T_new = stop if i == n else T_start + i * h
+                step += 1
+                s = 0.5 * h * h
+                if s != self._s.value:
+                    self._s.value = s
+                self._set_n_scale(s)
+                self._mp_h.value = h
+                d.set_loads(T_new - 0.5 * h)
+                r_n, v_n = self._mp_r.x.array, self._mp_v.x.array
+                a[d.idx_r] = r_n + h * v_n  # predictor; keeps the clamp values
+                self._solve(self._dynamic, self._dyn_timer, step, T_new)
+                r_new = a[d.idx_r].copy()
+                self._mp_v.x.array[:] = 2.0 * (r_new - r_n) / h - v_n
+                self._mp_r.x.array[:] = r_new
+                self._mp_th.x.array[:] = a[d.idx_t]
+                self.stats["steps"] += 1
+                self._record_step(h)
+            T = stop
+            while k_out < len(outs) and abs(outs[k_out] - stop) <= 1e-12 * max(1.0, stop):
+                self._ck = {"k": k_out, "T": stop, "step": step}
+                v = self._mp_v.x.array.reshape(-1, 2)[d.order_r]
+                yield k_out, outs[k_out], d.state(stop, self._n_scale, extra={
+                    "velocity_X": v[:, 0].copy(), "velocity_Y": v[:, 1].copy()})
+                k_out += 1
+
     def _build_static(self):
         if self._static is None:
             phys = Physics(centrifugal=self.physics.centrifugal, euler=self.physics.euler,
@@ -665,6 +768,9 @@ class FESolver:
         return merged
 
     def _solve_dynamic(self, outs, resume=None):
+        if self.integrator == "midpoint":
+            yield from self._solve_midpoint(outs, resume)
+            return
         hist = self.history
         if resume is None:
             rest = self.rest_state()
@@ -719,8 +825,12 @@ class FESolver:
             raise RuntimeError("checkpoint(): no output has been yielded yet")
         d = self.disc
         ck = {"solver": "fe", "elements": self.elements, "ndofs": d.w.x.array.size,
-              "adaptive": self.adaptive, **self._ck, "w": d.w.x.array.copy()}
-        if self.problem.inertia:
+              "adaptive": self.adaptive, "integrator": self.integrator, **self._ck,
+              "w": d.w.x.array.copy()}
+        if self.problem.inertia and self.integrator == "midpoint":
+            ck.update(n_scale=self._n_scale, r=self._mp_r.x.array.copy(),
+                      v=self._mp_v.x.array.copy(), theta_n=self._mp_th.x.array.copy())
+        elif self.problem.inertia:
             hist = self.history
             ck.update(n_scale=self._n_scale, r=hist.r.copy(), v=hist.v.copy(),
                       a=hist.a.copy(), rdd=hist.rdd.copy(), alg_last_theta=self._alg_last[0],
@@ -742,6 +852,8 @@ class FESolver:
             raise bad(f"has {int(ck['elements'])} elements, this solver {self.elements}")
         if bool(ck["adaptive"]) != self.adaptive:
             raise bad("differs in adaptive stepping")
+        if str(ck.get("integrator", "generalized-alpha")) != self.integrator:
+            raise bad(f"is from integrator {str(ck.get('integrator'))!r}")
         k = int(ck["k"])
         if not (0 <= k < len(outs) and abs(outs[k] - float(ck["T"])) <= 1e-9 * max(1, outs[k])):
             raise bad(f"is at output {k} (T = {float(ck['T']):.6g}), not one of these outputs")

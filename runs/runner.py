@@ -58,7 +58,7 @@ def make_solver(scene: Scene, kind: str | None = None, petsc_options: dict | Non
         return FESolver(problem, elements=d.elements,
                         time_step=d.time_step / scene.groups().t_star, rho_inf=d.rho_inf,
                         petsc_options=opts, adaptive=d.adaptive, tolerance=d.tolerance,
-                        max_steps=d.max_steps)
+                        max_steps=d.max_steps, integrator=d.integrator)
     raise SceneError(f"solver.kind: {kind!r} is not allowed; allowed one of 'mol', 'fe'")
 
 

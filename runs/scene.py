@@ -143,6 +143,9 @@ class Discretization:
     rho_inf: float = _key(0.8, "-", "FE: generalized-alpha spectral radius at infinity "
                           "(undamped runs: at most 0.9, see the README's known limitations)",
                           lo=0, hi=1)
+    integrator: str = _key("generalized-alpha", "-", "FE: time integrator; midpoint (implicit, "
+                           "SHAKE-type, no numerical dissipation, fixed steps) for undamped runs",
+                           kind="str", choices=("generalized-alpha", "midpoint"))
     max_steps: int = _key(2000000, "-", "FE: step budget; a run that needs more stops with a "
                           "clear error (fixed steps: before the first step)", kind="int", lo=1)
     rtol: float = _key(1e-8, "-", "MoL: Radau relative tolerance", lo=0, hi=1, lo_open=True,

@@ -237,6 +237,42 @@ def test_undamped_energy_is_conserved_with_rho_1():
     assert drift[-1] < 3e-4
 
 
+def midpoint(scene):
+    from dataclasses import replace
+
+    return replace(scene, discretization=replace(scene.discretization, integrator="midpoint"))
+
+
+def test_undamped_energy_is_conserved_by_the_midpoint_rule():
+    """The FE's midpoint integrator (discretization.integrator = 'midpoint': balances at
+    t_{n+1/2}, constraint at t_{n+1}) is what an undamped run needs: on the same free vibration
+    that generalized-alpha at rho_inf = 1 cannot finish, the energy drift is second order in
+    Delta t (8.8e-5, 2.6e-5, 7.1e-6) and ~20x below rho_inf = 0.8's, and it stays bounded over
+    60 t* (2.8e-5 at 0.02 t*)."""
+    drift = []
+    for dt in (0.04, 0.02, 0.01):
+        T, H = energy_history(midpoint(free_vibration(1.0, dt)), 0.25)
+        assert H[-1] > 0.3
+        drift.append(np.abs(relative_drift(T, H, 1.0)).max())
+    assert np.all(ratios(drift) > 3.0), drift
+    assert drift[-1] < 1.5e-5
+    T, H = energy_history(midpoint(free_vibration(1.0, 0.02, end=60.0)), 0.5)
+    assert np.abs(relative_drift(T, H, 1.0)).max() < 6e-5
+
+
+def test_midpoint_rule_matches_the_mol_reference_on_the_protocol():
+    """Damped, rotating, buckling: the midpoint integrator against the stored MoL reference of
+    the alpha = 10 protocol (16 elements): 9.4e-4 at 6 ms, 2.5e-4 at 3 ms (second order)."""
+    from runs.benchmark import _fe, _run, max_error, reference
+
+    t_ref, y_ref = reference("mol")
+    err = []
+    for dt in (6e-3, 3e-3):
+        t, ym, _, _ = _run(_fe(16, dt) + ["discretization.integrator='midpoint'"], "fe")
+        err.append(max_error(t, ym, t_ref, y_ref))
+    assert err[0] < 1.5e-3 and err[0] / err[1] > 3.0, err
+
+
 def test_rho_1_small_amplitude_conserves_energy_before_the_instability():
     """At a small amplitude (Ym ~ 0.05) rho_inf = 1 does conserve the energy to second order
     over 5 t* of free vibration (1.3e-4, 3.7e-5, 1.0e-5), the instability above not yet grown."""

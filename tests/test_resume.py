@@ -34,6 +34,7 @@ CASES = {
     "fe_adaptive": ([*SHORT, "discretization.adaptive=true", "discretization.tolerance=1e-4"],
                     0.0),
     "fe_quasistatic": ([*SHORT, "physics.inertia=false"], 0.0),
+    "fe_midpoint": ([*SHORT, "discretization.integrator='midpoint'"], 0.0),
     "mol": ([*SHORT, "discretization.rtol=1e-8", "discretization.atol=1e-10"], 1e-6),
 }
 

@@ -13,14 +13,14 @@ Discretization
 
 Time stepping (inertia on)
     Generalized-alpha, Arnold-Bruls placement, Chung-Hulbert parameters from rho_inf
-    (``fem.generalized_alpha``). Each step is one SNES Newton solve (LU: PETSc's, MUMPS as fallback) of
-    ``(1/c_a) (force + moment) + constraint = 0`` for (r_{n+1}, theta_{n+1}, N~_{n+1}), where
-    N~ = N / c_a is the scaled multiplier: with rows and multiplier scaled by the step, the
-    Jacobian stays O(1) as the step shrinks (unscaled it grows like h^-4 and Newton meets a
-    round-off floor in the residual). The tolerances below are for the scaled residual.
-    The start is consistent: if the loads at T = 0 do not vanish, the initial accelerations and
-    contact force come from one linear solve (force balance, moment balance and the constraint
-    differentiated twice in time) at the rest state.
+    (``fem.generalized_alpha``). Each step is one SNES Newton solve (PETSc's LU, MUMPS as the
+    fallback) of ``(1/c_a) (force + moment) + constraint = 0`` for (r_{n+1}, theta_{n+1},
+    N~_{n+1}), where N~ = N / c_a is the scaled multiplier: with rows and multiplier scaled by
+    the step, the Jacobian stays O(1) as the step shrinks (unscaled it grows like h^-4 and
+    Newton meets a round-off floor in the residual). The tolerances below are for the scaled
+    residual. The start is consistent: if the loads at T = 0 do not vanish, the initial
+    accelerations and contact force come from one linear solve (force balance, moment balance
+    and the constraint differentiated twice in time) at the rest state.
     Newton starts from a predictor: constant acceleration for r, linear extrapolation of theta
     and N from the last two steps (two Newton iterations per step instead of three). A step
     whose SNES solve fails is retried as two half steps (``max_step_halvings`` levels) before
@@ -86,7 +86,8 @@ from fem.generalized_alpha import FEHistory, Scheme
 from fem.problem import RodProblem, RodState, SolverError, natural_shape
 from fem.profile import Profile
 from fem.spaces import ElementPair, interval_mesh, mixed_space, recommended_pair, subspace_map
-from forms.rod import Physics, RodCoefficients, initial_acceleration_residual, rod_residual
+from forms.rod import (Physics, RodCoefficients, inextensibility, initial_acceleration_residual,
+                       rod_residual)
 
 OPTIONS_PREFIX = "rod_"
 
@@ -477,10 +478,8 @@ class FESolver:
         tests = ufl.TestFunctions(d.W)
         mid = rod_residual((0.5 * (r + self._mp_r), 0.5 * (th + self._mp_th), N), tests,
                            d.coeffs, self.physics, r_t=v_mid, r_tt=acc, dx=d.dx)
-        end = rod_residual((r, th, N), tests, d.coeffs, self.physics, r_t=v_mid, r_tt=acc,
-                           dx=d.dx)
         self.dynamic_forms = mid
-        F = self._s * (mid.force + mid.moment) + end.constraint
+        F = self._s * (mid.force + mid.moment) + inextensibility(r, th, tests[2], d.dx)
         self._dynamic = d.nonlinear_problem(F, petsc_options=self.petsc_options)
         self._dyn_timer = _Timed(self._dynamic.solver)
 
@@ -506,15 +505,7 @@ class FESolver:
             self._mp_th.x.array[:] = resume["theta_n"]
             k_out, T, step = int(resume["k"]) + 1, float(resume["T"]), int(resume["step"])
             self._ck = {k: resume[k] for k in ("k", "T", "step")}
-        for stop in self._stops(outs):
-            if stop <= T * (1.0 + 1e-12):
-                continue
-            n = max(1, math.ceil((stop - T) / self.time_step - 1e-9))
-            h = (stop - T) / n
-            if self.max_steps is not None and step + n > self.max_steps:
-                raise SolverError(f"the run needs more than discretization.max_steps = "
-                                  f"{self.max_steps} steps", step=step, T=T, reason="MAX_STEPS")
-            T_start = T
+        for T_start, stop, n, h in self._fixed_plan(outs, T, step):
             for i in range(1, n + 1):
                 T_new = stop if i == n else T_start + i * h
                 step += 1
@@ -533,13 +524,13 @@ class FESolver:
                 self._mp_th.x.array[:] = a[d.idx_t]
                 self.stats["steps"] += 1
                 self._record_step(h)
-            T = stop
-            while k_out < len(outs) and abs(outs[k_out] - stop) <= 1e-12 * max(1.0, stop):
-                self._ck = {"k": k_out, "T": stop, "step": step}
+            ks = self._outputs_at(outs, k_out, stop)
+            for k in ks:
+                self._ck = {"k": k, "T": stop, "step": step}
                 v = self._mp_v.x.array.reshape(-1, 2)[d.order_r]
-                yield k_out, outs[k_out], d.state(stop, self._n_scale, extra={
+                yield k, outs[k], d.state(stop, self._n_scale, extra={
                     "velocity_X": v[:, 0].copy(), "velocity_Y": v[:, 1].copy()})
-                k_out += 1
+            k_out = ks.stop
 
     def _build_static(self):
         if self._static is None:
@@ -791,31 +782,41 @@ class FESolver:
         if self.adaptive:
             yield from self._solve_adaptive(outs, k_out, T, step, resume)
             return
-        if self.max_steps is not None:
-            need, T0 = step, T
-            for stop in self._stops(outs):
-                if stop > T0 * (1.0 + 1e-12):
-                    need += max(1, math.ceil((stop - T0) / self.time_step - 1e-9))
-                    T0 = stop
-            if need > self.max_steps:
-                raise SolverError(f"the run needs {need} steps of {self.time_step:.3g} t*, more "
-                                  f"than discretization.max_steps = {self.max_steps}", step=step,
-                                  T=T, reason="MAX_STEPS")
-        for stop in self._stops(outs):
-            if stop <= T * (1.0 + 1e-12):
-                continue
-            n = max(1, math.ceil((stop - T) / self.time_step - 1e-9))
-            h = (stop - T) / n
-            T_start = T
+        for T_start, stop, n, h in self._fixed_plan(outs, T, step):
             for i in range(1, n + 1):
                 T_new = stop if i == n else T_start + i * h
                 step += 1
                 self._step(h, T_new, step)
-            T = stop
-            while k_out < len(outs) and abs(outs[k_out] - stop) <= 1e-12 * max(1.0, stop):
-                self._ck = {"k": k_out, "T": stop, "step": step}
-                yield k_out, outs[k_out], self._dyn_state(stop)
-                k_out += 1
+            ks = self._outputs_at(outs, k_out, stop)
+            for k in ks:
+                self._ck = {"k": k, "T": stop, "step": step}
+                yield k, outs[k], self._dyn_state(stop)
+            k_out = ks.stop
+
+    def _fixed_plan(self, outs, T, step):
+        """[(T_start, stop, n, h)]: n equal steps h from T_start to each stop after T, no
+        longer than time_step; raises SolverError first if they exceed the step budget."""
+        plan = []
+        for stop in self._stops(outs):
+            if stop > T * (1.0 + 1e-12):
+                n = max(1, math.ceil((stop - T) / self.time_step - 1e-9))
+                plan.append((T, stop, n, (stop - T) / n))
+                T = stop
+        need = step + sum(p[2] for p in plan)
+        if self.max_steps is not None and need > self.max_steps:
+            raise SolverError(f"the run needs {need} steps of {self.time_step:.3g} t*, more "
+                              f"than discretization.max_steps = {self.max_steps}", step=step,
+                              T=plan[0][0] if plan else T, reason="MAX_STEPS")
+        return plan
+
+    @staticmethod
+    def _outputs_at(outs, k_out, stop) -> range:
+        """The indices k >= k_out of the requested times that fall on ``stop``."""
+        tol = 1e-12 * max(1.0, stop)
+        k_end = k_out
+        while k_end < len(outs) and abs(outs[k_end] - stop) <= tol:
+            k_end += 1
+        return range(k_out, k_end)
 
     # -- checkpoints --
     def checkpoint(self) -> dict:
@@ -1051,11 +1052,12 @@ class FESolver:
                 truncated = T_new == stop and h < h_next
                 h_next = h * fac if not truncated else max(h_next, h * fac)
                 grow_ok = True
-            while k_out < len(outs) and abs(outs[k_out] - stop) <= 1e-12 * max(1.0, stop):
-                self._ck = {"k": k_out, "T": stop, "step": step, "h_next": h_next,
+            ks = self._outputs_at(outs, k_out, stop)
+            for k in ks:
+                self._ck = {"k": k, "T": stop, "step": step, "h_next": h_next,
                             "grow_ok": grow_ok}
-                yield k_out, outs[k_out], self._dyn_state(stop)
-                k_out += 1
+                yield k, outs[k], self._dyn_state(stop)
+            k_out = ks.stop
 
     def static_jacobian(self):
         """The static Jacobian at the current unknown as a scipy CSR matrix (rows of Dirichlet

@@ -107,12 +107,10 @@ class CentrelineWriter:
         self.S = np.asarray(S, float)
         self.L, self.R = length, radius
         self.part = self.dir / "centreline.part"
-        width = 2 + 3 * self.S.size
-        kept = np.zeros((0, width))
+        kept = np.zeros((0, 2 + 3 * self.S.size))
         if keep_until is not None:
             if self.part.exists():
-                kept = np.fromfile(self.part, dtype=np.float64)
-                kept = kept[: kept.size // width * width].reshape(-1, width)
+                kept = self._read_part()
             elif (self.dir / "centreline.npz").exists():
                 c = read_centreline(self.dir)
                 if c["S"].size == self.S.size:
@@ -122,6 +120,12 @@ class CentrelineWriter:
         self.frames = kept.shape[0]
         self._f = open(self.part, "ab")
 
+    def _read_part(self) -> np.ndarray:
+        """(frames, 2 + 3 nodes) rows of centreline.part; a torn last row is dropped."""
+        width = 2 + 3 * self.S.size
+        data = np.fromfile(self.part, dtype=np.float64)
+        return data[: data.size // width * width].reshape(-1, width)
+
     def write(self, t: float, T: float, X, Y, theta) -> None:
         np.concatenate([[t, T], X, Y, theta]).astype(np.float64).tofile(self._f)
         self._f.flush()
@@ -130,8 +134,7 @@ class CentrelineWriter:
     def close(self) -> None:
         self._f.close()
         n = self.S.size
-        data = np.fromfile(self.part, dtype=np.float64)
-        data = data[: data.size // (2 + 3 * n) * (2 + 3 * n)].reshape(-1, 2 + 3 * n)
+        data = self._read_part()
         if data.shape[0]:
             write_centreline(self.dir / "centreline.npz", self.S, data[:, 0], data[:, 1],
                              data[:, 2:2 + n], data[:, 2 + n:2 + 2 * n], data[:, 2 + 2 * n:],

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-from array import array
 import json
 import math
 import os
 import time
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -223,7 +223,7 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
         for c in TIMESERIES_COLUMNS:
             rows[c] = array("d", np.atleast_1d(before[c])[:k_done + 1])
     frames: list[RodState] = []
-    frame_t: list[float] = []
+    digest = _scene_digest(scene_text)
     error: Exception | None = None
     wall0 = time.perf_counter()
     bar = None
@@ -257,7 +257,6 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
             if is_frame[k]:
                 if out is None:
                     frames.append(state)
-                    frame_t.append(t)
                 if "centreline" in fields_:
                     if cl_writer is None:
                         cl_writer = CentrelineWriter(out, state.S, L, R, keep_until=t_done)
@@ -270,7 +269,7 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
                 extra = ({} if "timeseries" in fields_ else
                          {f"col.{c}": np.asarray(v, float) for c, v in rows.items()})
                 _write_checkpoint(out / CHECKPOINT, solver_obj.checkpoint(), {
-                    "k": k, "t": t, "scene_sha256": _scene_digest(scene_text),
+                    "k": k, "t": t, "scene_sha256": digest,
                     "solver": kind, "wall_time": float(meta.get("wall_time", 0.0))
                     + time.perf_counter() - wall0,
                     "stats": json.dumps(merge_stats(_json(meta.get("stats")),

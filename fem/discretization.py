@@ -150,8 +150,15 @@ def lean_callbacks(prob, w, bcs) -> None:
         assemble_vector(b_, F)
         set_bc(b_, bcs, x, -1.0)
 
+    # prob.jacobian_reuse: assemble at the first Newton iteration of a solve only and reuse
+    # that matrix after it (an unassembled matrix keeps its PETSc state, so its LU factors are
+    # reused as they are); prob.fresh_jacobian forces assembly at every iteration.
+    prob.jacobian_reuse, prob.fresh_jacobian = False, False
+
     def jacobian(snes, x, A_, P_):
         arr[:] = x.getArray(readonly=True)
+        if prob.jacobian_reuse and not prob.fresh_jacobian and snes.getIterationNumber() > 0:
+            return
         A_.zeroEntries()
         assemble_matrix(A_, J, bcs=bcs, diag=1.0)
         A_.assemble()

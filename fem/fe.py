@@ -182,7 +182,7 @@ class FESolver:
         self.disc = d = RodDiscretization(problem, elements, self.pair, comm)
         self.physics = Physics.of(problem)
         self.stats = dict(steps=0, newton_iterations=0, newton_max=0, snes_failures=0,
-                          step_halvings=0, rejected_error=0, rejected_snes=0,
+                          step_halvings=0, rejected_error=0, rejected_snes=0, jacobian_refreshes=0,
                           min_step=None, max_step=None,
                           wall_time=0.0, setup_time=0.0, assembly_time=0.0, solve_time=0.0,
                           other_time=0.0)
@@ -239,13 +239,15 @@ class FESolver:
         t = time.perf_counter()
         a0 = timer.time
         snes = prob.solver
-        backup = self.disc.w.x.array.copy() if self._can_fall_back(snes) else None
+        reuse = getattr(prob, "jacobian_reuse", False) and not prob.fresh_jacobian
+        backup = (self.disc.w.x.array.copy() if self._can_fall_back(snes) or reuse
+                  else None)
         try:
             prob.solve()
         except PETSc.Error as exc:  # e.g. a factorization failing on a singular matrix
             if isinstance(exc.__cause__, KeyboardInterrupt):  # Ctrl-C inside a callback
                 raise KeyboardInterrupt from None
-            if backup is not None:
+            if backup is not None and self._can_fall_back(snes):
                 self.disc.w.x.array[:] = backup
                 self._fall_back(snes)
                 return self._solve(prob, timer, step, T)
@@ -253,10 +255,21 @@ class FESolver:
             raise SolverError("PETSc error in the SNES solve", step=step, T=T,
                               reason=f"PETSC_ERROR_{exc.args[0] if exc.args else '?'}") from exc
         reason = snes.getConvergedReason()
-        if (backup is not None and reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE):
+        if (backup is not None and self._can_fall_back(snes)
+                and reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE):
             self.disc.w.x.array[:] = backup  # a zero pivot: factor with pivoting instead
             self._fall_back(snes)
             return self._solve(prob, timer, step, T)
+        if reason <= 0 and reuse:
+            # a reused Newton matrix (modified Newton) may be too stale for this step: repeat
+            # it with a fresh matrix at every iteration before calling it a failure
+            self.disc.w.x.array[:] = backup
+            self.stats["jacobian_refreshes"] += 1
+            prob.fresh_jacobian = True
+            try:
+                return self._solve(prob, timer, step, T)
+            finally:
+                prob.fresh_jacobian = False
         its = snes.getIterationNumber()
         el = time.perf_counter() - t
         self.stats["assembly_time"] += timer.time - a0
@@ -341,7 +354,7 @@ class FESolver:
         self._ck = None
         # stats describe the latest run (as the MoL's); setup_time stays
         self.stats.update(steps=0, newton_iterations=0, newton_max=0, snes_failures=0,
-                          step_halvings=0, rejected_error=0, rejected_snes=0,
+                          step_halvings=0, rejected_error=0, rejected_snes=0, jacobian_refreshes=0,
                           min_step=None, max_step=None, wall_time=0.0, assembly_time=0.0,
                           solve_time=0.0, other_time=0.0)
         wall0 = time.perf_counter()

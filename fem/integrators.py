@@ -59,6 +59,15 @@ from forms.rod import inextensibility, rod_residual
 INTEGRATORS = ("generalized-alpha", "generalized-alpha-endpoint", "midpoint")
 """The scene's ``discretization.integrator`` values."""
 
+JACOBIAN_REUSE = True
+"""The step's SNES assembles and factors its Newton matrix at the first Newton iteration of a
+step only and reuses it for the step's further iterations (the chord method within a step):
+one matrix per step instead of one per iteration. Within a step the matrix changes little
+(its mass block is constant under the row scaling, the rest moves with the state), and the
+iteration converges to the same tolerance, only the path to it changes. A step whose SNES fails
+with the reused matrix is repeated with a fresh one at every iteration before it counts as a
+failure (:meth:`fem.fe.FESolver._solve`). Measured in README "Time integration"."""
+
 CHECKPOINT_SCHEME = {"generalized-alpha": "one-leg-1", "midpoint": "one-leg-1",
                      "generalized-alpha-endpoint": "endpoint-1"}
 """Tag of each stepper's checkpoint layout (checkpoints of gyrorod 0.1 have none)."""
@@ -142,6 +151,7 @@ class Stepper:
 
     def _build(self, F):
         self.problem = self.disc.nonlinear_problem(F, petsc_options=self.petsc_options)
+        self.problem.jacobian_reuse = JACOBIAN_REUSE
         self.timer = Timed(self.problem.solver)
 
     # -- the multiplier's scale --

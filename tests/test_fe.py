@@ -412,8 +412,11 @@ def test_lean_snes_callbacks_agree_with_dolfinx_generic_ones(case, monkeypatch):
     lifting (every iterate satisfies the clamp values); the states must agree to round-off, for the
     cantilever and for the arch, whose inner clamp sits at X = chi."""
     import fem.discretization as disc_module
+    import fem.integrators as integrators_module
     from runs.reference import case_scene
 
+    # full Newton in both: DOLFINx's callbacks assemble the matrix at every iteration
+    monkeypatch.setattr(integrators_module, "JACOBIAN_REUSE", False)
     sc = case_scene(case, [])
     g = sc.groups()
     times = np.linspace(0.0, 0.6, 7) / g.t_star
@@ -428,3 +431,43 @@ def test_lean_snes_callbacks_agree_with_dolfinx_generic_ones(case, monkeypatch):
     assert np.abs(lean).max() > 0.1
     # (the arch's first rest-state Newton step differs; both converge to the SNES tolerance)
     assert np.abs(lean - generic).max() < 1e-10 * np.abs(generic).max()
+
+
+def _arch_start(monkeypatch, reuse: bool, step_max_it: int | None = None):
+    """The arch through the first 0.4 s of its protocol, with or without the chord Newton."""
+    import fem.integrators as integrators_module
+    from runs.reference import case_scene
+
+    monkeypatch.setattr(integrators_module, "JACOBIAN_REUSE", reuse)
+    sc = case_scene("arch_snap", [])
+    g = sc.groups()
+    s = FESolver(sc.rod_problem(), elements=8, time_step=1e-2 / g.t_star, rho_inf=0.8,
+                 max_step_halvings=0)
+    if step_max_it is not None:  # the dynamic steps only (the rest state needs three)
+        s.stepper.problem.solver.setTolerances(max_it=step_max_it)
+    times = np.linspace(0.0, 0.4, 5) / g.t_star
+    return s, np.array([np.concatenate([st.X, st.Y, st.NX]) for _, _, st in s.solve(times)])
+
+
+def test_chord_newton_within_a_step_converges_to_the_full_newton_answer(monkeypatch):
+    """fem.integrators.JACOBIAN_REUSE: the step's Newton matrix is assembled at its first
+    iteration only. It changes the path to the SNES tolerance, not the answer: the states agree
+    with full Newton to the tolerance (rtol 1e-8); it takes more, cheaper iterations."""
+    chord, a = _arch_start(monkeypatch, True)
+    full, b = _arch_start(monkeypatch, False)
+    assert np.abs(a - b).max() < 1e-7 * np.abs(b).max()
+    assert chord.stats["newton_iterations"] > full.stats["newton_iterations"]
+    assert chord.stats["jacobian_refreshes"] == 0
+
+
+def test_a_step_that_fails_with_the_reused_matrix_is_repeated_with_a_fresh_one(monkeypatch):
+    """With the steps' SNES limited to two iterations the chord iteration cannot converge where
+    full Newton does: each such step is repeated with a fresh matrix at every iteration,
+    counted in the stats, and the run is the full-Newton run, without a failure or a cut."""
+    chord, a = _arch_start(monkeypatch, True, step_max_it=2)
+    full, b = _arch_start(monkeypatch, False, step_max_it=2)
+    assert chord.stats["jacobian_refreshes"] > 0
+    assert full.stats["jacobian_refreshes"] == 0
+    assert chord.stats["snes_failures"] == full.stats["snes_failures"] == 0
+    assert chord.stats["step_halvings"] == full.stats["step_halvings"] == 0
+    assert np.abs(a - b).max() < 1e-7 * np.abs(b).max()

@@ -15,8 +15,9 @@ alpha = 5 straight protocol (with a 0.5 s hold): max |Delta Ym| over the whole r
 7.78788 vs 7.78790 (2e-5), at half the cost (2.6 s vs 5.1 s). Arches: the arch scene's own
 discretization (adaptive steps at a local error of 1e-5 per step, 32 elements, rho_inf = 0.8, the
 outcome check on: README, "Time integration and snap-through") with ``loading.hold_time = 0.3``
-s (:data:`ARCH_SETS`); until gyrorod 0.2 they ran at fixed 5e-4 s, rho_inf = 0.5, which got
-violent snaps' outcome wrong.
+s and without the error estimate's companion runs (the figures read the snap outcome, whose
+resolution the outcome check decides; :data:`ARCH_SETS`); until gyrorod 0.2 they ran at fixed
+5e-4 s, rho_inf = 0.5, which got violent snaps' outcome wrong.
 """
 
 from __future__ import annotations
@@ -42,7 +43,8 @@ CANTILEVER_SETS = ("discretization.elements=16", "discretization.time_step=2e-3"
                    "output.fields=['timeseries']")
 CANTILEVER_QUICK_SETS = ("discretization.elements=8", "discretization.time_step=4e-3",
                          "output.fields=['timeseries']", "loading.hold_time=0.5")
-ARCH_SETS = ("loading.hold_time=0.3", "output.fields=['timeseries']")
+ARCH_SETS = ("loading.hold_time=0.3", "output.fields=['timeseries']",
+             "discretization.error_estimate=false")
 ARCH_QUICK_SETS = ("discretization.elements=16", "discretization.time_step=1e-3",
                    "discretization.rho_inf=0.5", "loading.hold_time=0.3",
                    "output.fields=['timeseries']")

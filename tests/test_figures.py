@@ -98,3 +98,39 @@ def test_fig2d_marks_transient_onsets_apart(tmp_path, monkeypatch):
     t = next(r for r in csv_rows if r["model"] == "full" and r["onset"] == "transient")
     assert float(t["C_c"]) == 3.5 and float(t["C_c_buckling"]) == 7.33
     assert len(rows) == 3 and (tmp_path / "fig2d.pdf").read_bytes()[:5] == b"%PDF-"
+
+
+def test_fig4b_protocol_readings_set_the_ramp_they_say():
+    """Fig. 4(b)'s protocol readings: Omega_0 per reading, and the ramp that results (from the
+    scene's own loading program): from rest the ramp starts at Omega = 0; with the same
+    increment every C_e has the same ramp duration at a given alpha; the ramp-mean reading of
+    E is alpha's times (Omega_e - Omega_0) / (alpha Delta t)."""
+    import numpy as np
+
+    from runs.figures import fig4b
+    from runs.scene import load_scene, resolve_scene_path
+
+    assert fig4b.omega_0("paper", 12.0, 5.0) == 5.0
+    assert fig4b.omega_0("from-rest", 12.0, 5.0) == 0.0
+    assert fig4b.omega_0("same-increment", 15.3, 5.0) == pytest.approx(15.3 - 7.0)
+    with pytest.raises(ValueError, match="protocol"):
+        fig4b.omega_0("ramp", 12.0, 5.0)
+    durations = []
+    for w in (7.6355, 12.0, 15.28):
+        for reading in ("from-rest", "same-increment"):
+            w0 = fig4b.omega_0(reading, w, 5.0)
+            sc = load_scene(resolve_scene_path("arch"),
+                            [f"loading.omega_e={w}", f"loading.omega_0={w0}", "loading.alpha=20"])
+            prog = sc.program()
+            t = np.linspace(0.0, prog.duration, 20001)
+            om, dom = prog.omega(t), prog.domega(t)
+            ramp = t[(dom > 1e-9) & (om > w0 + 1e-9)]
+            assert om[-1] == pytest.approx(w, abs=1e-6)
+            if reading == "same-increment":
+                durations.append(ramp[-1] - ramp[0])
+            else:
+                assert prog.omega(0.0) == pytest.approx(0.0, abs=1e-12)
+            mean = (w - w0) / (ramp[-1] - ramp[0])
+            f = fig4b.ramp_mean_factor(20.0, w0, w, sc.loading.jerk_time)
+            assert mean == pytest.approx(20.0 * f, rel=2e-3)
+    assert np.ptp(durations) < 1e-3

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from runs.figures import _common as cm
 from runs.figures.fig4 import SCENE, sets
+from runs.scene import load_scene, resolve_scene_path
 
 C_E = (151, 198, 250, 309, 373, 445, 522, 605)
 QUICK_C_E = (151, 605)
@@ -32,73 +33,143 @@ SHORT_RAMP_C_E, SHORT_RAMP_SCAN = (151,), (3.0, 26.0, 4)  # alpha <= 26.35 there
 QUICK_SCAN, QUICK_TOL = (4.0, 40.0, 3), 18.0
 
 
-def compute(out: Path, quick: bool = False, workers: int = 2) -> list[dict]:
+PROTOCOLS = ("paper", "from-rest", "same-increment")
+"""Readings of the arches' protocol, which the paper leaves open (it gives no Omega_0 for them):
+
+``paper``: the scene's, Omega_0 = 5 rad/s for every C_e (pre-load at 5 rad/s^2, hold), then the
+    ramp to Omega_e at alpha;
+``from-rest``: Omega_0 = 0, a ramp from rest to Omega_e at alpha (its duration Omega_e / alpha
+    + t_j grows with C_e);
+``same-increment``: Omega_0 = Omega_e - 7 rad/s (the Fig. 4a increment, 5 -> 12 rad/s) for
+    every C_e: at a given alpha the ramp, its duration and its Euler impulse are the same for
+    every C_e, and only the centrifugal load differs.
+"""
+INCREMENT = 7.0  # rad/s: Omega_e - Omega_0 of Fig. 4(a), the same-increment reading's
+
+
+def omega_0(protocol: str, omega_e: float, scene_omega_0: float) -> float:
+    """Omega_0 [rad/s] of a reading (module docstring) at Omega_e."""
+    if protocol == "paper":
+        return scene_omega_0
+    if protocol == "from-rest":
+        return 0.0
+    if protocol == "same-increment":
+        return omega_e - INCREMENT
+    raise ValueError(f"protocol: {protocol!r} is not one of {', '.join(PROTOCOLS)}")
+
+
+def ramp_mean_factor(alpha: float, omega_0_: float, omega_e: float, t_j: float) -> float:
+    """The ramp's mean dOmega/dt over alpha.
+
+    (Omega_e - Omega_0) / (alpha Delta t), with Delta t = (Omega_e - Omega_0) / alpha + t_j the
+    ramp's duration (SM, loading stage).
+    """
+    inc = omega_e - omega_0_
+    return inc / (alpha * (inc / alpha + t_j))
+
+
+def compute(out: Path, quick: bool = False, workers: int = 2, protocol: str = "paper",
+            chis=None, ces=None) -> list[dict]:
     from runs.sweep import run_sweep
 
-    k = cm.groups(SCENE, sets(quick)).centrifugal_per_omega2
-    ces = QUICK_C_E if quick else C_E
-    omegas = {round((c / k) ** 0.5, 6): c for c in ces}
-    chis = CHIS[1::2] if quick else CHIS
-    groups = [([w for w, c in omegas.items() if c not in SHORT_RAMP_C_E], QUICK_SCAN if quick
-               else SCAN),
-              ([w for w, c in omegas.items() if c in SHORT_RAMP_C_E], SHORT_RAMP_SCAN)]
+    g = cm.groups(SCENE, sets(quick))
+    k = g.centrifugal_per_omega2
+    base = load_scene(resolve_scene_path(SCENE), list(sets(quick))).loading
+    ces = tuple(ces or (QUICK_C_E if quick else C_E))
+    chis = tuple(chis or (CHIS[1::2] if quick else CHIS))
     critical = []
-    for ws, (lo, hi, n) in groups:
-        if not ws:
-            continue
-        res = run_sweep(SCENE, ["loading.omega_e=" + ",".join(repr(w) for w in ws),
-                                "support.end_shortening=" + ",".join(repr(c) for c in chis)],
-                        sets(quick), solver="fe", workers=workers, out=cm.store_dir(out),
+    for ce in ces:
+        w = round((ce / k) ** 0.5, 6)
+        w0 = omega_0(protocol, w, base.omega_0)
+        if protocol == "paper" and ce in SHORT_RAMP_C_E:
+            lo, hi, n = SHORT_RAMP_SCAN
+        else:
+            lo, hi, n = QUICK_SCAN if quick else SCAN
+        res = run_sweep(SCENE, ["support.end_shortening=" + ",".join(repr(c) for c in chis)],
+                        [*sets(quick), f"loading.omega_e={w!r}", f"loading.omega_0={w0!r}"],
+                        solver="fe", workers=workers, out=cm.store_dir(out),
                         bisect=f"loading.alpha={lo!r}:{hi!r}:{QUICK_TOL if quick else TOL!r}",
                         criterion="snapped", scan=n, evaluate=cm.EVALUATOR, quiet=True)
-        critical += res.critical
+        for c in res.critical:
+            critical.append((ce, w, w0, c))
     rows = []
-    for c in critical:
+    for ce, w, w0, c in critical:
         ok = c.get("status") == "ok"
-        w = float(c["loading.omega_e"])
-        rows.append({"C_e": omegas.get(round(w, 6), k * w * w), "Omega_e": w,
-                     "chi": float(c["support.end_shortening"]),
-                     "E_c": k * c["estimate"] if ok else None,
-                     "E_lo": k * c["lo"] if ok else None, "E_hi": k * c["hi"] if ok else None,
-                     "status": c.get("status"), "n_runs": c.get("n_runs")})
+        row = {"protocol": protocol, "C_e": ce, "Omega_e": w, "Omega_0": w0,
+               "chi": float(c["support.end_shortening"]),
+               "E_c": k * c["estimate"] if ok else None,
+               "E_lo": k * c["lo"] if ok else None, "E_hi": k * c["hi"] if ok else None,
+               "status": c.get("status"), "n_runs": c.get("n_runs")}
+        # the reading of E from the ramp's mean dOmega/dt instead of its plateau alpha
+        for key in ("E_c", "E_lo", "E_hi"):
+            a = None if row[key] is None else row[key] / k
+            row[key + "_mean"] = (None if a is None else
+                                  row[key] * ramp_mean_factor(a, w0, w, base.jerk_time))
+        rows.append(row)
     return sorted(rows, key=lambda r: (r["chi"], r["C_e"]))
 
 
-def write(rows: list[dict], out: Path) -> None:
+def name(protocol: str) -> str:
+    """The output files' stem of a reading."""
+    return "fig4b" if protocol == "paper" else f"fig4b_{protocol}"
+
+
+def write(rows: list[dict], out: Path, protocol: str = "paper") -> None:
     plt = cm.pyplot()
-    fig, ax = plt.subplots(figsize=(4.8, 3.6))
+    fig, axs = plt.subplots(1, 2, figsize=(8.4, 3.6), sharey=True)
     ces = sorted({r["C_e"] for r in rows})
     cmap = plt.get_cmap("viridis")
-    for i, ce in enumerate(ces):
-        g = [r for r in rows if r["C_e"] == ce and r["E_c"] is not None]
-        if g:
-            ax.errorbar([r["chi"] for r in g], [r["E_c"] for r in g],
-                        yerr=[[r["E_c"] - r["E_lo"] for r in g],
-                              [r["E_hi"] - r["E_c"] for r in g]],
-                        fmt="o-", ms=4, capsize=2, color=cmap(i / max(len(ces) - 1, 1)),
-                        label=rf"$\mathcal{{C}}_e$ = {ce:.0f}")
-    ax.set_xlabel(r"$\chi$")
-    ax.set_ylabel(r"$\mathcal{E}_c$ (snapping)")
-    ax.set_title("Fig. 4(b): critical Euler number for snapping", fontsize=9)
-    ax.legend(fontsize=6.5, ncol=2)
+    for ax, suffix, what in ((axs[0], "", r"$\mathcal{E} = k\,\alpha$ (ramp plateau)"),
+                             (axs[1], "_mean", r"$\mathcal{E} = k\,\overline{\dot\Omega}$ "
+                                               "(ramp mean)")):
+        for i, ce in enumerate(ces):
+            g = [r for r in rows if r["C_e"] == ce and r["E_c" + suffix] is not None]
+            if g:
+                ec = [r["E_c" + suffix] for r in g]
+                ax.errorbar([r["chi"] for r in g], ec,
+                            yerr=[[e - r["E_lo" + suffix] for e, r in zip(ec, g, strict=True)],
+                                  [r["E_hi" + suffix] - e for e, r in zip(ec, g, strict=True)]],
+                            fmt="o-", ms=4, capsize=2, color=cmap(i / max(len(ces) - 1, 1)),
+                            label=rf"$\mathcal{{C}}_e$ = {ce:.0f}")
+        ax.set_xlabel(r"$\chi$")
+        ax.set_title(what, fontsize=9)
+    axs[0].set_ylabel(r"$\mathcal{E}_c$ (snapping, settled reading)")
+    axs[0].legend(fontsize=6.5, ncol=2)
+    fig.suptitle(f"Fig. 4(b): critical Euler number for snapping; protocol '{protocol}'",
+                 fontsize=9)
     fig.tight_layout()
-    cm.save(fig, out, "fig4b")
+    stem = name(protocol)
+    cm.save(fig, out, stem)
     plt.close(fig)
-    cm.write_csv(out / "fig4b.csv", ["C_e", "Omega_e", "chi", "E_c", "E_lo", "E_hi", "status",
-                                     "n_runs"], rows)
+    cm.write_csv(out / f"{stem}.csv",
+                 ["protocol", "C_e", "Omega_e", "Omega_0", "chi", "E_c", "E_lo", "E_hi",
+                  "E_c_mean", "E_lo_mean", "E_hi_mean", "status", "n_runs"], rows)
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    return tuple(float(x) for x in text.split(","))
 
 
 def main(argv=None) -> int:
     ap = cm.parser(__doc__)
+    ap.add_argument("--protocol", choices=PROTOCOLS, default="paper",
+                    help="reading of the protocol (module docstring): the scene's Omega_0 = 5 "
+                         "rad/s, a ramp from rest, or the same increment Omega_e - Omega_0 = "
+                         "7 rad/s for every C_e")
+    ap.add_argument("--chis", type=_floats, default=None,
+                    help="comma-separated chi values (default: all of the figure's)")
+    ap.add_argument("--c-e", type=_floats, default=None,
+                    help="comma-separated C_e values (default: all of the figure's)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     tm = cm.Timer()
-    rows = compute(out, args.quick, args.workers)
-    write(rows, out)
+    rows = compute(out, args.quick, args.workers, args.protocol, args.chis, args.c_e)
+    write(rows, out, args.protocol)
     for r in rows:
-        print(f"fig4b: C_e = {r['C_e']:.0f}, chi = {r['chi']:g}: E_c = {r['E_c']} "
-              f"[{r['E_lo']}, {r['E_hi']}] ({r['status']}, {r['n_runs']} runs)")
-    print(f"fig4b: wrote {out}/fig4b.png/.pdf/.csv in {tm}")
+        print(f"fig4b[{r['protocol']}]: C_e = {r['C_e']:.0f}, chi = {r['chi']:g}: "
+              f"E_c = {r['E_c']} [{r['E_lo']}, {r['E_hi']}], from the ramp mean "
+              f"{r['E_c_mean']} ({r['status']}, {r['n_runs']} runs)")
+    print(f"fig4b: wrote {out}/{name(args.protocol)}.png/.pdf/.csv in {tm}")
     return 0
 
 

@@ -20,7 +20,7 @@ check and error estimate on: its time includes their companion runs) at toleranc
 (the issue's settings, check on); MoL at N = 100, rtol 1e-5 and 1e-6 (the issue's), without an
 outcome check or an estimate (the run the issue timed).
 
-    python -m runs.studies.arrest_benchmark [--quick] [--out results/arrest_benchmark]
+    python -m runs.studies.arrest_benchmark [--quick] [--only LABEL ...] [--out DIR]
 
 prints the table and the ratio of the MoL's wall time at rtol 1e-6 to the FE's at the arch
 scene's settings, and writes ``arrest.csv``. Long: ~15 minutes (the MoL runs dominate).
@@ -90,9 +90,19 @@ def main(argv=None) -> int:
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="results/arrest_benchmark", help="output directory")
     ap.add_argument("--quick", action="store_true", help="one run per family (a smoke run)")
+    ap.add_argument("--only", nargs="+", metavar="LABEL", default=None,
+                    help="run only the rows with these settings labels, e.g. 'tol 1e-05' "
+                         "'N 100, rtol 1e-06'")
     args = ap.parse_args(argv)
+    chosen = families(args.quick)
+    if args.only:
+        unknown = set(args.only) - {label for _, label, _, _ in chosen}
+        if unknown:
+            ap.error(f"--only: no row labelled {sorted(unknown)}; the labels are "
+                     + ", ".join(repr(label) for _, label, _, _ in chosen))
+        chosen = [f for f in chosen if f[1] in args.only]
     rows = []
-    for family, label, solver, sets in families(args.quick):
+    for family, label, solver, sets in chosen:
         r = {"family": family, "label": label, **measure(solver, sets)}
         rows.append(r)
         print(f"  {family:12s} {label:20s} wall {r['wall_time']:7.1f} s", flush=True)
@@ -113,11 +123,11 @@ def main(argv=None) -> int:
         print(f"| {r['family']} | {r['label']} | {right} | {dts} | {r['post_mean']:+.3f} "
               f"({r['post_mean_error']:.3f}) | {yn[r['resolved']]} | {r['steps'] or '-'} | "
               f"{r['wall_time']:.1f} | {r['cpu_time']:.1f} |")
-    mol = [r for r in rows if r["family"] == "MoL"][-1]
+    mol = ([r for r in rows if r["family"] == "MoL"] or [None])[-1]
     for label, what in (("tol 1e-05", "check and estimate included"),
                         ("tol 1e-05, no estimate", "check included")):
         fe = next((r for r in rows if r["label"] == label), None)
-        if fe is not None:
+        if fe is not None and mol is not None:
             print(f"MoL ({mol['label']}) / FE (arch scene's settings, {what}): wall time "
                   f"{mol['wall_time'] / fe['wall_time']:.1f}, CPU time "
                   f"{mol['cpu_time'] / fe['cpu_time']:.1f}")

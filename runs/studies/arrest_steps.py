@@ -1,0 +1,187 @@
+"""Where the adaptive steps go after an arch's arrest, and what changes their number.
+
+The issue's specimen (verification case ``archC_alpha50``, the arrest benchmark's) at the arch
+scene's settings (adaptive, tolerance 1e-5 per step, 32 elements, rho_inf = 0.8), without the
+outcome check's and the error estimate's companion runs, so that each row is one run:
+
+- the steps per phase of the run (before and after the snap, in the final hold) and their median
+  length: where the cost is;
+- in the final hold, the share of the controlled error norm that comes from the positions and
+  from the angles, and the frequency of the angles' ringing implied by their step-to-step
+  increments (|d2 theta| / |d theta| per step = omega h for a resolved oscillation);
+- variants, each against the reference's outcome (the stored MoL run, N = 100, rtol 1e-7):
+
+  ``scene``  the arch scene's settings (chord Newton within a step, ``fem.integrators``);
+  ``full Newton``  the Newton matrix assembled at every iteration (``JACOBIAN_REUSE = False``);
+  ``positions only``  the error estimate of the positions alone, without the angles' (a
+      study-only variant: the shipped estimate keeps both);
+  ``largest step 2 ms``  the steps capped at 2 ms (``FESolver(max_step=...)``, no scene key),
+      on this case and on ``--cap-cases`` (the cap changes the path before the snap, and so
+      the ringing after it).
+
+    python -m runs.studies.arrest_steps [--cap-cases archB_alpha30.5 archA_alpha17.5 ...]
+
+prints the tables (README, "Time integration and snap-through"). About 5 minutes, plus one
+minute per cap case.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from runs import runner
+from runs.reference import ARCH_RUN_OUTPUT, case_scene, read_reference, source_data_dir
+
+CASE = "archC_alpha50"
+LEAN = [*ARCH_RUN_OUTPUT, "discretization.outcome_check=false",
+        "discretization.error_estimate=false"]
+
+
+class _Record:
+    """Per accepted step: (t [s], h [s]) and, in the final hold, the error shares."""
+
+    def __init__(self, t_star: float, hold_start: float, positions_only: bool):
+        self.t_star, self.hold_start, self.positions_only = t_star, hold_start, positions_only
+        self.steps: list[tuple[float, float]] = []
+        self.shares: list[tuple[float, float, float]] = []  # (e_r norm, e_theta norm, omega h)
+
+    def install(self, monkeypatch_targets):
+        from fem import integrators as integ
+        from fem.fe import FESolver
+
+        rec = self
+        accepted, error_norm = FESolver._accepted, integ.GeneralizedAlpha.error_norm
+
+        def _accepted(solver, h, T):
+            rec.steps.append((T * rec.t_star, h * rec.t_star))
+            return accepted(solver, h, T)
+
+        def _error_norm(stepper, h, saved, tol):
+            full = error_norm(stepper, h, saved, tol)
+            ends = stepper._ends
+            if len(ends) < 4:
+                return full
+            c = abs(stepper.scheme.beta - 1.0 / 6.0)
+            t = [p.t for p in ends[-4:]]
+            e_r = c * h**3 * integ._third_difference(t, [p.r for p in ends[-4:]])
+            norm_r = integ.position_error_norm(e_r, saved[2], stepper.r0.x.array, tol)
+            if ends[-1].t * rec.t_star > rec.hold_start:
+                e_t = c * h**3 * integ._third_difference(t, [p.theta for p in ends[-4:]])
+                norm_t = integ.position_error_norm(e_t, saved[5], stepper.th0.x.array, tol)
+                d1 = ends[-1].theta - ends[-2].theta
+                d2 = d1 - (ends[-2].theta - ends[-3].theta)
+                rec.shares.append((norm_r, norm_t, float(np.linalg.norm(d2)
+                                                         / max(np.linalg.norm(d1), 1e-300))))
+            return norm_r if rec.positions_only else full
+
+        monkeypatch_targets.extend([(FESolver, "_accepted", accepted),
+                                    (integ.GeneralizedAlpha, "error_norm", error_norm)])
+        FESolver._accepted = _accepted
+        integ.GeneralizedAlpha.error_norm = _error_norm
+
+
+def run(case: str, variant: str) -> dict:
+    """One run of ``case`` in ``variant``; the outcome, the cost and the step record."""
+    from fem import integrators as integ
+
+    sc = case_scene(case, LEAN)
+    prog = sc.program()
+    hold_start = prog.duration - sc.loading.final_hold
+    rec = _Record(sc.groups().t_star, hold_start, variant == "positions only")
+    restore: list = []
+    reuse = integ.JACOBIAN_REUSE
+    try:
+        rec.install(restore)
+        if variant == "full Newton":
+            integ.JACOBIAN_REUSE = False
+        if variant == "largest step 2 ms":
+            make = runner.make_solver
+            cap = 2e-3 / sc.groups().t_star
+
+            def capped(*a, **k):
+                solver = make(*a, **k)
+                solver.max_step = cap
+                return solver
+
+            restore.append((runner, "make_solver", make))
+            runner.make_solver = capped
+        cpu = time.process_time()
+        res = runner.run_scene(sc, solver="fe", out_dir=None, quiet=True)
+        cpu = time.process_time() - cpu
+    finally:
+        integ.JACOBIAN_REUSE = reuse
+        for owner, name, fn in restore:
+            setattr(owner, name, fn)
+    s, st = res.summary, res.summary.get("solver_stats") or {}
+    return {"case": case, "variant": variant, "snapped": s["snapped"],
+            "first_passage": s["snapped_first_passage"], "t_snap": s["t_snap"],
+            "post_mean": s["Ym_post_mean"], "steps": st.get("steps"),
+            "newton": st.get("newton_iterations"), "rejected": st.get("rejected_error"),
+            "cpu": cpu, "record": rec, "hold_start": hold_start}
+
+
+def phases(r: dict) -> list[tuple[str, int, float]]:
+    """(phase, steps, median step [ms]) before the snap, to the final hold, in it."""
+    a = np.array(r["record"].steps)
+    t_snap = r["t_snap"] if r["t_snap"] is not None else r["hold_start"]
+    cuts = [("before the snap", 0.0, t_snap), ("snap to the final hold", t_snap, r["hold_start"]),
+            ("final hold", r["hold_start"], np.inf)]
+    out = []
+    for name, lo, hi in cuts:
+        m = (a[:, 0] > lo) & (a[:, 0] <= hi)
+        out.append((name, int(m.sum()), float(np.median(a[m, 1])) * 1e3 if m.any() else np.nan))
+    return out
+
+
+def main(argv=None) -> int:
+    """Run the variants and print the tables."""
+    ap = argparse.ArgumentParser(prog="python -m runs.studies.arrest_steps",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("--cap-cases", nargs="*", default=["archB_alpha30.5", "archA_alpha17.5",
+                                                         "archA_alpha37", "archB_alpha64"],
+                    help="verification cases also run with the 2 ms cap (and without it)")
+    args = ap.parse_args(argv)
+    directory = source_data_dir()
+    ref = read_reference(CASE, directory)[1]["outcome"] if directory is not None else None
+    rows = [run(CASE, v) for v in ("scene", "full Newton", "positions only",
+                                   "largest step 2 ms")]
+    yn = {True: "yes", False: "no", None: "-"}
+    if ref is not None:
+        print(f"Reference ({CASE}, stored MoL): settled snap {yn[ref['snapped']]}, final-hold "
+              f"mean Ym {ref['Ym_post_mean']:+.4f}\n")
+    print("| variant | settled snap | final-hold mean Ym | steps | Newton / step | CPU [s] |\n"
+          "|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['variant']} | {yn[r['snapped']]} | {r['post_mean']:+.4f} | {r['steps']} | "
+              f"{r['newton'] / r['steps']:.2f} | {r['cpu']:.1f} |")
+    print("\n| variant | " + " | ".join(f"{p[0]}: steps (median step, ms)"
+                                        for p in phases(rows[0])) + " |\n|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['variant']} | " + " | ".join(f"{n} ({h:.4f})" for _, n, h in phases(r))
+              + " |")
+    sh = np.array(rows[0]["record"].shares)
+    if sh.size:
+        f = np.median(sh[:, 2] / np.array([h for t, h in rows[0]["record"].steps
+                                           if t > rows[0]["hold_start"]][-len(sh):]))
+        print(f"\nFinal hold, scene settings: median error norm of the positions "
+              f"{np.median(sh[:, 0]):.3g}, of the angles {np.median(sh[:, 1]):.3g} (the "
+              f"controller keeps the larger <= 1); the angles ring at omega h = "
+              f"{np.median(sh[:, 2]):.3g} per step, i.e. at {f / (2 * np.pi):.0f} Hz.")
+    if args.cap_cases:
+        print("\n| case | steps, no cap / 2 ms cap | CPU [s], no cap / 2 ms cap | settled snap "
+              "(both) |\n|---|---|---|---|")
+        cap_rows = [(rows[0], rows[3])] + [(run(c, "scene"), run(c, "largest step 2 ms"))
+                                          for c in args.cap_cases]
+        for a, b in cap_rows:
+            same = "same" if a["snapped"] == b["snapped"] else "DIFFERS"
+            change = b["steps"] / a["steps"] - 1
+            print(f"| {a['case']} | {a['steps']} / {b['steps']} ({change:+.0%}) | "
+                  f"{a['cpu']:.1f} / {b['cpu']:.1f} | {yn[a['snapped']]} ({same}) |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

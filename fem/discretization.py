@@ -126,6 +126,14 @@ class Timed:
         snes.setJacobian(timed_j, A, P, args=jargs, kargs=jkargs)
 
 
+class JacobianPolicy:
+    """When the lean Jacobian callback assembles (see :func:`lean_callbacks`)."""
+
+    def __init__(self):
+        self.reuse = False
+        self.fresh = False
+
+
 def lean_callbacks(prob, w, bcs) -> None:
     """Replace DOLFINx's generic SNES residual/Jacobian callbacks by lean serial ones.
 
@@ -150,14 +158,15 @@ def lean_callbacks(prob, w, bcs) -> None:
         assemble_vector(b_, F)
         set_bc(b_, bcs, x, -1.0)
 
-    # prob.jacobian_reuse: assemble at the first Newton iteration of a solve only and reuse
-    # that matrix after it (an unassembled matrix keeps its PETSc state, so its LU factors are
-    # reused as they are); prob.fresh_jacobian forces assembly at every iteration.
-    prob.jacobian_reuse, prob.fresh_jacobian = False, False
+    # prob.jacobian_policy.reuse: assemble at the first Newton iteration of a solve only and
+    # reuse that matrix after it (an unassembled matrix keeps its PETSc state, so its LU
+    # factors are reused as they are); .fresh forces assembly at every iteration. (The
+    # callbacks hold the policy, not prob: the SNES holds the callbacks.)
+    policy = prob.jacobian_policy = JacobianPolicy()
 
     def jacobian(snes, x, A_, P_):
         arr[:] = x.getArray(readonly=True)
-        if prob.jacobian_reuse and not prob.fresh_jacobian and snes.getIterationNumber() > 0:
+        if policy.reuse and not policy.fresh and snes.getIterationNumber() > 0:
             return
         A_.zeroEntries()
         assemble_matrix(A_, J, bcs=bcs, diag=1.0)

@@ -239,7 +239,8 @@ class FESolver:
         t = time.perf_counter()
         a0 = timer.time
         snes = prob.solver
-        reuse = getattr(prob, "jacobian_reuse", False) and not prob.fresh_jacobian
+        policy = getattr(prob, "jacobian_policy", None)
+        reuse = policy is not None and policy.reuse and not policy.fresh
         backup = (self.disc.w.x.array.copy() if self._can_fall_back(snes) or reuse
                   else None)
         try:
@@ -265,11 +266,11 @@ class FESolver:
             # it with a fresh matrix at every iteration before calling it a failure
             self.disc.w.x.array[:] = backup
             self.stats["jacobian_refreshes"] += 1
-            prob.fresh_jacobian = True
+            policy.fresh = True
             try:
                 return self._solve(prob, timer, step, T)
             finally:
-                prob.fresh_jacobian = False
+                policy.fresh = False
         its = snes.getIterationNumber()
         el = time.perf_counter() - t
         self.stats["assembly_time"] += timer.time - a0

@@ -151,7 +151,9 @@ class Stepper:
 
     def _build(self, F):
         self.problem = self.disc.nonlinear_problem(F, petsc_options=self.petsc_options)
-        self.problem.jacobian_reuse = JACOBIAN_REUSE
+        policy = getattr(self.problem, "jacobian_policy", None)  # (the lean callbacks')
+        if policy is not None:
+            policy.reuse = JACOBIAN_REUSE
         self.timer = Timed(self.problem.solver)
 
     # -- the multiplier's scale --

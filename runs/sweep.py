@@ -70,8 +70,10 @@ from runs.points import (
 from runs.scene import SceneError
 
 CSV_METRICS = ("C_c", "Omega_c", "direction", "onset", "C_c_buckling", "Ym_final", "snapped",
-               "wall_time")
-CSV_TAIL = ("status", "error", "point")
+               "snapped_first_passage", "outcome_resolved", "wall_time")
+CSV_TAIL = ("refined", "status", "error", "point")
+"""``refined``: the discretization overrides of a bisection's rerun of an unresolved snap
+outcome (empty for the scene's own discretization)."""
 
 
 @dataclass
@@ -219,6 +221,8 @@ def _rows(results: list[TaskResult], keys: list[str], bisect: BisectSpec | None)
             res = rec.get("result") or {}
             for m in CSV_METRICS:
                 row[m] = rec.get("wall_time") if m == "wall_time" else res.get(m)
+            row["refined"] = "; ".join(f"{k} = {v}" for k, v in ov.items()
+                                       if k.startswith("discretization.") and k not in keys)
             row.update(status=rec.get("status"), error=rec.get("error"), point=rec["hash"])
             row["_order"] = (r.index, ov.get(bisect.key) if bisect is not None else 0)
             rows.append(row)

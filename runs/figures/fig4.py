@@ -15,7 +15,8 @@ hold's mean Ym in the other well; unresolved outcomes refined) from the low end 
 bracket of 2.5 rad/s^2 (6.5 in E). With Omega_0, Omega_e fixed the Euler impulse (alpha x ramp time
 = 7 rad/s) is the same for every alpha, so at large alpha the push may be too short to snap (a
 second change, reported as ``changes``). Every evaluated run is a point of the phase diagram
-(filled: snapped, open: not); E_c (bracket midpoint) is joined by a line. Guide: a
+(filled: snapped in the settled reading; half filled: snapped and came back, i.e. the first
+passage only; open: no snap); E_c (bracket midpoint) is joined by a line. Guide: a
 chi^(1/2) law E = A chi^(1/2) with A fitted (least squares) to the E_c found -- the paper's
 dashed curve, whose prefactor it does not give.
 
@@ -27,7 +28,8 @@ X = chi, the outer one at X = 1).
 ``--quick``: 16 elements, 1e-3 s, chi = 0.035, 0.05, scan alpha = 4, 22, 40, tol 18; profiles
 with the same coarse numerics.
 
-Writes ``fig4.png/.pdf``, ``fig4a.csv`` (chi, alpha, E, snapped, Ym_final, complete, error),
+Writes ``fig4.png/.pdf``, ``fig4a.csv`` (chi, alpha, E, snapped, snapped_first_passage,
+outcome_resolved, Ym_final, status, error),
 ``fig4a_critical.csv`` (chi, E_c, E_lo, E_hi, status, n_runs, A_fit) and ``fig4c.csv``
 (chi, state, Omega, S, X, Y).
 
@@ -74,6 +76,9 @@ def compute_a(out: Path, quick: bool = False, workers: int = 2):
     for r in res.rows:
         pts.append({"chi": float(r["support.end_shortening"]), "alpha": float(r["loading.alpha"]),
                     "E": k * float(r["loading.alpha"]), "snapped": r.get("snapped"),
+                    "snapped_first_passage": r.get("snapped_first_passage"),
+                    "outcome_resolved": r.get("outcome_resolved"),
+                    "refined": r.get("refined") or "",
                     "Ym_final": r.get("Ym_final"), "status": r.get("status"),
                     "error": r.get("error")})
     crit = []
@@ -118,16 +123,43 @@ def compute_c(quick: bool = False):
     return prof
 
 
+def final_points(pts: list[dict]) -> list[dict]:
+    """One point per (chi, alpha), the finest run of it.
+
+    Where an unresolved outcome was rerun finer, the finest run's label is the one the
+    bisection took; the CSV keeps every level.
+    """
+
+    def level(q):
+        tol = [float(x.split("=")[1]) for x in q.get("refined", "").split(";")
+               if "tolerance" in x or "time_step" in x or "rtol" in x]
+        return -tol[0] if tol else -np.inf
+
+    best: dict = {}
+    for q in pts:
+        key = (q["chi"], q["alpha"])
+        if key not in best or level(q) > level(best[key]):
+            best[key] = q
+    return list(best.values())
+
+
 def write(pts, crit, A, prof, out: Path):
     plt = cm.pyplot()
     fig, axs = plt.subplots(1, 3, figsize=(11, 3.6),
                             gridspec_kw={"width_ratios": [1.3, 1, 1]})
     ax = axs[0]
-    for snapped, mk in ((True, "o"), (False, "o")):
-        p = [(q["E"], q["chi"]) for q in pts if q["snapped"] is snapped]
+    # the settled reading decides filled/open; a snap that came back (first passage only) is
+    # half filled, so both readings are on the figure
+    kinds = (("snapped (settled)", lambda q: q["snapped"] is True, "full"),
+             ("snapped, came back", lambda q: q["snapped"] is False
+              and q.get("snapped_first_passage") is True, "left"),
+             ("no snap", lambda q: q["snapped"] is False
+              and q.get("snapped_first_passage") is not True, "none"))
+    for label, which, fill in kinds:
+        p = [(q["E"], q["chi"]) for q in final_points(pts) if which(q)]
         if p:
-            ax.plot(*zip(*p, strict=True), mk, color="C3", mfc="C3" if snapped else "none", ms=5,
-                    ls="none", label="snapped" if snapped else "no snap")
+            ax.plot(*zip(*p, strict=True), "o", color="C3", fillstyle=fill, ms=5, ls="none",
+                    label=label)
     f = [(q["E"], q["chi"]) for q in pts if q["snapped"] is None]
     if f:
         ax.plot(*zip(*f, strict=True), "kx", label="run failed")
@@ -143,7 +175,8 @@ def write(pts, crit, A, prof, out: Path):
     ax.set_xlabel(r"$\mathcal{E}$")
     ax.set_ylabel(r"$\chi$")
     ax.set_title(r"(a) snapping, $\mathcal{C}_e$ = 373", fontsize=9)
-    ax.legend(fontsize=6.5)
+    ax.set_ylim(0.005, 0.14)  # room above the largest chi for the legend
+    ax.legend(fontsize=6.5, loc="upper left", ncol=2)
     for j, chi in enumerate(PROFILE_CHIS):
         ax = axs[1 + j]
         for p in prof:
@@ -161,7 +194,8 @@ def write(pts, crit, A, prof, out: Path):
     fig.tight_layout()
     cm.save(fig, out, "fig4")
     plt.close(fig)
-    cm.write_csv(out / "fig4a.csv", ["chi", "alpha", "E", "snapped", "Ym_final", "status",
+    cm.write_csv(out / "fig4a.csv", ["chi", "alpha", "E", "snapped", "snapped_first_passage",
+                                     "outcome_resolved", "refined", "Ym_final", "status",
                                      "error"], pts)
     cm.write_csv(out / "fig4a_critical.csv", ["chi", "E_c", "E_lo", "E_hi", "status", "n_runs",
                                               "A_fit", "error"], crit)

@@ -218,6 +218,10 @@ def main(argv=None) -> int:
         print(f"fig4: chi = {c['chi']:g}: E_c = {c['E_c']} [{c['E_lo']}, {c['E_hi']}] "
               f"({c['status']}, {c['n_runs']} runs)")
     print(f"fig4: E = A chi^(1/2) fit: A = {A}")
+    good = [c for c in crit if c["E_c"] is not None]
+    if len(good) >= 2:
+        slope = np.polyfit(np.log([c["chi"] for c in good]), np.log([c["E_c"] for c in good]), 1)
+        print(f"fig4: log-log slope of E_c against chi (least squares): {slope[0]:.3f}")
     for p in prof:
         print(f"fig4: chi = {p['chi']}: {p['state']}: Omega = {p['Omega']:.2f}, "
               f"max|Y| = {np.abs(p['Y']).max():.4f}, snapped = {p['snapped']}")

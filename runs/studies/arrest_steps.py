@@ -46,7 +46,8 @@ class _Record:
     def __init__(self, t_star: float, hold_start: float, positions_only: bool):
         self.t_star, self.hold_start, self.positions_only = t_star, hold_start, positions_only
         self.steps: list[tuple[float, float]] = []
-        self.shares: list[tuple[float, float, float]] = []  # (e_r norm, e_theta norm, omega h)
+        # (e_r norm, e_theta norm, omega h, h [s]) of each attempted step in the final hold
+        self.shares: list[tuple[float, float, float, float]] = []
 
     def install(self, monkeypatch_targets):
         from fem import integrators as integ
@@ -73,8 +74,9 @@ class _Record:
                 norm_t = integ.position_error_norm(e_t, saved[5], stepper.th0.x.array, tol)
                 d1 = ends[-1].theta - ends[-2].theta
                 d2 = d1 - (ends[-2].theta - ends[-3].theta)
-                rec.shares.append((norm_r, norm_t, float(np.linalg.norm(d2)
-                                                         / max(np.linalg.norm(d1), 1e-300))))
+                wh = float(np.linalg.norm(d2) / max(np.linalg.norm(d1), 1e-300))
+                rec.shares.append((norm_r, norm_t, wh,
+                                   (ends[-1].t - ends[-2].t) * rec.t_star))
             return norm_r if rec.positions_only else full
 
         monkeypatch_targets.extend([(FESolver, "_accepted", accepted),
@@ -164,8 +166,7 @@ def main(argv=None) -> int:
               + " |")
     sh = np.array(rows[0]["record"].shares)
     if sh.size:
-        f = np.median(sh[:, 2] / np.array([h for t, h in rows[0]["record"].steps
-                                           if t > rows[0]["hold_start"]][-len(sh):]))
+        f = np.median(sh[:, 2] / sh[:, 3])  # omega [rad/s]
         print(f"\nFinal hold, scene settings: median error norm of the positions "
               f"{np.median(sh[:, 0]):.3g}, of the angles {np.median(sh[:, 1]):.3g} (the "
               f"controller keeps the larger <= 1); the angles ring at omega h = "

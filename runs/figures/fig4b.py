@@ -1,6 +1,11 @@
 """Main-text Fig. 4(b): critical Euler number for snapping E_c vs chi, for several C_e.
 
     python -m runs.figures.fig4b [--out results/figures] [--quick] [--workers K]
+        [--protocol paper|from-rest|same-increment] [--chis 0.035,0.07] [--c-e 151,373,605]
+
+``--protocol`` picks a reading of the arches' protocol the paper leaves open (:data:`PROTOCOLS`);
+``--chis`` and ``--c-e`` run a part of the grid. Every E_c is also given as E read from the
+ramp's mean dOmega/dt instead of its plateau alpha (columns ``*_mean``, the figure's right panel).
 
 Runs: the ``arch`` scene with the arch numerics of ``runs.figures._common`` (FE at the arch
 scene's own adaptive settings, 0.3 s hold), Omega_e = (C_e / k)^(1/2) for the paper's
@@ -11,7 +16,8 @@ sharing the point store with ``fig4``. At C_e = 151 the ramp from Omega_0 = 5 ra
 short for alpha > 26.35 rad/s^2 (the jerk intervals would overlap), so that column scans
 alpha = 3 ... 26.
 
-Writes ``fig4b.png/.pdf`` and ``fig4b.csv`` (C_e, Omega_e, chi, E_c, E_lo, E_hi, status, n_runs).
+Writes ``fig4b.png/.pdf`` and ``fig4b.csv`` (protocol, C_e, Omega_e, Omega_0, chi, E_c, E_lo,
+E_hi, their ``_mean`` readings, status, n_runs); other readings ``fig4b_<protocol>.*``.
 
 Paper's figure: E_c falls modestly as C_e grows, most at the larger chi.
 """

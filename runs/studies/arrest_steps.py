@@ -17,9 +17,14 @@ outcome check's and the error estimate's companion runs, so that each row is one
       study-only variant: the shipped estimate keeps both);
   ``largest step 2 ms``  the steps capped at 2 ms (``FESolver(max_step=...)``, no scene key),
       on this case and on ``--cap-cases`` (the cap changes the path before the snap, and so
-      the ringing after it).
+      the ringing after it);
+  ``angles' lowest K``  the angles' error estimate projected onto their K lowest sine modes
+      (sin k pi S, k <= K: the arch's angles vanish at both clamps) before its norm, so that
+      the ringing of the highest modes does not set the step (a study variant, on
+      ``--lowpass-cases``, each against its stored MoL outcome).
 
     python -m runs.studies.arrest_steps [--cap-cases archB_alpha30.5 archA_alpha17.5 ...]
+        [--lowpass 8 24] [--lowpass-cases archC_alpha50 archA_alpha37] [--lowpass-only]
 
 prints the tables (README, "Time integration and snap-through"). About 5 minutes, plus one
 minute per cap case.
@@ -43,11 +48,21 @@ LEAN = [*ARCH_RUN_OUTPUT, "discretization.outcome_check=false",
 class _Record:
     """Per accepted step: (t [s], h [s]) and, in the final hold, the error shares."""
 
-    def __init__(self, t_star: float, hold_start: float, positions_only: bool):
+    def __init__(self, t_star: float, hold_start: float, positions_only: bool,
+                 lowpass: int | None = None):
         self.t_star, self.hold_start, self.positions_only = t_star, hold_start, positions_only
+        self.lowpass, self._projector = lowpass, None
         self.steps: list[tuple[float, float]] = []
         # (e_r norm, e_theta norm, omega h, h [s]) of each attempted step in the final hold
         self.shares: list[tuple[float, float, float, float]] = []
+
+    def low_modes(self, stepper, e_theta):
+        """e_theta projected (least squares) onto sin(k pi S), k = 1 ... lowpass (arches)."""
+        if self._projector is None:
+            S = stepper.disc.V_t.tabulate_dof_coordinates()[:, 0]
+            B = np.stack([np.sin(k * np.pi * S) for k in range(1, self.lowpass + 1)], axis=1)
+            self._projector = B @ np.linalg.pinv(B)
+        return self._projector @ e_theta
 
     def install(self, monkeypatch_targets):
         from fem import integrators as integ
@@ -77,6 +92,11 @@ class _Record:
                 wh = float(np.linalg.norm(d2) / max(np.linalg.norm(d1), 1e-300))
                 rec.shares.append((norm_r, norm_t, wh,
                                    (ends[-1].t - ends[-2].t) * rec.t_star))
+            if rec.lowpass is not None:
+                e_t = c * h**3 * integ._third_difference(t, [p.theta for p in ends[-4:]])
+                e_t = rec.low_modes(stepper, e_t)
+                return max(norm_r, integ.position_error_norm(e_t, saved[5],
+                                                             stepper.th0.x.array, tol))
             return norm_r if rec.positions_only else full
 
         monkeypatch_targets.extend([(FESolver, "_accepted", accepted),
@@ -92,7 +112,8 @@ def run(case: str, variant: str) -> dict:
     sc = case_scene(case, LEAN)
     prog = sc.program()
     hold_start = prog.duration - sc.loading.final_hold
-    rec = _Record(sc.groups().t_star, hold_start, variant == "positions only")
+    lowpass = int(variant.split()[-1]) if variant.startswith("angles' lowest") else None
+    rec = _Record(sc.groups().t_star, hold_start, variant == "positions only", lowpass)
     restore: list = []
     reuse = integ.JACOBIAN_REUSE
     try:
@@ -138,6 +159,20 @@ def phases(r: dict) -> list[tuple[str, int, float]]:
     return out
 
 
+def lowpass_table(ks, cases, directory, yn) -> None:
+    """The estimate with the angles' error cut to low modes, against the stored MoL outcome."""
+    print("| case | variant | settled snap (MoL) | final-hold mean Ym (MoL) | steps | CPU [s] |\n"
+          "|---|---|---|---|---|---|")
+    for case in cases:
+        ref = read_reference(case, directory)[1]["outcome"] if directory is not None else {}
+        for v in ["scene", *(f"angles' lowest {k}" for k in ks)]:
+            r = run(case, v)
+            print(f"| {case} | {v} | {yn[r['snapped']]} ({yn[ref.get('snapped')]}) | "
+                  f"{r['post_mean']:+.4f} ({ref.get('Ym_post_mean', float('nan')):+.4f}) | "
+                  f"{r['steps']} | {r['cpu']:.1f} |", flush=True)
+    print()
+
+
 def main(argv=None) -> int:
     """Run the variants and print the tables."""
     ap = argparse.ArgumentParser(prog="python -m runs.studies.arrest_steps",
@@ -145,12 +180,22 @@ def main(argv=None) -> int:
     ap.add_argument("--cap-cases", nargs="*", default=["archB_alpha30.5", "archA_alpha17.5",
                                                          "archA_alpha37", "archB_alpha64"],
                     help="verification cases also run with the 2 ms cap (and without it)")
+    ap.add_argument("--lowpass", nargs="*", type=int, default=[8, 24], metavar="K",
+                    help="also run the estimate with the angles' error cut to their K lowest "
+                         "sine modes (a study variant), on --lowpass-cases")
+    ap.add_argument("--lowpass-cases", nargs="*", default=[CASE, "archA_alpha37"],
+                    help="verification cases of the low-pass variant")
+    ap.add_argument("--lowpass-only", action="store_true", help="run only the low-pass table")
     args = ap.parse_args(argv)
     directory = source_data_dir()
+    yn = {True: "yes", False: "no", None: "-"}
+    if args.lowpass:
+        lowpass_table(args.lowpass, args.lowpass_cases, directory, yn)
+    if args.lowpass_only:
+        return 0
     ref = read_reference(CASE, directory)[1]["outcome"] if directory is not None else None
     rows = [run(CASE, v) for v in ("scene", "full Newton", "positions only",
                                    "largest step 2 ms")]
-    yn = {True: "yes", False: "no", None: "-"}
     if ref is not None:
         print(f"Reference ({CASE}, stored MoL): settled snap {yn[ref['snapped']]}, final-hold "
               f"mean Ym {ref['Ym_post_mean']:+.4f}\n")

@@ -27,6 +27,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from runs.figures import _common as cm
 from runs.figures.fig4 import SCENE, sets
 from runs.scene import load_scene, resolve_scene_path
@@ -129,20 +131,22 @@ def write(rows: list[dict], out: Path, protocol: str = "paper") -> None:
                              (axs[1], "_mean", r"$\mathcal{E} = k\,\overline{\dot\Omega}$ "
                                                "(ramp mean)")):
         for i, ce in enumerate(ces):
-            g = [r for r in rows if r["C_e"] == ce and r["E_c" + suffix] is not None]
-            if g:
-                ec = [r["E_c" + suffix] for r in g]
+            # every chi of the C_e, NaN where no threshold was found: the line breaks there
+            g = sorted((r for r in rows if r["C_e"] == ce), key=lambda r: r["chi"])
+            if any(r["E_c" + suffix] is not None for r in g):
+                col = {k: np.array([np.nan if r[k + suffix] is None else r[k + suffix]
+                                    for r in g]) for k in ("E_c", "E_lo", "E_hi")}
+                ec = col["E_c"]
                 ax.errorbar([r["chi"] for r in g], ec,
-                            yerr=[[e - r["E_lo" + suffix] for e, r in zip(ec, g, strict=True)],
-                                  [r["E_hi" + suffix] - e for e, r in zip(ec, g, strict=True)]],
+                            yerr=[ec - col["E_lo"], col["E_hi"] - ec],
                             fmt="o-", ms=4, capsize=2, color=cmap(i / max(len(ces) - 1, 1)),
                             label=rf"$\mathcal{{C}}_e$ = {ce:.0f}")
         ax.set_xlabel(r"$\chi$")
         ax.set_title(what, fontsize=9)
     axs[0].set_ylabel(r"$\mathcal{E}_c$ (snapping, settled reading)")
     axs[0].legend(fontsize=6.5, ncol=2)
-    fig.suptitle(f"Fig. 4(b): critical Euler number for snapping; protocol '{protocol}'",
-                 fontsize=9)
+    fig.suptitle(f"Fig. 4(b): critical Euler number for snapping; protocol '{protocol}' "
+                 "(a gap: no threshold in the scanned range)", fontsize=9)
     fig.tight_layout()
     stem = name(protocol)
     cm.save(fig, out, stem)

@@ -84,8 +84,8 @@ class _Record:
             t = [p.t for p in ends[-4:]]
             e_r = c * h**3 * integ._third_difference(t, [p.r for p in ends[-4:]])
             norm_r = integ.position_error_norm(e_r, saved[2], stepper.r0.x.array, tol)
+            e_t = c * h**3 * integ._third_difference(t, [p.theta for p in ends[-4:]])
             if ends[-1].t * rec.t_star > rec.hold_start:
-                e_t = c * h**3 * integ._third_difference(t, [p.theta for p in ends[-4:]])
                 norm_t = integ.position_error_norm(e_t, saved[5], stepper.th0.x.array, tol)
                 d1 = ends[-1].theta - ends[-2].theta
                 d2 = d1 - (ends[-2].theta - ends[-3].theta)
@@ -93,10 +93,9 @@ class _Record:
                 rec.shares.append((norm_r, norm_t, wh,
                                    (ends[-1].t - ends[-2].t) * rec.t_star))
             if rec.lowpass is not None:
-                e_t = c * h**3 * integ._third_difference(t, [p.theta for p in ends[-4:]])
-                e_t = rec.low_modes(stepper, e_t)
-                return max(norm_r, integ.position_error_norm(e_t, saved[5],
-                                                             stepper.th0.x.array, tol))
+                return max(norm_r, integ.position_error_norm(rec.low_modes(stepper, e_t),
+                                                             saved[5], stepper.th0.x.array,
+                                                             tol))
             return norm_r if rec.positions_only else full
 
         monkeypatch_targets.extend([(FESolver, "_accepted", accepted),

@@ -127,11 +127,44 @@ class Timed:
 
 
 class JacobianPolicy:
-    """When the lean Jacobian callback assembles (see :func:`lean_callbacks`)."""
+    """When the lean Jacobian callback assembles (see :func:`lean_callbacks`).
+
+    Attributes:
+        reuse: assemble at the first Newton iteration of a solve only (the chord method
+            within a step).
+        fresh: assemble at every iteration (a retry after a failure with a reused matrix).
+        max_age: if > 0, one matrix serves this many Newton iterations counted across solves
+            (a modified Newton iteration over several steps; the stepper calls :meth:`stale`
+            when the matrix's step changes). 0: off.
+        age: iterations the current matrix has served (None: none assembled yet).
+        on_assemble: called just before each assembly, with the unknown already set (a
+            stepper records what the matrix is assembled at, so that a resumed run can
+            rebuild it).
+    """
 
     def __init__(self):
         self.reuse = False
         self.fresh = False
+        self.max_age = 0
+        self.age = None
+        self.on_assemble = None
+
+    def stale(self) -> None:
+        """Assemble at the next iteration."""
+        self.age = None
+
+    def keep(self, iteration: int) -> bool:
+        """Whether the callback keeps the current matrix at this Newton iteration."""
+        if self.fresh:
+            self.age = 1 if self.max_age else None
+            return False
+        if self.max_age:
+            if self.age is not None and self.age < self.max_age:
+                self.age += 1
+                return True
+            self.age = 1
+            return False
+        return self.reuse and iteration > 0
 
 
 def lean_callbacks(prob, w, bcs) -> None:
@@ -166,14 +199,24 @@ def lean_callbacks(prob, w, bcs) -> None:
 
     def jacobian(snes, x, A_, P_):
         arr[:] = x.getArray(readonly=True)
-        if policy.reuse and not policy.fresh and snes.getIterationNumber() > 0:
+        if policy.keep(snes.getIterationNumber()):
             return
+        if policy.on_assemble is not None:
+            policy.on_assemble()
         A_.zeroEntries()
         assemble_matrix(A_, J, bcs=bcs, diag=1.0)
         A_.assemble()
 
     prob.solver.setFunction(residual, b)
     prob.solver.setJacobian(jacobian, A, A)
+
+    def assemble_jacobian_now():
+        """Assemble the Jacobian at the unknown's current value (a resumed run's kept one)."""
+        A.zeroEntries()
+        assemble_matrix(A, J, bcs=bcs, diag=1.0)
+        A.assemble()
+
+    prob.assemble_jacobian_now = assemble_jacobian_now
 
 
 class RodDiscretization:
@@ -218,24 +261,30 @@ class RodDiscretization:
         self._nodal_expr = None
 
     # -- boundary conditions --
-    def _boundary_conditions(self):
+    def _boundary_conditions(self, W=None, blocks=((0, 1),)):
+        """(clamps, the same with zero values) on the (position, theta) sub-spaces ``blocks``.
+
+        Of ``W`` (default: this discretization's space; a multi-stage space has one
+        (position, theta) pair per stage).
+        """
         from dolfinx import mesh as dmesh
 
-        msh, W = self.mesh, self.W
+        msh, W = self.mesh, (self.W if W is None else W)
         tdim = msh.topology.dim
         clamp = dmesh.locate_entities_boundary(msh, tdim - 1, lambda x: np.isclose(x[0], 1.0))
         inner = dmesh.locate_entities_boundary(msh, tdim - 1, lambda x: np.isclose(x[0], 0.0))
-        subs = [W.sub(0).sub(0), W.sub(0).sub(1), W.sub(1)]
         values = [1.0, 0.0, 0.0]
         sets = [(clamp, values)]
         if self.problem.support == "arch":
             sets.append((inner, [self.problem.end_shortening, 0.0, 0.0]))
         bcs, zero = [], []
-        for facets, vals in sets:
-            for sub, v in zip(subs, vals, strict=True):
-                dofs = fem.locate_dofs_topological(sub, tdim - 1, facets)
-                bcs.append(fem.dirichletbc(PETSc.ScalarType(v), dofs, sub))
-                zero.append(fem.dirichletbc(PETSc.ScalarType(0.0), dofs, sub))
+        for ir, it in blocks:
+            subs = [W.sub(ir).sub(0), W.sub(ir).sub(1), W.sub(it)]
+            for facets, vals in sets:
+                for sub, v in zip(subs, vals, strict=True):
+                    dofs = fem.locate_dofs_topological(sub, tdim - 1, facets)
+                    bcs.append(fem.dirichletbc(PETSc.ScalarType(v), dofs, sub))
+                    zero.append(fem.dirichletbc(PETSc.ScalarType(0.0), dofs, sub))
         return bcs, zero
 
     def set_loads(self, T: float):
@@ -268,7 +317,7 @@ class RodDiscretization:
         """
         w = self.w if w is None else w
         bcs = self.bcs if bcs is None else bcs
-        J = ufl.derivative(F, w, ufl.TrialFunction(self.W))
+        J = ufl.derivative(F, w, ufl.TrialFunction(w.function_space))
         prob = NonlinearProblem(F, w, bcs=bcs, J=J, petsc_options_prefix=OPTIONS_PREFIX)
         configure_snes(prob.solver, petsc_options)
         lean_callbacks(prob, w, bcs)

@@ -90,6 +90,7 @@ from fem.integrators import (
     ACOUSTIC_MAX_ELEMENTS,
     CHECKPOINT_SCHEME,
     ERROR_MODES,
+    FIXED_STEP_INTEGRATORS,
     INTEGRATORS,
     AcousticFilter,
     make_stepper,
@@ -124,7 +125,8 @@ class FESolver:
         min_step, max_step: dimensionless step limits (default 1e-10 max(1, T_end) and none);
             an error above tolerance at min_step raises SolverError.
         integrator: one of ``fem.integrators.INTEGRATORS`` (module docstring there):
-            "generalized-alpha" (default), "generalized-alpha-endpoint", "midpoint".
+            "generalized-alpha" (default), "generalized-alpha-endpoint", "midpoint",
+            "radau3", "radau5" (Radau IIA with 2 and 3 stages; fixed steps only).
         error_modes: adaptive, generalized-alpha: "acoustic" (default) measures the angles'
             local error in the acoustic branch of their space only
             (:class:`fem.integrators.AcousticFilter`; up to ``ACOUSTIC_MAX_ELEMENTS``
@@ -169,6 +171,11 @@ class FESolver:
                              + ", ".join(repr(m) for m in ERROR_MODES))
         if not (tolerance > 0 and math.isfinite(tolerance)):
             raise ValueError(f"tolerance: {tolerance!r} must be positive")
+        if adaptive and integrator in FIXED_STEP_INTEGRATORS:
+            raise ValueError(f"integrator: {integrator!r} has fixed steps only (no local error "
+                             "estimate); allowed with adaptive: "
+                             + ", ".join(repr(i) for i in INTEGRATORS
+                                         if i not in FIXED_STEP_INTEGRATORS))
         if max_steps is not None and not (int(max_steps) >= 1):
             raise ValueError(f"max_steps: {max_steps!r} must be a positive integer")
         t0 = time.perf_counter()
@@ -256,13 +263,15 @@ class FESolver:
         pc.setFactorSolverType(FALLBACK_LU)
         self.stats["lu_fallbacks"] = self.stats.get("lu_fallbacks", 0) + 1
 
-    def _solve(self, prob, timer, step, T):
+    def _solve(self, prob, timer, step, T, unknown=None):
         t = time.perf_counter()
         a0 = timer.time
         snes = prob.solver
+        unknown = self.disc.w if unknown is None else unknown  # (a multi-stage step's own)
         policy = getattr(prob, "jacobian_policy", None)
-        reuse = policy is not None and policy.reuse and not policy.fresh
-        backup = (self.disc.w.x.array.copy() if self._can_fall_back(snes) or reuse
+        reuse = (policy is not None and (policy.reuse or policy.max_age > 0)
+                 and not policy.fresh)
+        backup = (unknown.x.array.copy() if self._can_fall_back(snes) or reuse
                   else None)
         try:
             prob.solve()
@@ -270,26 +279,26 @@ class FESolver:
             if isinstance(exc.__cause__, KeyboardInterrupt):  # Ctrl-C inside a callback
                 raise KeyboardInterrupt from None
             if backup is not None and self._can_fall_back(snes):
-                self.disc.w.x.array[:] = backup
+                unknown.x.array[:] = backup
                 self._fall_back(snes)
-                return self._solve(prob, timer, step, T)
+                return self._solve(prob, timer, step, T, unknown)
             self.stats["snes_failures"] += 1
             raise SolverError("PETSc error in the SNES solve", step=step, T=T,
                               reason=f"PETSC_ERROR_{exc.args[0] if exc.args else '?'}") from exc
         reason = snes.getConvergedReason()
         if (backup is not None and self._can_fall_back(snes)
                 and reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE):
-            self.disc.w.x.array[:] = backup  # a zero pivot: factor with pivoting instead
+            unknown.x.array[:] = backup  # a zero pivot: factor with pivoting instead
             self._fall_back(snes)
-            return self._solve(prob, timer, step, T)
+            return self._solve(prob, timer, step, T, unknown)
         if reason <= 0 and reuse:
             # a reused Newton matrix (modified Newton) may be too stale for this step: repeat
             # it with a fresh matrix at every iteration before calling it a failure
-            self.disc.w.x.array[:] = backup
+            unknown.x.array[:] = backup
             self.stats["jacobian_refreshes"] += 1
             policy.fresh = True
             try:
-                return self._solve(prob, timer, step, T)
+                return self._solve(prob, timer, step, T, unknown)
             finally:
                 policy.fresh = False
         its = snes.getIterationNumber()
@@ -303,7 +312,7 @@ class FESolver:
             raise SolverError("SNES did not converge", step=step, T=T,
                               residual=float(snes.getFunctionNorm()),
                               reason=reason_name(reason))
-        self.disc.w.x.scatter_forward()
+        unknown.x.scatter_forward()
         return its
 
     def rest_state(self) -> RodState:
@@ -514,7 +523,7 @@ class FESolver:
         """One step of size h to T_new: predictor, SNES solve, commit (raises SolverError)."""
         st = self.stepper
         st.prepare(h, T_new)
-        self._solve(st.problem, st.timer, step, T_new)
+        self._solve(st.problem, st.timer, step, T_new, st.unknown)
         st.commit(h, T_new)
 
     def _accepted(self, h, T_new) -> None:

@@ -32,6 +32,13 @@ from. Which stepper a run uses is the scene key ``discretization.integrator``:
 ``midpoint``
     :class:`GeneralizedAlpha` at rho_inf = 1 (gyrorod 0.1's separate SHAKE-type midpoint rule
     is exactly this scheme; its checkpoints resume here).
+``radau3``, ``radau5`` (:class:`RadauIIA`, 2 and 3 stages)
+    collocation at the Radau points, stiffly accurate and L-stable: every stage satisfies the
+    force and moment balance and the constraint at its own time. Measured orders 3 and 4 in
+    the positions (tests/test_radau.py). Fixed steps only (no local error estimate). Where
+    the step, not the mesh, limits the accuracy (the cantilever protocols) radau5 reaches
+    1e-3 in max |dYm| with ~11 times longer steps than generalized-alpha (README,
+    Performance). Not shown to survive an arch's arrest; the arches keep generalized-alpha.
 
 Scaling. Force and moment rows are multiplied by ``s`` ~ beta h^2 and the multiplier is
 solved for as N~ = s N, so that the Jacobian stays O(1) as h shrinks (unscaled it grows like
@@ -42,6 +49,7 @@ the N~ currently in the unknown.
 from __future__ import annotations
 
 from contextlib import contextmanager
+from dataclasses import replace
 from typing import NamedTuple, override
 
 import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
@@ -56,8 +64,12 @@ from fem.generalized_alpha import FEHistory, Scheme
 from fem.problem import Physics, RodState
 from forms.rod import inextensibility, rod_residual
 
-INTEGRATORS = ("generalized-alpha", "generalized-alpha-endpoint", "midpoint")
+INTEGRATORS = ("generalized-alpha", "generalized-alpha-endpoint", "midpoint", "radau3",
+               "radau5")
 """The scene's ``discretization.integrator`` values."""
+
+FIXED_STEP_INTEGRATORS = ("radau3", "radau5")
+"""Integrators without a local error estimate: fixed steps only."""
 
 JACOBIAN_REUSE = True
 """The step's SNES assembles and factors its Newton matrix at the first Newton iteration of a
@@ -72,7 +84,8 @@ step instead of 2.1 at about the same time per step (0.77 against 0.76 ms on the
 specimen, ``python -m runs.studies.arrest_steps``), 63 s of CPU against 68 s there."""
 
 CHECKPOINT_SCHEME = {"generalized-alpha": "one-leg-1", "midpoint": "one-leg-1",
-                     "generalized-alpha-endpoint": "endpoint-1"}
+                     "generalized-alpha-endpoint": "endpoint-1", "radau3": "radau-2-1",
+                     "radau5": "radau-3-1"}
 """Tag of each stepper's checkpoint layout (checkpoints of gyrorod 0.1 have none)."""
 
 
@@ -151,6 +164,7 @@ class Stepper:
         self.forms = None
         self.problem = None
         self.timer = None
+        self.unknown = disc.w  # the SNES problem's unknown (a multi-stage stepper has its own)
 
     def _build(self, F):
         self.problem = self.disc.nonlinear_problem(F, petsc_options=self.petsc_options)
@@ -801,6 +815,336 @@ class GeneralizedAlphaEndpoint(Stepper):
             self._record_end(float(ck.get("T_step", ck["T"])))
 
 
+def radau_tableau(stages: int) -> tuple[np.ndarray, np.ndarray]:
+    """(c, A) of the s-stage Radau IIA method (order 2s - 1, stiffly accurate: c_s = 1).
+
+    c: the roots of P_s(2x - 1) - P_{s-1}(2x - 1) (Legendre polynomials, Radau right points);
+    A_ij = int_0^{c_i} l_j, l_j the Lagrange polynomials on c.
+    """
+    from numpy.polynomial import legendre as L
+
+    if stages == 1:
+        return np.array([1.0]), np.array([[1.0]])
+    ps = L.Legendre.basis(stages) - L.Legendre.basis(stages - 1)
+    c = np.sort(np.real(ps.roots()) + 1.0) / 2.0
+    c[-1] = 1.0
+    A = np.zeros((stages, stages))
+    for j in range(stages):
+        others = np.delete(c, j)
+        lj = np.polynomial.Polynomial.fromroots(others) / np.prod(c[j] - others)
+        Lj = lj.integ()
+        A[:, j] = Lj(c) - Lj(0.0)
+    return c, A
+
+
+RADAU_SNES = {"snes_rtol": 1e-6, "snes_linesearch_type": "basic"}
+"""SNES defaults of the Radau steppers (the scene's [solver.petsc] wins): with a kept
+Jacobian the iteration converges linearly, and 1e-6 of the predictor's residual is far below
+the step's truncation error (the errors agree with rtol 1e-8 to 4 digits, runs.studies.
+profile_step); the plain Newton update, as a modified Newton iteration wants."""
+
+RADAU_JACOBIAN_AGE = 6
+"""Newton iterations (across steps) one Jacobian and its LU factors serve in a Radau step:
+the coupled 3s-field system's LU is most of an iteration's cost (~20 times generalized-
+alpha's), the Jacobian changes slowly at a fixed step."""
+
+
+class RadauIIA(Stepper):
+    """Radau IIA with s stages for the constrained rod: order 2s - 1 in r, stiffly accurate.
+
+    The rod as a first-order system in (r, v) with the algebraic theta and N. Unknowns of a
+    step are the stage values (R_i, Theta_i, N~_i), i = 1..s, at t_n + c_i h, in one mixed
+    space of 3s fields; with W = A^-1 the stage velocities and accelerations are
+    V_i = sum_j W_ij (R_j - r_n) / h and A_i = sum_j W_ij (V_j - v_n) / h, and each stage
+    satisfies the force and moment balance and the constraint at its own time and loads
+    (collocation). Stiffly accurate: r_{n+1} = R_s, v_{n+1} = V_s, theta and N at t_{n+1} are
+    the last stage's. Rows and multipliers scaled by h^2 as in generalized-alpha. Newton starts
+    from the previous step's collocation polynomial extrapolated to the new stages; one SNES
+    solve of the coupled 3s-field system per step (PETSc's LU). Dense output: the collocation
+    polynomial through (t_n, r_n) and the stages (theta likewise; N through the stages), the
+    velocity its derivative. Fixed steps only (no embedded error estimate).
+    """
+
+    def __init__(self, disc, physics, scheme, petsc_options=None, stages: int = 3):
+        super().__init__(disc, physics, scheme, petsc_options)
+        import basix.ufl
+
+
+        self.stages = s = int(stages)
+        self.order = 2 * s - 1
+        self.c, self.A = radau_tableau(s)
+        self.Winv = np.linalg.inv(self.A)
+        msh = disc.mesh
+        sub = [disc.W.sub(i).ufl_element() for i in range(3)]
+        self.Ws = fem.functionspace(msh, basix.ufl.mixed_element(sub * s))
+        self.Z = fem.Function(self.Ws, name="stages")
+        self.unknown = self.Z
+        # per stage: the Z dofs of (r, theta, N), in the dof order of disc.V_r, V_t, V_N (so
+        # that z[ir] and a[disc.idx_r] are the same field's values), from the dofmaps (cell by
+        # cell, the same local numbering) rather than by collapsing nine sub-spaces
+        self.idx = [tuple(self._stage_map(self.Ws.sub(3 * i + k), V) for k, V in
+                          enumerate((disc.V_r, disc.V_t, disc.V_N))) for i in range(s)]
+        f = lambda V, n: fem.Function(V, name=n)  # noqa: E731
+        self.r0, self.v0 = f(disc.V_r, "r_n"), f(disc.V_r, "v_n")
+        self.cw = [[fem.Constant(msh, 0.0) for _ in range(s)] for _ in range(s)]  # W_ij / h
+        self.loads = [tuple(fem.Constant(msh, 0.0) for _ in range(3)) for _ in range(s)]
+        parts = ufl.split(self.Z)
+        R = [parts[3 * i] for i in range(s)]
+        Th = [parts[3 * i + 1] for i in range(s)]
+        Nt = [parts[3 * i + 2] for i in range(s)]
+        tests = ufl.TestFunctions(self.Ws)
+        V = [sum(self.cw[i][j] * (R[j] - self.r0) for j in range(s)) for i in range(s)]
+        Acc = [sum(self.cw[i][j] * (V[j] - self.v0) for j in range(s)) for i in range(s)]
+        integrals = []
+        for i in range(s):
+            C, E, w = self.loads[i]
+            k = replace(disc.coeffs, C=C, E=E, w=w)
+            ti = (tests[3 * i], tests[3 * i + 1], tests[3 * i + 2])
+            fi = rod_residual((R[i], Th[i], Nt[i] / self.s), ti, k, physics, r_t=V[i],
+                              r_tt=Acc[i], dx=disc.dx)
+            for f in (self.s * (fi.force + fi.moment), inextensibility(R[i], Th[i], ti[2],
+                                                                       disc.dx)):
+                integrals += f.integrals()
+        F = ufl.Form(integrals)  # (one Form: summing 3s of them costs UFL ~0.05 s)
+        self.forms = fi
+        bcs, _ = disc._boundary_conditions(self.Ws, [(3 * i, 3 * i + 1) for i in range(s)])
+        self.problem = disc.nonlinear_problem(F, w=self.Z, bcs=bcs,
+                                              petsc_options={**RADAU_SNES,
+                                                             **self.petsc_options})
+        policy = self.problem.jacobian_policy
+        policy.max_age = RADAU_JACOBIAN_AGE
+        policy.on_assemble = self._jacobian_snapshot
+        self._jac = None  # what the kept Jacobian was assembled at (for checkpoints)
+        self.timer = Timed(self.problem.solver)
+        self.h = None
+        self.T = 0.0
+        self._a_end = None  # acceleration at the latest step end (the first predictor)
+        self._stage_hist = None  # (t_n, h, r_n, [R_i], theta_n, [Theta_i], [N_i physical])
+        self._dense = None  # ((t_n, h), coefficients) of the latest step's dense output
+
+    @staticmethod
+    def _stage_map(sub, V) -> np.ndarray:
+        """Indices into the stage unknown of ``sub``'s dofs, in the order of the collapsed V."""
+        bs = V.dofmap.bs
+        lists = [sub.dofmap.list] if bs == 1 else [sub.sub(k).dofmap.list for k in range(bs)]
+        out = np.empty(V.dofmap.index_map.size_local * bs, dtype=np.int32)
+        for k, lst in enumerate(lists):
+            out[bs * V.dofmap.list.ravel() + k] = lst.ravel()
+        return out
+
+    def _jacobian_snapshot(self) -> None:
+        """Remember what the Jacobian being assembled depends on.
+
+        The unknown, the history, the loads and h, so that a resumed run rebuilds the same
+        kept Jacobian (bit-for-bit resume).
+        """
+        self._jac = {"jac_Z": self.Z.x.array.copy(), "jac_r0": self.r0.x.array.copy(),
+                     "jac_v0": self.v0.x.array.copy(), "jac_h": self.h,
+                     "jac_loads": np.array([[c.value for c in ld] for ld in self.loads],
+                                           float)}
+
+    def _set_h(self, h: float) -> None:
+        for i in range(self.stages):
+            for j in range(self.stages):
+                self.cw[i][j].value = self.Winv[i, j] / h
+        self.h = h
+
+    # -- arrays of the stage unknown --
+    def _stage_arrays(self):
+        z = self.Z.x.array
+        return ([z[ir].copy() for ir, _, _ in self.idx], [z[it].copy() for _, it, _ in self.idx],
+                [z[iN] / self.n_scale for _, _, iN in self.idx])
+
+    @override
+    def start(self, rdd0):
+        d = self.disc
+        a = d.w.x.array
+        self.r0.x.array[:] = a[d.idx_r]
+        self.v0.x.array[:] = 0.0
+        self._a_end = np.array(rdd0, float)
+        self.n_scale = 1.0
+        self.T = 0.0
+        self.h = None
+        self._stage_hist = None
+        self._ends = ()
+        self._record_end(0.0)
+
+    def _loads_at(self, t0, h):
+        for (C, E, w), ci in zip(self.loads, self.c, strict=True):
+            C.value, E.value, w.value = self.disc.problem.loads(t0 + ci * h)
+
+    @override
+    def prepare(self, h, T_new):
+        d = self.disc
+        t0 = T_new - h
+        if h != self.h:
+            self._set_h(h)
+            self.problem.jacobian_policy.stale()  # (the Jacobian depends on h)
+        self._set_scale(h * h)
+        self._loads_at(t0, h)
+        d.set_loads(T_new)
+        z = self.Z.x.array
+        end = self._ends[-1]
+        if self._stage_hist is None:  # from rest: Taylor with the consistent acceleration
+            for ci, (ir, it, iN) in zip(self.c, self.idx, strict=True):
+                tau = ci * h
+                z[ir] = end.r + tau * end.v + 0.5 * tau * tau * self._a_end
+                z[it] = end.theta
+                z[iN] = end.N * self.n_scale
+            return
+        # the previous step's collocation polynomial, extrapolated to the new stage times
+        for ci, (ir, it, iN) in zip(self.c, self.idx, strict=True):
+            r, _, th, N = self.interpolate(t0 + ci * h)
+            z[ir], z[it], z[iN] = r, th, N * self.n_scale
+
+    @override
+    def set_n_scale(self, scale):
+        if scale != self.n_scale:
+            f = scale / self.n_scale
+            for _, _, iN in self.idx:
+                self.Z.x.array[iN] *= f
+            self.disc.w.x.array[self.disc.idx_N] *= f
+            self.n_scale = scale
+
+    def _velocity_of(self, Rs, r0, v0, h):
+        """V_s = sum_j W_sj (R_j - r_n) / h (the stage velocity at t_{n+1})."""
+        return sum(self.Winv[-1, j] * (Rs[j] - r0) for j in range(self.stages)) / h
+
+    @override
+    def commit(self, h, T_new):
+        d = self.disc
+        Rs, Ths, Ns = self._stage_arrays()
+        r0 = self.r0.x.array.copy()
+        th0 = self._ends[-1].theta
+        Vs = [sum(self.Winv[i, j] * (Rs[j] - r0) for j in range(self.stages)) / h
+              for i in range(self.stages)]
+        v0 = self.v0.x.array
+        acc_end = sum(self.Winv[-1, j] * (Vs[j] - v0) for j in range(self.stages)) / h
+        self._stage_hist = (T_new - h, h, r0, Rs, th0, Ths, Ns)
+        self.r0.x.array[:] = Rs[-1]
+        self.v0.x.array[:] = Vs[-1]
+        self._a_end = acc_end
+        a = d.w.x.array
+        a[d.idx_r] = Rs[-1]
+        a[d.idx_t] = Ths[-1]
+        a[d.idx_N] = Ns[-1] * self.n_scale
+        self.T = T_new
+        self._record_end(T_new)
+
+    @override
+    def interpolate(self, T):
+        """The collocation polynomial of the latest step at T (class docstring).
+
+        Its coefficients in x = (T - t_n) / h are computed once per step (a Vandermonde solve
+        on the s + 1 nodes), then each output is a Horner evaluation.
+        """
+        tp, hp = self._stage_hist[0], self._stage_hist[1]
+        if self._dense is None or self._dense[0] != (tp, hp):
+            self._dense = ((tp, hp), *self._dense_coefficients())
+        _, cr, cth, cN = self._dense
+        x = (T - tp) / hp
+        r, th, N = cr[-1].copy(), cth[-1].copy(), cN[-1].copy()
+        v = (len(cr) - 1) * cr[-1]
+        for k in range(len(cr) - 2, -1, -1):
+            r = r * x + cr[k]
+            th = th * x + cth[k]
+            if k >= 1:
+                v = v * x + k * cr[k]
+        for k in range(len(cN) - 2, -1, -1):
+            N = N * x + cN[k]
+        return r, v / hp, th, N
+
+    def _dense_coefficients(self):
+        """Monomial coefficients (in x = (T - t_n) / h, lowest first) of r, theta, N."""
+        _, _, rp, Rp, thp, Thp, Np = self._stage_hist
+        x = np.concatenate([[0.0], self.c])
+        Vinv = np.linalg.inv(np.vander(x, increasing=True))
+        VinvN = np.linalg.inv(np.vander(self.c, increasing=True))
+        cr = Vinv @ np.array([rp, *Rp])
+        cth = Vinv @ np.array([thp, *Thp])
+        cN = VinvN @ np.array(Np)
+        return cr, cth, cN
+
+    @override
+    def save(self):
+        d = self.disc
+        return (d.w.x.array.copy(), self.Z.x.array.copy(), self.n_scale,
+                self.r0.x.array.copy(), self.v0.x.array.copy(), self._a_end, self._stage_hist,
+                self.T, self._ends)
+
+    @override
+    def restore(self, saved):
+        d = self.disc
+        d.w.x.array[:] = saved[0]
+        self.Z.x.array[:] = saved[1]
+        self.n_scale = saved[2]
+        self.r0.x.array[:] = saved[3]
+        self.v0.x.array[:] = saved[4]
+        self._a_end, self._stage_hist, self.T, self._ends = saved[5:]
+        self._dense = None
+
+    @override
+    def error_norm(self, h, saved, tolerance):
+        raise NotImplementedError("Radau IIA steps are fixed (no embedded error estimate)")
+
+    @override
+    def velocity(self):
+        return self.v0.x.array
+
+    @override
+    def checkpoint(self):
+        ck = {"scheme": CHECKPOINT_SCHEME[self.name], "n_scale": self.n_scale,
+              "r": self.r0.x.array.copy(), "v": self.v0.x.array.copy(),
+              "a_end": self._a_end.copy(), "T_stepper": self.T, "Z": self.Z.x.array.copy(),
+              "h": np.nan if self.h is None else self.h, **self._ends_checkpoint()}
+        reuse = self.problem.jacobian_policy
+        if self._jac is not None and reuse.age is not None:
+            ck.update(self._jac, jac_age=reuse.age)
+        if self._stage_hist is not None:
+            tp, hp, rp, Rp, thp, Thp, Np = self._stage_hist
+            ck.update(stage_t=tp, stage_h=hp, stage_r=rp, stage_theta=thp,
+                      stage_R=np.array(Rp), stage_Theta=np.array(Thp), stage_N=np.array(Np))
+        return ck
+
+    @override
+    def restore_checkpoint(self, ck):
+        self.n_scale = float(ck["n_scale"])
+        self.r0.x.array[:] = ck["r"]
+        self.v0.x.array[:] = ck["v"]
+        self._a_end = np.array(ck["a_end"], float)
+        self.T = float(ck["T_stepper"])
+        self.h = None
+        reuse = self.problem.jacobian_policy
+        reuse.stale()
+        if "jac_age" in ck:  # rebuild the kept Jacobian as it was assembled, and its age
+            self.Z.x.array[:] = ck["jac_Z"]
+            self.r0.x.array[:] = ck["jac_r0"]
+            self.v0.x.array[:] = ck["jac_v0"]
+            for ld, vals in zip(self.loads, np.asarray(ck["jac_loads"]), strict=True):
+                for c, v in zip(ld, vals, strict=True):
+                    c.value = float(v)
+            self._set_h(float(ck["jac_h"]))
+            self.s.value = float(ck["jac_h"]) ** 2  # (the row scale of that step)
+            self.problem.assemble_jacobian_now()
+            self._jac = {k: ck[k] for k in ("jac_Z", "jac_r0", "jac_v0", "jac_h",
+                                             "jac_loads")}
+            reuse.age = int(ck["jac_age"])
+            self.r0.x.array[:] = ck["r"]
+            self.v0.x.array[:] = ck["v"]
+        if not np.isnan(float(ck.get("h", np.nan))):
+            self._set_h(float(ck["h"]))  # (the step it was at: no new Jacobian for it)
+        self.Z.x.array[:] = ck["Z"]
+        self._stage_hist = None
+        self._dense = None
+        if "stage_t" in ck:
+            self._stage_hist = (float(ck["stage_t"]), float(ck["stage_h"]),
+                                np.array(ck["stage_r"], float), list(np.array(ck["stage_R"])),
+                                np.array(ck["stage_theta"], float),
+                                list(np.array(ck["stage_Theta"])),
+                                list(np.array(ck["stage_N"])))
+        self._ends_restore(ck)
+
+
 def _third_difference(t, y):
     """6 y[t0, t1, t2, t3], the third divided difference: about d3y/dt3 for smooth y."""
     d01, d12, d23 = ((y[i + 1] - y[i]) / (t[i + 1] - t[i]) for i in range(3))
@@ -821,9 +1165,13 @@ def make_stepper(integrator: str, disc: RodDiscretization, physics: Physics, rho
     if integrator == "midpoint":
         rho_inf = 1.0
     scheme = Scheme(rho_inf)
-    cls = GeneralizedAlphaEndpoint if integrator == "generalized-alpha-endpoint" else \
-        GeneralizedAlpha
-    st = cls(disc, physics, scheme, petsc_options)
+    if integrator in FIXED_STEP_INTEGRATORS:
+        st = RadauIIA(disc, physics, scheme, petsc_options,
+                      stages=2 if integrator == "radau3" else 3)
+    else:
+        cls = GeneralizedAlphaEndpoint if integrator == "generalized-alpha-endpoint" else \
+            GeneralizedAlpha
+        st = cls(disc, physics, scheme, petsc_options)
     st.name = integrator
     return st
 

@@ -11,8 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-TIME_ORDER = {"generalized-alpha": 2, "generalized-alpha-endpoint": 2, "midpoint": 2}
-"""Global temporal order of the positions of each FE integrator, as measured (README)."""
+TIME_ORDER = {"generalized-alpha": 2, "generalized-alpha-endpoint": 2, "midpoint": 2,
+              "radau3": 3, "radau5": 4}
+"""Global temporal order of the positions of each FE integrator, as measured (README; Radau
+IIA's are one below its ODE order 2s - 1 for radau5, tests/test_radau.py)."""
 
 SPACE_ORDER_VERTEX = 4
 """P2 positions at the mesh vertices (Ym at S = 1/2 is one when N is even)."""

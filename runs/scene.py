@@ -210,9 +210,12 @@ class Discretization:
     integrator: str = _key("generalized-alpha", "-", "FE: time integrator: generalized-alpha "
                            "(one-leg form, the default), generalized-alpha-endpoint (every "
                            "equation at t_n+1; gyrorod 0.1's, unstable after violent snaps at "
-                           "rho_inf >= 0.6), midpoint (generalized-alpha at rho_inf = 1)",
+                           "rho_inf >= 0.6), midpoint (generalized-alpha at rho_inf = 1), "
+                           "radau3, radau5 (Radau IIA with 2 and 3 stages, stiffly accurate, "
+                           "measured orders 3 and 4; fixed steps only)",
                            kind="str", choices=("generalized-alpha",
-                                                "generalized-alpha-endpoint", "midpoint"))
+                                                "generalized-alpha-endpoint", "midpoint",
+                                                "radau3", "radau5"))
     error_modes: str = _key("acoustic", "-", "FE adaptive (generalized-alpha): the modes of "
                             "theta whose local error the step control measures: acoustic (the "
                             "lowest one per element, the ones the mesh resolves; up to 500 "
@@ -603,6 +606,11 @@ def _check_consistency(scene: Scene) -> None:
     elif ld.samples_t or ld.samples_omega or ld.samples_domega:
         raise SceneError(f"loading.samples_t: samples are used only with loading.kind = "
                          f"'samples', not {ld.kind!r}")
+    d = scene.discretization
+    if d.adaptive and d.integrator in ("radau3", "radau5"):
+        raise SceneError(f"discretization.integrator: {d.integrator!r} has fixed steps only; "
+                         "allowed with discretization.adaptive = true: 'generalized-alpha', "
+                         "'generalized-alpha-endpoint', 'midpoint'")
     out = scene.output
     if out.frame_interval < out.interval:
         raise SceneError(f"output.frame_interval: {out.frame_interval!r} s must be at least "

@@ -40,6 +40,9 @@ CASES = {
                  0.0),
     "fe_quasistatic": ([*SHORT, "physics.inertia=false"], 0.0),
     "fe_midpoint": ([*SHORT, "discretization.integrator='midpoint'"], 0.0),
+    # stage unknowns, the collocation polynomial's dense output, a Jacobian kept across steps
+    "fe_radau5": ([*SHORT, "discretization.integrator='radau5'", "discretization.time_step=7e-3"],
+                  0.0),
     "mol": ([*SHORT, "discretization.rtol=1e-8", "discretization.atol=1e-10"], 1e-6),
 }
 

@@ -9,7 +9,8 @@ cantilever
     ``tests/data/reference/straight_alpha10.csv`` of the source checkout (N = 100, rtol 1e-8) or,
     with ``--reference fe``, FE 32 elements at dt = 1.25e-4 s. Families: FE fixed steps (32 P2
     elements, several dt; 16 and 64 elements; rho_inf = 0.5 and 1.0 beside the default 0.8), FE
-    adaptive (several tolerances), MoL (N = 25, 50, 100; rtol 1e-6, 1e-8) and, if PyElastica is
+    adaptive (several tolerances), FE Radau IIA (``fe_radau5``: 8 elements, steps of 80 to 15
+    ms, and 16 elements at 25 ms; ``fe_radau3``: 16 elements), MoL (N = 25, 50, 100; rtol 1e-6, 1e-8) and, if PyElastica is
     installed (``pip install 'gyrorod[peer]'``), the explicit Cosserat-rod peer
     ``runs.studies.pyelastica_peer`` at several (elements, section radius) with PositionVerlet at
     0.8 of its stability limit (family ``pyelastica``; ``pyelastica_node_clamp``: the library's
@@ -98,6 +99,18 @@ def cases(quick: bool, peer: bool = False):
     for tol in tols:
         yield "fe_adaptive", f"N={FE_ELEMENTS},tol={tol:g}", lambda tol=tol: run(
             fe_sets(FE_ELEMENTS, 1e-3, adaptive_tol=tol), "fe")
+    # Radau IIA, 3 stages (order 4): 8 elements (the spatial error is far below the step's
+    # down to 1e-4; 16 elements at 25 ms show it), steps of 80 to 15 ms; radau3 at 16
+    radau = (80e-3, 45e-3, 25e-3) if quick else (80e-3, 60e-3, 45e-3, 35e-3, 25e-3, 15e-3)
+    for dt in radau:
+        yield "fe_radau5", f"N=8,dt={dt:g}", lambda dt=dt: run(
+            fe_sets(8, dt, integrator="radau5"), "fe")
+    if not quick:
+        yield "fe_radau5", "N=16,dt=0.025", lambda: run(fe_sets(16, 25e-3, integrator="radau5"),
+                                                        "fe")
+        for dt in (20e-3, 12e-3, 8e-3):
+            yield "fe_radau3", f"N=16,dt={dt:g}", lambda dt=dt: run(
+                fe_sets(16, dt, integrator="radau3"), "fe")
     for n, rtol in mol:
         yield "mol", f"N={n},rtol={rtol:g}", lambda n=n, rtol=rtol: run(mol_sets(n, rtol), "mol")
     if not peer:
@@ -171,7 +184,8 @@ def _plot(rows, scene, target, out, ref_label):
     except ImportError:
         return
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    for fam, mk in (("fe_fixed", "o"), ("fe_adaptive", "s-"), ("mol", "^"),
+    for fam, mk in (("fe_fixed", "o"), ("fe_adaptive", "s-"), ("fe_radau5", "v-"),
+                    ("fe_radau3", "<"), ("mol", "^"),
                     ("pyelastica", "D"), ("pyelastica_node_clamp", "x")):
         r = [x for x in rows if x["family"] == fam and math.isfinite(x["error"])]
         if r:

@@ -86,9 +86,12 @@ def max_error(t, ym, t_ref, ym_ref):
     return float(np.max(np.abs(ym[:n] - ym_ref[:n])))
 
 
-def fe_sets(elements, dt, rho_inf=None, adaptive_tol=None):
-    """The overrides of an FE run: elements, time step [s], rho_inf, adaptive tolerance."""
+def fe_sets(elements, dt, rho_inf=None, adaptive_tol=None, integrator=None):
+    """The overrides of an FE run: elements, time step [s], rho_inf, adaptive tolerance and
+    integrator (default: the scene's)."""
     sets = [f"discretization.elements={elements}", f"discretization.time_step={dt}"]
+    if integrator is not None:
+        sets.append(f"discretization.integrator='{integrator}'")
     if rho_inf is not None:
         sets.append(f"discretization.rho_inf={rho_inf}")
     # fixed steps unless a tolerance is given: the arch scene itself steps adaptively

@@ -9,9 +9,10 @@ cantilever
     ``tests/data/reference/straight_alpha10.csv`` of the source checkout (N = 100, rtol 1e-8) or,
     with ``--reference fe``, FE 32 elements at dt = 1.25e-4 s. Families: FE fixed steps (32 P2
     elements, several dt; 16 and 64 elements; rho_inf = 0.5 and 1.0 beside the default 0.8), FE
-    adaptive (several tolerances), FE Radau IIA (``fe_radau5``: 8 elements, steps of 80 to 15
-    ms, and 16 elements at 25 ms; ``fe_radau3``: 16 elements), MoL (N = 25, 50, 100; rtol 1e-6, 1e-8) and, if PyElastica is
-    installed (``pip install 'gyrorod[peer]'``), the explicit Cosserat-rod peer
+    adaptive (several tolerances), FE Radau IIA (``fe_radau5``: 8 elements, steps of 80 to
+    15 ms, and 16 elements at 25 ms; ``fe_radau3``: 16 elements), MoL (N = 25, 50, 100;
+    rtol 1e-6, 1e-8) and, if PyElastica is installed (``pip install 'gyrorod[peer]'``), the
+    explicit Cosserat-rod peer
     ``runs.studies.pyelastica_peer`` at several (elements, section radius) with PositionVerlet at
     0.8 of its stability limit (family ``pyelastica``; ``pyelastica_node_clamp``: the library's
     usual node-on-clamp discretisation, first order in the element length). Its numba kernels are

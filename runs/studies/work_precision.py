@@ -87,8 +87,10 @@ def max_error(t, ym, t_ref, ym_ref):
 
 
 def fe_sets(elements, dt, rho_inf=None, adaptive_tol=None, integrator=None):
-    """The overrides of an FE run: elements, time step [s], rho_inf, adaptive tolerance and
-    integrator (default: the scene's)."""
+    """The overrides of an FE run.
+
+    Elements, time step [s], rho_inf, adaptive tolerance and integrator (default: the scene's).
+    """
     sets = [f"discretization.elements={elements}", f"discretization.time_step={dt}"]
     if integrator is not None:
         sets.append(f"discretization.integrator='{integrator}'")

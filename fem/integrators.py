@@ -840,17 +840,23 @@ def radau_tableau(stages: int) -> tuple[np.ndarray, np.ndarray]:
 RADAU_SNES = {"snes_rtol": 1e-6, "snes_linesearch_type": "basic"}
 """SNES defaults of the Radau steppers (the scene's [solver.petsc] wins): with a kept
 Jacobian the iteration converges linearly, and 1e-6 of the predictor's residual is far below
-the step's truncation error (the errors agree with rtol 1e-8 to 4 digits, runs.studies.
-profile_step); the plain Newton update, as a modified Newton iteration wants."""
+the step's truncation error (straight cantilever protocol, radau5, 8 elements, 45 ms: max
+|dYm| 3.5278e-4 at rtol 1e-6, 3.5280e-4 at 1e-8 and 1e-10, with 361 / 463 / 547 Newton
+iterations); the plain Newton update, as a modified Newton iteration wants."""
 
-RADAU_JACOBIAN_AGE = 6
-"""Newton iterations (across steps) one Jacobian and its LU factors serve in a Radau step:
-the coupled 3s-field system's LU is most of an iteration's cost (~20 times generalized-
-alpha's), the Jacobian changes slowly at a fixed step."""
+RADAU_JACOBIAN_AGE = 12
+"""Newton iterations (across steps) one Jacobian and its LU factors serve in a Radau step.
+The Jacobian changes slowly at a fixed step. On the same protocol (8 elements, 45 ms) a new
+Jacobian at every iteration took 0.31 s, 3 iterations per Jacobian 0.22 s, 6 0.18 s, at the
+same error; at 4 elements (best of three) 6 took 0.128 s, 12 0.126 s, 20 and 40 0.121 s, with
+no step repeated for a stale matrix."""
 
 
 class RadauIIA(Stepper):
-    """Radau IIA with s stages for the constrained rod: order 2s - 1 in r, stiffly accurate.
+    """Radau IIA with s stages for the constrained rod, stiffly accurate and L-stable.
+
+    Order 2s - 1 for ODEs; measured in r (tests/test_radau.py): 3 for s = 2 and 4 for s = 3,
+    where the index-3 constraint costs one. ``rho_inf`` does not apply.
 
     The rod as a first-order system in (r, v) with the algebraic theta and N. Unknowns of a
     step are the stage values (R_i, Theta_i, N~_i), i = 1..s, at t_n + c_i h, in one mixed
@@ -860,7 +866,11 @@ class RadauIIA(Stepper):
     (collocation). Stiffly accurate: r_{n+1} = R_s, v_{n+1} = V_s, theta and N at t_{n+1} are
     the last stage's. Rows and multipliers scaled by h^2 as in generalized-alpha. Newton starts
     from the previous step's collocation polynomial extrapolated to the new stages; one SNES
-    solve of the coupled 3s-field system per step (PETSc's LU). Dense output: the collocation
+    solve of the coupled 3s-field system per step (PETSc's LU), its Jacobian kept over
+    ``RADAU_JACOBIAN_AGE`` Newton iterations across steps (a modified Newton iteration; a
+    step that fails with it is repeated with a fresh one, a new step length assembles anew;
+    a checkpoint records what it was assembled at, so a resumed run is bit for bit the
+    uninterrupted one). Dense output: the collocation
     polynomial through (t_n, r_n) and the stages (theta likewise; N through the stages), the
     velocity its derivative. Fixed steps only (no embedded error estimate).
     """
@@ -869,11 +879,14 @@ class RadauIIA(Stepper):
         super().__init__(disc, physics, scheme, petsc_options)
         import basix.ufl
 
-
         self.stages = s = int(stages)
         self.order = 2 * s - 1
         self.c, self.A = radau_tableau(s)
         self.Winv = np.linalg.inv(self.A)
+        # the dense output's interpolation on the nodes (0, c) and, for N, on c
+        self._vander_inv = (np.linalg.inv(np.vander(np.concatenate([[0.0], self.c]),
+                                                    increasing=True)),
+                            np.linalg.inv(np.vander(self.c, increasing=True)))
         msh = disc.mesh
         sub = [disc.W.sub(i).ufl_element() for i in range(3)]
         self.Ws = fem.functionspace(msh, basix.ufl.mixed_element(sub * s))
@@ -1057,9 +1070,7 @@ class RadauIIA(Stepper):
     def _dense_coefficients(self):
         """Monomial coefficients (in x = (T - t_n) / h, lowest first) of r, theta, N."""
         _, _, rp, Rp, thp, Thp, Np = self._stage_hist
-        x = np.concatenate([[0.0], self.c])
-        Vinv = np.linalg.inv(np.vander(x, increasing=True))
-        VinvN = np.linalg.inv(np.vander(self.c, increasing=True))
+        Vinv, VinvN = self._vander_inv
         cr = Vinv @ np.array([rp, *Rp])
         cth = Vinv @ np.array([thp, *Thp])
         cN = VinvN @ np.array(Np)

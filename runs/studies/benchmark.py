@@ -10,9 +10,9 @@ cantilever
     with ``--reference fe``, FE 32 elements at dt = 1.25e-4 s. Families: FE fixed steps (32 P2
     elements, several dt; 16 and 64 elements; rho_inf = 0.5 and 1.0 beside the default 0.8), FE
     adaptive (several tolerances), FE Radau IIA (``fe_radau5``: 8 elements, steps of 80 to
-    15 ms, and 16 elements at 25 ms; ``fe_radau3``: 16 elements), MoL (N = 25, 50, 100;
-    rtol 1e-6, 1e-8) and, if PyElastica is installed (``pip install 'gyrorod[peer]'``), the
-    explicit Cosserat-rod peer
+    15 ms, 16 elements at 25 ms and 4 at 80 to 45 ms; ``fe_radau3``: 16 elements), MoL (N =
+    25, 50, 100; rtol 1e-6, 1e-8) and, if PyElastica is installed (``pip install
+    'gyrorod[peer]'``), the explicit Cosserat-rod peer
     ``runs.studies.pyelastica_peer`` at several (elements, section radius) with PositionVerlet at
     0.8 of its stability limit (family ``pyelastica``; ``pyelastica_node_clamp``: the library's
     usual node-on-clamp discretisation, first order in the element length). Its numba kernels are
@@ -101,12 +101,16 @@ def cases(quick: bool, peer: bool = False):
         yield "fe_adaptive", f"N={FE_ELEMENTS},tol={tol:g}", lambda tol=tol: run(
             fe_sets(FE_ELEMENTS, 1e-3, adaptive_tol=tol), "fe")
     # Radau IIA, 3 stages (order 4): 8 elements (the spatial error is far below the step's
-    # down to 1e-4; 16 elements at 25 ms show it), steps of 80 to 15 ms; radau3 at 16
+    # down to 1e-4; 16 elements at 25 ms show it), steps of 80 to 15 ms; 4 elements, whose
+    # spatial error (2.5e-4) is below the step's at 1e-3; radau3 at 16
     radau = (80e-3, 45e-3, 25e-3) if quick else (80e-3, 60e-3, 45e-3, 35e-3, 25e-3, 15e-3)
     for dt in radau:
         yield "fe_radau5", f"N=8,dt={dt:g}", lambda dt=dt: run(
             fe_sets(8, dt, integrator="radau5"), "fe")
     if not quick:
+        for dt in (80e-3, 60e-3, 45e-3):
+            yield "fe_radau5", f"N=4,dt={dt:g}", lambda dt=dt: run(
+                fe_sets(4, dt, integrator="radau5"), "fe")
         yield "fe_radau5", "N=16,dt=0.025", lambda: run(fe_sets(16, 25e-3, integrator="radau5"),
                                                         "fe")
         for dt in (20e-3, 12e-3, 8e-3):

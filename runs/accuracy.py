@@ -31,9 +31,15 @@ GUESS_ELEMENTS = {("cantilever", "fe"): 12, ("arch", "fe"): 24, ("cantilever", "
 """First choice of elements at accuracy 1e-3 (scaled by (1e-3 / accuracy)^(1/order))."""
 
 GUESS_STEP = {"cantilever": 0.05, "arch": 0.008}
-"""First choice of the step at accuracy 1e-3, in t* (scaled by (accuracy / 1e-3)^(1/2));
-measured on the shipped scenes (``python -m runs.studies.estimate_check``): the arch snaps on a
-time scale much shorter than its t* = 0.6 s. Every FE integrator is second order."""
+"""First choice of the generalized-alpha step at accuracy 1e-3, in t* (scaled by (accuracy /
+1e-3)^(1/order)); measured on the shipped scenes (``python -m runs.studies.estimate_check``):
+the arch snaps on a time scale much shorter than its t* = 0.6 s."""
+
+STEP_FACTOR = {"radau3": 3.5, "radau5": 11.0}
+"""The higher-order integrators' step at 1e-3 relative to generalized-alpha's (others: 1),
+measured on the benchmark's cantilever protocol (``python -m runs.studies.benchmark --scene
+cantilever``): max |dYm| = 1e-3 at about 5 ms (generalized-alpha), 18 ms (radau3) and 57 ms
+(radau5). Not calibrated on arches (which step adaptively, with generalized-alpha)."""
 
 TOLERANCE_AT_1E3 = 4e-4
 """Adaptive FE: the local tolerance whose global error is about 1e-3 (benchmark)."""
@@ -74,7 +80,7 @@ def initial_choice(scene, kind: str):
     if kind == "mol":  # (time_step and tolerance are the FE's: they stay auto)
         pass
     elif d.time_step is None:
-        dt = h1 * scene.groups().t_star
+        dt = h1 * STEP_FACTOR.get(d.integrator, 1.0) * scene.groups().t_star
         dt *= (A / 1e-3) ** (1.0 / TIME_ORDER[d.integrator])
         if d.adaptive:  # the first step of an adaptive run: a tenth of the fixed one
             dt *= 0.1

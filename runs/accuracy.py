@@ -35,11 +35,13 @@ GUESS_STEP = {"cantilever": 0.05, "arch": 0.008}
 1e-3)^(1/order)); measured on the shipped scenes (``python -m runs.studies.estimate_check``):
 the arch snaps on a time scale much shorter than its t* = 0.6 s."""
 
-STEP_FACTOR = {"radau3": 3.5, "radau5": 11.0}
-"""The higher-order integrators' step at 1e-3 relative to generalized-alpha's (others: 1),
-measured on the benchmark's cantilever protocol (``python -m runs.studies.benchmark --scene
-cantilever``): max |dYm| = 1e-3 at about 5 ms (generalized-alpha), 18 ms (radau3) and 57 ms
-(radau5). Not calibrated on arches (which step adaptively, with generalized-alpha)."""
+STEP_FACTOR = {"radau3": 3.5, "radau5": 6.0}
+"""The higher-order integrators' first step at 1e-3 relative to generalized-alpha's (others:
+1). On the benchmark's cantilever protocol (``python -m runs.studies.benchmark --scene
+cantilever``) max |dYm| = 1e-3 comes at about 5 ms (generalized-alpha), 18 ms (radau3) and
+57 ms (radau5), i.e. 3.5x and 11x; radau5 takes 6x, because at 11x the error estimate was
+optimistic by 6 on the large specimen (``python -m runs.studies.estimate_check --integrator
+radau5``, README). Not calibrated on arches (which step adaptively, with generalized-alpha)."""
 
 TOLERANCE_AT_1E3 = 4e-4
 """Adaptive FE: the local tolerance whose global error is about 1e-3 (benchmark)."""

@@ -35,13 +35,14 @@ GUESS_STEP = {"cantilever": 0.05, "arch": 0.008}
 1e-3)^(1/order)); measured on the shipped scenes (``python -m runs.studies.estimate_check``):
 the arch snaps on a time scale much shorter than its t* = 0.6 s."""
 
-STEP_FACTOR = {"radau3": 3.5, "radau5": 6.0}
+STEP_FACTOR = {"radau3": 3.5, "radau5": 11.0}
 """The higher-order integrators' first step at 1e-3 relative to generalized-alpha's (others:
 1). On the benchmark's cantilever protocol (``python -m runs.studies.benchmark --scene
 cantilever``) max |dYm| = 1e-3 comes at about 5 ms (generalized-alpha), 18 ms (radau3) and
-57 ms (radau5), i.e. 3.5x and 11x; radau5 takes 6x, because at 11x the error estimate was
-optimistic by 6 on the large specimen (``python -m runs.studies.estimate_check --integrator
-radau5``, README). Not calibrated on arches (which step adaptively, with generalized-alpha)."""
+57 ms (radau5). The error estimate with radau5 is not verified to the factor of 3 (README,
+Error bars: optimistic by 6 on the large specimen at 1e-3; a smaller factor, 6, made it no
+better: 27 of 44 checks within 3 against 37 of 44), which is one reason radau5 is not the
+default. Not calibrated on arches (which step adaptively, with generalized-alpha)."""
 
 TOLERANCE_AT_1E3 = 4e-4
 """Adaptive FE: the local tolerance whose global error is about 1e-3 (benchmark)."""

@@ -197,25 +197,22 @@ def lean_callbacks(prob, w, bcs) -> None:
     # callbacks hold the policy, not prob: the SNES holds the callbacks.)
     policy = prob.jacobian_policy = JacobianPolicy()
 
+    def assemble_jacobian_now():
+        """Assemble the Jacobian at the unknown's current value (also a resumed run's)."""
+        A.zeroEntries()
+        assemble_matrix(A, J, bcs=bcs, diag=1.0)
+        A.assemble()
+
     def jacobian(snes, x, A_, P_):
         arr[:] = x.getArray(readonly=True)
         if policy.keep(snes.getIterationNumber()):
             return
         if policy.on_assemble is not None:
             policy.on_assemble()
-        A_.zeroEntries()
-        assemble_matrix(A_, J, bcs=bcs, diag=1.0)
-        A_.assemble()
+        assemble_jacobian_now()  # (A_ is A: the SNES was given A for both)
 
     prob.solver.setFunction(residual, b)
     prob.solver.setJacobian(jacobian, A, A)
-
-    def assemble_jacobian_now():
-        """Assemble the Jacobian at the unknown's current value (a resumed run's kept one)."""
-        A.zeroEntries()
-        assemble_matrix(A, J, bcs=bcs, diag=1.0)
-        A.assemble()
-
     prob.assemble_jacobian_now = assemble_jacobian_now
 
 

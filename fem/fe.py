@@ -263,11 +263,11 @@ class FESolver:
         pc.setFactorSolverType(FALLBACK_LU)
         self.stats["lu_fallbacks"] = self.stats.get("lu_fallbacks", 0) + 1
 
-    def _solve(self, prob, timer, step, T, unknown=None):
+    def _solve(self, prob, timer, step, T):
         t = time.perf_counter()
         a0 = timer.time
         snes = prob.solver
-        unknown = self.disc.w if unknown is None else unknown  # (a multi-stage step's own)
+        unknown = prob.u  # (disc.w, or a multi-stage step's own)
         policy = getattr(prob, "jacobian_policy", None)
         reuse = (policy is not None and (policy.reuse or policy.max_age > 0)
                  and not policy.fresh)
@@ -281,7 +281,7 @@ class FESolver:
             if backup is not None and self._can_fall_back(snes):
                 unknown.x.array[:] = backup
                 self._fall_back(snes)
-                return self._solve(prob, timer, step, T, unknown)
+                return self._solve(prob, timer, step, T)
             self.stats["snes_failures"] += 1
             raise SolverError("PETSc error in the SNES solve", step=step, T=T,
                               reason=f"PETSC_ERROR_{exc.args[0] if exc.args else '?'}") from exc
@@ -290,7 +290,7 @@ class FESolver:
                 and reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE):
             unknown.x.array[:] = backup  # a zero pivot: factor with pivoting instead
             self._fall_back(snes)
-            return self._solve(prob, timer, step, T, unknown)
+            return self._solve(prob, timer, step, T)
         if reason <= 0 and reuse:
             # a reused Newton matrix (modified Newton) may be too stale for this step: repeat
             # it with a fresh matrix at every iteration before calling it a failure
@@ -298,7 +298,7 @@ class FESolver:
             self.stats["jacobian_refreshes"] += 1
             policy.fresh = True
             try:
-                return self._solve(prob, timer, step, T, unknown)
+                return self._solve(prob, timer, step, T)
             finally:
                 policy.fresh = False
         its = snes.getIterationNumber()
@@ -523,7 +523,7 @@ class FESolver:
         """One step of size h to T_new: predictor, SNES solve, commit (raises SolverError)."""
         st = self.stepper
         st.prepare(h, T_new)
-        self._solve(st.problem, st.timer, step, T_new, st.unknown)
+        self._solve(st.problem, st.timer, step, T_new)
         st.commit(h, T_new)
 
     def _accepted(self, h, T_new) -> None:

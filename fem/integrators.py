@@ -164,7 +164,6 @@ class Stepper:
         self.forms = None
         self.problem = None
         self.timer = None
-        self.unknown = disc.w  # the SNES problem's unknown (a multi-stage stepper has its own)
 
     def _build(self, F):
         self.problem = self.disc.nonlinear_problem(F, petsc_options=self.petsc_options)
@@ -880,7 +879,6 @@ class RadauIIA(Stepper):
         import basix.ufl
 
         self.stages = s = int(stages)
-        self.order = 2 * s - 1
         self.c, self.A = radau_tableau(s)
         self.Winv = np.linalg.inv(self.A)
         # the dense output's interpolation on the nodes (0, c) and, for N, on c
@@ -891,7 +889,6 @@ class RadauIIA(Stepper):
         sub = [disc.W.sub(i).ufl_element() for i in range(3)]
         self.Ws = fem.functionspace(msh, basix.ufl.mixed_element(sub * s))
         self.Z = fem.Function(self.Ws, name="stages")
-        self.unknown = self.Z
         # per stage: the Z dofs of (r, theta, N), in the dof order of disc.V_r, V_t, V_N (so
         # that z[ir] and a[disc.idx_r] are the same field's values), from the dofmaps (cell by
         # cell, the same local numbering) rather than by collapsing nine sub-spaces
@@ -933,7 +930,7 @@ class RadauIIA(Stepper):
         self.T = 0.0
         self._a_end = None  # acceleration at the latest step end (the first predictor)
         self._stage_hist = None  # (t_n, h, r_n, [R_i], theta_n, [Theta_i], [N_i physical])
-        self._dense = None  # ((t_n, h), coefficients) of the latest step's dense output
+        self._dense = None  # coefficients of the latest step's dense output (None: not yet)
 
     @staticmethod
     def _stage_map(sub, V) -> np.ndarray:
@@ -1019,10 +1016,6 @@ class RadauIIA(Stepper):
             self.disc.w.x.array[self.disc.idx_N] *= f
             self.n_scale = scale
 
-    def _velocity_of(self, Rs, r0, v0, h):
-        """V_s = sum_j W_sj (R_j - r_n) / h (the stage velocity at t_{n+1})."""
-        return sum(self.Winv[-1, j] * (Rs[j] - r0) for j in range(self.stages)) / h
-
     @override
     def commit(self, h, T_new):
         d = self.disc
@@ -1034,6 +1027,7 @@ class RadauIIA(Stepper):
         v0 = self.v0.x.array
         acc_end = sum(self.Winv[-1, j] * (Vs[j] - v0) for j in range(self.stages)) / h
         self._stage_hist = (T_new - h, h, r0, Rs, th0, Ths, Ns)
+        self._dense = None
         self.r0.x.array[:] = Rs[-1]
         self.v0.x.array[:] = Vs[-1]
         self._a_end = acc_end
@@ -1052,9 +1046,9 @@ class RadauIIA(Stepper):
         on the s + 1 nodes), then each output is a Horner evaluation.
         """
         tp, hp = self._stage_hist[0], self._stage_hist[1]
-        if self._dense is None or self._dense[0] != (tp, hp):
-            self._dense = ((tp, hp), *self._dense_coefficients())
-        _, cr, cth, cN = self._dense
+        if self._dense is None:
+            self._dense = self._dense_coefficients()
+        cr, cth, cN = self._dense
         x = (T - tp) / hp
         r, th, N = cr[-1].copy(), cth[-1].copy(), cN[-1].copy()
         v = (len(cr) - 1) * cr[-1]

@@ -227,15 +227,20 @@ def crossing_error(t, y, e, t_cross: float, window: float) -> float:
 
     Linearized: |e| / |y'| at the crossing. Where e(t) oscillates (a ringing mode whose phase
     the companions do not reproduce exactly), its value at one instant is uncertain by a
-    fraction of its local amplitude; a third of max |e| within ``window`` [s] is added, so
-    that a crossing at a zero of the estimated e is not read as exact.
+    fraction of its local amplitude, so |e| at the crossing is taken as at least a third of
+    max |e| within ``window`` [s]: a crossing at a zero of the estimated e is not read as
+    exact. A floor, not a sum: with the true error A sin(phase) and the envelope A right,
+    the floor A / 3 is never optimistic by more than 3, and a sum |e| + A / 3 made the
+    estimate pessimistic by more than 3 wherever |sin(phase)| < 1/6 (the shipped straight
+    beam's C_c at 1e-3: 3.4).
     """
     t, y, e = (np.asarray(a, float) for a in (t, y, e))
     i = int(np.clip(np.searchsorted(t, t_cross), 1, t.size - 1))
     slope = abs((y[i] - y[i - 1]) / (t[i] - t[i - 1]))
     m = np.abs(t - t_cross) <= window
-    local = abs(float(np.interp(t_cross, t, e))) + float(np.max(np.abs(e[m]))) / 3.0 \
-        if m.any() else abs(float(np.interp(t_cross, t, e)))
+    local = abs(float(np.interp(t_cross, t, e)))
+    if m.any():
+        local = max(local, float(np.max(np.abs(e[m]))) / 3.0)
     return math.inf if slope == 0 else local / slope
 
 

@@ -39,10 +39,10 @@ STEP_FACTOR = {"radau3": 3.5, "radau5": 11.0}
 """The higher-order integrators' first step at 1e-3 relative to generalized-alpha's (others:
 1). On the benchmark's cantilever protocol (``python -m runs.studies.benchmark --scene
 cantilever``) max |dYm| = 1e-3 comes at about 5 ms (generalized-alpha), 18 ms (radau3) and
-57 ms (radau5). The error estimate with radau5 is not verified to the factor of 3 (README,
-Error bars: optimistic by 6 on the large specimen at 1e-3; a smaller factor, 6, made it no
-better: 27 of 44 checks within 3 against 37 of 44), which is one reason radau5 is not the
-default. Not calibrated on arches (which step adaptively, with generalized-alpha)."""
+57 ms (radau5). Where the first step is outside radau5's asymptotic range (the large
+specimen at 1e-3, 118 ms) the estimate's order check says so and the step is halved
+(``runs.estimate.FINER_IN_TIME``). Not calibrated on arches (which step adaptively, with
+generalized-alpha)."""
 
 TOLERANCE_AT_1E3 = 4e-4
 """Adaptive FE: the local tolerance whose global error is about 1e-3 (benchmark)."""

@@ -269,6 +269,9 @@ def report_line(s: dict) -> str:
     if err is not None:
         what = "max |dYm| to the snap decision" if "snapped" in s else "max |dYm|"
         met = "met" if acc.get("met") else "NOT met"
+        if e.get("time_in_range") is False:
+            met += (f", the step outside its asymptotic range: observed order "
+                    f"{e['time_order_observed']:.1f}")
         parts.append(f"{what} = {err:.2g} (target {acc['target']:g}: {met})")
     elif e.get("note"):
         parts.append(f"no error estimate ({e['note']})")

@@ -19,8 +19,10 @@ The estimate (:func:`estimate`)
 
     Adaptive FE steps: the tolerance scales by 8 for a factor 4 (global error ~ tol^(2/3)).
     Adaptive FE arches: through a snap the companion at 8 x the tolerance is outside that
-    range, so the error up to the snap decision comes from a temporal companion one level
-    finer (tol / 8), run only up to the decision (:func:`decision_companion`).
+    range, so the temporal error comes from a companion one level finer (tol / 8,
+    :func:`decision_companion`): up to the snap decision as 4/3 (Y - Y_tol/8); after it
+    (the arrest's ringing, in no asymptotic range at any affordable tolerance) as the
+    difference |Y - Y_tol/8| itself, with no factor that assumes an order.
     Crossing times (t_c, t_snap) are interpolated between output rows; the interpolation error
     of a crossing, (dt_out^2 / 8) |Ym''| / |Ym'|, is added (it is common to the run and its
     companions, so their differences do not see it).
@@ -86,12 +88,15 @@ class Companion:
         a_time, a_space: its temporal and spatial error, each over the run's (None: this part
             is not estimated).
         what: the overrides as text.
+        order_check: the companion measures the observed temporal order only (it is not
+            part of the error's solve, :func:`time_order_check`).
     """
 
     sets: dict
     a_time: float | None
     a_space: float | None
     what: str
+    order_check: bool = False
 
 
 def _like(n: float, elements: int) -> int:
@@ -128,16 +133,53 @@ def _time_sets(d, factor: float, order: int) -> tuple[dict, float]:
     return {"discretization.time_step": d.time_step * factor ** (1.0 / order)}, factor
 
 
-def companions(scene: Scene, kind: str, finer: bool = False) -> list[Companion]:
+FINER_IN_TIME = ("radau3", "radau5")
+"""Integrators whose temporal companion is finer (dt / 2), not coarser (2 dt).
+
+Their steps are long (radau5 at 1e-3: about a third of the rod's first period), so a
+companion at 2 dt is outside the asymptotic range where the run still is not: the ringing's
+phase error, which grows like dt^5, saturates there, and (Y_2dt - Y) / (2^p - 1) was
+optimistic by 6 on the large specimen (README, Error bars). A finer companion stays a closer
+approximation of the truth however far out of range the run is, so Y - Y_dt/2 measures the
+run's error itself (underestimating it by the factor 1 - e_dt/2 / e, not more than 2 while
+halving the step at least halves the error). It costs two runs' steps; Radau's runs are
+the cheap ones.
+
+That needs halving the step to cut the error by a known factor; a third companion at 2 dt
+(half a run) measures it (:func:`time_order_check`): the observed order p_obs from
+max |Y_2dt - Y| / max |Y - Y_dt/2|. The time part is then (Y - Y_dt/2) / (1 - 2^-p_obs), p_obs
+taken between p - :data:`ORDER_SLACK` and p (on the way into the asymptotic range the error
+falls slower than 2^p, so the assumed order would be optimistic); below that range the run
+is outside the asymptotic range and its target counts as missed, whatever the estimate says
+(the large specimen at 82 ms: its error halves from 82 to 41 ms, then falls by 12 to 21 ms,
+``python -m runs.studies.time_range``)."""
+
+ORDER_SLACK = 2.0
+"""How far the observed temporal order may fall below the assumed one before a run counts as
+outside the asymptotic range (radau5: below 2, where a halved step no longer cuts the error
+by 4; with one order, 3, the long specimen at 1e-4 was refined past its asymptotic range,
+21 ms at p_obs 2.2 to 11 ms, for an error 65 times below the target)."""
+
+
+def finer_in_time(scene: Scene, kind: str) -> bool:
+    """Whether a run's temporal companion is one level finer (:data:`FINER_IN_TIME`)."""
+    d = scene.discretization
+    return kind == "fe" and not d.adaptive and d.integrator in FINER_IN_TIME
+
+
+def companions(scene: Scene, kind: str, finer: bool | None = None) -> list[Companion]:
     """The companion runs of a resolved scene (no auto keys left).
 
     Args:
         scene: the run's scene.
         kind: "fe" or "mol".
-        finer: the temporal companion one level finer, with a spatial one at N / 2 and the
-            run's step; else both coarser (2 dt; 2 dt and N / 2).
+        finer: the temporal companion one level finer (fixed steps: dt / 2; adaptive: a
+            quarter of the error), with a spatial one at N / 2 and the run's step; else both
+            coarser (2 dt; 2 dt and N / 2). None: :func:`finer_in_time` decides.
     """
     d = scene.discretization
+    if finer is None:
+        finer = finer_in_time(scene, kind)
     n = d.elements
     q = space_order(n, kind)
     nc = _like(n / 2, n)
@@ -149,26 +191,32 @@ def companions(scene: Scene, kind: str, finer: bool = False) -> list[Companion]:
         sets = {"discretization.rtol": d.rtol / 10, "discretization.atol": d.atol / 10}
         return [Companion(sets, 0.1, 1.0, _what(sets)), space]
     p = TIME_ORDER[d.integrator]
-    tsets, a_t = _time_sets(d, 0.25 if finer else 4.0, p)
+    tsets, a_t = _time_sets(d, 0.5**p if finer and not d.adaptive else
+                            0.25 if finer else 4.0, p)
     time_part = Companion(tsets, a_t, 1.0, _what(tsets))
+    check = []  # (a finer fixed step: 2 dt for the observed order, :func:`time_order_check`)
+    if finer and not d.adaptive:
+        csets = {"discretization.time_step": 2.0 * d.time_step}
+        check = [Companion(csets, 2.0**p, 1.0, _what(csets), order_check=True)]
     if nc >= n:  # two elements: no coarser mesh, the spatial part is not estimated
-        return [replace(time_part, a_space=None)]
+        return [replace(time_part, a_space=None), *check]
     if finer:  # the refined rerun (time), and the mesh coarsened at the run's step
         ssets = {"discretization.elements": nc}
-        return [time_part, Companion(ssets, 1.0, (n / nc) ** q, _what(ssets))]
+        return [time_part, Companion(ssets, 1.0, (n / nc) ** q, _what(ssets)), *check]
     ssets = {**tsets, "discretization.elements": nc}
     return [time_part, Companion(ssets, a_t, (n / nc) ** q, _what(ssets))]
 
 
 def decision_companion(scene: Scene, kind: str) -> Companion | None:
-    """The temporal companion one level finer for an adaptive FE arch's error to the decision.
+    """The temporal companion one level finer of an adaptive FE arch (its whole run's error).
 
     Through a snap the companion at 8 x the tolerance is outside the asymptotic range: its
     error is 1.3-2.3 times the run's where tol^(2/3) says 4, while from tol / 8 to tol the
-    factor is 3.2-5.4 (``python -m runs.studies.arch_tolerance``, README). So the error up to
-    the snap decision (what an arch's target is checked against) is taken from a companion at
-    tol / 8, run only up to the decision; the coarser pair still gives the space part and the
-    whole run's. None where this does not apply (cantilevers, fixed steps, the MoL).
+    factor is 3.2-5.4 (``python -m runs.studies.arch_tolerance``, README). So the temporal
+    error up to the snap decision (what an arch's target is checked against) is taken from a
+    companion at tol / 8, and so is the error after it, unscaled (:func:`estimate`); the
+    coarser pair still gives the space part. None where this does not apply (cantilevers,
+    fixed steps, the MoL).
     """
     d = scene.discretization
     if kind != "fe" or scene.support.kind != "arch" or not d.adaptive:
@@ -205,6 +253,23 @@ def _parts(y, ys, comps):
     k = min(a, key=lambda x: abs(x - 1.0))  # the factor closest to 1: the larger bound
     e = (y1 - y) / (k - 1.0)
     return (e, None) if c.a_time is not None else (None, e)
+
+
+def time_order_check(y, y_fine, y_coarse, order: int) -> dict:
+    """The observed temporal order from the run and companions at dt / 2 and 2 dt (one mesh).
+
+    In the asymptotic range max |Y_2dt - Y| / max |Y - Y_dt/2| = 2^p; the run is taken as
+    inside it if the observed order is at least p - :data:`ORDER_SLACK`.
+
+    Returns:
+        {"time_order_observed" (None where a difference vanishes), "time_in_range"}.
+    """
+    num = float(np.max(np.abs(np.asarray(y_coarse) - y)))
+    den = float(np.max(np.abs(np.asarray(y) - y_fine)))
+    if num <= 0.0 or den <= 0.0:
+        return {"time_order_observed": None, "time_in_range": True}
+    p_obs = math.log2(num / den)
+    return {"time_order_observed": p_obs, "time_in_range": bool(p_obs >= order - ORDER_SLACK)}
 
 
 def _max_abs(x) -> float | None:
@@ -281,9 +346,14 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
         runs: for each companion, {"columns": its columns, "summary": its scalars} (the same
             keys as ``summary``), or {"error": text} if it failed.
         window: arches: estimate max |dYm| also up to this time [s] (the snap decision).
-        decision: (companion, its run up to ``window``) of :func:`decision_companion`: the
-            temporal error up to the decision (and t_snap's, if before it) from it instead of
-            the coarser pair; the coarser pair's value stays as ``max_dYm_to_decision_coarse``.
+        decision: (companion, its run) of :func:`decision_companion`: the temporal error
+            from it instead of the coarser pair, up to the decision (and t_snap's, if before
+            it) as (Y - Y_f) / (1 - a_time), after it as |Y - Y_f| unscaled (past an arrest
+            there is no asymptotic range for a factor to assume: measured, a run one level
+            finer was sometimes further from a resolved one than the run itself, README); the
+            coarser pair's values stay as ``max_dYm_to_decision_coarse`` and
+            ``max_dYm_coarse``. A companion that stops before the run's end (``t_end``)
+            leaves the whole run's value to the coarser pair.
 
     Returns:
         The summary's ``estimate``: {"max_dYm", "max_dYm_time", "max_dYm_space", per scalar
@@ -297,7 +367,19 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
         return out
     t = np.asarray(columns["t"], float)
     y = np.asarray(columns["Ym"], float)
+    all_runs, pairs = runs, list(zip(comps, runs, strict=True))  # (all decide "resolved")
+    checks = [(c, r) for c, r in pairs if c.order_check]
+    comps = [c for c, _ in pairs if not c.order_check]
+    runs = [r for c, r in pairs if not c.order_check]
     ys = [np.interp(t, r["columns"]["t"], r["columns"]["Ym"]) for r in runs]
+    if checks:  # (the finer time companion is the first: :func:`companions`)
+        (cc, rc), = checks
+        p = round(math.log2(cc.a_time))
+        out.update(time_order_check(y, ys[0], np.interp(t, rc["columns"]["t"],
+                                                        rc["columns"]["Ym"]), p))
+        if out["time_order_observed"] is not None:  # Y - Y_dt/2 = (1 - 2^-p_obs) e
+            p_eff = min(max(out["time_order_observed"], p - ORDER_SLACK), p)
+            comps = [replace(comps[0], a_time=2.0**-p_eff), *comps[1:]]
     e_t, e_s = _parts(y, ys, comps)
     e = _sum(e_t, e_s)
     out.update(max_dYm=_max_abs(e), max_dYm_time=_max_abs(e_t), max_dYm_space=_max_abs(e_s))
@@ -315,11 +397,21 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
                 return out
             tf, yf = (np.asarray(run["columns"][k], float) for k in ("t", "Ym"))
             m &= t <= tf[-1] + 1e-12
-            e_decision = (np.interp(t[m], tf, yf) - y[m]) / (comp.a_time - 1.0)
+            d_f = np.interp(t, tf, yf) - y
+            e_decision = d_f[m] / (comp.a_time - 1.0)
             if e_s is not None:
                 e_decision = e_decision + e_s[m]
             out["max_dYm_to_decision_coarse"] = out["max_dYm_to_decision"]
             out["max_dYm_to_decision"] = _max_abs(e_decision)
+            if tf[-1] >= t[-1] - 1e-12:  # the whole run: after the decision, unscaled
+                after = t > window + 1e-12
+                e_after = np.abs(d_f[after])
+                if e_s is not None:
+                    e_after = e_after + np.abs(e_s[after])
+                out["max_dYm_coarse"] = out["max_dYm"]
+                out["max_dYm_after_decision"] = _max_abs(e_after) if after.any() else 0.0
+                out["max_dYm"] = max(out["max_dYm_to_decision"],
+                                     out["max_dYm_after_decision"])
     resolved = True
     support = scene.support.kind
     sampling = {}
@@ -327,7 +419,7 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
         t_c = summary.get("t_c")
         if t_c is None:
             out.update(C_c=None, Omega_c=None, t_c=None)
-            if any(r["summary"].get("t_c") is not None for r in runs):
+            if any(r["summary"].get("t_c") is not None for r in all_runs):
                 resolved = False
         else:
             dt = crossing_error(t, y, e, t_c, ENVELOPE_WINDOW * scene.groups().t_star)
@@ -337,10 +429,10 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
             for key, col in (("C_c", "C"), ("Omega_c", "Omega")):
                 rate = abs(float(np.gradient(np.asarray(columns[col], float), t)[i]))
                 out[key], sampling[key] = (dt + st) * rate, st * rate
-            if any(r["summary"].get("t_c") is None for r in runs):
+            if any(r["summary"].get("t_c") is None for r in all_runs):
                 resolved = False
         for key in ("direction", "onset"):
-            if any(r["summary"].get(key) != summary.get(key) for r in runs):
+            if any(r["summary"].get(key) != summary.get(key) for r in all_runs):
                 resolved = False
     else:
         t_snap = summary.get("t_snap")
@@ -350,15 +442,26 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
             depth = -np.sign(y[0]) * y
             st = crossing_sampling_error(t, depth, t_snap)
             env = ENVELOPE_WINDOW * scene.groups().t_star
-            # (before the decision the finer companion's error is the one in range; the
-            # envelope window is then cut at the decision)
-            if e_decision is not None and t_snap <= t[m][-1]:
-                dt = crossing_error(t[m], depth[m], -np.sign(y[0]) * e_decision, t_snap, env)
+            ts_f = (decision[1].get("summary") or {}).get("t_snap") if decision else None
+            if ts_f is not None:
+                # through the snap the finer companion is the one in range (the snap time
+                # can follow the decision, the last chord crossing, by a few ms), and its own
+                # snap time is compared, not e(t) / Ym' at the run's: across a snap of a few
+                # ms the slope between output rows is a chord, and that linearization was
+                # optimistic by 3 on the shipped arch (README); the mesh's part from the pair
+                ts = [r["summary"].get("t_snap") for r in runs]
+                e_space = 0.0
+                if e_s is not None and None not in ts:
+                    e_space = abs(_parts(t_snap, ts, comps)[1] or 0.0)
+                dt = abs(ts_f - t_snap) / abs(decision[0].a_time - 1.0) + e_space
             else:
                 dt = crossing_error(t, depth, -np.sign(y[0]) * e, t_snap, env)
             out["t_snap"], sampling["t_snap"] = dt + st, st
-        if any(r["summary"].get("snapped_first_passage") != summary.get("snapped_first_passage")
-               for r in runs):
+        finals = [r["summary"] for r in all_runs]
+        if decision is not None and "summary" in decision[1]:
+            finals.append(decision[1]["summary"])
+        if any(f.get("snapped_first_passage") != summary.get("snapped_first_passage")
+               for f in finals):
             resolved = False
     out["sampling"] = sampling
     out["resolved"] = resolved
@@ -381,6 +484,18 @@ def target_error(est: dict, scene: Scene) -> float | None:
     return est.get("max_dYm")
 
 
+def target_met(est: dict, scene: Scene, target: float) -> bool | None:
+    """Whether the estimate says the run meets ``target`` (None: no estimate).
+
+    Not met where the run is outside the asymptotic range in time (``time_in_range``): its
+    estimate may then be optimistic, whatever it says.
+    """
+    err = target_error(est, scene)
+    if err is None:
+        return None
+    return bool(err <= target and est.get("time_in_range", True))
+
+
 # --- accuracy on demand ------------------------------------------------------------------------
 
 def refine_choice(scene: Scene, kind: str, est: dict, auto: tuple[str, ...]) -> Scene | None:
@@ -388,7 +503,8 @@ def refine_choice(scene: Scene, kind: str, est: dict, auto: tuple[str, ...]) -> 
 
     With both parts estimated: the mesh gets a fifth of the target, the time step (or
     tolerance) the rest, each part refined by its order only if it is above its share. With
-    one part only (a two-element mesh; the MoL): both by the same factor.
+    one part only (a two-element mesh; the MoL): both by the same factor. A run outside the
+    asymptotic range in time (``time_in_range`` false) has its step at least halved.
     """
     d = scene.discretization
     A = SAFETY * d.accuracy
@@ -410,8 +526,11 @@ def refine_choice(scene: Scene, kind: str, est: dict, auto: tuple[str, ...]) -> 
         sets["elements"] = _mult4(d.elements / f)
     if kind == "fe":
         p = TIME_ORDER[d.integrator]
-        if e_t > share_t:
-            f = min((share_t / e_t) ** (1.0 / p), MIN_REFINEMENT)
+        out_of_range = est.get("time_in_range") is False
+        if e_t > share_t or out_of_range:
+            f = min((share_t / e_t) ** (1.0 / p) if e_t > 0 else 1.0, MIN_REFINEMENT)
+            if out_of_range:  # (the estimate is not to be trusted: at least the dt / 2 tried)
+                f = min(f, 0.5)
             if d.adaptive and "tolerance" in auto:
                 sets["tolerance"] = d.tolerance * f ** (p + 1)
             elif not d.adaptive and "time_step" in auto:

@@ -458,8 +458,9 @@ def companion_step(scene: Scene, kind: str, columns: dict, summary: dict,
                    petsc_options=None) -> dict:
     """The companion runs of a finished run: its error estimate and (arches) outcome check.
 
-    With ``discretization.error_estimate``: the coarser pair of
-    :func:`runs.estimate.companions` (FE: 2 dt, then 2 dt and N / 2; MoL: N / 2), combined by
+    With ``discretization.error_estimate``: the companions of
+    :func:`runs.estimate.companions` (FE: 2 dt, then 2 dt and N / 2; Radau IIA: dt / 2, then
+    N / 2; MoL: N / 2), combined by
     :func:`runs.estimate.estimate`. Arches with ``discretization.outcome_check``: the rerun
     one level coarser in time (:func:`companion_scene`), which decides whether the snap
     outcome is resolved (:func:`outcome_resolved`); for the FE it is the estimate's first
@@ -523,12 +524,14 @@ def companion_step(scene: Scene, kind: str, columns: dict, summary: dict,
             t1 = time.perf_counter()
             try:
                 decision = (fine, _companion_run(est_.companion_scene(scene, fine), kind,
-                                                 fine.what, petsc_options, t_end=window))
+                                                 fine.what, petsc_options))
+                if "columns" in decision[1]:
+                    decision[1]["summary"] = _scalars(scene, decision[1]["columns"])
             except KeyboardInterrupt:
                 decision = (fine, {"error": f"{fine.what}: interrupted"})
             wall += time.perf_counter() - t1
         e = est_.estimate(scene, kind, columns, summary, comps, runs, window=window,
-                          decision=decision)
+                          decision=decision, finer=est_.finer_in_time(scene, kind))
         e["wall_time"] = wall
         add["estimate"] = e
     return add
@@ -682,8 +685,7 @@ def _attempts(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_opti
             out = fresh()
         res = _run(current, kind, out, quiet, petsc_options, resume, acc)
         s = res.summary
-        err = s["accuracy"]["estimated_error"]
-        if not (auto and err is not None and err > acc["target"]
+        if not (auto and s["accuracy"]["met"] is False
                 and attempt + 1 < est_.MAX_ATTEMPTS and not _STOP["requested"]):
             break
         nxt = est_.refine_choice(current, kind, s["estimate"], auto)
@@ -838,13 +840,16 @@ def _run(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_options: 
 
 def _accuracy_summary(summary: dict, scene: Scene, kind: str, acc: dict) -> None:
     """The summary's ``accuracy`` (target, chosen keys, attempts) and ``discretization``."""
-    err = est_.target_error(summary.get("estimate") or {}, scene)
+    e = summary.get("estimate") or {}
+    err = est_.target_error(e, scene)
     d = scene.discretization
     acc["attempts"].append({"elements": d.elements, "time_step": d.time_step,
                             "tolerance": d.tolerance if d.adaptive else None,
-                            "estimated_error": err, "wall_time": summary.get("wall_time")})
+                            "estimated_error": err, "wall_time": summary.get("wall_time"),
+                            **({"time_order_observed": e["time_order_observed"]}
+                               if "time_order_observed" in e else {})})
     summary["accuracy"] = {"target": acc["target"], "chosen": list(acc["chosen"]),
-                           "met": None if err is None else bool(err <= acc["target"]),
+                           "met": est_.target_met(e, scene, acc["target"]),
                            "estimated_error": err, "attempts": list(acc["attempts"])}
     summary["discretization"] = ({"elements": d.elements, "time_step": d.time_step,
                                   "adaptive": d.adaptive, "tolerance": d.tolerance,

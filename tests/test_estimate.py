@@ -104,6 +104,107 @@ def test_an_adaptive_arch_takes_its_error_to_the_decision_from_a_finer_companion
     assert failed["max_dYm_to_decision"] is None and failed["resolved"] is False
 
 
+def test_past_the_decision_the_finer_companion_gives_the_error_unscaled():
+    """After the arrest no order holds: the finer companion may be as far from the truth as
+    the run (here its error is the run's with the opposite sign), and the difference itself,
+    not 4/3 of it, is the estimate; the coarser pair's value is kept beside it."""
+    arch = _scene("arch")
+    fine = est.decision_companion(arch, "fe")
+    comps = est.companions(arch, "fe")
+    t = np.linspace(0.0, 2.0, 401)
+    exact = 0.1 * np.cos(2 * t)
+    window = 1.5
+    before = t <= window + 1e-12
+    e_t = np.where(before, 1e-4 * np.sin(7 * t), 4e-3 * np.sin(40 * t))
+    y = exact + e_t
+    runs = [{"columns": {"t": t, "Ym": exact + 2.0 * e_t}, "summary": {}} for c in comps]
+    y_fine = exact + np.where(before, 0.25 * e_t, -e_t)
+    got = est.estimate(arch, "fe", {"t": t, "Ym": y}, {}, comps, runs, window=window,
+                       decision=(fine, {"columns": {"t": t, "Ym": y_fine}}))
+    assert got["max_dYm_to_decision"] == pytest.approx(float(np.max(np.abs(e_t[before]))),
+                                                       rel=1e-6)
+    after = float(np.max(np.abs(y - y_fine)[~before]))
+    assert got["max_dYm_after_decision"] == pytest.approx(after, rel=1e-12)
+    assert got["max_dYm"] == pytest.approx(after, rel=1e-12)  # 2 x the true 4e-3: pessimistic
+    # (the coarser pair, its time error 2 x the run's where 4 x is assumed: optimistic by 3)
+    assert got["max_dYm_coarse"] == pytest.approx(float(np.max(np.abs(e_t))) / 3, rel=1e-6)
+    # the snap time's error: the finer companion's own snap time against the run's (its
+    # error a quarter), and the mesh's part from the coarser pair's snap times
+    ts, dts, dss = 1.2, 4e-4, 1e-5  # the run's snap time, its time and mesh errors [s]
+    snap = {"t_snap": ts, "snapped_first_passage": True}
+    for r, c in zip(runs, comps, strict=True):
+        r["summary"] = {**snap, "t_snap": ts + dts * c.a_time + dss * c.a_space}
+    fine_snap = {"columns": {"t": t, "Ym": y_fine},
+                 "summary": {**snap, "t_snap": ts + 0.25 * dts + dss}}
+    got = est.estimate(arch, "fe", {"t": t, "Ym": y}, {**snap, "t_snap": ts + dts + dss},
+                       comps, runs, window=window, decision=(fine, fine_snap))
+    assert got["t_snap"] - got["sampling"]["t_snap"] == pytest.approx(dts + dss, rel=1e-6)
+    assert got["resolved"]
+    fine_snap["summary"]["snapped_first_passage"] = False  # the finer run did not snap
+    assert not est.estimate(arch, "fe", {"t": t, "Ym": y}, {**snap, "t_snap": ts + dts + dss},
+                            comps, runs, window=window, decision=(fine, fine_snap))["resolved"]
+
+
+def test_radau_takes_a_finer_time_companion_and_the_mesh_at_the_runs_step():
+    """Radau IIA's long steps put a 2 dt companion out of range (README): its time companion is
+    at dt / 2 (error 2^-4 of the run's with radau5), its space companion at N / 2 and dt; the
+    pair still separates the two parts exactly."""
+    sc = _scene("cantilever_straight", "discretization.elements=16",
+                "discretization.time_step=0.04", "discretization.integrator='radau5'")
+    assert est.finer_in_time(sc, "fe") and not est.finer_in_time(sc, "mol")
+    comps = est.companions(sc, "fe")
+    assert [c.sets for c in comps] == [{"discretization.time_step": pytest.approx(0.02)},
+                                       {"discretization.elements": 8},
+                                       {"discretization.time_step": pytest.approx(0.08)}]
+    assert (comps[0].a_time, comps[0].a_space) == (pytest.approx(1 / 16), 1.0)
+    assert (comps[1].a_time, comps[1].a_space) == (1.0, pytest.approx(16.0))
+    assert [c.order_check for c in comps] == [False, False, True]
+    t = np.linspace(0.0, 1.0, 50)
+    e_t, e_s = 1e-3 * np.cos(5 * t), -2e-5 * t
+    y = np.sin(3 * t) + e_t + e_s
+    ys = [np.sin(3 * t) + c.a_time * e_t + c.a_space * e_s for c in comps]
+    g_t, g_s = est._parts(y, ys[:2], comps[:2])
+    np.testing.assert_allclose(g_t, e_t, atol=1e-15)
+    np.testing.assert_allclose(g_s, e_s, atol=1e-15)
+    ga = _scene("cantilever_straight", "discretization.elements=16",
+                "discretization.time_step=0.004")
+    assert not est.finer_in_time(ga, "fe")
+
+
+def test_a_run_outside_the_asymptotic_range_in_time_misses_its_target_and_halves_its_step():
+    """The third companion (2 dt) measures the order: errors of 16 / 1 / 1/16 (order 4) and
+    4 / 1 / 1/4 pass, the second scaled by its observed order; errors of 1.3 / 1 / 0.75 (an error
+    that hardly changes with the step) do not, and the run then misses its target
+    whatever the estimate says, and is refined by at least 2."""
+    sc = _scene("cantilever_straight", "discretization.elements=16",
+                "discretization.time_step=0.08", "discretization.integrator='radau5'",
+                "discretization.accuracy=1e-3")
+    comps = est.companions(sc, "fe")
+    t = np.linspace(0.0, 4.0, 400)
+    exact, e = np.sin(3 * t), 2e-4 * np.cos(9 * t)
+
+    def check(a_fine, a_coarse):
+        cols = {"t": t, "Ym": exact + e, "C": t, "Omega": t}
+        runs = [{"columns": {"t": t, "Ym": exact + a * e}, "summary": {}}
+                for a in (a_fine, 1.0, a_coarse)]
+        return est.estimate(sc, "fe", cols, {}, comps, runs, finer=True)
+
+    inside = check(1 / 16, 16.0)
+    assert inside["time_order_observed"] == pytest.approx(4.0)
+    assert inside["time_in_range"] and est.target_met(inside, sc, 1e-3)
+    assert inside["max_dYm"] == pytest.approx(2e-4, rel=1e-9)
+    # on the way in (order 2 observed where 4 is assumed) the observed order scales it
+    coming = check(1 / 4, 4.0)
+    assert coming["time_order_observed"] == pytest.approx(2.0) and coming["time_in_range"]
+    assert coming["max_dYm"] == pytest.approx(2e-4, rel=1e-9)  # the assumed 4: 1.6e-4
+    outside = check(0.75, 1.3)
+    assert outside["time_order_observed"] == pytest.approx(math.log2(0.3 / 0.25))
+    assert outside["time_in_range"] is False
+    assert outside["max_dYm"] < 1e-3 and est.target_met(outside, sc, 1e-3) is False
+    nxt = est.refine_choice(sc, "fe", outside, ("elements", "time_step"))
+    assert nxt.discretization.time_step <= 0.5 * sc.discretization.time_step + 1e-15
+
+
 def test_a_companion_run_stops_at_its_end_time():
     from runs.runner import solve_columns
 
@@ -219,19 +320,43 @@ def test_specimen_estimate_is_within_a_factor_3_of_a_fine_reference(name):
     assert 1 / FACTOR <= r["ratio"] <= FACTOR, r
 
 
+@pytest.mark.parametrize("name", ["quick_straight", "quick_long"])
+def test_radau5_estimate_is_within_a_factor_3_of_a_fine_reference(name, monkeypatch):
+    """The same with radau5 (its finer time companion and the order check): max |dYm| and C_c."""
+    monkeypatch.setitem(estimate_check.INTEGRATOR, "integrator", "radau5")
+    rows = estimate_check.check(estimate_check.BY_NAME[name], 1e-3)
+    for r in rows:
+        if r["reference"] == "fe" and r["quantity"] in ("max_dYm", "C_c"):
+            assert 1 / FACTOR <= r["ratio"] <= FACTOR, r
+
+
+def _outside(rows):
+    return [r for r in rows if r["reference"] == "fe" and r["true_error"] is not None
+            and not (1 / FACTOR <= r["ratio"] <= FACTOR)]
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the snapping shipped arch's whole-run max |dYm| is "
-                   "optimistic by 3.3 (ratio 0.30; README, error bars): past the snap decision "
-                   "only the coarser pair estimates, outside its asymptotic range")
 def test_estimate_check_study_every_specimen_and_both_targets(tmp_path):
     """The full study: every specimen (the shipped cantilevers and arch, other geometries,
-    arches below and above the snap), targets 1e-3 and 1e-4, max |dYm| (arches: up to the
-    snap decision) within a factor of 3 of the fine FE reference."""
-    rows = estimate_check.main(["--out", str(tmp_path)])
-    bad = [r for r in rows if r["reference"] == "fe" and r["quantity"] in (
-        "max_dYm", "max_dYm_to_decision") and r["true_error"] is not None
-        and not (1 / FACTOR <= r["ratio"] <= FACTOR)]
-    assert not bad, bad
+    arches below and above the snap), targets 1e-3 and 1e-4: max |dYm| over the whole run
+    (arches: also up to the snap decision), C_c, Omega_c, t_c and t_snap within a factor of 3
+    of the fine FE reference."""
+    assert not _outside(estimate_check.main(["--out", str(tmp_path)]))
+
+
+@pytest.mark.slow
+def test_estimate_check_study_with_radau5(tmp_path):
+    """The cantilever specimens with radau5 (README, Error bars: "With radau5")."""
+    names = ["straight", "curved_plus", "curved_minus", "tapered", "straight_alpha1.5",
+             "long_L60_h2_R500", "curved_kappa3_alpha8", "large_L80_h2.3_R700_kappa-2",
+             "fast_alpha20_transient"]
+    argv = ["--out", str(tmp_path), "--integrator", "radau5"]
+    for n in names:
+        argv += ["--specimen", n]
+    try:
+        assert not _outside(estimate_check.main(argv))
+    finally:
+        estimate_check.INTEGRATOR["integrator"] = None
 
 
 def test_the_one_line_report_carries_the_error_bars_and_the_target():
@@ -250,3 +375,14 @@ def test_the_one_line_report_carries_the_error_bars_and_the_target():
     s["estimate"]["resolved"] = False
     line = report_line(s)
     assert "NOT met" in line and "unresolved" in line and "estimate and 1 earlier run)" in line
+
+
+def test_the_large_specimen_is_outside_radau5s_asymptotic_range_at_its_first_steps():
+    """Why the order check exists (README, Error bars: "With radau5"): from 82 to 41 ms the
+    large specimen's error only halves, where order 4 says 16; from 41 to 21 ms it falls by 12."""
+    from runs.studies import time_range
+
+    (_, e82), (_, e41), (_, e21) = time_range.errors(
+        "large_L80_h2.3_R700_kappa-2", "radau5", 12, time_range.STEPS[:3], 0.0025738)
+    assert e82 / e41 < 4.0
+    assert e41 / e21 > 8.0

@@ -36,3 +36,20 @@ def test_max_error_on_common_times_or_by_interpolation():
     assert max_error(t, t**2, t, t**2 + 0.5 * t) == pytest.approx(0.5)
     fine = np.linspace(0.0, 1.0, 101)
     assert max_error(t, 2 * t, fine, 2 * fine) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_accuracy_cost_tables_put_another_integrator_beside_the_default():
+    from runs.studies.accuracy_cost import readme_table
+
+    def row(solver, wall, dt=4.75e-3):
+        return {"scene": "cantilever_straight", "accuracy": 1e-3, "solver": solver,
+                "elements": 12, "time_step": dt if solver != "mol" else None, "runs": 1,
+                "estimated_error": 9e-4, "true_error": 8e-4, "met": True, "wall_run": wall / 2,
+                "wall_total": wall}
+
+    text = readme_table([row("fe", 3.0), row("mol", 18.0), row("fe-radau5", 1.5, 0.05)])
+    lines = text.splitlines()
+    assert lines[2].endswith("| 6.0 |")  # MoL / FE, in total
+    assert "radau5: N, dt [ms], runs" in lines[4]
+    assert lines[6] == ("| cantilever_straight | 0.001 | 12, 4.75, 1 | 12, 50.00, 1 | "
+                        "9.0e-04 / 8.0e-04; 9.0e-04 / 8.0e-04 | 3.00 / 1.50 | 2.0 |")

@@ -1,8 +1,8 @@
 """What accuracy on demand costs: each shipped cantilever scene at 1e-3 and 1e-4, FE and MoL.
 
     python -m runs.studies.accuracy_cost [--accuracy 1e-3 --accuracy 1e-4] [--scene NAME]
-                                         [--solver fe --solver mol] [--readme]
-                                         [--out results/accuracy_cost]
+                                         [--solver fe --solver mol] [--integrator radau5]
+                                         [--readme] [--out results/accuracy_cost]
 
 Every scene runs as a user runs it (``run_scene`` with ``discretization.accuracy`` and the
 discretization left auto): the first choice, the companion runs of the error estimate and, if
@@ -10,7 +10,8 @@ the estimate misses the target, the refined runs. Reported per scene, target and
 discretization that was chosen, the estimated max |dYm|, the true max |dYm| against the stored
 MoL reference where there is one (``tests/data/reference``, N = 100, rtol 1e-8: its own error,
 ~6e-5, limits this column near 1e-4), the wall time of the last run alone and the total (all
-runs and their companions: what the user waits). ``--readme`` prints the README's table.
+runs and their companions: what the user waits). ``--integrator`` adds FE rows with another
+time integrator (e.g. radau5) beside the scene's own. ``--readme`` prints the README's tables.
 Wall times depend on the machine and its load: compare the rows of one run.
 """
 
@@ -33,11 +34,13 @@ SCENES = {"cantilever_straight": "straight_alpha5", "cantilever_curved_plus":
 """The shipped cantilever scenes and their stored MoL reference case (None: none stored)."""
 
 
-def measure(name: str, accuracy: float, solver: str, mol_dir: Path | None) -> dict:
-    """One scene at one target with one solver: the row of the table."""
+def measure(name: str, accuracy: float, solver: str, mol_dir: Path | None,
+            integrator: str | None = None) -> dict:
+    """One scene at one target with one solver (FE: and integrator): the row of the table."""
     scene = load_scene(SCENES_DIR / f"{name}.toml",
                        [f"discretization.accuracy={accuracy}", "discretization.elements='auto'",
-                        "discretization.time_step='auto'", "output.fields=['timeseries']"])
+                        "discretization.time_step='auto'", "output.fields=['timeseries']",
+                        *([f"discretization.integrator='{integrator}'"] if integrator else [])])
     res = run_scene(scene, solver, out_dir=None, quiet=True)
     s = res.summary
     d, acc = s["discretization"], s["accuracy"]
@@ -47,7 +50,8 @@ def measure(name: str, accuracy: float, solver: str, mol_dir: Path | None) -> di
         ref, _ = read_reference(case, mol_dir)
         y = np.interp(ref["t"], res.columns["t"], res.columns["Ym"])
         true = float(np.max(np.abs(y - ref["Ym"])))
-    return {"scene": name, "accuracy": accuracy, "solver": solver, "elements": d["elements"],
+    return {"scene": name, "accuracy": accuracy,
+            "solver": f"fe-{integrator}" if integrator else solver, "elements": d["elements"],
             "time_step": d.get("time_step") if solver == "fe" else None,
             "runs": len(acc["attempts"]), "estimated_error": acc["estimated_error"],
             "met": acc["met"], "true_error": true, "wall_run": s["wall_time"],
@@ -71,6 +75,21 @@ def readme_table(rows: list[dict]) -> str:
                        f"{r['wall_run']:.2f} / {r['wall_total']:.2f}"] if r else ["-"] * 3)
         cells.append(f"{m['wall_total'] / f['wall_total']:.1f}" if f and m else "-")
         lines.append("| " + " | ".join(cells) + " |")
+    for other in dict.fromkeys(r["solver"] for r in rows if r["solver"].startswith("fe-")):
+        lines += ["", f"| scene | target | FE: N, dt [ms], runs | {other[3:]}: N, dt [ms], runs | "
+                  f"FE / {other[3:]} est. / true error | FE / {other[3:]} wall: total [s] | "
+                  f"FE / {other[3:]} (total) |", "|---|---|---|---|---|---|---|"]
+        for (name, accuracy) in dict.fromkeys((r["scene"], r["accuracy"]) for r in rows):
+            f, o = by.get((name, accuracy, "fe")), by.get((name, accuracy, other))
+            if not (f and o):
+                continue
+            size = lambda r: f"{r['elements']}, {1e3 * r['time_step']:.2f}, {r['runs']}"  # noqa: E731
+            lines.append(
+                f"| {name} | {accuracy:g} | {size(f)} | {size(o)} | "
+                f"{e(f['estimated_error'])} / {e(f['true_error'])}; "
+                f"{e(o['estimated_error'])} / {e(o['true_error'])} | "
+                f"{f['wall_total']:.2f} / {o['wall_total']:.2f} | "
+                f"{f['wall_total'] / o['wall_total']:.1f} |")
     return "\n".join(lines)
 
 
@@ -83,7 +102,9 @@ def main(argv=None):
                     help="a shipped cantilever scene (repeatable; default all four)")
     ap.add_argument("--solver", action="append", choices=("fe", "mol"),
                     help="solver (repeatable; default both)")
-    ap.add_argument("--readme", action="store_true", help="print the README's table")
+    ap.add_argument("--integrator", action="append", default=[],
+                    help="FE rows with this time integrator too (repeatable, e.g. radau5)")
+    ap.add_argument("--readme", action="store_true", help="print the README's tables")
     ap.add_argument("--out", default="results/accuracy_cost",
                     help="directory of accuracy_cost.csv")
     args = ap.parse_args(argv)
@@ -91,10 +112,12 @@ def main(argv=None):
     rows = []
     for name in args.scene or list(SCENES):
         for acc in args.accuracy or [1e-3, 1e-4]:
-            for solver in args.solver or ["fe", "mol"]:
-                r = measure(name, acc, solver, mol_dir)
+            runs = [(s, None) for s in args.solver or ["fe", "mol"]]
+            for solver, integ in runs + [("fe", i) for i in args.integrator]:
+                r = measure(name, acc, solver, mol_dir, integ)
                 rows.append(r)
-                print(f"{name:24s} {acc:7.0e} {solver:3s} N {r['elements']:4d} runs {r['runs']} "
+                print(f"{name:24s} {acc:7.0e} {r['solver']:9s} N {r['elements']:4d} "
+                      f"runs {r['runs']} "
                       f"est {r['estimated_error']:.2e} true {r['true_error']:.2e} wall "
                       f"{r['wall_run']:6.2f} / {r['wall_total']:6.2f} s", flush=True)
     out = Path(args.out)

@@ -5,9 +5,11 @@ tolerance^(2/3): its companion at 8 x the tolerance has 4 times the run's error.
 measures that factor on the estimate check's snapping arches (``runs.studies.estimate_check``),
 32 elements, each at tolerance tol / 8, tol and 8 tol (tol the arch scene's 1e-5) against a run
 at tol / 512 on the same mesh (so only the time error is measured), as max |dYm| before the
-snap (up to the first time Ym changes sign) and up to 0.2 s after it (about the snap decision):
+snap (up to the first time Ym changes sign), up to 0.2 s after it (about the snap decision)
+and over the whole run (through the final hold's ringing after the arrest):
 
-    python -m runs.studies.arch_tolerance [--specimen arch_snap --specimen archB_chi0.07_snap]
+    python -m runs.studies.arch_tolerance [--specimen arch_snap --specimen archB_chi0.07_snap
+                                           --specimen archC_chi0.05_alpha50]
 
 prints the errors and the ratios err(8 tol) / err(tol) (what the estimate assumes is 4) and
 err(tol) / err(tol / 8). About 3 minutes per specimen.
@@ -29,7 +31,7 @@ AFTER_SNAP = 0.2  # s: the window past the first sign change of Ym (about the sn
 
 
 def errors(name: str) -> dict:
-    """The max |dYm| of each tolerance factor, before the snap and to 0.2 s after it."""
+    """The max |dYm| of each tolerance factor: before the snap, to 0.2 s after it, overall."""
     base = _scene(BY_NAME[name], 1e-3)
     tol = base.discretization.tolerance
 
@@ -49,7 +51,8 @@ def errors(name: str) -> dict:
     for f, c in runs.items():
         e = np.abs(np.interp(t, c["t"], c["Ym"]) - yr)
         out[f] = {"before": float(np.max(e[t <= t_cross])),
-                  "to_decision": float(np.max(e[t <= t_cross + AFTER_SNAP]))}
+                  "to_decision": float(np.max(e[t <= t_cross + AFTER_SNAP])),
+                  "whole": float(np.max(e))}
     return out
 
 
@@ -59,14 +62,16 @@ def main(argv=None) -> int:
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--specimen", action="append",
                     choices=sorted(n for n in BY_NAME if n.startswith("arch")),
-                    help="estimate-check arch specimen (repeatable; default the snapping two)")
+                    help="estimate-check arch specimen (repeatable; default the three "
+                         "snapping ones)")
     args = ap.parse_args(argv)
-    names = args.specimen or ["arch_snap", "archB_chi0.07_snap"]
+    names = args.specimen or ["arch_snap", "archB_chi0.07_snap", "archC_chi0.05_alpha50"]
     print("| specimen | window | err(tol/8) | err(tol) | err(8 tol) | err(8 tol) / err(tol) "
           "| err(tol) / err(tol/8) |\n|---|---|---|---|---|---|---|")
     for name in names:
         r = errors(name)
-        for w, label in (("before", "before the snap"), ("to_decision", "to 0.2 s after it")):
+        for w, label in (("before", "before the snap"), ("to_decision", "to 0.2 s after it"),
+                         ("whole", "the whole run")):
             a, b, c = (r[f][w] for f in FACTORS)
             print(f"| {name} | {label} | {a:.2e} | {b:.2e} | {c:.2e} | {c / b:.2f} | "
                   f"{b / a:.2f} |", flush=True)

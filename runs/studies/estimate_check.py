@@ -228,8 +228,11 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "estimate_check.csv", list(rows[0]), rows)
-    bad = [r for r in rows if not (1 / 3 <= r["ratio"] <= 3)]
-    print(f"{len(rows) - len(bad)} of {len(rows)} within a factor of 3")
+    # (a quantity neither the run nor its reference has, e.g. an arch's t_snap without a
+    # snap, is not a check)
+    checked = [r for r in rows if r["true_error"] is not None]
+    bad = [r for r in checked if not (1 / 3 <= r["ratio"] <= 3)]
+    print(f"{len(checked) - len(bad)} of {len(checked)} within a factor of 3")
     return rows
 
 

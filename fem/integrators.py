@@ -135,6 +135,15 @@ def dense_output(ends, T: float):
     return r, v, theta, N
 
 
+def _scaled_integrals(scale, *forms) -> list:
+    """The integrals of ``forms``, each times ``scale``: the same as ``scale * (a + b)``.
+
+    Without the Forms in between: UFL analyses every Form it constructs (a traversal of all
+    its integrands), which was most of the step forms' set-up.
+    """
+    return [itg.reconstruct(scale * itg.integrand()) for f in forms for itg in f.integrals()]
+
+
 class Stepper:
     """What every integrator shares.
 
@@ -509,8 +518,8 @@ class GeneralizedAlpha(Stepper):
             ((1 - af) * r + af * self.r0, (1 - af) * th + af * self.th0, Nt / self.s), tests,
             disc.coeffs, physics, r_t=(1 - af) * v1 + af * self.v0,
             r_tt=(1 - am) * a1 + am * self.a0, dx=disc.dx)
-        self._build(self.s * (self.forms.force + self.forms.moment)
-                    + inextensibility(r, th, tests[2], disc.dx))
+        self._build(ufl.Form(_scaled_integrals(self.s, self.forms.force, self.forms.moment)
+                             + list(inextensibility(r, th, tests[2], disc.dx).integrals())))
         self.h = None  # the step the constants cb, cg are set for
         # rho_inf = 1 damps nothing: the velocity's constraint-violating part is projected out
         self.projection = VelocityProjection(disc) if scheme.rho_inf == 1.0 else None
@@ -912,10 +921,10 @@ class RadauIIA(Stepper):
             ti = (tests[3 * i], tests[3 * i + 1], tests[3 * i + 2])
             fi = rod_residual((R[i], Th[i], Nt[i] / self.s), ti, k, physics, r_t=V[i],
                               r_tt=Acc[i], dx=disc.dx)
-            for f in (self.s * (fi.force + fi.moment), inextensibility(R[i], Th[i], ti[2],
-                                                                       disc.dx)):
-                integrals += f.integrals()
-        F = ufl.Form(integrals)  # (one Form: summing 3s of them costs UFL ~0.05 s)
+            # (the stage terms share every stage's unknowns through V and Acc: large to analyse)
+            integrals += _scaled_integrals(self.s, fi.force, fi.moment)
+            integrals += fi.constraint.integrals()
+        F = ufl.Form(integrals)
         self.forms = fi
         bcs, _ = disc._boundary_conditions(self.Ws, [(3 * i, 3 * i + 1) for i in range(s)])
         self.problem = disc.nonlinear_problem(F, w=self.Z, bcs=bcs,

@@ -205,11 +205,10 @@ MOMENT_TERMS = ("bending", "contact_moment")
 
 
 def _sum(terms, names):
-    out = None
-    for n in names:
-        if n in terms:
-            out = terms[n] if out is None else out + terms[n]
-    return out
+    # one Form of all the terms' integrals: UFL analyses every Form it constructs (a traversal
+    # of all its integrands), so a chain of "+" costs a traversal per term added
+    integrals = [itg for n in names if n in terms for itg in terms[n].integrals()]
+    return ufl.Form(integrals) if integrals else None
 
 
 def initial_acceleration_residual(q0, r_t0, theta_t0, unknowns, tests, coeffs: RodCoefficients,

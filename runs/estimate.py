@@ -210,9 +210,10 @@ def companions(scene: Scene, kind: str, finer: bool | None = None) -> list[Compa
 def decision_companion(scene: Scene, kind: str) -> Companion | None:
     """The temporal companion one level finer of an adaptive FE arch (its whole run's error).
 
-    Through a snap the companion at 8 x the tolerance is outside the asymptotic range: its
-    error is 1.3-2.3 times the run's where tol^(2/3) says 4, while from tol / 8 to tol the
-    factor is 3.2-5.4 (``python -m runs.studies.arch_tolerance``, README). So the temporal
+    Through a snap the companion at 8 x the tolerance is outside the asymptotic range: on the
+    shipped arch and B's beam its error is 1.3-2.3 times the run's where tol^(2/3) says 4,
+    while from tol / 8 to tol the factor is 3.2-5.4 (``python -m runs.studies.arch_tolerance``,
+    README). So the temporal
     error up to the snap decision (what an arch's target is checked against) is taken from a
     companion at tol / 8, and so is the error after it, unscaled (:func:`estimate`); the
     coarser pair still gives the space part. None where this does not apply (cantilevers,
@@ -347,8 +348,9 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
             keys as ``summary``), or {"error": text} if it failed.
         window: arches: estimate max |dYm| also up to this time [s] (the snap decision).
         decision: (companion, its run) of :func:`decision_companion`: the temporal error
-            from it instead of the coarser pair, up to the decision (and t_snap's, if before
-            it) as (Y - Y_f) / (1 - a_time), after it as |Y - Y_f| unscaled (past an arrest
+            from it instead of the coarser pair, up to the decision as (Y - Y_f) / (1 -
+            a_time), t_snap's from its own snap time the same way (with its "summary"),
+            after the decision as |Y - Y_f| unscaled (past an arrest
             there is no asymptotic range for a factor to assume: measured, a run one level
             finer was sometimes further from a resolved one than the run itself, README); the
             coarser pair's values stay as ``max_dYm_to_decision_coarse`` and

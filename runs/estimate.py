@@ -191,8 +191,9 @@ def companions(scene: Scene, kind: str, finer: bool | None = None) -> list[Compa
         sets = {"discretization.rtol": d.rtol / 10, "discretization.atol": d.atol / 10}
         return [Companion(sets, 0.1, 1.0, _what(sets)), space]
     p = TIME_ORDER[d.integrator]
-    tsets, a_t = _time_sets(d, 0.5**p if finer and not d.adaptive else
-                            0.25 if finer else 4.0, p)
+    # finer: dt / 2 at fixed steps, a quarter of the error adaptively; else 4 times the error
+    factor = (0.25 if d.adaptive else 0.5**p) if finer else 4.0
+    tsets, a_t = _time_sets(d, factor, p)
     time_part = Companion(tsets, a_t, 1.0, _what(tsets))
     check = []  # (a finer fixed step: 2 dt for the observed order, :func:`time_order_check`)
     if finer and not d.adaptive:
@@ -443,7 +444,6 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
         else:
             depth = -np.sign(y[0]) * y
             st = crossing_sampling_error(t, depth, t_snap)
-            env = ENVELOPE_WINDOW * scene.groups().t_star
             ts_f = (decision[1].get("summary") or {}).get("t_snap") if decision else None
             if ts_f is not None:
                 # through the snap the finer companion is the one in range (the snap time
@@ -457,7 +457,8 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
                     e_space = abs(_parts(t_snap, ts, comps)[1] or 0.0)
                 dt = abs(ts_f - t_snap) / abs(decision[0].a_time - 1.0) + e_space
             else:
-                dt = crossing_error(t, depth, -np.sign(y[0]) * e, t_snap, env)
+                dt = crossing_error(t, depth, -np.sign(y[0]) * e, t_snap,
+                                    ENVELOPE_WINDOW * scene.groups().t_star)
             out["t_snap"], sampling["t_snap"] = dt + st, st
         finals = [r["summary"] for r in all_runs]
         if decision is not None and "summary" in decision[1]:

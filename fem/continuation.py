@@ -46,8 +46,16 @@ from fem.problem import SolverError
 from fem.stability import critical_mode, stability
 from fem.static import StaticSystem
 
-__all__ = ["LoadPath", "BranchPoint", "Branch", "Event", "trace", "equilibrium",
-           "locate_bifurcation", "switch_branch"]
+__all__ = [
+    "LoadPath",
+    "BranchPoint",
+    "Branch",
+    "Event",
+    "trace",
+    "equilibrium",
+    "locate_bifurcation",
+    "switch_branch",
+]
 
 
 @dataclass(frozen=True)
@@ -128,8 +136,13 @@ class Event:
 
     def as_dict(self):
         """The event's plain fields (kind, p, index, Ym, refined) as a dict."""
-        return {"kind": self.kind, "p": self.p, "index": self.index, "Ym": self.Ym,
-                "refined": self.refined}
+        return {
+            "kind": self.kind,
+            "p": self.p,
+            "index": self.index,
+            "Ym": self.Ym,
+            "refined": self.refined,
+        }
 
 
 @dataclass
@@ -158,8 +171,20 @@ class Branch:
 
     def rows(self) -> list[dict]:
         """One dict per point with the columns of ``branch.csv`` (no state vectors)."""
-        keys = ("p", "C", "E", "Ym", "theta0", "tip_Y", "stable", "lam_min", "lam_imag",
-                "tangent_p", "newton_its", "ds")
+        keys = (
+            "p",
+            "C",
+            "E",
+            "Ym",
+            "theta0",
+            "tip_Y",
+            "stable",
+            "lam_min",
+            "lam_imag",
+            "tangent_p",
+            "newton_its",
+            "ds",
+        )
         return [{k: getattr(pt, k) for k in keys} for pt in self.points]
 
 
@@ -186,8 +211,7 @@ def equilibrium(sysm: StaticSystem, path: LoadPath, p: float, q0=None, substeps:
 
 
 class _Tracer:
-    def __init__(self, sysm: StaticSystem, path: LoadPath, p_scale: float, tol: float,
-                 max_it: int):
+    def __init__(self, sysm: StaticSystem, path: LoadPath, p_scale: float, tol: float, max_it: int):
         self.s, self.path = sysm, path
         self.geo = sysm.geometric.astype(float)
         self.ngeo = max(1.0, self.geo.sum())
@@ -223,8 +247,13 @@ class _Tracer:
 
     def bordered(self, J, Fp, tq, tp):
         row = (self.geo * tq / self.ngeo)[None, :]
-        A = sp.bmat([[J, sp.csr_matrix(Fp[:, None])],
-                     [sp.csr_matrix(row), sp.csr_matrix([[tp / self.ps2]])]], format="csc")
+        A = sp.bmat(
+            [
+                [J, sp.csr_matrix(Fp[:, None])],
+                [sp.csr_matrix(row), sp.csr_matrix([[tp / self.ps2]])],
+            ],
+            format="csc",
+        )
         return spla.splu(A)
 
     def tangent(self, q, p, prev=None, direction=1.0):
@@ -260,8 +289,9 @@ class _Tracer:
             Fn = self.F(q, p)
             if not np.all(np.isfinite(Fn)):
                 raise SolverError("residual not finite")
-            if (np.abs(Fn).max() <= self.ftol(p)
-                    and abs(self.dot(tq, tp, q - q0, p - p0) - ds) <= 1e-10 * max(1.0, ds)):
+            if np.abs(Fn).max() <= self.ftol(p) and abs(
+                self.dot(tq, tp, q - q0, p - p0) - ds
+            ) <= 1e-10 * max(1.0, ds):
                 self._check_distance(q - q0 - ds * tq, ds * tq)
                 return q, p, it
         raise SolverError("arclength corrector did not converge", reason=f"{self.max_it} its")
@@ -271,8 +301,7 @@ class _Tracer:
         g = self.s.geometric
         c = float(np.abs(corr[g]).max())
         if c > self.corr_rel * float(np.abs(pred[g]).max()) + self.corr_abs:
-            raise SolverError("corrector moved too far from the predictor",
-                              reason=f"{c:.3g}")
+            raise SolverError("corrector moved too far from the predictor", reason=f"{c:.3g}")
 
     def corrector_natural(self, q0, p0, dqdp, dp):
         p = p0 + dp
@@ -292,9 +321,18 @@ class _Tracer:
 def _point(sysm, path, q, p, its, ds, tp, with_stability, keep_states):
     C, E = path.loads(p)
     f = sysm.fields(q)
-    pt = BranchPoint(p=float(p), C=C, E=E, Ym=float(np.interp(0.5, f["S"], f["Y"])),
-                     theta0=float(f["theta"][0]), tip_Y=float(f["Y"][0]), newton_its=int(its),
-                     ds=float(ds), tangent_p=float(tp), q=q.copy() if keep_states else None)
+    pt = BranchPoint(
+        p=float(p),
+        C=C,
+        E=E,
+        Ym=float(np.interp(0.5, f["S"], f["Y"])),
+        theta0=float(f["theta"][0]),
+        tip_Y=float(f["Y"][0]),
+        newton_its=int(its),
+        ds=float(ds),
+        tangent_p=float(tp),
+        q=q.copy() if keep_states else None,
+    )
     if with_stability:
         st = stability(sysm, q, C, E)
         pt.lam_min = float(st.smallest.real)
@@ -312,7 +350,7 @@ def _detect(branch: Branch, s_hist: list[float]):
     if np.sign(a.tangent_p) != np.sign(b.tangent_p) and a.tangent_p != 0.0:
         j = max(1, min(i, len(pts) - 2)) if len(pts) >= 3 else None
         if j is not None:
-            ss = np.array(s_hist[j - 1:j + 2])
+            ss = np.array(s_hist[j - 1 : j + 2])
             pp = np.array([pts[k].p for k in range(j - 1, j + 2)])
             yy = np.array([pts[k].Ym for k in range(j - 1, j + 2)])
             c = np.polyfit(ss - ss[1], pp, 2)
@@ -325,19 +363,39 @@ def _detect(branch: Branch, s_hist: list[float]):
         else:
             pf, ym = b.p, b.Ym
         branch.events.append(Event("fold", pf, i, ym))
-    elif (np.isfinite(a.lam_min) and np.isfinite(b.lam_min)
-          and np.sign(a.lam_min) != np.sign(b.lam_min)):
+    elif (
+        np.isfinite(a.lam_min)
+        and np.isfinite(b.lam_min)
+        and np.sign(a.lam_min) != np.sign(b.lam_min)
+    ):
         w = a.lam_min / (a.lam_min - b.lam_min)
-        branch.events.append(Event("bifurcation", float(a.p + w * (b.p - a.p)), i,
-                                   float(a.Ym + w * (b.Ym - a.Ym))))
+        branch.events.append(
+            Event("bifurcation", float(a.p + w * (b.p - a.p)), i, float(a.Ym + w * (b.Ym - a.Ym)))
+        )
 
 
-def trace(sysm: StaticSystem, path: LoadPath, q0: np.ndarray, p0: float, p_end: float,
-          method: str = "arclength", ds: float = 0.05, ds_min: float = 1e-5,
-          ds_max: float = 0.1, max_points: int = 400, target_its: int = 4, max_it: int = 8,
-          p_scale: float | None = None, direction: float | None = None,
-          with_stability: bool = True, keep_states: bool = False, tol: float = 1e-9,
-          stop_at_return: bool = True, min_cos: float = 0.9, refine: bool = True) -> Branch:
+def trace(
+    sysm: StaticSystem,
+    path: LoadPath,
+    q0: np.ndarray,
+    p0: float,
+    p_end: float,
+    method: str = "arclength",
+    ds: float = 0.05,
+    ds_min: float = 1e-5,
+    ds_max: float = 0.1,
+    max_points: int = 400,
+    target_its: int = 4,
+    max_it: int = 8,
+    p_scale: float | None = None,
+    direction: float | None = None,
+    with_stability: bool = True,
+    keep_states: bool = False,
+    tol: float = 1e-9,
+    stop_at_return: bool = True,
+    min_cos: float = 0.9,
+    refine: bool = True,
+) -> Branch:
     """Trace the branch through the equilibrium q0 at p0 towards p_end.
 
     q0 must be an equilibrium at p0 (it is polished by Newton). ds is the (scaled) arclength
@@ -363,8 +421,7 @@ def trace(sysm: StaticSystem, path: LoadPath, q0: np.ndarray, p0: float, p_end: 
     lo, hi = min(p0, p_end), max(p0, p_end)
     branch = Branch(path)
     t = tr.tangent(q, p0, None, sgn)
-    branch.points.append(_point(sysm, path, q, p0, its0, 0.0, t[1], with_stability,
-                                keep_states))
+    branch.points.append(_point(sysm, path, q, p0, its0, 0.0, t[1], with_stability, keep_states))
     s_hist = [0.0]
     p = p0
     h = ds
@@ -411,8 +468,7 @@ def trace(sysm: StaticSystem, path: LoadPath, q0: np.ndarray, p0: float, p_end: 
         s_hist.append(s_hist[-1] + (h if method == "arclength" else abs(pn - p)))
         before = (q, p, t, h)
         q, p, t = qn, pn, tn
-        branch.points.append(_point(sysm, path, q, p, its, h, t[1], with_stability,
-                                    keep_states))
+        branch.points.append(_point(sysm, path, q, p, its, h, t[1], with_stability, keep_states))
         n_ev = len(branch.events)
         _detect(branch, s_hist)
         if len(branch.events) > n_ev:
@@ -426,8 +482,9 @@ def trace(sysm: StaticSystem, path: LoadPath, q0: np.ndarray, p0: float, p_end: 
         if done or (method == "natural" and abs(p - p_end) <= 1e-14 * p_scale):
             branch.stop_reason = f"reached p = {p:.6g}"
             break
-        h = float(np.clip(h * np.clip(math.sqrt(target_its / max(its, 1)), 0.5, 2.0),
-                          ds_min, ds_max))
+        h = float(
+            np.clip(h * np.clip(math.sqrt(target_its / max(its, 1)), 0.5, 2.0), ds_min, ds_max)
+        )
     else:
         branch.stop_reason = f"max_points = {max_points}"
     if keep_states is False:
@@ -459,8 +516,7 @@ def _refine(tr, sysm, path, branch, ev, method):
         return -sign * p
 
     try:
-        res = minimize_scalar(f, bounds=(0.0, h), method="bounded",
-                              options={"xatol": 1e-7 * h})
+        res = minimize_scalar(f, bounds=(0.0, h), method="bounded", options={"xatol": 1e-7 * h})
     finally:
         tr.corr_rel, tr.corr_abs = saved
     q, p = cache.get(res.x) or tr.corrector_arclength(qa, pa, ta, res.x)[:2]
@@ -468,8 +524,14 @@ def _refine(tr, sysm, path, branch, ev, method):
     ev.Ym = sysm.midpoint_deflection(q)
 
 
-def locate_bifurcation(sysm: StaticSystem, path: LoadPath, branch: Branch, event: Event,
-                       tol: float = 1e-10, max_it: int = 30) -> tuple[float, np.ndarray]:
+def locate_bifurcation(
+    sysm: StaticSystem,
+    path: LoadPath,
+    branch: Branch,
+    event: Event,
+    tol: float = 1e-10,
+    max_it: int = 30,
+) -> tuple[float, np.ndarray]:
     """Refine a bifurcation event by secant iterations on lambda_min(p) along the branch.
 
     Newton at fixed p from the state before the event; if ``trace`` refined the event already,
@@ -499,15 +561,24 @@ def locate_bifurcation(sysm: StaticSystem, path: LoadPath, branch: Branch, event
     return float(pm), q
 
 
-def switch_branch(sysm: StaticSystem, path: LoadPath, q_b: np.ndarray, p_b: float,
-                  p_end: float, ds: float = 0.02, sign: float = 1.0, **trace_kw) -> Branch:
+def switch_branch(
+    sysm: StaticSystem,
+    path: LoadPath,
+    q_b: np.ndarray,
+    p_b: float,
+    p_end: float,
+    ds: float = 0.02,
+    sign: float = 1.0,
+    **trace_kw,
+) -> Branch:
     """The branch bifurcating at (q_b, p_b), traced towards p_end.
 
     One pseudo-arclength corrector step of length ds along the critical mode (tangent (v, 0),
     v the null vector of J: Keller's switching), then ``trace`` from the new point.
     """
-    tr = _Tracer(sysm, path, trace_kw.get("p_scale") or max(abs(p_end - p_b), 1e-3), tol=1e-9,
-                 max_it=12)
+    tr = _Tracer(
+        sysm, path, trace_kw.get("p_scale") or max(abs(p_end - p_b), 1e-3), tol=1e-9, max_it=12
+    )
     _, v = critical_mode(sysm, q_b, *path.loads(p_b))
     v[~sysm.geometric & ~np.isin(np.arange(v.size), sysm.disc.idx_N)] = 0.0
     tq, tp = tr.normalize(sign * v, 0.0)

@@ -52,8 +52,11 @@ DEFAULT_PETSC_OPTIONS = {
 }
 FALLBACK_LU = "mumps"
 
-_REASONS = {getattr(PETSc.SNES.ConvergedReason, k): k
-            for k in dir(PETSc.SNES.ConvergedReason) if not k.startswith("_")}
+_REASONS = {
+    getattr(PETSc.SNES.ConvergedReason, k): k
+    for k in dir(PETSc.SNES.ConvergedReason)
+    if not k.startswith("_")
+}
 
 
 def reason_name(code: int) -> str:
@@ -225,16 +228,23 @@ class RodDiscretization:
         self.mesh = msh = interval_mesh(elements, comm)
         self.W = W = mixed_space(msh, pair)
         self.w = fem.Function(W, name="q")
-        self.dx = ufl.Measure("dx", domain=msh,
-                              metadata={"quadrature_degree": pair.quadrature_degree})
+        self.dx = ufl.Measure(
+            "dx", domain=msh, metadata={"quadrature_degree": pair.quadrature_degree}
+        )
         S = ufl.SpatialCoordinate(msh)[0]
         self.S_ufl = S
         c = lambda v=0.0: fem.Constant(msh, float(v))  # noqa: E731
         tr = problem.thickness_ratio
         self.coeffs = RodCoefficients(
-            C=c(), E=c(), w=c(), delta=c(problem.delta), Upsilon=c(problem.damping_number),
-            b=_profile_coefficient(tr, S, msh, 3), m=_profile_coefficient(tr, S, msh, 1),
-            kappa0=_profile_coefficient(problem.kappa0, S, msh, 1))
+            C=c(),
+            E=c(),
+            w=c(),
+            delta=c(problem.delta),
+            Upsilon=c(problem.damping_number),
+            b=_profile_coefficient(tr, S, msh, 3),
+            m=_profile_coefficient(tr, S, msh, 1),
+            kappa0=_profile_coefficient(problem.kappa0, S, msh, 1),
+        )
         self.chi = c(problem.end_shortening)
 
         # sub-space index maps into the mixed vector
@@ -297,8 +307,7 @@ class RodDiscretization:
         r, th, Nt = ufl.split(w)
         N = Nt if n_scale is None else Nt / n_scale
         tests = ufl.TestFunctions(self.W)
-        return rod_residual((r, th, N), tests, self.coeffs, physics, r_t=r_t, r_tt=r_tt,
-                            dx=self.dx)
+        return rod_residual((r, th, N), tests, self.coeffs, physics, r_t=r_t, r_tt=r_tt, dx=self.dx)
 
     def nonlinear_problem(self, F, w=None, bcs=None, petsc_options=None):
         """A DOLFINx NonlinearProblem for F(w) = 0 with the lean SNES callbacks.
@@ -329,8 +338,11 @@ class RodDiscretization:
         """
         p = self.problem
         q = np.zeros(self.w.x.array.size)
-        parts = ((self.V_r, self.idx_r, ("X", "Y")), (self.V_t, self.idx_t, ("theta",)),
-                 (self.V_N, self.idx_N, ("NX", "NY")))
+        parts = (
+            (self.V_r, self.idx_r, ("X", "Y")),
+            (self.V_t, self.idx_t, ("theta",)),
+            (self.V_N, self.idx_N, ("NX", "NY")),
+        )
         for V, idx, names in parts:
             f = fem.Function(V)
 
@@ -355,7 +367,7 @@ class RodDiscretization:
             self._nodal_expr = self._nodal_matrix()
         out = self._nodal_expr @ w.x.array
         n = out.size // 3
-        return out[:n], out[n:2 * n], out[2 * n:]
+        return out[:n], out[n : 2 * n], out[2 * n :]
 
     def _nodal_matrix(self):
         """The sparse matrix w -> (N_X, N_Y, theta') at the sorted nodes (stacked).
@@ -368,8 +380,9 @@ class RodDiscretization:
 
         w = fem.Function(self.W)
         _, th, Nt = ufl.split(w)
-        expr = fem.Expression(ufl.as_vector([Nt[0], Nt[1], th.dx(0)]),
-                              self.V_X.element.interpolation_points)
+        expr = fem.Expression(
+            ufl.as_vector([Nt[0], Nt[1], th.dx(0)]), self.V_X.element.interpolation_points
+        )
         ncells = self.mesh.topology.index_map(self.mesh.topology.dim).size_local
         node_of = self.V_X.dofmap.list  # (cells, nodes per cell), unsorted node numbers
         n_nodes = self.V_X.dofmap.index_map.size_local
@@ -396,8 +409,10 @@ class RodDiscretization:
                         rows.append(f * n_nodes + rank[node])
                         cols.append(dofs[cells, loc][nz[0]])
                         vals.append(val[nz] / counts[node])
-        M = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                       shape=(3 * n_nodes, self.w.x.array.size))
+        M = coo_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(3 * n_nodes, self.w.x.array.size),
+        )
         return M.tocsr()
 
     def state(self, T: float, n_scale: float = 1.0, extra: dict | None = None) -> RodState:
@@ -410,9 +425,17 @@ class RodDiscretization:
         else:
             theta = self._theta_at_nodes()
         NX, NY, kappa = self.nodal_fields()
-        return RodState(T=float(T), S=self.S.copy(), X=X.copy(), Y=Y.copy(),
-                        theta=theta.copy(), NX=NX / n_scale, NY=NY / n_scale, kappa=kappa,
-                        extra=extra or {})
+        return RodState(
+            T=float(T),
+            S=self.S.copy(),
+            X=X.copy(),
+            Y=Y.copy(),
+            theta=theta.copy(),
+            NX=NX / n_scale,
+            NY=NY / n_scale,
+            kappa=kappa,
+            extra=extra or {},
+        )
 
     def _theta_at_nodes(self):
         th = fem.Function(self.V_X)

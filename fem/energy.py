@@ -31,8 +31,15 @@ from fem.discretization import RodDiscretization
 from fem.problem import Physics
 from forms.rod import centrifugal, coriolis, damping, euler
 
-COLUMNS = ("E_kinetic", "E_bending", "W_centrifugal", "W_euler", "W_coriolis", "W_damping",
-           "energy_residual")
+COLUMNS = (
+    "E_kinetic",
+    "E_bending",
+    "W_centrifugal",
+    "W_euler",
+    "W_coriolis",
+    "W_damping",
+    "energy_residual",
+)
 """The energy columns of ``timeseries.csv`` (all in J there), in order."""
 
 
@@ -52,8 +59,10 @@ class EnergyMeter:
         self.C, self.E, self.w = (fem.Constant(msh, 0.0) for _ in range(3))
         r, th, _ = ufl.split(disc.w)
         v, dx = self.v, disc.dx
-        forms = {"E_kinetic": 0.5 * k.m * ufl.inner(v, v) * dx,
-                 "E_bending": 0.5 * k.b * (th.dx(0) - k.kappa0) ** 2 * dx}
+        forms = {
+            "E_kinetic": 0.5 * k.m * ufl.inner(v, v) * dx,
+            "E_bending": 0.5 * k.b * (th.dx(0) - k.kappa0) ** 2 * dx,
+        }
         # the load terms of forms.rod are "- int m f . u": tested with u = v they are -P
         powers = {}
         if physics.centrifugal:
@@ -115,15 +124,22 @@ class EnergyMeter:
         s = (T - T0) / h
         h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
         h01, h11 = 3 * s**2 - 2 * s**3, s**3 - s**2
-        work = {n: h00 * W0[n] + h01 * self.work[n]
-                + h * (h10 * P0.get(n, 0.0) + h11 * self._P.get(n, 0.0)) for n in self.work}
+        work = {
+            n: h00 * W0[n]
+            + h01 * self.work[n]
+            + h * (h10 * P0.get(n, 0.0) + h11 * self._P.get(n, 0.0))
+            for n in self.work
+        }
         return self._values(energy, work)
 
     def _values(self, energy: dict, work: dict) -> dict:
         out = {"E_kinetic": energy["E_kinetic"], "E_bending": energy["E_bending"], **work}
-        out["energy_residual"] = (out["E_kinetic"] + out["E_bending"] - self._E0
-                                  - (work["W_centrifugal"] + work["W_euler"]
-                                     + work["W_coriolis"] - work["W_damping"]))
+        out["energy_residual"] = (
+            out["E_kinetic"]
+            + out["E_bending"]
+            - self._E0
+            - (work["W_centrifugal"] + work["W_euler"] + work["W_coriolis"] - work["W_damping"])
+        )
         return out
 
     def checkpoint(self) -> dict:
@@ -135,8 +151,12 @@ class EnergyMeter:
             ck.update({f"energy_prev_{n}": v for n, v in W0.items()})
             ck.update({f"energy_prev_P_{n}": v for n, v in P0.items()})
         ck.update({f"energy_P_{n}": v for n, v in self._P.items()})
-        ck.update(energy_E0=self._E0, energy_T=self._T,
-                  energy_K=self._last["E_kinetic"], energy_U=self._last["E_bending"])
+        ck.update(
+            energy_E0=self._E0,
+            energy_T=self._T,
+            energy_K=self._last["E_kinetic"],
+            energy_U=self._last["E_bending"],
+        )
         return ck
 
     def restore(self, ck: dict) -> None:
@@ -147,6 +167,8 @@ class EnergyMeter:
         self._last = {"E_kinetic": float(ck["energy_K"]), "E_bending": float(ck["energy_U"])}
         self._prev = None
         if "energy_prev_T" in ck:
-            self._prev = (float(ck["energy_prev_T"]),
-                          {n: float(ck[f"energy_prev_{n}"]) for n in COLUMNS[2:6]},
-                          {n: float(ck[f"energy_prev_P_{n}"]) for n in self._power})
+            self._prev = (
+                float(ck["energy_prev_T"]),
+                {n: float(ck[f"energy_prev_{n}"]) for n in COLUMNS[2:6]},
+                {n: float(ck[f"energy_prev_P_{n}"]) for n in self._power},
+            )

@@ -150,13 +150,28 @@ class FESolver:
             minus assembly: LU, line search, ...), other_time (predictor, history, output).
     """
 
-    def __init__(self, problem: RodProblem, elements: int = 64, time_step: float = 0.01,
-                 rho_inf: float = 0.8, petsc_options: dict | None = None, degree: int = 2,
-                 *, pair: ElementPair | None = None, consistent_start: bool = True,
-                 max_step_halvings: int = 4, adaptive: bool = False, tolerance: float = 1e-4,
-                 min_step: float | None = None, max_step: float | None = None,
-                 max_steps: int | None = None, integrator: str = "generalized-alpha",
-                 error_modes: str = "acoustic", energy: bool = False, comm=None):
+    def __init__(
+        self,
+        problem: RodProblem,
+        elements: int = 64,
+        time_step: float = 0.01,
+        rho_inf: float = 0.8,
+        petsc_options: dict | None = None,
+        degree: int = 2,
+        *,
+        pair: ElementPair | None = None,
+        consistent_start: bool = True,
+        max_step_halvings: int = 4,
+        adaptive: bool = False,
+        tolerance: float = 1e-4,
+        min_step: float | None = None,
+        max_step: float | None = None,
+        max_steps: int | None = None,
+        integrator: str = "generalized-alpha",
+        error_modes: str = "acoustic",
+        energy: bool = False,
+        comm=None,
+    ):
         if not (isinstance(elements, (int, np.integer)) and elements >= 1):
             raise ValueError(f"elements: {elements!r} must be a positive integer")
         if not (time_step > 0 and math.isfinite(time_step)):
@@ -164,18 +179,23 @@ class FESolver:
         if not (0.0 <= rho_inf <= 1.0):
             raise ValueError(f"rho_inf: {rho_inf!r} is out of range; allowed [0, 1]")
         if integrator not in INTEGRATORS:
-            raise ValueError(f"integrator: {integrator!r} is not one of "
-                             + ", ".join(repr(i) for i in INTEGRATORS))
+            raise ValueError(
+                f"integrator: {integrator!r} is not one of "
+                + ", ".join(repr(i) for i in INTEGRATORS)
+            )
         if error_modes not in ERROR_MODES:
-            raise ValueError(f"error_modes: {error_modes!r} is not one of "
-                             + ", ".join(repr(m) for m in ERROR_MODES))
+            raise ValueError(
+                f"error_modes: {error_modes!r} is not one of "
+                + ", ".join(repr(m) for m in ERROR_MODES)
+            )
         if not (tolerance > 0 and math.isfinite(tolerance)):
             raise ValueError(f"tolerance: {tolerance!r} must be positive")
         if adaptive and integrator in FIXED_STEP_INTEGRATORS:
-            raise ValueError(f"integrator: {integrator!r} has fixed steps only (no local error "
-                             "estimate); allowed with adaptive: "
-                             + ", ".join(repr(i) for i in INTEGRATORS
-                                         if i not in FIXED_STEP_INTEGRATORS))
+            raise ValueError(
+                f"integrator: {integrator!r} has fixed steps only (no local error "
+                "estimate); allowed with adaptive: "
+                + ", ".join(repr(i) for i in INTEGRATORS if i not in FIXED_STEP_INTEGRATORS)
+            )
         if max_steps is not None and not (int(max_steps) >= 1):
             raise ValueError(f"max_steps: {max_steps!r} must be a positive integer")
         t0 = time.perf_counter()
@@ -197,30 +217,47 @@ class FESolver:
             raise ValueError(f"min_step: {min_step!r} must be positive")
         if self.max_step is not None and not self.max_step > 0:
             raise ValueError(f"max_step: {max_step!r} must be positive")
-        if (self.min_step is not None and self.max_step is not None
-                and self.min_step > self.max_step):
+        if (
+            self.min_step is not None
+            and self.max_step is not None
+            and self.min_step > self.max_step
+        ):
             raise ValueError("min_step must not exceed max_step")
         self.pair = pair or recommended_pair(degree)
         self.disc = d = RodDiscretization(problem, elements, self.pair, comm)
         self.physics = Physics.of(problem)
-        self.stats = dict(angle_error_modes="all",
-                          steps=0, newton_iterations=0, newton_max=0, snes_failures=0,
-                          step_halvings=0, rejected_error=0, rejected_snes=0, jacobian_refreshes=0,
-                          min_step=None, max_step=None,
-                          wall_time=0.0, setup_time=0.0, assembly_time=0.0, solve_time=0.0,
-                          other_time=0.0)
+        self.stats = dict(
+            angle_error_modes="all",
+            steps=0,
+            newton_iterations=0,
+            newton_max=0,
+            snes_failures=0,
+            step_halvings=0,
+            rejected_error=0,
+            rejected_snes=0,
+            jacobian_refreshes=0,
+            min_step=None,
+            max_step=None,
+            wall_time=0.0,
+            setup_time=0.0,
+            assembly_time=0.0,
+            solve_time=0.0,
+            other_time=0.0,
+        )
         self._static = None
         self._fallback_ok: dict[int, bool] = {}
         self._rest: RodState | None = None
         self.stepper = None
         self.energy = None
         if problem.inertia:
-            self.stepper = make_stepper(integrator, d, self.physics, rho_inf,
-                                        self.petsc_options)
+            self.stepper = make_stepper(integrator, d, self.physics, rho_inf, self.petsc_options)
             self.dynamic_forms = self.stepper.forms
-            if (self.adaptive and error_modes == "acoustic"
-                    and hasattr(self.stepper, "angle_filter")
-                    and elements <= ACOUSTIC_MAX_ELEMENTS):
+            if (
+                self.adaptive
+                and error_modes == "acoustic"
+                and hasattr(self.stepper, "angle_filter")
+                and elements <= ACOUSTIC_MAX_ELEMENTS
+            ):
                 self.stepper.angle_filter = AcousticFilter(d)
                 self.stats["angle_error_modes"] = self.stepper.angle_filter.modes
             if energy:
@@ -236,11 +273,17 @@ class FESolver:
     # -- pieces --
     def _build_static(self):
         if self._static is None:
-            phys = Physics(centrifugal=self.physics.centrifugal, euler=self.physics.euler,
-                           coriolis=False, damping=False, inertia=False)
+            phys = Physics(
+                centrifugal=self.physics.centrifugal,
+                euler=self.physics.euler,
+                coriolis=False,
+                damping=False,
+                inertia=False,
+            )
             self.static_forms = self.disc.forms(phys)
-            self._static = self.disc.nonlinear_problem(self.static_forms.residual(),
-                                                       petsc_options=self.petsc_options)
+            self._static = self.disc.nonlinear_problem(
+                self.static_forms.residual(), petsc_options=self.petsc_options
+            )
             self._static_timer = Timed(self._static.solver)
         return self._static
 
@@ -249,9 +292,12 @@ class FESolver:
         ok = self._fallback_ok.get(snes.handle)
         if ok is None:
             pc = snes.getKSP().getPC()
-            ok = (pc.getType() == "lu" and pc.getFactorSolverType() == "petsc"
-                  and "pc_factor_mat_solver_type" not in self.petsc_options
-                  and not PETSc.Options().hasName(OPTIONS_PREFIX + "pc_factor_mat_solver_type"))
+            ok = (
+                pc.getType() == "lu"
+                and pc.getFactorSolverType() == "petsc"
+                and "pc_factor_mat_solver_type" not in self.petsc_options
+                and not PETSc.Options().hasName(OPTIONS_PREFIX + "pc_factor_mat_solver_type")
+            )
             self._fallback_ok[snes.handle] = ok
         return ok
 
@@ -269,10 +315,8 @@ class FESolver:
         snes = prob.solver
         unknown = prob.u  # (disc.w, or a multi-stage step's own)
         policy = getattr(prob, "jacobian_policy", None)
-        reuse = (policy is not None and (policy.reuse or policy.max_age > 0)
-                 and not policy.fresh)
-        backup = (unknown.x.array.copy() if self._can_fall_back(snes) or reuse
-                  else None)
+        reuse = policy is not None and (policy.reuse or policy.max_age > 0) and not policy.fresh
+        backup = unknown.x.array.copy() if self._can_fall_back(snes) or reuse else None
         try:
             prob.solve()
         except PETSc.Error as exc:  # e.g. a factorization failing on a singular matrix
@@ -283,11 +327,18 @@ class FESolver:
                 self._fall_back(snes)
                 return self._solve(prob, timer, step, T)
             self.stats["snes_failures"] += 1
-            raise SolverError("PETSc error in the SNES solve", step=step, T=T,
-                              reason=f"PETSC_ERROR_{exc.args[0] if exc.args else '?'}") from exc
+            raise SolverError(
+                "PETSc error in the SNES solve",
+                step=step,
+                T=T,
+                reason=f"PETSC_ERROR_{exc.args[0] if exc.args else '?'}",
+            ) from exc
         reason = snes.getConvergedReason()
-        if (backup is not None and self._can_fall_back(snes)
-                and reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE):
+        if (
+            backup is not None
+            and self._can_fall_back(snes)
+            and reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE
+        ):
             unknown.x.array[:] = backup  # a zero pivot: factor with pivoting instead
             self._fall_back(snes)
             return self._solve(prob, timer, step, T)
@@ -309,9 +360,13 @@ class FESolver:
         self.stats["newton_max"] = max(self.stats["newton_max"], its)
         if reason <= 0:
             self.stats["snes_failures"] += 1
-            raise SolverError("SNES did not converge", step=step, T=T,
-                              residual=float(snes.getFunctionNorm()),
-                              reason=reason_name(reason))
+            raise SolverError(
+                "SNES did not converge",
+                step=step,
+                T=T,
+                residual=float(snes.getFunctionNorm()),
+                reason=reason_name(reason),
+            )
         unknown.x.scatter_forward()
         return its
 
@@ -350,27 +405,40 @@ class FESolver:
         q0 = ufl.split(d.w)
         unknowns = ufl.split(z)
         zero2 = ufl.as_vector([0.0, 0.0])
-        F = initial_acceleration_residual(q0, zero2, 0.0, unknowns, ufl.TestFunctions(d.W),
-                                          d.coeffs, self.physics, dx=d.dx)
+        F = initial_acceleration_residual(
+            q0, zero2, 0.0, unknowns, ufl.TestFunctions(d.W), d.coeffs, self.physics, dx=d.dx
+        )
         d.set_loads(0.0)
         J = ufl.derivative(F, z, ufl.TrialFunction(d.W))
         # Linear in z: one linear solve (ksponly) under its own prefix rod_init_, with the
         # user's linear-solver options.
-        prob = NonlinearProblem(F, z, bcs=d.bcs_zero, J=J,
-                                petsc_options_prefix=OPTIONS_PREFIX + "init_")
-        configure_snes(prob.solver, {"pc_factor_mat_solver_type": FALLBACK_LU,  # one solve
-                                     **self.petsc_options, "snes_type": "ksponly"})
+        prob = NonlinearProblem(
+            F, z, bcs=d.bcs_zero, J=J, petsc_options_prefix=OPTIONS_PREFIX + "init_"
+        )
+        configure_snes(
+            prob.solver,
+            {
+                "pc_factor_mat_solver_type": FALLBACK_LU,  # one solve
+                **self.petsc_options,
+                "snes_type": "ksponly",
+            },
+        )
         prob.solve()
         reason = prob.solver.getConvergedReason()
         if reason <= 0:
-            raise SolverError("consistent initial acceleration: SNES did not converge", step=0,
-                              T=0.0, reason=reason_name(reason))
+            raise SolverError(
+                "consistent initial acceleration: SNES did not converge",
+                step=0,
+                T=0.0,
+                reason=reason_name(reason),
+            )
         d.w.x.array[d.idx_N] = z.x.array[d.idx_N]  # N at T = 0 (unscaled)
         return z.x.array[d.idx_r].copy()
 
     # -- the generator --
-    def solve(self, output_times: Iterable[float], resume: dict | None = None
-              ) -> Iterator[tuple[int, float, RodState]]:
+    def solve(
+        self, output_times: Iterable[float], resume: dict | None = None
+    ) -> Iterator[tuple[int, float, RodState]]:
         """Yield (k, T, RodState) for the k-th requested time T (ascending; T = 0: rest state).
 
         ``resume``: a :meth:`checkpoint` taken after output k of a run with the same problem,
@@ -384,10 +452,22 @@ class FESolver:
             self._check_resume(resume, outs)
         self._ck = None
         # stats describe the latest run (as the MoL's); setup_time stays
-        self.stats.update(steps=0, newton_iterations=0, newton_max=0, snes_failures=0,
-                          step_halvings=0, rejected_error=0, rejected_snes=0, jacobian_refreshes=0,
-                          min_step=None, max_step=None, wall_time=0.0, assembly_time=0.0,
-                          solve_time=0.0, other_time=0.0)
+        self.stats.update(
+            steps=0,
+            newton_iterations=0,
+            newton_max=0,
+            snes_failures=0,
+            step_halvings=0,
+            rejected_error=0,
+            rejected_snes=0,
+            jacobian_refreshes=0,
+            min_step=None,
+            max_step=None,
+            wall_time=0.0,
+            assembly_time=0.0,
+            solve_time=0.0,
+            other_time=0.0,
+        )
         wall0 = time.perf_counter()
         base = self.stats["assembly_time"] + self.stats["solve_time"]
         try:
@@ -480,8 +560,11 @@ class FESolver:
         for stop in self._stops(end):
             if stop <= T * (1.0 + 1e-12):
                 continue
-            steps = (self._adaptive_steps(stop, T, step, end) if self.adaptive
-                     else self._fixed_steps(stop, T, step))
+            steps = (
+                self._adaptive_steps(stop, T, step, end)
+                if self.adaptive
+                else self._fixed_steps(stop, T, step)
+            )
             for T, step in steps:
                 while k_out < len(outs) and outs[k_out] <= T + tol:
                     self._ck = {"k": k_out, "T": outs[k_out], "T_step": T, "step": step}
@@ -515,9 +598,13 @@ class FESolver:
                 need += max(1, math.ceil((stop - T) / self.time_step - 1e-9))
                 T = stop
         if self.max_steps is not None and need > self.max_steps:
-            raise SolverError(f"the run needs {need} steps of {self.time_step:.3g} t*, more "
-                              f"than discretization.max_steps = {self.max_steps}", step=step,
-                              T=T0, reason="MAX_STEPS")
+            raise SolverError(
+                f"the run needs {need} steps of {self.time_step:.3g} t*, more "
+                f"than discretization.max_steps = {self.max_steps}",
+                step=step,
+                T=T0,
+                reason="MAX_STEPS",
+            )
 
     def _attempt(self, h, T_new, step) -> None:
         """One step of size h to T_new: predictor, SNES solve, commit (raises SolverError)."""
@@ -564,8 +651,11 @@ class FESolver:
                     raise
                 st.restore(saved)
                 self.stats["step_halvings"] += 1
-                lp["pending"] = [(0.5 * hh, T_new - 0.5 * hh, depth + 1),
-                                 (0.5 * hh, T_new, depth + 1), *lp["pending"][1:]]
+                lp["pending"] = [
+                    (0.5 * hh, T_new - 0.5 * hh, depth + 1),
+                    (0.5 * hh, T_new, depth + 1),
+                    *lp["pending"][1:],
+                ]
                 continue
             lp["pending"] = lp["pending"][1:]
             self._accepted(hh, T_new)
@@ -599,8 +689,11 @@ class FESolver:
             if self.max_steps is not None and step > self.max_steps:
                 raise SolverError(
                     f"adaptive stepping spent discretization.max_steps = {self.max_steps} "
-                    f"steps (last step {ctl['h_accepted'] or h:.3g} t*)", step=step, T=T,
-                    reason="MAX_STEPS")
+                    f"steps (last step {ctl['h_accepted'] or h:.3g} t*)",
+                    step=step,
+                    T=T,
+                    reason="MAX_STEPS",
+                )
             saved = st.save()
             cuts, grow_ok = 0, ctl["grow_ok"]
             while True:
@@ -619,15 +712,17 @@ class FESolver:
                     grow_ok = False
                     continue
                 err = st.error_norm(h, saved, self.tolerance)
-                fac = (self.SAFETY * (1.0 / err) ** (1.0 / self.ORDER) if err > 0
-                       else self.FAC_MAX)
+                fac = self.SAFETY * (1.0 / err) ** (1.0 / self.ORDER) if err > 0 else self.FAC_MAX
                 fac = min(max(fac, self.FAC_MIN), self.FAC_MAX if grow_ok else 1.0)
                 if err <= 1.0 or h <= h_min * (1.0 + 1e-12):
                     if err > 1.0:
                         st.restore(saved)
                         raise SolverError(
-                            "adaptive step: local error above tolerance at the minimal "
-                            "step", step=step, T=T_new, reason=f"ERROR_NORM_{err:.3g}")
+                            "adaptive step: local error above tolerance at the minimal step",
+                            step=step,
+                            T=T_new,
+                            reason=f"ERROR_NORM_{err:.3g}",
+                        )
                     break
                 st.restore(saved)
                 self.stats["rejected_error"] += 1
@@ -652,19 +747,31 @@ class FESolver:
         if getattr(self, "_ck", None) is None:
             raise RuntimeError("checkpoint(): no output has been yielded yet")
         d = self.disc
-        ck = {"solver": "fe", "elements": self.elements, "ndofs": d.w.x.array.size,
-              "adaptive": self.adaptive, "integrator": self.integrator, **self._ck,
-              "w": d.w.x.array.copy()}
+        ck = {
+            "solver": "fe",
+            "elements": self.elements,
+            "ndofs": d.w.x.array.size,
+            "adaptive": self.adaptive,
+            "integrator": self.integrator,
+            **self._ck,
+            "w": d.w.x.array.copy(),
+        }
         if self.stepper is not None:
             ck.update(self.stepper.checkpoint())
             ctl = self._ctl
-            ck.update(h_next=np.nan if ctl["h_next"] is None else ctl["h_next"],
-                      grow_ok=ctl["grow_ok"],
-                      h_accepted=np.nan if ctl["h_accepted"] is None else ctl["h_accepted"])
+            ck.update(
+                h_next=np.nan if ctl["h_next"] is None else ctl["h_next"],
+                grow_ok=ctl["grow_ok"],
+                h_accepted=np.nan if ctl["h_accepted"] is None else ctl["h_accepted"],
+            )
             lp = self._loop
             if lp:  # fixed steps: where in the interval between stops the loop is
-                ck.update(loop_stop=lp["stop"], loop_seg=lp["seg"], loop_i=lp["i"],
-                          loop_pending=np.array(lp["pending"], float).reshape(-1, 3))
+                ck.update(
+                    loop_stop=lp["stop"],
+                    loop_seg=lp["seg"],
+                    loop_i=lp["i"],
+                    loop_pending=np.array(lp["pending"], float).reshape(-1, 3),
+                )
             if self.energy is not None:
                 ck.update(self.energy.checkpoint())
         return ck
@@ -682,9 +789,11 @@ class FESolver:
             have = str(ck["scheme"]) if "scheme" in ck else None
             if have is None and self.integrator != "midpoint":
                 # gyrorod 0.1's generalized-alpha was the endpoint placement, now another key
-                mismatch = ("was written by gyrorod 0.1, whose 'generalized-alpha' was the "
-                            "endpoint placement; this version's 'generalized-alpha' is "
-                            "another scheme, so the run cannot continue: run it again")
+                mismatch = (
+                    "was written by gyrorod 0.1, whose 'generalized-alpha' was the "
+                    "endpoint placement; this version's 'generalized-alpha' is "
+                    "another scheme, so the run cannot continue: run it again"
+                )
             elif have is not None and have != want:
                 mismatch = f"is from scheme {have!r}, this solver's is {want!r}"
             elif self.energy is not None and "energy_E0" not in ck:
@@ -702,14 +811,22 @@ class FESolver:
             v = float(ck[key]) if key in ck else math.nan
             return None if math.isnan(v) else v
 
-        self._ctl = {"h_next": num("h_next"), "grow_ok": bool(ck.get("grow_ok", True)),
-                     "h_accepted": num("h_accepted")}
+        self._ctl = {
+            "h_next": num("h_next"),
+            "grow_ok": bool(ck.get("grow_ok", True)),
+            "h_accepted": num("h_accepted"),
+        }
         self._loop = {}
         if "loop_stop" in ck:  # (older checkpoints were taken at a step end: a new interval)
-            self._loop = {"stop": float(ck["loop_stop"]), "seg": float(ck["loop_seg"]),
-                          "i": int(ck["loop_i"]),
-                          "pending": [(float(h), float(t), int(d)) for h, t, d in
-                                      np.asarray(ck["loop_pending"]).reshape(-1, 3)]}
+            self._loop = {
+                "stop": float(ck["loop_stop"]),
+                "seg": float(ck["loop_seg"]),
+                "i": int(ck["loop_i"]),
+                "pending": [
+                    (float(h), float(t), int(d))
+                    for h, t, d in np.asarray(ck["loop_pending"]).reshape(-1, 3)
+                ],
+            }
         self._ck = {k: ck[k] for k in ("k", "T", "T_step", "step") if k in ck}
         # T: the output time of the checkpoint; T_step: the end of the step the solver state
         # is at (later, if the output was interpolated; older checkpoints: equal to T)

@@ -195,6 +195,7 @@ class FEHistory:
     def commit(self, r_new):
         """Accept r_{n+1}: update (r, v, a, rdd) to t_{n+1}."""
         r_new = np.array(r_new, dtype=float)
-        self.v, self.a, self.rdd = self.scheme.advance(self.h, r_new, self.r, self.v, self.a,
-                                                       self.rdd)
+        self.v, self.a, self.rdd = self.scheme.advance(
+            self.h, r_new, self.r, self.v, self.a, self.rdd
+        )
         self.r = r_new

@@ -64,8 +64,7 @@ from fem.generalized_alpha import FEHistory, Scheme
 from fem.problem import Physics, RodState
 from forms.rod import inextensibility, rod_residual
 
-INTEGRATORS = ("generalized-alpha", "generalized-alpha-endpoint", "midpoint", "radau3",
-               "radau5")
+INTEGRATORS = ("generalized-alpha", "generalized-alpha-endpoint", "midpoint", "radau3", "radau5")
 """The scene's ``discretization.integrator`` values."""
 
 FIXED_STEP_INTEGRATORS = ("radau3", "radau5")
@@ -83,9 +82,13 @@ factorization of a 32-element system is cheap beside the residuals): 3.5 Newton 
 step instead of 2.1 at about the same time per step (0.77 against 0.76 ms on the issue
 specimen, ``python -m runs.studies.arrest_steps``), 63 s of CPU against 68 s there."""
 
-CHECKPOINT_SCHEME = {"generalized-alpha": "one-leg-1", "midpoint": "one-leg-1",
-                     "generalized-alpha-endpoint": "endpoint-1", "radau3": "radau-2-1",
-                     "radau5": "radau-3-1"}
+CHECKPOINT_SCHEME = {
+    "generalized-alpha": "one-leg-1",
+    "midpoint": "one-leg-1",
+    "generalized-alpha-endpoint": "endpoint-1",
+    "radau3": "radau-2-1",
+    "radau5": "radau-3-1",
+}
 """Tag of each stepper's checkpoint layout (checkpoints of gyrorod 0.1 have none)."""
 
 
@@ -119,10 +122,13 @@ def dense_output(ends, T: float):
     h = e1.t - e0.t
     s = (T - e0.t) / h
     s2, s3 = s * s, s * s * s
-    r = ((2 * s3 - 3 * s2 + 1) * e0.r + (s3 - 2 * s2 + s) * h * e0.v
-         + (3 * s2 - 2 * s3) * e1.r + (s3 - s2) * h * e1.v)
-    v = ((6 * s2 - 6 * s) * (e0.r - e1.r) / h + (3 * s2 - 4 * s + 1) * e0.v
-         + (3 * s2 - 2 * s) * e1.v)
+    r = (
+        (2 * s3 - 3 * s2 + 1) * e0.r
+        + (s3 - 2 * s2 + s) * h * e0.v
+        + (3 * s2 - 2 * s3) * e1.r
+        + (s3 - s2) * h * e1.v
+    )
+    v = (6 * s2 - 6 * s) * (e0.r - e1.r) / h + (3 * s2 - 4 * s + 1) * e0.v + (3 * s2 - 2 * s) * e1.v
     pts = ends[-3:]
     theta = np.zeros_like(e1.theta)
     for j, pj in enumerate(pts):
@@ -159,8 +165,13 @@ class Stepper:
 
     name = ""
 
-    def __init__(self, disc: RodDiscretization, physics: Physics, scheme: Scheme,
-                 petsc_options: dict | None = None):
+    def __init__(
+        self,
+        disc: RodDiscretization,
+        physics: Physics,
+        scheme: Scheme,
+        petsc_options: dict | None = None,
+    ):
         self.disc = disc
         self.physics = physics
         self.scheme = scheme
@@ -262,8 +273,9 @@ class Stepper:
         """The RodState of the unknown now in ``disc.w``, with this velocity."""
         d = self.disc
         v = velocity.reshape(-1, 2)[d.order_r]
-        return d.state(T, self.n_scale, extra={"velocity_X": v[:, 0].copy(),
-                                                "velocity_Y": v[:, 1].copy()})
+        return d.state(
+            T, self.n_scale, extra={"velocity_X": v[:, 0].copy(), "velocity_Y": v[:, 1].copy()}
+        )
 
     # -- dense output: the rod between step ends --
     def _end_multiplier(self) -> np.ndarray:
@@ -275,8 +287,13 @@ class Stepper:
         """Remember the rod at the end of the step just committed (or the start) at T."""
         d = self.disc
         a = d.w.x.array
-        end = StepEnd(float(T), a[d.idx_r].copy(), self.velocity().copy(), a[d.idx_t].copy(),
-                      self._end_multiplier().copy())
+        end = StepEnd(
+            float(T),
+            a[d.idx_r].copy(),
+            self.velocity().copy(),
+            a[d.idx_t].copy(),
+            self._end_multiplier().copy(),
+        )
         self._ends = (*self._ends[-3:], end)
 
     @property
@@ -333,12 +350,21 @@ class Stepper:
 
     def _ends_restore(self, ck: dict) -> bool:
         """The step ends of a checkpoint; False if it has none (an older version's)."""
+
         def arr(key):
             return np.array(ck[key], float) if key in ck else None
 
-        self._ends = tuple(StepEnd(float(ck[f"end{i}_t"]), arr(f"end{i}_r"), arr(f"end{i}_v"),
-                                   arr(f"end{i}_theta"), arr(f"end{i}_N"))
-                           for i in range(4) if f"end{i}_t" in ck)
+        self._ends = tuple(
+            StepEnd(
+                float(ck[f"end{i}_t"]),
+                arr(f"end{i}_r"),
+                arr(f"end{i}_v"),
+                arr(f"end{i}_theta"),
+                arr(f"end{i}_N"),
+            )
+            for i in range(4)
+            if f"end{i}_t" in ck
+        )
         return bool(self._ends)
 
     def _alg_checkpoint(self) -> dict:
@@ -352,13 +378,16 @@ class Stepper:
         self._alg_last = (np.array(ck["alg_last_theta"]), np.array(ck["alg_last_N"]))
         self._alg_hist = None
         if "alg_h" in ck:
-            self._alg_hist = ((np.array(ck["alg_theta1"]), np.array(ck["alg_N1"])),
-                              (np.array(ck["alg_theta0"]), np.array(ck["alg_N0"])),
-                              float(ck["alg_h"]))
+            self._alg_hist = (
+                (np.array(ck["alg_theta1"]), np.array(ck["alg_N1"])),
+                (np.array(ck["alg_theta0"]), np.array(ck["alg_N0"])),
+                float(ck["alg_h"]),
+            )
 
 
-def position_error_norm(e: np.ndarray, q_old: np.ndarray, q_new: np.ndarray,
-                        tolerance: float) -> float:
+def position_error_norm(
+    e: np.ndarray, q_old: np.ndarray, q_new: np.ndarray, tolerance: float
+) -> float:
     """RMS over the dofs of e / (tol (1 + |q|)), |q| the larger of the old and new values.
 
     A local error per step (absolute and relative, both tol). Per step, not per unit time: a
@@ -465,9 +494,17 @@ class VelocityProjection:
 
         a = m * ufl.inner(d, w) * dx + tangent(mu, w, ph) + tangent(nu, d, om)
         L = -ufl.inner(nu, self.v.dx(0)) * dx
-        self.problem = LinearProblem(a, L, bcs=disc.bcs_zero, petsc_options_prefix="rod_vproj_",
-                                     petsc_options={"ksp_type": "preonly", "pc_type": "lu",
-                                                    "pc_factor_mat_solver_type": "mumps"})
+        self.problem = LinearProblem(
+            a,
+            L,
+            bcs=disc.bcs_zero,
+            petsc_options_prefix="rod_vproj_",
+            petsc_options={
+                "ksp_type": "preonly",
+                "pc_type": "lu",
+                "pc_factor_mat_solver_type": "mumps",
+            },
+        )
 
     def __call__(self, v: np.ndarray, q: np.ndarray) -> np.ndarray:
         """The projected velocity (r dofs) for velocity v and the step's new unknowns q."""
@@ -515,11 +552,20 @@ class GeneralizedAlpha(Stepper):
         v1 = self.cg * r + self.v_hist
         tests = ufl.TestFunctions(disc.W)
         self.forms = rod_residual(
-            ((1 - af) * r + af * self.r0, (1 - af) * th + af * self.th0, Nt / self.s), tests,
-            disc.coeffs, physics, r_t=(1 - af) * v1 + af * self.v0,
-            r_tt=(1 - am) * a1 + am * self.a0, dx=disc.dx)
-        self._build(ufl.Form(_scaled_integrals(self.s, self.forms.force, self.forms.moment)
-                             + list(inextensibility(r, th, tests[2], disc.dx).integrals())))
+            ((1 - af) * r + af * self.r0, (1 - af) * th + af * self.th0, Nt / self.s),
+            tests,
+            disc.coeffs,
+            physics,
+            r_t=(1 - af) * v1 + af * self.v0,
+            r_tt=(1 - am) * a1 + am * self.a0,
+            dx=disc.dx,
+        )
+        self._build(
+            ufl.Form(
+                _scaled_integrals(self.s, self.forms.force, self.forms.moment)
+                + list(inextensibility(r, th, tests[2], disc.dx).integrals())
+            )
+        )
         self.h = None  # the step the constants cb, cg are set for
         # rho_inf = 1 damps nothing: the velocity's constraint-violating part is projected out
         self.projection = VelocityProjection(disc) if scheme.rho_inf == 1.0 else None
@@ -603,10 +649,21 @@ class GeneralizedAlpha(Stepper):
     @override
     def save(self):
         d = self.disc
-        return (d.w.x.array.copy(), self.n_scale, self.r0.x.array.copy(),
-                self.v0.x.array.copy(), self.a0.x.array.copy(), self.th0.x.array.copy(),
-                self._alg_hist, self._alg_last, self._N_prev, self._N_step, self._a_prev,
-                self.T, self._ends)
+        return (
+            d.w.x.array.copy(),
+            self.n_scale,
+            self.r0.x.array.copy(),
+            self.v0.x.array.copy(),
+            self.a0.x.array.copy(),
+            self.th0.x.array.copy(),
+            self._alg_hist,
+            self._alg_last,
+            self._N_prev,
+            self._N_step,
+            self._a_prev,
+            self.T,
+            self._ends,
+        )
 
     @override
     def restore(self, saved):
@@ -615,8 +672,15 @@ class GeneralizedAlpha(Stepper):
         self.n_scale = saved[1]
         for f, x in zip((self.r0, self.v0, self.a0, self.th0), saved[2:6], strict=True):
             f.x.array[:] = x
-        (self._alg_hist, self._alg_last, self._N_prev, self._N_step, self._a_prev,
-         self.T, self._ends) = saved[6:]
+        (
+            self._alg_hist,
+            self._alg_last,
+            self._N_prev,
+            self._N_step,
+            self._a_prev,
+            self.T,
+            self._ends,
+        ) = saved[6:]
 
     @override
     def error_norm(self, h, saved, tolerance):
@@ -683,10 +747,16 @@ class GeneralizedAlpha(Stepper):
 
     @override
     def checkpoint(self):
-        ck = {"scheme": CHECKPOINT_SCHEME[self.name], "n_scale": self.n_scale,
-              "r": self.r0.x.array.copy(), "v": self.v0.x.array.copy(),
-              "a": self.a0.x.array.copy(), "theta_n": self.th0.x.array.copy(),
-              "T_stepper": self.T, **self._alg_checkpoint()}
+        ck = {
+            "scheme": CHECKPOINT_SCHEME[self.name],
+            "n_scale": self.n_scale,
+            "r": self.r0.x.array.copy(),
+            "v": self.v0.x.array.copy(),
+            "a": self.a0.x.array.copy(),
+            "theta_n": self.th0.x.array.copy(),
+            "T_stepper": self.T,
+            **self._alg_checkpoint(),
+        }
         for key, val in (("N_step", self._N_step), ("N_prev", self._N_prev)):
             if val is not None:
                 ck[key], ck[key + "_time"] = val[0].copy(), val[1]
@@ -717,10 +787,17 @@ class GeneralizedAlpha(Stepper):
         if not self._ends_restore(ck):
             # an older checkpoint (taken at a step end, when steps still landed on outputs):
             # (t, r, theta) of the three ends before the latest, then the latest in full
-            self._ends = tuple(StepEnd(float(ck[f"q_hist{i}_t"]),
-                                       np.array(ck[f"q_hist{i}_r"], float), None,
-                                       np.array(ck[f"q_hist{i}_theta"], float), None)
-                               for i in range(3) if f"q_hist{i}_t" in ck)
+            self._ends = tuple(
+                StepEnd(
+                    float(ck[f"q_hist{i}_t"]),
+                    np.array(ck[f"q_hist{i}_r"], float),
+                    None,
+                    np.array(ck[f"q_hist{i}_theta"], float),
+                    None,
+                )
+                for i in range(3)
+                if f"q_hist{i}_t" in ck
+            )
             self._record_end(self.T)
 
 
@@ -739,8 +816,9 @@ class GeneralizedAlphaEndpoint(Stepper):
         super().__init__(disc, physics, scheme, petsc_options)
         self.history = FEHistory(scheme, disc.V_r)
         r = ufl.split(disc.w)[0]
-        self.forms = disc.forms(physics, n_scale=self.s, r_t=self.history.velocity(r),
-                                r_tt=self.history.acceleration(r))
+        self.forms = disc.forms(
+            physics, n_scale=self.s, r_t=self.history.velocity(r), r_tt=self.history.acceleration(r)
+        )
         self._build(self.forms.residual(self.s))
         self._h_accepted = None
 
@@ -781,8 +859,17 @@ class GeneralizedAlphaEndpoint(Stepper):
     @override
     def save(self):
         d, hist = self.disc, self.history
-        return (d.w.x.array.copy(), self.n_scale, hist.r.copy(), hist.v.copy(),
-                hist.a.copy(), hist.rdd.copy(), self._alg_hist, self._alg_last, self._ends)
+        return (
+            d.w.x.array.copy(),
+            self.n_scale,
+            hist.r.copy(),
+            hist.v.copy(),
+            hist.a.copy(),
+            hist.rdd.copy(),
+            self._alg_hist,
+            self._alg_last,
+            self._ends,
+        )
 
     @override
     def restore(self, saved):
@@ -806,16 +893,22 @@ class GeneralizedAlphaEndpoint(Stepper):
     @override
     def checkpoint(self):
         hist = self.history
-        return {"scheme": CHECKPOINT_SCHEME[self.name], "n_scale": self.n_scale,
-                "r": hist.r.copy(), "v": hist.v.copy(), "a": hist.a.copy(),
-                "rdd": hist.rdd.copy(), **self._alg_checkpoint(), **self._ends_checkpoint()}
+        return {
+            "scheme": CHECKPOINT_SCHEME[self.name],
+            "n_scale": self.n_scale,
+            "r": hist.r.copy(),
+            "v": hist.v.copy(),
+            "a": hist.a.copy(),
+            "rdd": hist.rdd.copy(),
+            **self._alg_checkpoint(),
+            **self._ends_checkpoint(),
+        }
 
     @override
     def restore_checkpoint(self, ck):
         hist = self.history
         self.n_scale = float(ck["n_scale"])
-        hist.r, hist.v, hist.a, hist.rdd = (np.array(ck[k], float) for k in
-                                            ("r", "v", "a", "rdd"))
+        hist.r, hist.v, hist.a, hist.rdd = (np.array(ck[k], float) for k in ("r", "v", "a", "rdd"))
         hist.h = None  # prepare() resets c_v, c_a
         self._alg_restore(ck)
         if not self._ends_restore(ck):  # an older checkpoint, taken at a step end
@@ -891,9 +984,10 @@ class RadauIIA(Stepper):
         self.c, self.A = radau_tableau(s)
         self.Winv = np.linalg.inv(self.A)
         # the dense output's interpolation on the nodes (0, c) and, for N, on c
-        self._vander_inv = (np.linalg.inv(np.vander(np.concatenate([[0.0], self.c]),
-                                                    increasing=True)),
-                            np.linalg.inv(np.vander(self.c, increasing=True)))
+        self._vander_inv = (
+            np.linalg.inv(np.vander(np.concatenate([[0.0], self.c]), increasing=True)),
+            np.linalg.inv(np.vander(self.c, increasing=True)),
+        )
         msh = disc.mesh
         sub = [disc.W.sub(i).ufl_element() for i in range(3)]
         self.Ws = fem.functionspace(msh, basix.ufl.mixed_element(sub * s))
@@ -901,8 +995,13 @@ class RadauIIA(Stepper):
         # per stage: the Z dofs of (r, theta, N), in the dof order of disc.V_r, V_t, V_N (so
         # that z[ir] and a[disc.idx_r] are the same field's values), from the dofmaps (cell by
         # cell, the same local numbering) rather than by collapsing nine sub-spaces
-        self.idx = [tuple(self._stage_map(self.Ws.sub(3 * i + k), V) for k, V in
-                          enumerate((disc.V_r, disc.V_t, disc.V_N))) for i in range(s)]
+        self.idx = [
+            tuple(
+                self._stage_map(self.Ws.sub(3 * i + k), V)
+                for k, V in enumerate((disc.V_r, disc.V_t, disc.V_N))
+            )
+            for i in range(s)
+        ]
         f = lambda V, n: fem.Function(V, name=n)  # noqa: E731
         self.r0, self.v0 = f(disc.V_r, "r_n"), f(disc.V_r, "v_n")
         self.cw = [[fem.Constant(msh, 0.0) for _ in range(s)] for _ in range(s)]  # W_ij / h
@@ -919,17 +1018,18 @@ class RadauIIA(Stepper):
             C, E, w = self.loads[i]
             k = replace(disc.coeffs, C=C, E=E, w=w)
             ti = (tests[3 * i], tests[3 * i + 1], tests[3 * i + 2])
-            fi = rod_residual((R[i], Th[i], Nt[i] / self.s), ti, k, physics, r_t=V[i],
-                              r_tt=Acc[i], dx=disc.dx)
+            fi = rod_residual(
+                (R[i], Th[i], Nt[i] / self.s), ti, k, physics, r_t=V[i], r_tt=Acc[i], dx=disc.dx
+            )
             # (the stage terms share every stage's unknowns through V and Acc: large to analyse)
             integrals += _scaled_integrals(self.s, fi.force, fi.moment)
             integrals += fi.constraint.integrals()
         F = ufl.Form(integrals)
         self.forms = fi
         bcs, _ = disc._boundary_conditions(self.Ws, [(3 * i, 3 * i + 1) for i in range(s)])
-        self.problem = disc.nonlinear_problem(F, w=self.Z, bcs=bcs,
-                                              petsc_options={**RADAU_SNES,
-                                                             **self.petsc_options})
+        self.problem = disc.nonlinear_problem(
+            F, w=self.Z, bcs=bcs, petsc_options={**RADAU_SNES, **self.petsc_options}
+        )
         policy = self.problem.jacobian_policy
         policy.max_age = RADAU_JACOBIAN_AGE
         policy.on_assemble = self._jacobian_snapshot
@@ -957,10 +1057,13 @@ class RadauIIA(Stepper):
         The unknown, the history, the loads and h, so that a resumed run rebuilds the same
         kept Jacobian (bit-for-bit resume).
         """
-        self._jac = {"jac_Z": self.Z.x.array.copy(), "jac_r0": self.r0.x.array.copy(),
-                     "jac_v0": self.v0.x.array.copy(), "jac_h": self.h,
-                     "jac_loads": np.array([[c.value for c in ld] for ld in self.loads],
-                                           float)}
+        self._jac = {
+            "jac_Z": self.Z.x.array.copy(),
+            "jac_r0": self.r0.x.array.copy(),
+            "jac_v0": self.v0.x.array.copy(),
+            "jac_h": self.h,
+            "jac_loads": np.array([[c.value for c in ld] for ld in self.loads], float),
+        }
 
     def _set_h(self, h: float) -> None:
         for i in range(self.stages):
@@ -971,8 +1074,11 @@ class RadauIIA(Stepper):
     # -- arrays of the stage unknown --
     def _stage_arrays(self):
         z = self.Z.x.array
-        return ([z[ir].copy() for ir, _, _ in self.idx], [z[it].copy() for _, it, _ in self.idx],
-                [z[iN] / self.n_scale for _, _, iN in self.idx])
+        return (
+            [z[ir].copy() for ir, _, _ in self.idx],
+            [z[it].copy() for _, it, _ in self.idx],
+            [z[iN] / self.n_scale for _, _, iN in self.idx],
+        )
 
     @override
     def start(self, rdd0):
@@ -1031,8 +1137,10 @@ class RadauIIA(Stepper):
         Rs, Ths, Ns = self._stage_arrays()
         r0 = self.r0.x.array.copy()
         th0 = self._ends[-1].theta
-        Vs = [sum(self.Winv[i, j] * (Rs[j] - r0) for j in range(self.stages)) / h
-              for i in range(self.stages)]
+        Vs = [
+            sum(self.Winv[i, j] * (Rs[j] - r0) for j in range(self.stages)) / h
+            for i in range(self.stages)
+        ]
         v0 = self.v0.x.array
         acc_end = sum(self.Winv[-1, j] * (Vs[j] - v0) for j in range(self.stages)) / h
         self._stage_hist = (T_new - h, h, r0, Rs, th0, Ths, Ns)
@@ -1082,9 +1190,17 @@ class RadauIIA(Stepper):
     @override
     def save(self):
         d = self.disc
-        return (d.w.x.array.copy(), self.Z.x.array.copy(), self.n_scale,
-                self.r0.x.array.copy(), self.v0.x.array.copy(), self._a_end, self._stage_hist,
-                self.T, self._ends)
+        return (
+            d.w.x.array.copy(),
+            self.Z.x.array.copy(),
+            self.n_scale,
+            self.r0.x.array.copy(),
+            self.v0.x.array.copy(),
+            self._a_end,
+            self._stage_hist,
+            self.T,
+            self._ends,
+        )
 
     @override
     def restore(self, saved):
@@ -1107,17 +1223,31 @@ class RadauIIA(Stepper):
 
     @override
     def checkpoint(self):
-        ck = {"scheme": CHECKPOINT_SCHEME[self.name], "n_scale": self.n_scale,
-              "r": self.r0.x.array.copy(), "v": self.v0.x.array.copy(),
-              "a_end": self._a_end.copy(), "T_stepper": self.T, "Z": self.Z.x.array.copy(),
-              "h": np.nan if self.h is None else self.h, **self._ends_checkpoint()}
+        ck = {
+            "scheme": CHECKPOINT_SCHEME[self.name],
+            "n_scale": self.n_scale,
+            "r": self.r0.x.array.copy(),
+            "v": self.v0.x.array.copy(),
+            "a_end": self._a_end.copy(),
+            "T_stepper": self.T,
+            "Z": self.Z.x.array.copy(),
+            "h": np.nan if self.h is None else self.h,
+            **self._ends_checkpoint(),
+        }
         reuse = self.problem.jacobian_policy
         if self._jac is not None and reuse.age is not None:
             ck.update(self._jac, jac_age=reuse.age)
         if self._stage_hist is not None:
             tp, hp, rp, Rp, thp, Thp, Np = self._stage_hist
-            ck.update(stage_t=tp, stage_h=hp, stage_r=rp, stage_theta=thp,
-                      stage_R=np.array(Rp), stage_Theta=np.array(Thp), stage_N=np.array(Np))
+            ck.update(
+                stage_t=tp,
+                stage_h=hp,
+                stage_r=rp,
+                stage_theta=thp,
+                stage_R=np.array(Rp),
+                stage_Theta=np.array(Thp),
+                stage_N=np.array(Np),
+            )
         return ck
 
     @override
@@ -1140,8 +1270,7 @@ class RadauIIA(Stepper):
             self._set_h(float(ck["jac_h"]))
             self.s.value = float(ck["jac_h"]) ** 2  # (the row scale of that step)
             self.problem.assemble_jacobian_now()
-            self._jac = {k: ck[k] for k in ("jac_Z", "jac_r0", "jac_v0", "jac_h",
-                                             "jac_loads")}
+            self._jac = {k: ck[k] for k in ("jac_Z", "jac_r0", "jac_v0", "jac_h", "jac_loads")}
             reuse.age = int(ck["jac_age"])
             self.r0.x.array[:] = ck["r"]
             self.v0.x.array[:] = ck["v"]
@@ -1151,11 +1280,15 @@ class RadauIIA(Stepper):
         self._stage_hist = None
         self._dense = None
         if "stage_t" in ck:
-            self._stage_hist = (float(ck["stage_t"]), float(ck["stage_h"]),
-                                np.array(ck["stage_r"], float), list(np.array(ck["stage_R"])),
-                                np.array(ck["stage_theta"], float),
-                                list(np.array(ck["stage_Theta"])),
-                                list(np.array(ck["stage_N"])))
+            self._stage_hist = (
+                float(ck["stage_t"]),
+                float(ck["stage_h"]),
+                np.array(ck["stage_r"], float),
+                list(np.array(ck["stage_R"])),
+                np.array(ck["stage_theta"], float),
+                list(np.array(ck["stage_Theta"])),
+                list(np.array(ck["stage_N"])),
+            )
         self._ends_restore(ck)
 
 
@@ -1166,26 +1299,35 @@ def _third_difference(t, y):
     return 6.0 * (d123 - d012) / (t[3] - t[0])
 
 
-def make_stepper(integrator: str, disc: RodDiscretization, physics: Physics, rho_inf: float,
-                 petsc_options: dict | None = None) -> Stepper:
+def make_stepper(
+    integrator: str,
+    disc: RodDiscretization,
+    physics: Physics,
+    rho_inf: float,
+    petsc_options: dict | None = None,
+) -> Stepper:
     """The stepper of a scene's ``discretization.integrator`` (``midpoint``: rho_inf = 1).
 
     Raises:
         ValueError: for an unknown integrator or rho_inf outside [0, 1].
     """
     if integrator not in INTEGRATORS:
-        raise ValueError(f"integrator: {integrator!r} is not one of "
-                         + ", ".join(repr(i) for i in INTEGRATORS))
+        raise ValueError(
+            f"integrator: {integrator!r} is not one of " + ", ".join(repr(i) for i in INTEGRATORS)
+        )
     if integrator == "midpoint":
         rho_inf = 1.0
     scheme = Scheme(rho_inf)
     if integrator in FIXED_STEP_INTEGRATORS:
-        st = RadauIIA(disc, physics, scheme, petsc_options,
-                      stages=2 if integrator == "radau3" else 3)
+        st = RadauIIA(
+            disc, physics, scheme, petsc_options, stages=2 if integrator == "radau3" else 3
+        )
     else:
-        cls = GeneralizedAlphaEndpoint if integrator == "generalized-alpha-endpoint" else \
-            GeneralizedAlpha
+        cls = (
+            GeneralizedAlphaEndpoint
+            if integrator == "generalized-alpha-endpoint"
+            else GeneralizedAlpha
+        )
         st = cls(disc, physics, scheme, petsc_options)
     st.name = integrator
     return st
-

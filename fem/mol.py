@@ -117,7 +117,8 @@ def check_size(elements: int) -> None:
             f"MoL: discretization.elements = {N} is out of range for the method-of-lines "
             f"reference; allowed [3, {MAX_ELEMENTS}]",
             reason=f"its matrices are dense (~{gb:.2g} GB at N = {N}, O(N^3) work per step); "
-                   "use the FE solver for fine meshes")
+            "use the FE solver for fine meshes",
+        )
 
 
 def arch_thrust_exact(chi: float) -> float:
@@ -132,8 +133,7 @@ def arch_thrust_exact(chi: float) -> float:
     if not 0.0 < chi < 1.0:
         raise ValueError(f"chi = {chi!r} must be in (0, 1)")
     target = 1.0 - 0.5 * chi
-    m = brentq(lambda m: ellipe(m) / ellipk(m) - target, 0.0, 1.0 - 1e-15, xtol=1e-15,
-               rtol=1e-15)
+    m = brentq(lambda m: ellipe(m) / ellipk(m) - target, 0.0, 1.0 - 1e-15, xtol=1e-15, rtol=1e-15)
     return -16.0 * float(ellipk(m)) ** 2
 
 
@@ -151,8 +151,9 @@ class MoLSolver:
     yields) and, for dynamic runs, segments (the end times of the integration segments).
     """
 
-    def __init__(self, problem: RodProblem, elements: int = 100, rtol: float = 1e-8,
-                 atol: float = 1e-10):
+    def __init__(
+        self, problem: RodProblem, elements: int = 100, rtol: float = 1e-8, atol: float = 1e-10
+    ):
         if elements < 3:
             raise ValueError("elements must be >= 3")
         check_size(elements)
@@ -195,8 +196,14 @@ class MoLSolver:
         self.Lmat = Lm
         self._nrhs = self._njev = self._nlu = 0
         self._load_cache: dict = {}
-        self.stats = dict(steps=0, rejected_steps=0, rhs_evaluations=0, jacobian_evaluations=0,
-                          lu_decompositions=0, wall_time=0.0)
+        self.stats = dict(
+            steps=0,
+            rejected_steps=0,
+            rhs_evaluations=0,
+            jacobian_evaluations=0,
+            lu_decompositions=0,
+            wall_time=0.0,
+        )
 
     # ----------------------------------------------------------------------------- helpers
     def _kprod(self, Mv: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -271,7 +278,7 @@ class MoLSolver:
         A = self._mass_matrix(cu, su)
         if not self.arch:
             return A
-        return _bordered(A, su, cu, self.qw[1:self.N])
+        return _bordered(A, su, cu, self.qw[1 : self.N])
 
     def accelerations(self, T: float, th_u: np.ndarray, v_u: np.ndarray):
         """theta_TT at the unknown nodes and (P, Q) (zero for the cantilever)."""
@@ -286,7 +293,7 @@ class MoLSolver:
             vu2 = v_u * v_u
             rhs = np.concatenate([-phi0, [np.sum(qw_u * cu * vu2), np.sum(qw_u * su * vu2)]])
             z = np.linalg.solve(B, rhs)
-            return z[:self.n], float(z[self.n]), float(z[self.n + 1])
+            return z[: self.n], float(z[self.n]), float(z[self.n + 1])
         return np.linalg.solve(B, -phi0), 0.0, 0.0
 
     def _fun(self, T, y):
@@ -309,8 +316,11 @@ class MoLSolver:
         cu, su = c[r], s[r]
         Cm = np.outer(cu, cu) + np.outer(su, su)  # cos(th_i - th_k)
         Sm = np.outer(su, cu) - np.outer(cu, su)  # sin(th_i - th_k)
-        phi_th = (self.Km_u * (Sm * g[r][None, :] - Cm * hh[r][None, :])
-                  + self.K1_u * Sm * g1[r][None, :] - self.Lmat)
+        phi_th = (
+            self.Km_u * (Sm * g[r][None, :] - Cm * hh[r][None, :])
+            + self.K1_u * Sm * g1[r][None, :]
+            - self.Lmat
+        )
         phi_th[np.diag_indices(n)] += diag + P * cu + Q * su
         phi_v = self.Km_u * Sm * (2.0 * v_u + 2.0 * w)[None, :] + ups * self.K1_u * Cm
         B = self._bordered(cu, su)
@@ -336,8 +346,9 @@ class MoLSolver:
         return J
 
     # -------------------------------------------------------------------------- statics
-    def static_residual(self, x: np.ndarray, T: float | None = None,
-                        loads: tuple[float, float] | None = None) -> np.ndarray:
+    def static_residual(
+        self, x: np.ndarray, T: float | None = None, loads: tuple[float, float] | None = None
+    ) -> np.ndarray:
         """Residual of the static discrete equations (theta_T = theta_TT = 0).
 
         x = theta on the unknown nodes (cantilever), or (theta_unknowns, P, Q) (arch). Loads are
@@ -379,8 +390,13 @@ class MoLSolver:
             J = _bordered(J, su, cu, self.qw[r])
         return res, J
 
-    def solve_static(self, x0: np.ndarray, T: float | None = None,
-                     loads: tuple[float, float] | None = None, maxiter: int = 60) -> np.ndarray:
+    def solve_static(
+        self,
+        x0: np.ndarray,
+        T: float | None = None,
+        loads: tuple[float, float] | None = None,
+        maxiter: int = 60,
+    ) -> np.ndarray:
         """Newton with exact Jacobian and backtracking on |residual|; raises SolverError."""
         x = np.array(x0, dtype=float)
         res, J = self._static(x, T, loads, jac=True)
@@ -394,8 +410,9 @@ class MoLSolver:
             try:
                 dx = -np.linalg.solve(J, res)
             except np.linalg.LinAlgError as exc:
-                raise SolverError("static Newton: singular Jacobian", T=T, residual=nrm,
-                                  reason=str(exc)) from exc
+                raise SolverError(
+                    "static Newton: singular Jacobian", T=T, residual=nrm, reason=str(exc)
+                ) from exc
             if not np.all(np.isfinite(dx)):
                 raise SolverError("static Newton: non-finite step", T=T, residual=nrm)
             if np.abs(dx).max() <= 1e-11 * scale:  # quadratic convergence: done after this one
@@ -415,27 +432,36 @@ class MoLSolver:
             x, res, J, nrm_old, nrm = xn, rn, Jn, nrm, nn
             if lam < 1e-4 and nn >= nrm_old:
                 break
-        raise SolverError("static Newton did not converge", T=T, residual=nrm,
-                          reason=f"{maxiter} iterations")
+        raise SolverError(
+            "static Newton did not converge", T=T, residual=nrm, reason=f"{maxiter} iterations"
+        )
 
     # -------------------------------------------------------------------------- states
     def rest_state(self) -> RodState:
         """The rod at rest at T = 0 (C = E = 0): natural shape or pre-buckled arch."""
         if not self.arch:
             _, _, theta = natural_shape(self.problem.kappa0, self.S)
-            return self._state(0.0, theta[1:self.N], np.zeros(self.n), np.zeros(self.n),
-                               0.0, 0.0, loads=(0.0, 0.0, 0.0, 0.0))
+            return self._state(
+                0.0,
+                theta[1 : self.N],
+                np.zeros(self.n),
+                np.zeros(self.n),
+                0.0,
+                0.0,
+                loads=(0.0, 0.0, 0.0, 0.0),
+            )
         x = self.arch_rest()
         n = self.n
-        return self._state(0.0, x[:n], np.zeros(n), np.zeros(n), x[n], x[n + 1],
-                           loads=(0.0, 0.0, 0.0, 0.0))
+        return self._state(
+            0.0, x[:n], np.zeros(n), np.zeros(n), x[n], x[n + 1], loads=(0.0, 0.0, 0.0, 0.0)
+        )
 
     def arch_rest(self) -> np.ndarray:
         """(theta_1..theta_{N-1}, P, Q) of the pre-buckled arch from the S.M.'s mode-1 guess."""
         chi = self.problem.end_shortening
         if not 0.0 < chi < 1.0:
             raise ValueError(f"arch needs end_shortening in (0, 1), got {chi!r}")
-        Su = self.S[1:self.N]
+        Su = self.S[1 : self.N]
         x0 = np.concatenate([2.0 * np.sqrt(chi) * np.sin(2.0 * np.pi * Su), [-4 * np.pi**2, 0]])
         return self.solve_static(x0, loads=(0.0, 0.0))
 
@@ -469,8 +495,9 @@ class MoLSolver:
         extra = {"theta_T": v, "theta_TT": a}
         if self.arch:
             extra.update(P=float(P), Q=float(Q))
-        return RodState(T=float(T), S=self.S.copy(), X=X, Y=Y, theta=th, NX=NX, NY=NY,
-                        kappa=kappa, extra=extra)
+        return RodState(
+            T=float(T), S=self.S.copy(), X=X, Y=Y, theta=th, NX=NX, NY=NY, kappa=kappa, extra=extra
+        )
 
     # --------------------------------------------------------------------------- solve
     def solve(self, output_times, resume: dict | None = None):
@@ -484,15 +511,24 @@ class MoLSolver:
         times = np.asarray(output_times, dtype=float).ravel()
         if times.size == 0:
             return
-        if np.any(np.diff(times) < 0) or times[0] < 0 or times[-1] > self.problem.duration * (
-                1 + 1e-12) + 1e-12:
+        if (
+            np.any(np.diff(times) < 0)
+            or times[0] < 0
+            or times[-1] > self.problem.duration * (1 + 1e-12) + 1e-12
+        ):
             raise ValueError("output_times must be ascending and in [0, problem.duration]")
         if resume is not None:
             self._check_resume(resume, times)
         self._ck = None
         self._nrhs = self._njev = self._nlu = 0
-        self.stats = dict(steps=0, rejected_steps=0, rhs_evaluations=0, jacobian_evaluations=0,
-                          lu_decompositions=0, wall_time=0.0)
+        self.stats = dict(
+            steps=0,
+            rejected_steps=0,
+            rhs_evaluations=0,
+            jacobian_evaluations=0,
+            lu_decompositions=0,
+            wall_time=0.0,
+        )
         t_start = time.perf_counter()
         self._paused = 0.0
         try:
@@ -517,7 +553,7 @@ class MoLSolver:
             x = self.arch_rest()
             return x[:n], x
         _, _, theta = natural_shape(self.problem.kappa0, self.S)
-        return theta[1:self.N], theta[1:self.N].copy()
+        return theta[1 : self.N], theta[1 : self.N].copy()
 
     # --------------------------------------------------------------------- checkpoints
     def checkpoint(self) -> dict:
@@ -529,8 +565,9 @@ class MoLSolver:
 
     def _check_resume(self, ck, times):
         n = int(ck["elements"]) if str(ck.get("solver")) == "mol" else self.N
-        check_resume(ck, "mol", times,
-                     None if n == self.N else f"has N = {n}, this solver {self.N}")
+        check_resume(
+            ck, "mol", times, None if n == self.N else f"has N = {n}, this solver {self.N}"
+        )
 
     def _solve_dynamic(self, times, t_start, resume=None):
         n = self.n
@@ -559,18 +596,22 @@ class MoLSolver:
                 continue
             st["segments"].append(t1)
             try:
-                solver = Radau(self._fun, t0, y, t1, rtol=self.rtol, atol=self.atol,
-                               jac=self._jac)
+                solver = Radau(self._fun, t0, y, t1, rtol=self.rtol, atol=self.atol, jac=self._jac)
             except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
-                raise SolverError("Radau could not start", step=st["steps"], T=t0,
-                                  reason=str(exc)) from exc
+                raise SolverError(
+                    "Radau could not start", step=st["steps"], T=t0, reason=str(exc)
+                ) from exc
             base = dict(st)
             while solver.status == "running":
                 try:
                     msg = solver.step()
                 except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
-                    raise SolverError("Radau failed", step=st["steps"], T=solver.t,
-                                      reason=f"{type(exc).__name__}: {exc}") from exc
+                    raise SolverError(
+                        "Radau failed",
+                        step=st["steps"],
+                        T=solver.t,
+                        reason=f"{type(exc).__name__}: {exc}",
+                    ) from exc
                 if solver.status == "failed":
                     self._radau_stats(st, base, solver, t_start)
                     raise SolverError("Radau failed", step=st["steps"], T=solver.t, reason=msg)
@@ -615,8 +656,7 @@ class MoLSolver:
             C, E, _ = self.problem.loads(T)
             T_prev, L_prev = T, (C, E)
             P, Q = (x[n], x[n + 1]) if self.arch else (0.0, 0.0)
-            state = self._state(T, x[:n], np.zeros(n), np.zeros(n), P, Q,
-                                loads=(C, E, 0.0, 0.0))
+            state = self._state(T, x[:n], np.zeros(n), np.zeros(n), P, Q, loads=(C, E, 0.0, 0.0))
             self._update_stats(t_start)
             self._ck = (k, T, x.copy())
             yield from self._yield((k, T, state))
@@ -652,8 +692,11 @@ class MoLSolver:
             try:
                 xn = self.solve_static(x, T=Ts, loads=Ls)
                 its, lam_min = self._last_newton
-                ok = (its <= self.qs_max_newton and lam_min == 1.0
-                      and np.abs(xn[:n] - x[:n]).max() <= self.qs_max_dtheta)
+                ok = (
+                    its <= self.qs_max_newton
+                    and lam_min == 1.0
+                    and np.abs(xn[:n] - x[:n]).max() <= self.qs_max_dtheta
+                )
             except SolverError as exc:
                 ok, err = False, exc
             subs += 1
@@ -665,6 +708,9 @@ class MoLSolver:
                 self.stats["rejected_steps"] += 1
                 ds *= 0.5
                 if ds < 1e-10 or subs > self.qs_max_substeps:
-                    raise SolverError("quasi-static continuation failed", T=Ts,
-                                      reason=str(err) if err else "load step too small")
+                    raise SolverError(
+                        "quasi-static continuation failed",
+                        T=Ts,
+                        reason=str(err) if err else "load step too small",
+                    )
         return x

@@ -56,9 +56,13 @@ class Physics:
     @staticmethod
     def of(problem) -> Physics:
         """The switches of a :class:`RodProblem` (or anything with the five attributes)."""
-        return Physics(centrifugal=problem.centrifugal, euler=problem.euler,
-                       coriolis=problem.coriolis, damping=problem.damping,
-                       inertia=problem.inertia)
+        return Physics(
+            centrifugal=problem.centrifugal,
+            euler=problem.euler,
+            coriolis=problem.coriolis,
+            damping=problem.damping,
+            inertia=problem.inertia,
+        )
 
 
 @dataclass(frozen=True)
@@ -233,8 +237,13 @@ def rest_guess(problem: RodProblem, S) -> RestGuess:
     near_inner = S <= 0.5
     X = np.where(near_inner, chi + (1.0 - chi) * S, 1.0 - (1.0 - chi) * (1.0 - S))
     u = 2.0 * np.pi * np.where(near_inner, S, S - 1.0)  # 2 pi S reduced to [-pi, pi]
-    return RestGuess(X=X, Y=sq * (1.0 - np.cos(u)) / np.pi, theta=2.0 * sq * np.sin(u),
-                     NX=np.full_like(S, -4.0 * np.pi**2), NY=zero)
+    return RestGuess(
+        X=X,
+        Y=sq * (1.0 - np.cos(u)) / np.pi,
+        theta=2.0 * sq * np.sin(u),
+        NX=np.full_like(S, -4.0 * np.pi**2),
+        NY=zero,
+    )
 
 
 def check_resume(ck: dict, solver: str, output_times, mismatch: str | None = None) -> None:
@@ -251,6 +260,7 @@ def check_resume(ck: dict, solver: str, output_times, mismatch: str | None = Non
         ValueError: "resume: checkpoint ...; it belongs to another run", saying what differs:
             the solver, the discretization, or an output index / time not among these outputs.
     """
+
     def bad(what):
         return ValueError(f"resume: checkpoint {what}; it belongs to another run")
 
@@ -271,8 +281,14 @@ class SolverError(RuntimeError):
     caller keeps (and writes) everything computed up to the last good step.
     """
 
-    def __init__(self, message: str, step: int | None = None, T: float | None = None,
-                 residual: float | None = None, reason: str | None = None):
+    def __init__(
+        self,
+        message: str,
+        step: int | None = None,
+        T: float | None = None,
+        residual: float | None = None,
+        reason: str | None = None,
+    ):
         parts = [message]
         if step is not None:
             parts.append(f"step {step}")

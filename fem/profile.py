@@ -96,8 +96,9 @@ class Profile:
             return cum[i] + y[i] * ds + 0.5 * slope * ds**2
         from scipy.integrate import quad
 
-        flat = [quad(lambda s: float(self.func(np.asarray(s))), 0.0, s, limit=200)[0]
-                for s in S.ravel()]
+        flat = [
+            quad(lambda s: float(self.func(np.asarray(s))), 0.0, s, limit=200)[0] for s in S.ravel()
+        ]
         return np.asarray(flat).reshape(S.shape)
 
     def ufl(self, S):

@@ -23,8 +23,13 @@ import numpy as np
 from scipy.integrate import solve_bvp, solve_ivp
 from scipy.optimize import brentq
 
-__all__ = ["static_reference", "static_reference_path", "cantilever_threshold",
-           "tapered_threshold", "between_nodes_error"]
+__all__ = [
+    "static_reference",
+    "static_reference_path",
+    "cantilever_threshold",
+    "tapered_threshold",
+    "between_nodes_error",
+]
 
 
 def _as_profile_fn(p):
@@ -35,9 +40,19 @@ def _as_profile_fn(p):
     return lambda S: float(p) * np.ones_like(np.asarray(S, dtype=float))
 
 
-def static_reference(support: str, C: float, E: float, delta: float, chi: float = 0.0,
-                     kappa0=0.0, b=None, m=None, guess=None, nodes: int = 801,
-                     tol: float = 1e-10):
+def static_reference(
+    support: str,
+    C: float,
+    E: float,
+    delta: float,
+    chi: float = 0.0,
+    kappa0=0.0,
+    b=None,
+    m=None,
+    guess=None,
+    nodes: int = 801,
+    tol: float = 1e-10,
+):
     """Static equilibrium by collocation (``scipy.integrate.solve_bvp``), independent of the FE.
 
     Unknowns y = (X, Y, theta, M, N_X, N_Y) with the bending moment M = b (theta' - kappa0):
@@ -75,10 +90,16 @@ def static_reference(support: str, C: float, E: float, delta: float, chi: float 
     def rhs(S, y):
         X, Y, th, M, NX, NY = y
         xr = 1.0 - delta + delta * X
-        return np.vstack([np.cos(th), np.sin(th), k0(S) + M / bf(S),
-                          NX * np.sin(th) - NY * np.cos(th),
-                          -mf(S) * (C * xr + delta * E * Y),
-                          -mf(S) * (delta * C * Y - E * xr)])
+        return np.vstack(
+            [
+                np.cos(th),
+                np.sin(th),
+                k0(S) + M / bf(S),
+                NX * np.sin(th) - NY * np.cos(th),
+                -mf(S) * (C * xr + delta * E * Y),
+                -mf(S) * (delta * C * Y - E * xr),
+            ]
+        )
 
     def bc(ya, yb):
         if support == "cantilever":
@@ -95,8 +116,16 @@ def static_reference(support: str, C: float, E: float, delta: float, chi: float 
     else:
         sq = math.sqrt(chi)
         th = 2 * sq * np.sin(2 * np.pi * S)
-        y0 = np.vstack([S, sq * (1 - np.cos(2 * np.pi * S)) / np.pi, th,
-                        4 * np.pi * sq * np.cos(2 * np.pi * S), -4 * np.pi**2 + 0 * S, 0 * S])
+        y0 = np.vstack(
+            [
+                S,
+                sq * (1 - np.cos(2 * np.pi * S)) / np.pi,
+                th,
+                4 * np.pi * sq * np.cos(2 * np.pi * S),
+                -4 * np.pi**2 + 0 * S,
+                0 * S,
+            ]
+        )
     # Coarse then tight: the tight tolerance from a rough guess can exhaust the node budget.
     for t in (1e-6, tol):
         sol = solve_bvp(rhs, bc, S, y0, tol=t, max_nodes=200000)
@@ -106,8 +135,9 @@ def static_reference(support: str, C: float, E: float, delta: float, chi: float 
     return sol.sol
 
 
-def static_reference_path(support: str, C: float, E: float, delta: float, steps: int | None = None,
-                          **kw):
+def static_reference_path(
+    support: str, C: float, E: float, delta: float, steps: int | None = None, **kw
+):
     """The :func:`static_reference` reached by continuation in C from 0.
 
     It follows the stable branch that the Euler force E selects, instead of whatever branch the
@@ -121,8 +151,9 @@ def static_reference_path(support: str, C: float, E: float, delta: float, steps:
     return ref
 
 
-def cantilever_threshold(delta: float = 0.0, b=None, m=None, dC: float = 0.25,
-                         C_max: float = 400.0) -> float:
+def cantilever_threshold(
+    delta: float = 0.0, b=None, m=None, dC: float = 0.25, C_max: float = 400.0
+) -> float:
     """Linear buckling threshold C* of a straight cantilever with sections b(S), m(S), any delta.
 
     The straight state (theta = Y = 0, X = S) carries N_X = -C G(S), N_Y = 0 with
@@ -162,15 +193,14 @@ def cantilever_threshold(delta: float = 0.0, b=None, m=None, dC: float = 0.25,
         bS, mS, G = float(bf(S)), float(mf(S)), y[8]
         out = np.empty(9)
         for k in (0, 4):
-            th, mu, Y, P = y[k:k + 4]
-            out[k:k + 4] = (mu / bS, -C * G * th + delta * C * P, th, mS * Y)
+            th, mu, Y, P = y[k : k + 4]
+            out[k : k + 4] = (mu / bS, -C * G * th + delta * C * P, th, mS * Y)
         out[8] = mS * (1.0 - delta + delta * S)
         return out
 
     def det(C):
         y0 = np.array([1.0, 0, 0, 0, 0, 0, 1.0, 0, 0])
-        sol = solve_ivp(rhs, (0.0, 1.0), y0, args=(C,), method="DOP853", rtol=1e-12,
-                        atol=1e-13)
+        sol = solve_ivp(rhs, (0.0, 1.0), y0, args=(C,), method="DOP853", rtol=1e-12, atol=1e-13)
         if not sol.success:
             raise RuntimeError(f"solve_ivp failed at C = {C}: {sol.message}")
         e = sol.y[:, -1]

@@ -36,7 +36,7 @@ class ElementPair:
         """'P2-P2-DG1' -> ElementPair(2, 2, 'DG', 1)."""
         p, t, n = name.upper().split("-")
         fam = "DG" if n.startswith("DG") else "P"
-        return ElementPair(int(p[1:]), int(t[1:]), fam, int(n[len(fam):]))
+        return ElementPair(int(p[1:]), int(t[1:]), fam, int(n[len(fam) :]))
 
     @property
     def quadrature_degree(self) -> int:

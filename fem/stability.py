@@ -46,10 +46,20 @@ from dolfinx import fem
 from fem.problem import SolverError
 from fem.static import StaticSystem, straight_cantilever
 
-__all__ = ["BucklingResult", "linear_buckling", "buckling_pencil",
-           "fe_weakly_nonlinear_constants", "StabilityResult", "stability",
-           "smallest_eigenvalues", "critical_mode", "fe_buckling_table", "fe_c1_sign_change",
-           "buckling_convergence", "generalized_eigs"]
+__all__ = [
+    "BucklingResult",
+    "linear_buckling",
+    "buckling_pencil",
+    "fe_weakly_nonlinear_constants",
+    "StabilityResult",
+    "stability",
+    "smallest_eigenvalues",
+    "critical_mode",
+    "fe_buckling_table",
+    "fe_c1_sign_change",
+    "buckling_convergence",
+    "generalized_eigs",
+]
 
 
 # --------------------------------------------------------------------------------------------
@@ -58,15 +68,23 @@ __all__ = ["BucklingResult", "linear_buckling", "buckling_pencil",
 def _petsc(A: sp.csr_matrix) -> PETSc.Mat:
     A = A.tocsr()
     A.sort_indices()
-    M = PETSc.Mat().createAIJ(size=A.shape, csr=(A.indptr.astype(PETSc.IntType),
-                                                 A.indices.astype(PETSc.IntType), A.data),
-                              comm=PETSc.COMM_SELF)
+    M = PETSc.Mat().createAIJ(
+        size=A.shape,
+        csr=(A.indptr.astype(PETSc.IntType), A.indices.astype(PETSc.IntType), A.data),
+        comm=PETSc.COMM_SELF,
+    )
     M.assemble()
     return M
 
 
-def generalized_eigs(A: sp.csr_matrix, B: sp.csr_matrix, target: float, nev: int = 6,
-                     tol: float = 1e-12, which: str = "magnitude"):
+def generalized_eigs(
+    A: sp.csr_matrix,
+    B: sp.csr_matrix,
+    target: float,
+    nev: int = 6,
+    tol: float = 1e-12,
+    which: str = "magnitude",
+):
     """Eigenpairs of A v = lambda B v nearest ``target`` (SLEPc, shift-and-invert, MUMPS).
 
     Returns (lambdas complex array, vectors as columns, real part of each vector).
@@ -86,8 +104,9 @@ def generalized_eigs(A: sp.csr_matrix, B: sp.csr_matrix, target: float, nev: int
     pc.setType("lu")
     pc.setFactorSolverType("mumps")
     eps.setTarget(float(target))
-    eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE if which == "magnitude"
-                           else SLEPc.EPS.Which.TARGET_REAL)
+    eps.setWhichEigenpairs(
+        SLEPc.EPS.Which.TARGET_MAGNITUDE if which == "magnitude" else SLEPc.EPS.Which.TARGET_REAL
+    )
     eps.setDimensions(nev=int(nev), ncv=max(2 * int(nev) + 1, 20))
     eps.setTolerances(tol, 500)
     eps.solve()
@@ -161,8 +180,14 @@ def buckling_pencil(sysm: StaticSystem) -> tuple[np.ndarray, sp.csr_matrix, sp.c
     return qa, J0, B
 
 
-def linear_buckling(delta: float, elements: int = 64, degree: int = 2, target: float = 0.0,
-                    nev: int = 6, system: StaticSystem | None = None) -> BucklingResult:
+def linear_buckling(
+    delta: float,
+    elements: int = 64,
+    degree: int = 2,
+    target: float = 0.0,
+    nev: int = 6,
+    system: StaticSystem | None = None,
+) -> BucklingResult:
     """FE buckling threshold C*(delta) of the uniform straight cantilever (see module doc)."""
     sysm = system or StaticSystem(straight_cantilever(delta), elements, degree)
     d = sysm.disc
@@ -177,8 +202,10 @@ def linear_buckling(delta: float, elements: int = 64, degree: int = 2, target: f
     real = np.abs(lam.imag) <= 1e-8 * np.maximum(1.0, np.abs(lam.real))
     pos = real & (lam.real > 0)
     if not pos.any():
-        raise SolverError("no positive buckling eigenvalue near the target",
-                          reason=f"target {target}, found {lam}")
+        raise SolverError(
+            "no positive buckling eigenvalue near the target",
+            reason=f"target {target}, found {lam}",
+        )
     k = int(np.argmin(np.where(pos, lam.real, np.inf)))
     v = vec[:, k]
     v = np.real(v * np.exp(-1j * np.angle(v[np.argmax(np.abs(v))])))
@@ -192,12 +219,24 @@ def linear_buckling(delta: float, elements: int = 64, degree: int = 2, target: f
     fphi = fem.Function(d.V_t)
     fphi.x.array[:] = th / scale
     Sx = ufl.SpatialCoordinate(d.mesh)[0]
-    c1 = fem.assemble_scalar(fem.form(((1.0 - delta) * Sx + 0.5 * delta * Sx * Sx) * fphi
-                                      * d.dx)) if sysm.problem.uniform else math.nan
+    c1 = (
+        fem.assemble_scalar(fem.form(((1.0 - delta) * Sx + 0.5 * delta * Sx * Sx) * fphi * d.dx))
+        if sysm.problem.uniform
+        else math.nan
+    )
     vfull = v / scale
-    return BucklingResult(delta=float(delta), elements=sysm.elements, degree=sysm.pair.theta_degree,
-                          C_star=float(lam[k].real), c1=float(c1), S=S, phi=phi,
-                          eigenvalues=np.sort(lam.real[real]), system=sysm, vector=vfull)
+    return BucklingResult(
+        delta=float(delta),
+        elements=sysm.elements,
+        degree=sysm.pair.theta_degree,
+        C_star=float(lam[k].real),
+        c1=float(c1),
+        S=S,
+        phi=phi,
+        eigenvalues=np.sort(lam.real[real]),
+        system=sysm,
+        vector=vfull,
+    )
 
 
 def fe_weakly_nonlinear_constants(res: BucklingResult, n_fine: int = 4001) -> dict:
@@ -224,10 +263,21 @@ def fe_weakly_nonlinear_constants(res: BucklingResult, n_fine: int = 4001) -> di
 
     U, V, W = dbl(phi), dbl(phi**2), dbl(phi**3)
     c2 = simpson(a * phi**2 - delta * U * phi, x=S)
-    c3 = C / 6.0 * simpson(a * phi**4 - 3 * delta * U * phi**3 + 3 * delta * V * phi**2
-                           - delta * W * phi, x=S)
-    return {"delta": delta, "C_star": C, "c1": res.c1, "c2": float(c2), "c3": float(c3),
-            "c2_energy": float(simpson(dphi**2, x=S) / C)}
+    c3 = (
+        C
+        / 6.0
+        * simpson(
+            a * phi**4 - 3 * delta * U * phi**3 + 3 * delta * V * phi**2 - delta * W * phi, x=S
+        )
+    )
+    return {
+        "delta": delta,
+        "C_star": C,
+        "c1": res.c1,
+        "c2": float(c2),
+        "c3": float(c3),
+        "c2_energy": float(simpson(dphi**2, x=S) / C),
+    }
 
 
 def _eval_function(f, S):
@@ -243,8 +293,9 @@ def _eval_function(f, S):
     return f.eval(pts, cell).ravel()
 
 
-def buckling_convergence(delta: float, elements=(4, 8, 16, 32), degree: int = 2,
-                         C_ref: float | None = None) -> dict:
+def buckling_convergence(
+    delta: float, elements=(4, 8, 16, 32), degree: int = 2, C_ref: float | None = None
+) -> dict:
     """FE C* at each mesh and its errors against C_ref (shooting by default).
 
     Returns:
@@ -257,13 +308,19 @@ def buckling_convergence(delta: float, elements=(4, 8, 16, 32), degree: int = 2,
         C_ref = weakly_nonlinear_constants(delta)["C_star"]
     Cs = np.array([linear_buckling(delta, n, degree).C_star for n in elements])
     err = np.abs(Cs - C_ref)
-    return {"delta": delta, "elements": list(elements),
-            "h": 1.0 / np.asarray(elements, dtype=float), "C_star": Cs, "C_ref": C_ref,
-            "error": err}
+    return {
+        "delta": delta,
+        "elements": list(elements),
+        "h": 1.0 / np.asarray(elements, dtype=float),
+        "C_star": Cs,
+        "C_ref": C_ref,
+        "error": err,
+    }
 
 
-def fe_c1_sign_change(bracket=(1.3, 1.45), elements: int = 32, degree: int = 2,
-                      xtol: float = 1e-7) -> float:
+def fe_c1_sign_change(
+    bracket=(1.3, 1.45), elements: int = 32, degree: int = 2, xtol: float = 1e-7
+) -> float:
     """delta_0 where the FE c1 vanishes (brentq on the FE eigenmode's c1; one system reused)."""
     from scipy.optimize import brentq
 
@@ -271,8 +328,9 @@ def fe_c1_sign_change(bracket=(1.3, 1.45), elements: int = 32, degree: int = 2,
     return brentq(lambda dl: linear_buckling(dl, system=sysm).c1, *bracket, xtol=xtol)
 
 
-def fe_buckling_table(deltas, elements: int = 64, degree: int = 2,
-                      with_reference: bool = True) -> list[dict]:
+def fe_buckling_table(
+    deltas, elements: int = 64, degree: int = 2, with_reference: bool = True
+) -> list[dict]:
     """Rows delta, elements, C_star_fe, c1_fe, c2_fe, c3_fe (and shooting values, rel. errors).
 
     For ``gyrorod buckling``: one StaticSystem is built and retargeted to every delta.
@@ -284,8 +342,15 @@ def fe_buckling_table(deltas, elements: int = 64, degree: int = 2,
             sysm = StaticSystem(straight_cantilever(float(dl)), int(elements), degree)
         res = linear_buckling(float(dl), system=sysm)
         k = fe_weakly_nonlinear_constants(res)
-        row = {"delta": float(dl), "elements": int(elements), "degree": int(degree),
-               "C_star_fe": res.C_star, "c1_fe": res.c1, "c2_fe": k["c2"], "c3_fe": k["c3"]}
+        row = {
+            "delta": float(dl),
+            "elements": int(elements),
+            "degree": int(degree),
+            "C_star_fe": res.C_star,
+            "c1_fe": res.c1,
+            "c2_fe": k["c2"],
+            "c3_fe": k["c3"],
+        }
         if with_reference:
             from fem.weakly_nonlinear import weakly_nonlinear_constants
 
@@ -319,8 +384,9 @@ def _target_below(sysm: StaticSystem, q, C, E) -> float:
     return -(5.0 + 2.0 * (abs(C) + abs(E) + Nmax))
 
 
-def smallest_eigenvalues(sysm: StaticSystem, q, C, E, nev: int = 4,
-                         J: sp.csr_matrix | None = None) -> np.ndarray:
+def smallest_eigenvalues(
+    sysm: StaticSystem, q, C, E, nev: int = 4, J: sp.csr_matrix | None = None
+) -> np.ndarray:
     """The nev finite eigenvalues of J v = lambda M v with the smallest real part (sorted)."""
     J = sysm.jacobian(q, C, E) if J is None else J
     M = sysm.mass()
@@ -347,8 +413,9 @@ def critical_mode(sysm: StaticSystem, q, C, E) -> tuple[float, np.ndarray]:
     return float(lam[k].real), v
 
 
-def stability(sysm: StaticSystem, q, C, E, nev: int = 4, imag_tol: float = 1e-8,
-              J=None) -> StabilityResult:
+def stability(
+    sysm: StaticSystem, q, C, E, nev: int = 4, imag_tol: float = 1e-8, J=None
+) -> StabilityResult:
     """Linear stability of the equilibrium q at loads (C, E) (see module docstring)."""
     lam = smallest_eigenvalues(sysm, q, C, E, nev=nev, J=J)
     flutter = bool(np.any(np.abs(lam.imag) > imag_tol * np.maximum(1.0, np.abs(lam.real))))

@@ -34,8 +34,9 @@ from fem.spaces import ElementPair, recommended_pair
 __all__ = ["StaticSystem", "straight_cantilever"]
 
 
-def straight_cantilever(delta: float, kappa0: float = 0.0,
-                        thickness_ratio: Profile | None = None) -> RodProblem:
+def straight_cantilever(
+    delta: float, kappa0: float = 0.0, thickness_ratio: Profile | None = None
+) -> RodProblem:
     """A quasi-static cantilever problem whose loads are set per evaluation, not by callables.
 
     Args:
@@ -47,10 +48,18 @@ def straight_cantilever(delta: float, kappa0: float = 0.0,
     def z(T):
         return 0.0
 
-    return RodProblem(support="cantilever", delta=float(delta), damping_number=0.0,
-                      centrifugal_number=z, euler_number=z, omega_tstar=z, duration=1.0,
-                      kappa0=Profile.constant(kappa0), inertia=False,
-                      thickness_ratio=thickness_ratio or Profile.constant(1.0))
+    return RodProblem(
+        support="cantilever",
+        delta=float(delta),
+        damping_number=0.0,
+        centrifugal_number=z,
+        euler_number=z,
+        omega_tstar=z,
+        duration=1.0,
+        kappa0=Profile.constant(kappa0),
+        inertia=False,
+        thickness_ratio=thickness_ratio or Profile.constant(1.0),
+    )
 
 
 class StaticSystem:
@@ -63,8 +72,13 @@ class StaticSystem:
         degree: k of P_k - P_k - DG_{k-1} (or ``pair``).
     """
 
-    def __init__(self, problem: RodProblem, elements: int = 64, degree: int = 2,
-                 pair: ElementPair | None = None):
+    def __init__(
+        self,
+        problem: RodProblem,
+        elements: int = 64,
+        degree: int = 2,
+        pair: ElementPair | None = None,
+    ):
         self.problem = problem
         self.pair = pair or recommended_pair(degree)
         self.elements = int(elements)
@@ -164,8 +178,11 @@ class StaticSystem:
                 raise SolverError("singular static Jacobian", reason="non-finite update")
             q = q + dq
             F = self.residual(q, C, E)
-        raise SolverError("static Newton did not converge", residual=float(np.linalg.norm(F)),
-                          reason=f"{max_it} iterations")
+        raise SolverError(
+            "static Newton did not converge",
+            residual=float(np.linalg.norm(F)),
+            reason=f"{max_it} iterations",
+        )
 
     # -- sampling --
     def fields(self, q) -> dict:

@@ -211,8 +211,14 @@ def _fundamental_rhs(S, y, C, delta):
     a = _a(S, delta)
     return np.array(
         [
-            y[1], -C * (a * y[0] + delta * y[2]), y[3], -y[0],
-            y[5], -C * (a * y[4] + delta * y[6]), y[7], -y[4],
+            y[1],
+            -C * (a * y[0] + delta * y[2]),
+            y[3],
+            -y[0],
+            y[5],
+            -C * (a * y[4] + delta * y[6]),
+            y[7],
+            -y[4],
         ]
     )
 
@@ -223,8 +229,13 @@ _Y0_FUND = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
 def _end_matrix(C, delta, rtol=RTOL, atol=ATOL):
     """[[phi_a(1), phi_b(1)], [J'_a(1), J'_b(1)]] for the two fundamental solutions."""
     sol = solve_ivp(
-        _fundamental_rhs, (0.0, 1.0), _Y0_FUND, args=(C, delta),
-        method=_METHOD, rtol=rtol, atol=atol,
+        _fundamental_rhs,
+        (0.0, 1.0),
+        _Y0_FUND,
+        args=(C, delta),
+        method=_METHOD,
+        rtol=rtol,
+        atol=atol,
     )
     if not sol.success:
         raise RuntimeError(f"solve_ivp failed at C={C}, delta={delta}: {sol.message}")
@@ -254,8 +265,23 @@ def _find_c_star(delta, dC=0.25, C_max=400.0, scan_rtol=1e-9):
 # state layout of the final integration at C = C*
 _PHI, _DPHI, _J, _DJ = 0, 1, 2, 3
 _P2, _Q2, _P3, _Q3 = 4, 5, 6, 7
-(_A_APHI, _A_APHI2, _A_JPHI, _A_APHI4, _A_JPHI3, _A_PHI2Q2, _A_SPHI2, _A_SPHI2P2,
- _A_PHIQ3, _A_SPHI, _A_SPHIP3, _A_DPHI2, _A_PHI, _A_P2, _A_P2SQ) = range(8, 23)
+(
+    _A_APHI,
+    _A_APHI2,
+    _A_JPHI,
+    _A_APHI4,
+    _A_JPHI3,
+    _A_PHI2Q2,
+    _A_SPHI2,
+    _A_SPHI2P2,
+    _A_PHIQ3,
+    _A_SPHI,
+    _A_SPHIP3,
+    _A_DPHI2,
+    _A_PHI,
+    _A_P2,
+    _A_P2SQ,
+) = range(8, 23)
 _NSTATE = 23
 
 
@@ -324,8 +350,9 @@ class LeadingOrder:
         return -self.sol.sol(np.asarray(S, dtype=float))[_J]
 
 
-def leading_order(delta: float, rtol: float = RTOL, atol: float = ATOL,
-                  dC: float = 0.25, C_max: float = 400.0) -> LeadingOrder:
+def leading_order(
+    delta: float, rtol: float = RTOL, atol: float = ATOL, dC: float = 0.25, C_max: float = 400.0
+) -> LeadingOrder:
     """Solve L phi0 = 0, phi0(0) = 1, phi0'(0) = 0, phi0(1) = 0 by shooting in C (and m)."""
     delta = float(delta)
     if delta < 0.0:
@@ -339,16 +366,23 @@ def leading_order(delta: float, rtol: float = RTOL, atol: float = ATOL,
     y0[_PHI] = 1.0
     y0[_DJ] = m
     sol = solve_ivp(
-        _full_rhs, (0.0, 1.0), y0, args=(C_star, delta),
-        method=_METHOD, rtol=rtol, atol=atol, dense_output=True,
+        _full_rhs,
+        (0.0, 1.0),
+        y0,
+        args=(C_star, delta),
+        method=_METHOD,
+        rtol=rtol,
+        atol=atol,
+        dense_output=True,
     )
     if not sol.success:
         raise RuntimeError(f"final solve_ivp failed at delta={delta}: {sol.message}")
     return LeadingOrder(delta=delta, C_star=C_star, m=m, end=sol.y[:, -1].copy(), sol=sol)
 
 
-def phi0_shooting(delta: float, n_points: int = 201, rtol: float = RTOL, atol: float = ATOL,
-                  **kw) -> tuple[float, np.ndarray, np.ndarray]:
+def phi0_shooting(
+    delta: float, n_points: int = 201, rtol: float = RTOL, atol: float = ATOL, **kw
+) -> tuple[float, np.ndarray, np.ndarray]:
     """(C_star, S, phi0(S)) on a uniform grid of n_points in [0, 1], by shooting."""
     lo = leading_order(delta, rtol=rtol, atol=atol, **kw)
     S = np.linspace(0.0, 1.0, n_points)
@@ -359,7 +393,7 @@ def _constants_from(lo: LeadingOrder) -> dict:
     d, C, e = lo.delta, lo.C_star, lo.end
     P2, P3 = e[_P2], e[_P3]
     c1 = e[_A_APHI]
-    c2 = e[_A_APHI2] + d * e[_A_JPHI]                        # -delta int U phi = +delta int J phi
+    c2 = e[_A_APHI2] + d * e[_A_JPHI]  # -delta int U phi = +delta int J phi
     int_V_phi2 = -(e[_A_PHI2Q2] + P2 * e[_A_SPHI2] - e[_A_SPHI2P2])
     int_W_phi = -(e[_A_PHIQ3] + P3 * e[_A_SPHI] - e[_A_SPHIP3])
     int_U_phi3 = -e[_A_JPHI3]
@@ -408,8 +442,9 @@ def weakly_nonlinear_constants(delta: float, rtol: float = RTOL, atol: float = A
     return _constants_from(leading_order(delta, rtol=rtol, atol=atol))
 
 
-def verify_reformulation(delta: float, S_points=(0.1, 0.3, 0.5, 0.7, 0.9),
-                         lo: LeadingOrder | None = None) -> dict:
+def verify_reformulation(
+    delta: float, S_points=(0.1, 0.3, 0.5, 0.7, 0.9), lo: LeadingOrder | None = None
+) -> dict:
     """Check the ODE reformulation against the original non-local operator.
 
     For each S in S_points: J_ode(S) (a state of the shooting) versus the literal double
@@ -426,10 +461,18 @@ def verify_reformulation(delta: float, S_points=(0.1, 0.3, 0.5, 0.7, 0.9),
     j_err = 0.0
     res = 0.0
     for s in S_points:
-        dbl, _ = dblquad(lambda eta, xi: phi(eta), 0.0, s, lambda xi: xi, lambda xi: 1.0,
-                         epsabs=1e-13, epsrel=1e-12)
-        inner1, _ = dblquad(lambda eta, xi: 1.0, 0.0, s, lambda xi: xi, lambda xi: 1.0,
-                            epsabs=1e-13, epsrel=1e-12)
+        dbl, _ = dblquad(
+            lambda eta, xi: phi(eta),
+            0.0,
+            s,
+            lambda xi: xi,
+            lambda xi: 1.0,
+            epsabs=1e-13,
+            epsrel=1e-12,
+        )
+        inner1, _ = dblquad(
+            lambda eta, xi: 1.0, 0.0, s, lambda xi: xi, lambda xi: 1.0, epsabs=1e-13, epsrel=1e-12
+        )
         j_err = max(j_err, abs(float(lo.sol.sol(s)[_J]) - dbl))
         dp = lambda x: float(lo.sol.sol(x)[_DPHI])  # noqa: E731
         d2 = (-dp(s + 2 * h) + 8 * dp(s + h) - 8 * dp(s - h) + dp(s - 2 * h)) / (12 * h)
@@ -455,7 +498,7 @@ def c_star_fd(delta: float, N: int, return_mode: bool = False):
     N = int(N)
     h = 1.0 / N
     S = np.arange(N) * h
-    K = (np.diag(np.full(N, 2.0)) - np.diag(np.ones(N - 1), 1) - np.diag(np.ones(N - 1), -1))
+    K = np.diag(np.full(N, 2.0)) - np.diag(np.ones(N - 1), 1) - np.diag(np.ones(N - 1), -1)
     K[0, 1] = -2.0
     K /= h * h
     w = np.full(N, h)

@@ -23,8 +23,20 @@ from forms.rod import (
 )
 
 __all__ = [
-    "FORCE_TERMS", "MOMENT_TERMS", "RodCoefficients", "RodForms", "bending",
-    "centrifugal", "contact_force", "contact_moment", "coriolis", "damping", "euler", "inertia",
-    "inextensibility", "inextensibility_acceleration", "initial_acceleration_residual",
+    "FORCE_TERMS",
+    "MOMENT_TERMS",
+    "RodCoefficients",
+    "RodForms",
+    "bending",
+    "centrifugal",
+    "contact_force",
+    "contact_moment",
+    "coriolis",
+    "damping",
+    "euler",
+    "inertia",
+    "inextensibility",
+    "inextensibility_acceleration",
+    "initial_acceleration_residual",
     "rod_residual",
 ]

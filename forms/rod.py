@@ -57,6 +57,7 @@ def _radial(r, delta):
 
 # --- force balance (tested with u) --------------------------------------------------------------
 
+
 def inertia(m, r_tt, u, dx=ufl.dx):
     """Translational inertia, int m r_tt . u."""
     return m * ufl.inner(r_tt, u) * dx
@@ -89,6 +90,7 @@ def contact_force(N, u, dx=ufl.dx):
 
 # --- moment balance (tested with psi) -----------------------------------------------------------
 
+
 def bending(b, theta, kappa0, psi, dx=ufl.dx):
     """Bending, int b (theta' - kappa0) psi' (moment with natural curvature kappa0)."""
     return b * (_d(theta) - kappa0) * _d(psi) * dx
@@ -100,6 +102,7 @@ def contact_moment(N, theta, psi, dx=ufl.dx):
 
 
 # --- constraint (tested with mu) ----------------------------------------------------------------
+
 
 def inextensibility(r, theta, mu, dx=ufl.dx):
     """Inextensible and unshearable, int (X' - cos theta) mu_X + (Y' - sin theta) mu_Y."""
@@ -115,11 +118,14 @@ def inextensibility_acceleration(r_tt, theta, theta_t, theta_tt, mu, dx=ufl.dx):
     """
     a = _d(r_tt)
     s, c = ufl.sin(theta), ufl.cos(theta)
-    return ((a[0] + s * theta_tt + c * theta_t**2) * mu[0]
-            + (a[1] - c * theta_tt + s * theta_t**2) * mu[1]) * dx
+    return (
+        (a[0] + s * theta_tt + c * theta_t**2) * mu[0]
+        + (a[1] - c * theta_tt + s * theta_t**2) * mu[1]
+    ) * dx
 
 
 # --- assembling the named terms -----------------------------------------------------------------
+
 
 @dataclass
 class RodCoefficients:
@@ -155,8 +161,9 @@ class RodForms:
         return row_scale * (self.force + self.moment) + self.constraint
 
 
-def rod_residual(q, tests, coeffs: RodCoefficients, physics=None, r_t=None, r_tt=None,
-                 dx=ufl.dx) -> RodForms:
+def rod_residual(
+    q, tests, coeffs: RodCoefficients, physics=None, r_t=None, r_tt=None, dx=ufl.dx
+) -> RodForms:
     """The rod residual: force, moment and constraint blocks built from the named terms.
 
     Args:
@@ -192,13 +199,16 @@ def rod_residual(q, tests, coeffs: RodCoefficients, physics=None, r_t=None, r_tt
     terms["contact_moment"] = contact_moment(N, theta, psi, dx)
     terms["inextensibility"] = inextensibility(r, theta, mu, dx)
 
-    return RodForms(force=_sum(terms, FORCE_TERMS), moment=_sum(terms, MOMENT_TERMS),
-                    constraint=terms["inextensibility"], terms=terms)
+    return RodForms(
+        force=_sum(terms, FORCE_TERMS),
+        moment=_sum(terms, MOMENT_TERMS),
+        constraint=terms["inextensibility"],
+        terms=terms,
+    )
 
 
 # the switches when none are given: every term (``fem.problem.Physics`` is the switch class)
-_ALL_ON = SimpleNamespace(centrifugal=True, euler=True, coriolis=True, damping=True,
-                          inertia=True)
+_ALL_ON = SimpleNamespace(centrifugal=True, euler=True, coriolis=True, damping=True, inertia=True)
 
 FORCE_TERMS = ("inertia", "damping", "coriolis", "centrifugal", "euler", "contact_force")
 MOMENT_TERMS = ("bending", "contact_moment")
@@ -211,8 +221,9 @@ def _sum(terms, names):
     return ufl.Form(integrals) if integrals else None
 
 
-def initial_acceleration_residual(q0, r_t0, theta_t0, unknowns, tests, coeffs: RodCoefficients,
-                                  physics=None, dx=ufl.dx):
+def initial_acceleration_residual(
+    q0, r_t0, theta_t0, unknowns, tests, coeffs: RodCoefficients, physics=None, dx=ufl.dx
+):
     """Residual for consistent accelerations at a known state q0 = (r0, theta0, .).
 
     Unknowns (r_tt, theta_tt, N): the force balance at (r0, r_t0) with r_tt unknown, the moment
@@ -224,5 +235,8 @@ def initial_acceleration_residual(q0, r_t0, theta_t0, unknowns, tests, coeffs: R
     r_tt, theta_tt, N = unknowns
     u, psi, mu = tests
     forms = rod_residual((r0, theta0, N), tests, coeffs, physics, r_t=r_t0, r_tt=r_tt, dx=dx)
-    return (forms.force + forms.moment
-            + inextensibility_acceleration(r_tt, theta0, theta_t0, theta_tt, mu, dx))
+    return (
+        forms.force
+        + forms.moment
+        + inextensibility_acceleration(r_tt, theta0, theta_t0, theta_tt, mu, dx)
+    )

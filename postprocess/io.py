@@ -27,8 +27,20 @@ from pathlib import Path
 
 import numpy as np
 
-TIMESERIES_COLUMNS = ("t", "T", "Omega", "dOmega", "C", "E", "Ym", "tip_x", "tip_y",
-                      "N_clamp_x", "N_clamp_y", "phi")
+TIMESERIES_COLUMNS = (
+    "t",
+    "T",
+    "Omega",
+    "dOmega",
+    "C",
+    "E",
+    "Ym",
+    "tip_x",
+    "tip_y",
+    "N_clamp_x",
+    "N_clamp_y",
+    "phi",
+)
 """t [s], T = t/t* [-], Omega [rad/s], dOmega [rad/s^2], C, E [-], Ym = y(L/2)/L [-],
 tip_x, tip_y [m]: the inner end in the rotating frame, origin on the rotation axis;
 N_clamp_x, N_clamp_y [N]: internal force at the clamped outer end (NaN if the solver has none);
@@ -44,8 +56,12 @@ class DamagedFileError(ValueError):
     """A result file that cannot be continued or read back (torn, edited, not ours)."""
 
 
-_FLAGS = {"r": os.O_RDONLY, "w": os.O_WRONLY | os.O_CREAT | os.O_TRUNC,
-          "a": os.O_WRONLY | os.O_CREAT | os.O_APPEND, "x": os.O_WRONLY | os.O_CREAT | os.O_EXCL}
+_FLAGS = {
+    "r": os.O_RDONLY,
+    "w": os.O_WRONLY | os.O_CREAT | os.O_TRUNC,
+    "a": os.O_WRONLY | os.O_CREAT | os.O_APPEND,
+    "x": os.O_WRONLY | os.O_CREAT | os.O_EXCL,
+}
 
 
 def open_nofollow(path, mode: str = "r", **kw):
@@ -65,8 +81,11 @@ def open_nofollow(path, mode: str = "r", **kw):
         fd = os.open(path, flags, 0o666)
     except OSError as exc:
         if exc.errno == errno.ELOOP:
-            raise UnsafePathError(errno.ELOOP, "is a symbolic link (refused: run files are "
-                                  "never read or written through links)", str(path)) from None
+            raise UnsafePathError(
+                errno.ELOOP,
+                "is a symbolic link (refused: run files are never read or written through links)",
+                str(path),
+            ) from None
         raise
     try:
         st = os.fstat(fd)
@@ -93,8 +112,11 @@ def real_directory(path, create: bool = True) -> Path:
             pass
     st = os.lstat(path)
     if stat.S_ISLNK(st.st_mode):
-        raise UnsafePathError(errno.ELOOP, "is a symbolic link (refused: run directories are "
-                              "never entered through links)", str(path))
+        raise UnsafePathError(
+            errno.ELOOP,
+            "is a symbolic link (refused: run directories are never entered through links)",
+            str(path),
+        )
     if not stat.S_ISDIR(st.st_mode):
         raise UnsafePathError(errno.ENOTDIR, "is not a directory", str(path))
     return path
@@ -125,8 +147,9 @@ def _atomic(path: Path, write, binary: bool) -> None:
     (disk full); ``os.replace`` replaces a link at ``path`` itself, never its target.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp",
-                               text=not binary)
+    fd, tmp = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.name}.", suffix=".tmp", text=not binary
+    )
     try:
         os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; result files are shared
         with os.fdopen(fd, "wb" if binary else "w") as f:
@@ -176,9 +199,8 @@ class TimeseriesWriter:
             with open_nofollow(path, "r", errors="replace") as f:
                 lines = f.read().splitlines()
             if not lines or lines[0] != ",".join(self.columns) or len(lines) - 1 < keep_rows:
-                raise DamagedFileError(f"{path}: expected a header and at least {keep_rows} "
-                                       "rows")
-            text = "\n".join(lines[:keep_rows + 1]) + "\n"
+                raise DamagedFileError(f"{path}: expected a header and at least {keep_rows} rows")
+            text = "\n".join(lines[: keep_rows + 1]) + "\n"
             atomic_write_text(path, text)
             self._sha.update(text.encode())
             self._f = open_nofollow(path, "a")
@@ -212,8 +234,9 @@ def read_timeseries(path) -> dict[str, np.ndarray]:
     return {name: np.asarray(data[name], dtype=float) for name in data.dtype.names}
 
 
-def write_csv(path: Path, columns: Sequence[str], rows: Iterable[dict],
-              float_format: str | None = None) -> None:
+def write_csv(
+    path: Path, columns: Sequence[str], rows: Iterable[dict], float_format: str | None = None
+) -> None:
     """Write a table: a header, then one line per row dict (the one CSV writer of the tables).
 
     Written atomically (a reader never sees half a table), LF line ends, parent directory
@@ -227,6 +250,7 @@ def write_csv(path: Path, columns: Sequence[str], rows: Iterable[dict],
         rows: dicts keyed by column.
         float_format: e.g. ".12g" (sweep tables) or ".8g" (figure data).
     """
+
     def cell(v):
         if v is None:
             return ""
@@ -271,9 +295,18 @@ def json_default(v):
 
 def write_centreline(path: Path, S, t, T, X, Y, theta, length: float, radius: float) -> None:
     """centreline.npz: S [-], t [s], T [-], and X, Y, theta [-] (frames x nodes)."""
-    atomic_save_npz(path, compressed=True, S=np.asarray(S), t=np.asarray(t), T=np.asarray(T),
-                    X=np.asarray(X), Y=np.asarray(Y), theta=np.asarray(theta),
-                    length=length, radius=radius)
+    atomic_save_npz(
+        path,
+        compressed=True,
+        S=np.asarray(S),
+        t=np.asarray(t),
+        T=np.asarray(T),
+        X=np.asarray(X),
+        Y=np.asarray(Y),
+        theta=np.asarray(theta),
+        length=length,
+        radius=radius,
+    )
 
 
 class CentrelineWriter:
@@ -284,8 +317,9 @@ class CentrelineWriter:
     ``centreline.part`` or ``centreline.npz`` and dropping later ones.
     """
 
-    def __init__(self, directory: Path, S, length: float, radius: float,
-                 keep_until: float | None = None):
+    def __init__(
+        self, directory: Path, S, length: float, radius: float, keep_until: float | None = None
+    ):
         self.dir = Path(directory)
         self.S = np.asarray(S, float)
         self.L, self.R = length, radius
@@ -302,8 +336,10 @@ class CentrelineWriter:
             except DamagedFileError:
                 raise
             except (ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
-                raise DamagedFileError(f"{self.dir}: its centreline frames cannot be read "
-                                       f"({type(exc).__name__}: {exc})") from None
+                raise DamagedFileError(
+                    f"{self.dir}: its centreline frames cannot be read "
+                    f"({type(exc).__name__}: {exc})"
+                ) from None
             kept = kept[kept[:, 0] <= keep_until + 1e-12 * max(1.0, abs(keep_until))]
         self._f = open_nofollow(self.part, "wb")
         kept = np.ascontiguousarray(kept, dtype=np.float64)
@@ -321,8 +357,9 @@ class CentrelineWriter:
         data = data[: data.size // width * width].reshape(-1, width)
         t = data[:, 0]
         if not (np.all(np.isfinite(data)) and np.all(np.diff(t) > 0) and np.all(t >= 0)):
-            raise DamagedFileError(f"{self.part}: not frames this run wrote (non-finite "
-                                   "values or times out of order)")
+            raise DamagedFileError(
+                f"{self.part}: not frames this run wrote (non-finite values or times out of order)"
+            )
         return data
 
     def write(self, t: float, T: float, X, Y, theta) -> None:
@@ -343,9 +380,17 @@ class CentrelineWriter:
         n = self.S.size
         data = self._read_part()
         if data.shape[0]:
-            write_centreline(self.dir / "centreline.npz", self.S, data[:, 0], data[:, 1],
-                             data[:, 2:2 + n], data[:, 2 + n:2 + 2 * n], data[:, 2 + 2 * n:],
-                             self.L, self.R)
+            write_centreline(
+                self.dir / "centreline.npz",
+                self.S,
+                data[:, 0],
+                data[:, 1],
+                data[:, 2 : 2 + n],
+                data[:, 2 + n : 2 + 2 * n],
+                data[:, 2 + 2 * n :],
+                self.L,
+                self.R,
+            )
         self.part.unlink()
 
 

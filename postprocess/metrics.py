@@ -16,6 +16,7 @@ ONSET_THRESHOLD = 0.15
 
 # --- first crossings ----------------------------------------------------------------------------
 
+
 def first_crossing(t, value, threshold: float = ONSET_THRESHOLD, absolute: bool = True):
     """Where ``value`` (or ``|value|``) first reaches ``threshold``, as an index fraction.
 
@@ -79,10 +80,12 @@ def onset(columns: dict, threshold: float = ONSET_THRESHOLD) -> dict:
         after the crossing (None without onset).
     """
     cr = first_crossing(columns["t"], columns["Ym"], threshold)
-    return {"C_c": interpolate_at(columns["C"], cr),
-            "Omega_c": interpolate_at(columns["Omega"], cr),
-            "t_c": interpolate_at(columns["t"], cr),
-            "direction": None if cr is None else int(np.sign(columns["Ym"][cr[0] + 1]))}
+    return {
+        "C_c": interpolate_at(columns["C"], cr),
+        "Omega_c": interpolate_at(columns["Omega"], cr),
+        "t_c": interpolate_at(columns["t"], cr),
+        "direction": None if cr is None else int(np.sign(columns["Ym"][cr[0] + 1])),
+    }
 
 
 def up_crossings(value, threshold: float = ONSET_THRESHOLD) -> list[tuple[int, float]]:
@@ -139,8 +142,12 @@ def classify_onset(columns: dict, threshold: float = ONSET_THRESHOLD) -> dict:
     """
     a = np.abs(np.asarray(columns["Ym"], dtype=float))
     C = np.asarray(columns["C"], dtype=float)
-    none = {"C_c_buckling": None, "Omega_c_buckling": None, "t_c_buckling": None,
-            "direction_buckling": None}
+    none = {
+        "C_c_buckling": None,
+        "Omega_c_buckling": None,
+        "t_c_buckling": None,
+        "direction_buckling": None,
+    }
     crossings = up_crossings(a, threshold)
     if not crossings:
         return {"onset": None, **none}
@@ -154,11 +161,12 @@ def classify_onset(columns: dict, threshold: float = ONSET_THRESHOLD) -> dict:
     lasting = [cr for cr, k in zip(crossings, kinds, strict=True) if k == "buckling"]
     if lasting:
         cr = lasting[0]
-        out.update(C_c_buckling=interpolate_at(columns["C"], cr),
-                   Omega_c_buckling=interpolate_at(columns["Omega"], cr),
-                   t_c_buckling=interpolate_at(columns["t"], cr),
-                   direction_buckling=int(np.sign(np.asarray(columns["Ym"])[
-                       min(cr[0] + 1, a.size - 1)])))
+        out.update(
+            C_c_buckling=interpolate_at(columns["C"], cr),
+            Omega_c_buckling=interpolate_at(columns["Omega"], cr),
+            t_c_buckling=interpolate_at(columns["t"], cr),
+            direction_buckling=int(np.sign(np.asarray(columns["Ym"])[min(cr[0] + 1, a.size - 1)])),
+        )
     return out
 
 
@@ -197,8 +205,14 @@ def snap_outcome(t, Ym, final_window: float | None = None) -> dict:
         (None if it never did, or if the final well is undecided).
     """
     t, Ym = np.asarray(t, float), np.asarray(Ym, float)
-    out = {"first_passage": False, "t_snap": None, "snapped": False, "final_well": 0,
-           "Ym_post_mean": None, "t_last_crossing": None}
+    out = {
+        "first_passage": False,
+        "t_snap": None,
+        "snapped": False,
+        "final_well": 0,
+        "Ym_post_mean": None,
+        "t_last_crossing": None,
+    }
     if Ym.size < 2 or Ym[0] == 0.0:
         return out
     home = np.sign(Ym[0])
@@ -208,7 +222,7 @@ def snap_outcome(t, Ym, final_window: float | None = None) -> dict:
     if cr is not None:
         out["first_passage"] = True
         out["t_snap"] = interpolate_at(t, cr)
-    win = (final_window if final_window and final_window > 0 else 0.1 * (t[-1] - t[0]))
+    win = final_window if final_window and final_window > 0 else 0.1 * (t[-1] - t[0])
     m = t >= t[-1] - win - 1e-12
     mean = float(np.mean(Ym[m]))
     out["Ym_post_mean"] = mean
@@ -229,6 +243,7 @@ def snap_time(t, Ym) -> float | None:
 
 
 # --- convergence orders -------------------------------------------------------------------------
+
 
 def observed_orders(h, err) -> np.ndarray:
     """p_i = log(e_i / e_{i+1}) / log(h_i / h_{i+1}) between consecutive levels.

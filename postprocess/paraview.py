@@ -68,9 +68,15 @@ def script_text(directory: Path, centre_x: float = 0.0) -> str:
     """The pvpython script for the run in ``directory``, the camera over x = centre_x [m]."""
     warp, colour = POINT_ARRAYS
     omega, domega = FIELD_ARRAYS
-    return _TEMPLATE.format(script=SCRIPT_NAME, warp=warp, colour=colour, omega=omega,
-                            domega=domega, here=str(Path(directory).resolve()),
-                            cx=float(centre_x))
+    return _TEMPLATE.format(
+        script=SCRIPT_NAME,
+        warp=warp,
+        colour=colour,
+        omega=omega,
+        domega=domega,
+        here=str(Path(directory).resolve()),
+        cx=float(centre_x),
+    )
 
 
 def write_paraview_script(directory: Path, centre_x: float = 0.0) -> Path:
@@ -98,12 +104,25 @@ def preview(run_dir, out, size=(720, 360), frame: int = -1) -> Path:
     warped = mesh.warp_by_vector(warp, factor=1.0)
     pl = pv.Plotter(off_screen=True, window_size=list(size))
     pl.set_background("#32343d")  # ParaView's default background
-    pl.add_mesh(warped, scalars=colour, line_width=4, cmap="coolwarm",
-                scalar_bar_args=dict(title=colour, color="white"))
-    pl.add_text(f"t = {t:.3f} s   Omega = {omega:.3f} rad/s   dOmega/dt = {domega:.3f} rad/s^2",
-                position="upper_left", font_size=10, color="white")
-    pl.add_text("pyvista stand-in for the view open_in_paraview.py sets up in ParaView",
-                position="lower_right", font_size=7, color="#b0b0b0")
+    pl.add_mesh(
+        warped,
+        scalars=colour,
+        line_width=4,
+        cmap="coolwarm",
+        scalar_bar_args=dict(title=colour, color="white"),
+    )
+    pl.add_text(
+        f"t = {t:.3f} s   Omega = {omega:.3f} rad/s   dOmega/dt = {domega:.3f} rad/s^2",
+        position="upper_left",
+        font_size=10,
+        color="white",
+    )
+    pl.add_text(
+        "pyvista stand-in for the view open_in_paraview.py sets up in ParaView",
+        position="lower_right",
+        font_size=7,
+        color="#b0b0b0",
+    )
     pl.view_xy()
     pl.enable_parallel_projection()
     pl.reset_camera(bounds=warped.bounds)

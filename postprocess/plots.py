@@ -12,8 +12,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 from postprocess.metrics import ONSET_THRESHOLD  # noqa: E402
 
 
-def plot_midpoint_deflection(columns: dict, path: Path, title: str = "",
-                             onset: dict | None = None) -> Path:
+def plot_midpoint_deflection(
+    columns: dict, path: Path, title: str = "", onset: dict | None = None
+) -> Path:
     """Ym against Omega (left) and against t (right), with the onset marked if any.
 
     A buckling onset is a star; a transient first crossing (``onset = "transient"`` in the
@@ -34,8 +35,14 @@ def plot_midpoint_deflection(columns: dict, path: Path, title: str = "",
         transient = onset.get("onset") == "transient"
         y = onset["direction"] * ONSET_THRESHOLD
         style = dict(marker="x", ms=8, mew=1.6) if transient else dict(marker="*", ms=10)
-        a.plot(onset["Omega_c"], y, ls="none", color="C3",
-               label="transient crossing" if transient else "onset", **style)
+        a.plot(
+            onset["Omega_c"],
+            y,
+            ls="none",
+            color="C3",
+            label="transient crossing" if transient else "onset",
+            **style,
+        )
         b.plot(onset["t_c"], y, ls="none", color="C3", **style)
         if transient and onset.get("Omega_c_buckling") is not None:
             yb = onset["direction_buckling"] * ONSET_THRESHOLD
@@ -52,8 +59,17 @@ def plot_midpoint_deflection(columns: dict, path: Path, title: str = "",
 _QUANTITY_LABELS = {"Ym": r"$Y_\mathrm{m}$", "tip": "tip position", "N": "clamp force"}
 
 
-def plot_convergence(x, err, fitted_order: float, spatial: bool, quantity: str, unit: str,
-                     out: Path, note: str = "", title: str = "") -> dict:
+def plot_convergence(
+    x,
+    err,
+    fitted_order: float,
+    spatial: bool,
+    quantity: str,
+    unit: str,
+    out: Path,
+    note: str = "",
+    title: str = "",
+) -> dict:
     """The log-log plot of a convergence study, as ``out``.png and ``out``.pdf.
 
     Errors against the element count N (an element ladder; slope -p) or the time step in s
@@ -88,8 +104,14 @@ def plot_convergence(x, err, fitted_order: float, spatial: bool, quantity: str, 
         h = 1.0 / x if spatial else x
         c = np.exp(np.mean(np.log(err) - fitted_order * np.log(h)))
         xs = np.geomspace(x.min(), x.max(), 50)
-        ax.loglog(xs, c * (1.0 / xs if spatial else xs) ** fitted_order, "--", color="C0",
-                  lw=1.0, label=f"least-squares fit: order p = {fitted_order:.2f}")
+        ax.loglog(
+            xs,
+            c * (1.0 / xs if spatial else xs) ** fitted_order,
+            "--",
+            color="C0",
+            lw=1.0,
+            label=f"least-squares fit: order p = {fitted_order:.2f}",
+        )
         # the slope guide: a right triangle of slope p spanning a factor 2 at the fine end,
         # a factor 3 below the fit; its vertical leg is labelled p, its horizontal one 1
         xa, xb = (x.max() / 2.0, x.max()) if spatial else (x.min(), 2.0 * x.min())
@@ -97,12 +119,25 @@ def plot_convergence(x, err, fitted_order: float, spatial: bool, quantity: str, 
         corner = (xa, yb) if spatial else (xb, ya)
         ax.plot([xa, xb, corner[0], xa], [ya, yb, corner[1], ya], color="0.3", lw=0.8)
         # the vertical leg: left of the hypotenuse (elements), right of it (time steps)
-        ax.text(corner[0] / 1.04 if spatial else corner[0] * 1.04, np.sqrt(ya * yb),
-                f"{fitted_order:.2f}", ha="right" if spatial else "left", va="center",
-                fontsize=8, color="0.2")
+        ax.text(
+            corner[0] / 1.04 if spatial else corner[0] * 1.04,
+            np.sqrt(ya * yb),
+            f"{fitted_order:.2f}",
+            ha="right" if spatial else "left",
+            va="center",
+            fontsize=8,
+            color="0.2",
+        )
         ys = np.concatenate([ys, [ya, yb]])
-        ax.text(np.sqrt(xa * xb), min(ya, yb) / 1.15, "1", ha="center", va="top",
-                fontsize=8, color="0.2")
+        ax.text(
+            np.sqrt(xa * xb),
+            min(ya, yb) / 1.15,
+            "1",
+            ha="center",
+            va="top",
+            fontsize=8,
+            color="0.2",
+        )
     # decades on the error axis, at least one full decade
     lo, hi = np.floor(np.log10(ys.min() / 1.1)), np.ceil(np.log10(ys.max() * 1.2))
     if hi - lo < 1:
@@ -125,8 +160,9 @@ def plot_convergence(x, err, fitted_order: float, spatial: bool, quantity: str, 
     if title or note:
         import textwrap
 
-        ax.set_title("\n".join([title] + (textwrap.wrap(f"note: {note}", 70) if note else [])),
-                     fontsize=8)
+        ax.set_title(
+            "\n".join([title] + (textwrap.wrap(f"note: {note}", 70) if note else [])), fontsize=8
+        )
     paths = [Path(f"{out}.png"), Path(f"{out}.pdf")]
     fig.savefig(paths[0], dpi=150)
     fig.savefig(paths[1])
@@ -134,10 +170,14 @@ def plot_convergence(x, err, fitted_order: float, spatial: bool, quantity: str, 
     r = fig.canvas.get_renderer()
     labels = [t for t in ax.get_xticklabels() + ax.get_yticklabels() if t.get_text()]
     boxes = [t.get_window_extent(r) for t in labels]
-    overlap = any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
-    shown = {"files": paths, "legend": [t.get_text() for t in ax.get_legend().get_texts()],
-             "xticklabels": [t.get_text() for t in ax.get_xticklabels() if t.get_text()],
-             "yticklabels": [t.get_text() for t in ax.get_yticklabels() if t.get_text()],
-             "overlap": overlap, "title": ax.get_title()}
+    overlap = any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])
+    shown = {
+        "files": paths,
+        "legend": [t.get_text() for t in ax.get_legend().get_texts()],
+        "xticklabels": [t.get_text() for t in ax.get_xticklabels() if t.get_text()],
+        "yticklabels": [t.get_text() for t in ax.get_yticklabels() if t.get_text()],
+        "overlap": overlap,
+        "title": ax.get_title(),
+    }
     plt.close(fig)
     return shown

@@ -37,8 +37,8 @@ MOVIE_SUFFIXES = (".mp4", ".gif")
 DEFAULT_SIZE = (960, 540)
 DEFAULT_FPS = 25.0
 
-BACKGROUND = "#1f2630"   # dark, so every colour of the (diverging) map stands out, grey too
-FOREGROUND = "#e8e8e8"   # text, scale bar
+BACKGROUND = "#1f2630"  # dark, so every colour of the (diverging) map stands out, grey too
+FOREGROUND = "#e8e8e8"  # text, scale bar
 CLAMP_COLOUR = "#7d8794"
 ARM_COLOUR = "#4a5462"
 TRAIL_COLOUR = "#8f7a45"  # a dim gold: faint on the dark background
@@ -73,8 +73,7 @@ class ViewMapping:
         """Pixel coordinates (column, row), continuous (pixel i spans [i, i + 1))."""
         left, top, w, h = self.viewport
         col = left + 0.5 * w + (np.asarray(x) - self.centre[0]) * self.px_per_m
-        row = top + 0.5 * h - (np.asarray(y) - self.centre[1]) * self.px_per_m * math.cos(
-            self.tilt)
+        row = top + 0.5 * h - (np.asarray(y) - self.centre[1]) * self.px_per_m * math.cos(self.tilt)
         return col, row
 
 
@@ -112,17 +111,33 @@ def _font() -> str | None:
         return None
 
 
-def check_options(run_dir, out=None, *, field="tension", frame="rotating", fps=DEFAULT_FPS,
-                  every=1, size=DEFAULT_SIZE, panel=None, tilt=0.0, snapshots=("end",),
-                  movie=True) -> tuple[Path | None, list]:
+def check_options(
+    run_dir,
+    out=None,
+    *,
+    field="tension",
+    frame="rotating",
+    fps=DEFAULT_FPS,
+    every=1,
+    size=DEFAULT_SIZE,
+    panel=None,
+    tilt=0.0,
+    snapshots=("end",),
+    movie=True,
+) -> tuple[Path | None, list]:
     """Validate render options before any work (one clear error each); (movie path, snaps)."""
     if field not in FIELDS:
-        raise RenderError(f"--field: {field!r} is not allowed; allowed one of "
-                          + ", ".join(repr(f) for f in FIELDS))
+        raise RenderError(
+            f"--field: {field!r} is not allowed; allowed one of "
+            + ", ".join(repr(f) for f in FIELDS)
+        )
     if frame not in FRAMES:
         raise RenderError(f"--frame: {frame!r} is not allowed; allowed one of 'rotating', 'lab'")
-    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (
-            math.isfinite(fps) and 0 < fps <= 120):
+    if (
+        isinstance(fps, bool)
+        or not isinstance(fps, (int, float))
+        or not (math.isfinite(fps) and 0 < fps <= 120)
+    ):
         raise RenderError(f"--fps: {fps!r} is out of range; allowed (0, 120]")
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise RenderError(f"--every: {every!r} is out of range; allowed an integer >= 1")
@@ -143,8 +158,7 @@ def check_options(run_dir, out=None, *, field="tension", frame="rotating", fps=D
         try:
             v = float(s)
         except (TypeError, ValueError):
-            raise RenderError(f"--snapshot: {s!r} is not a time in s, 'end' or 'none'"
-                              ) from None
+            raise RenderError(f"--snapshot: {s!r} is not a time in s, 'end' or 'none'") from None
         if not (math.isfinite(v) and v >= 0):
             raise RenderError(f"--snapshot: {s!r} is out of range; allowed [0, inf) s or 'end'")
         snaps.append(v)
@@ -163,11 +177,25 @@ def check_options(run_dir, out=None, *, field="tension", frame="rotating", fps=D
     return path, snaps
 
 
-def render_run(run_dir, out=None, *, field: str = "tension", frame: str = "rotating",
-               fps: float = DEFAULT_FPS, every: int = 1, size=DEFAULT_SIZE,
-               trail: bool = False, panel: str | None = None, tilt: float = 0.0,
-               snapshots=("end",), movie: bool = True, stamp: bool = True,
-               scale_bar: bool = True, inset: bool = True, quiet: bool = True) -> RenderResult:
+def render_run(
+    run_dir,
+    out=None,
+    *,
+    field: str = "tension",
+    frame: str = "rotating",
+    fps: float = DEFAULT_FPS,
+    every: int = 1,
+    size=DEFAULT_SIZE,
+    trail: bool = False,
+    panel: str | None = None,
+    tilt: float = 0.0,
+    snapshots=("end",),
+    movie: bool = True,
+    stamp: bool = True,
+    scale_bar: bool = True,
+    inset: bool = True,
+    quiet: bool = True,
+) -> RenderResult:
     """Render a finished or interrupted run to a movie and PNG snapshots.
 
     Args:
@@ -194,9 +222,19 @@ def render_run(run_dir, out=None, *, field: str = "tension", frame: str = "rotat
         RenderError: bad options, not a run directory, a field the run does not have, no
             frames, a lab frame without phi, or a panel without timeseries.csv.
     """
-    movie_path, snaps = check_options(run_dir, out, field=field, frame=frame, fps=fps,
-                                      every=every, size=size, panel=panel, tilt=tilt,
-                                      snapshots=snapshots, movie=movie)
+    movie_path, snaps = check_options(
+        run_dir,
+        out,
+        field=field,
+        frame=frame,
+        fps=fps,
+        every=every,
+        size=size,
+        panel=panel,
+        tilt=tilt,
+        snapshots=snapshots,
+        movie=movie,
+    )
     try:
         run = load_run(run_dir, need_phi=frame == "lab")
     except RenderError:
@@ -204,21 +242,42 @@ def render_run(run_dir, out=None, *, field: str = "tension", frame: str = "rotat
     except RunDataError as exc:
         raise RenderError(str(exc)) from None
     if field not in run.fields:
-        raise RenderError(f"--field: {field!r} is not in this run's frames (it has "
-                          + ", ".join(sorted(run.fields)) + "); tension and bending_moment "
-                          "need 'vtu' in output.fields")
+        raise RenderError(
+            f"--field: {field!r} is not in this run's frames (it has "
+            + ", ".join(sorted(run.fields))
+            + "); tension and bending_moment "
+            "need 'vtu' in output.fields"
+        )
     if panel is not None and run.series is None:
-        raise RenderError(f"--panel: needs {run.directory / 'timeseries.csv'} (the run did not "
-                          "write 'timeseries')")
-    snap_dir = (movie_path.parent if movie_path is not None else
-                Path(out) if out is not None else Path(run_dir) / "render")
+        raise RenderError(
+            f"--panel: needs {run.directory / 'timeseries.csv'} (the run did not "
+            "write 'timeseries')"
+        )
+    snap_dir = (
+        movie_path.parent
+        if movie_path is not None
+        else Path(out)
+        if out is not None
+        else Path(run_dir) / "render"
+    )
     stem = movie_path.stem if movie_path is not None else f"{frame}_{field}"
     indices = list(range(0, run.t.size, every))
-    snap_frames = sorted({run.t.size - 1 if s == "end" else int(np.argmin(np.abs(run.t - s)))
-                          for s in snaps})
+    snap_frames = sorted(
+        {run.t.size - 1 if s == "end" else int(np.argmin(np.abs(run.t - s))) for s in snaps}
+    )
     wall0 = time.perf_counter()
-    scene = _Scene(run, field=field, frame=frame, size=size, trail=trail, panel=panel,
-                   tilt=math.radians(tilt), stamp=stamp, scale_bar=scale_bar, inset=inset)
+    scene = _Scene(
+        run,
+        field=field,
+        frame=frame,
+        size=size,
+        trail=trail,
+        panel=panel,
+        tilt=math.radians(tilt),
+        stamp=stamp,
+        scale_bar=scale_bar,
+        inset=inset,
+    )
     written = []
     try:
         if movie_path is not None:
@@ -226,12 +285,14 @@ def render_run(run_dir, out=None, *, field: str = "tension", frame: str = "rotat
             if movie_path.suffix.lower() == ".gif":
                 scene.plotter.open_gif(str(movie_path), fps=fps, subrectangles=True)
             else:
-                scene.plotter.open_movie(str(movie_path), framerate=fps, quality=7,
-                                         macro_block_size=2)
+                scene.plotter.open_movie(
+                    str(movie_path), framerate=fps, quality=7, macro_block_size=2
+                )
             from tqdm import tqdm
 
-            for k in tqdm(indices, disable=quiet, delay=1.0, leave=False, unit="frame",
-                          desc="render"):
+            for k in tqdm(
+                indices, disable=quiet, delay=1.0, leave=False, unit="frame", desc="render"
+            ):
                 scene.draw(k)
                 scene.plotter.write_frame()
         snap_dir.mkdir(parents=True, exist_ok=True)
@@ -245,10 +306,16 @@ def render_run(run_dir, out=None, *, field: str = "tension", frame: str = "rotat
         scene.plotter.close()
     frames = len(indices) if movie_path is not None else len(snap_frames)
     step = float(np.median(np.diff(run.t))) * every if run.t.size > 1 else 0.0
-    return RenderResult(movie=movie_path, snapshots=written, frames=frames,
-                        wall_time=time.perf_counter() - wall0, mapping=scene.mapping,
-                        inset=scene.inset_mappings(), run=run,
-                        playback=(1.0 / fps) / step if step > 0 else 1.0)
+    return RenderResult(
+        movie=movie_path,
+        snapshots=written,
+        frames=frames,
+        wall_time=time.perf_counter() - wall0,
+        mapping=scene.mapping,
+        inset=scene.inset_mappings(),
+        run=run,
+        playback=(1.0 / fps) / step if step > 0 else 1.0,
+    )
 
 
 def strip_points(xy, theta, thickness, width: float) -> np.ndarray:
@@ -286,8 +353,9 @@ class _Scene:
     the rod is a few pixels long, the arm being ~10 times longer).
     """
 
-    def __init__(self, run: RunData, *, field, frame, size, trail, panel, tilt, stamp,
-                 scale_bar, inset):
+    def __init__(
+        self, run: RunData, *, field, frame, size, trail, panel, tilt, stamp, scale_bar, inset
+    ):
         import pyvista as pv
 
         self.run, self.field, self.tilt = run, field, tilt
@@ -298,16 +366,24 @@ class _Scene:
         self.size = size
         self.fs = max(0.6, min(w, 1.6 * h) / 960.0)  # font scale with the window
         kw = {"col_weights": [0.64, 0.36]} if panel else {}
-        self.plotter = pl = pv.Plotter(off_screen=True, window_size=[w, h],
-                                       shape=(1, 2) if panel else (1, 1), border=False, **kw)
+        self.plotter = pl = pv.Plotter(
+            off_screen=True,
+            window_size=[w, h],
+            shape=(1, 2) if panel else (1, 1),
+            border=False,
+            **kw,
+        )
         pl.subplot(0, 0)
         pl.renderer.set_background(BACKGROUND)
         self.view_size = (int(round(w * 0.64)) if panel else w, h)
         self.safe_x = (0.03, 0.50) if self.lab and inset else _SAFE_X
         self._add_rod(pv)
         self._add_fixed(pv)
-        j = 0 if run.support == "cantilever" else int(np.argmin(np.abs(run.arclength
-                                                                         - run.length / 2)))
+        j = (
+            0
+            if run.support == "cantilever"
+            else int(np.argmin(np.abs(run.arclength - run.length / 2)))
+        )
         self.trail_xy = run.xy[:, j, :]  # the free end, or an arch's midpoint
         self.mapping = self._camera()
         self.inset = self._add_inset(pv) if self.lab and inset else None
@@ -332,11 +408,25 @@ class _Scene:
         self.rod.point_data[field] = self._scalars(0)
         fs = self.fs
         self.rod_actor = self.plotter.add_mesh(
-            self.rod, scalars=field, cmap=CMAP, clim=self.clim, ambient=0.35, diffuse=0.65,
-            scalar_bar_args=dict(title=f"{label}\n[{unit}]", vertical=True, position_x=0.86,
-                                 position_y=0.18, height=0.6, width=0.05, color=FOREGROUND,
-                                 fmt="%.3g", title_font_size=int(14 * fs),
-                                 label_font_size=int(12 * fs)))
+            self.rod,
+            scalars=field,
+            cmap=CMAP,
+            clim=self.clim,
+            ambient=0.35,
+            diffuse=0.65,
+            scalar_bar_args=dict(
+                title=f"{label}\n[{unit}]",
+                vertical=True,
+                position_x=0.86,
+                position_y=0.18,
+                height=0.6,
+                width=0.05,
+                color=FOREGROUND,
+                fmt="%.3g",
+                title_font_size=int(14 * fs),
+                label_font_size=int(12 * fs),
+            ),
+        )
         for bar in self.plotter.scalar_bars.values():
             _set_font((bar.GetTitleTextProperty(), bar.GetLabelTextProperty()), self.font)
             bar.SetVerticalTitleSeparation(int(round(10 * fs)))  # (two title lines)
@@ -364,12 +454,19 @@ class _Scene:
             arm_w, rail_w = max(0.025 * R, 2.0 * ch), 0.3 * ch
             z0 = -0.65 * b - 0.002  # below the rod, which covers it where they overlap
             x_end = max(R - 1.15 * L, 0.2 * R)
-            for box in (pv.Box((0.0, x_end, -arm_w / 2, arm_w / 2, z0 - 0.004, z0)),
-                        pv.Box((x_end, R + cl, -rail_w / 2, rail_w / 2, z0 - 0.004, z0))):
+            for box in (
+                pv.Box((0.0, x_end, -arm_w / 2, arm_w / 2, z0 - 0.004, z0)),
+                pv.Box((x_end, R + cl, -rail_w / 2, rail_w / 2, z0 - 0.004, z0)),
+            ):
                 self.fixed_actors.append(pl.add_mesh(box, color=ARM_COLOUR, ambient=0.4))
                 self.fixed.append((box, box.points.copy()))
-            hub = pv.Cylinder(center=(0, 0, z0), direction=(0, 0, 1), radius=1.6 * arm_w,
-                              height=0.006, resolution=48)
+            hub = pv.Cylinder(
+                center=(0, 0, z0),
+                direction=(0, 0, 1),
+                radius=1.6 * arm_w,
+                height=0.006,
+                resolution=48,
+            )
             pl.add_mesh(hub, color=CLAMP_COLOUR, ambient=0.4)
             pl.add_mesh(pv.Line((0, 0, -0.05), (0, 0, 0.05)), color=FOREGROUND, line_width=3)
 
@@ -402,8 +499,13 @@ class _Scene:
     def _camera(self) -> ViewMapping:
         run = self.run
         if self.lab:  # everything the arm sweeps: a disc about the axis
-            r = max(float(np.hypot(run.xy[..., 0], run.xy[..., 1]).max()),
-                    run.radius + self.clamp_len) * 1.04
+            r = (
+                max(
+                    float(np.hypot(run.xy[..., 0], run.xy[..., 1]).max()),
+                    run.radius + self.clamp_len,
+                )
+                * 1.04
+            )
             box = (-r, r, -r, r)
         else:
             pts = run.xy.reshape(-1, 2)
@@ -411,9 +513,12 @@ class _Scene:
             x0 = float(pts[:, 0].min()) - pad
             if run.support == "arch":
                 x0 = min(x0, float(run.xy[0, 0, 0]) - self.clamp_len)
-            box = (x0, run.radius + self.clamp_len,
-                   min(float(pts[:, 1].min()) - pad, -self.clamp_h / 2),
-                   max(float(pts[:, 1].max()) + pad, self.clamp_h / 2))
+            box = (
+                x0,
+                run.radius + self.clamp_len,
+                min(float(pts[:, 1].min()) - pad, -self.clamp_h / 2),
+                max(float(pts[:, 1].max()) + pad, self.clamp_h / 2),
+            )
         centre, k = self._fit(*box, self.safe_x, _SAFE_Y, self.view_size)
         self._set_camera(self.plotter.camera, centre, k, self.view_size[1])
         self._k, self._centre = k, centre
@@ -453,8 +558,12 @@ class _Scene:
         self._inset_k = min(iw, ih) / (2.0 * half)
         self._inset_view = (int(round(x0 * vw)), int(round((1 - y1) * vh)), iw, ih)
         mag = self._inset_k / self._k
-        self._text(f"the rod ×{mag:.0f} (same frame, camera following the arm's end)",
-                   (6, ih - int(round(22 * self.fs))), 7, ren)
+        self._text(
+            f"the rod ×{mag:.0f} (same frame, camera following the arm's end)",
+            (6, ih - int(round(22 * self.fs))),
+            7,
+            ren,
+        )
         # (a 2D actor's position is in its renderer's viewport)
         return self._inset_mapping(0)
 
@@ -486,11 +595,15 @@ class _Scene:
     def _add_stamp(self):
         run = self.run
         w, h = self.size
-        where = ("lab frame: the arm turns by φ about the axis (origin)" if self.lab else
-                 "rotating frame: x radial (outward, to the right), y up")
+        where = (
+            "lab frame: the arm turns by φ about the axis (origin)"
+            if self.lab
+            else "rotating frame: x radial (outward, to the right), y up"
+        )
         state = "" if run.complete else f"; interrupted run, frames to t = {run.t[-1]:.3f} s"
-        self._text(f"{run.name} ({run.solver}), {where}{state}",
-                   (12, h - int(round(54 * self.fs))), 8)
+        self._text(
+            f"{run.name} ({run.solver}), {where}{state}", (12, h - int(round(54 * self.fs))), 8
+        )
         return self._text("", (12, h - int(round(30 * self.fs))), 11)
 
     def _add_scale_bar(self, pv) -> None:
@@ -498,8 +611,7 @@ class _Scene:
         k = self._k
         vw, vh = self.view_size
         target = 0.18 * vw / k * 1e3  # mm
-        length = max(v * 10.0**e for e in range(-2, 5) for v in (1, 2, 5)
-                     if v * 10.0**e <= target)
+        length = max(v * 10.0**e for e in range(-2, 5) for v in (1, 2, 5) if v * 10.0**e <= target)
         col0, row = 0.05 * vw, 0.92 * vh
         x0 = self._centre[0] + (col0 - 0.5 * vw) / k
         y0 = self._centre[1] - (row - 0.5 * vh) / (k * math.cos(self.tilt))
@@ -550,8 +662,12 @@ class _Scene:
                 mesh.points = rotate_z(run.phi[k], base)
         if self.inset is not None:
             self.inset = self._inset_mapping(k)
-            self._set_camera(self.inset_renderer.GetActiveCamera(), self.inset.centre,
-                             self._inset_k, self._inset_view[3])
+            self._set_camera(
+                self.inset_renderer.GetActiveCamera(),
+                self.inset.centre,
+                self._inset_k,
+                self._inset_view[3],
+            )
         if self.trail:
             self._draw_trail(k)
         if self.stamp is not None:
@@ -560,7 +676,7 @@ class _Scene:
             x, y = self.panel
             n = max(int(np.searchsorted(run.series["t"], run.t[k], side="right")), 1)
             self.panel_line.update(x[:n], y[:n])
-            self.panel_dot.update(x[n - 1:n], y[n - 1:n])
+            self.panel_dot.update(x[n - 1 : n], y[n - 1 : n])
 
     def _draw_trail(self, k: int) -> None:
         import pyvista as pv
@@ -569,9 +685,9 @@ class _Scene:
         first = 0
         if self.lab:  # the last turn only: a full history would be a disc of circles
             first = int(np.searchsorted(run.phi, run.phi[k] - 2.0 * math.pi))
-        p = self.trail_xy[first:k + 1]
+        p = self.trail_xy[first : k + 1]
         if self.lab:  # each past position turned by the arm angle it had then
-            ph = run.phi[first:k + 1]
+            ph = run.phi[first : k + 1]
             c, s = np.cos(ph), np.sin(ph)
             p = np.column_stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]])
         if len(p) < 2:  # (a line needs two points: repeat the one there is)
@@ -581,8 +697,9 @@ class _Scene:
             self.trail_mesh = pv.lines_from_points(pts)
             # faint by its colour, not by opacity: a translucent actor costs a depth-peeling
             # pass per frame (+50 ms at 960x540 in software OpenGL)
-            actor = self.plotter.add_mesh(self.trail_mesh, color=TRAIL_COLOUR, line_width=1.5,
-                                          lighting=False)
+            actor = self.plotter.add_mesh(
+                self.trail_mesh, color=TRAIL_COLOUR, line_width=1.5, lighting=False
+            )
             if self.inset is not None:
                 self.inset_renderer.AddActor(actor)
         else:
@@ -615,31 +732,60 @@ def _headlight():
 
 def add_parser(sub) -> None:
     """The ``gyrorod render`` subcommand."""
-    p = sub.add_parser("render", help="animate a run (MP4/GIF) and write PNG snapshots",
-                       description="Render a finished or interrupted run off-screen with "
-                       "pyvista: the rod as a strip of width b and thickness h(s), coloured by "
-                       "a field, in the rotating or the lab frame.")
+    p = sub.add_parser(
+        "render",
+        help="animate a run (MP4/GIF) and write PNG snapshots",
+        description="Render a finished or interrupted run off-screen with "
+        "pyvista: the rod as a strip of width b and thickness h(s), coloured by "
+        "a field, in the rotating or the lab frame.",
+    )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run directory (gyrorod run --out)")
-    p.add_argument("--field", default="tension", help="colour: " + ", ".join(FIELDS)
-                   + " (default tension)")
-    p.add_argument("--frame", default="rotating", help="rotating (camera on the arm) or lab "
-                   "(the arm turning by phi(t)); default rotating")
-    p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="movie frames per second "
-                   f"(default {DEFAULT_FPS:g})")
+    p.add_argument(
+        "--field", default="tension", help="colour: " + ", ".join(FIELDS) + " (default tension)"
+    )
+    p.add_argument(
+        "--frame",
+        default="rotating",
+        help="rotating (camera on the arm) or lab (the arm turning by phi(t)); default rotating",
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=DEFAULT_FPS,
+        help=f"movie frames per second (default {DEFAULT_FPS:g})",
+    )
     p.add_argument("--every", type=int, default=1, help="use every n-th frame (default 1)")
-    p.add_argument("--size", default=f"{DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]}",
-                   help="WIDTHxHEIGHT in pixels (default %(default)s)")
-    p.add_argument("--out", help="movie file, .mp4 or .gif (default RUN_DIR/render/"
-                   "<frame>_<field>.mp4); with --no-movie a directory")
-    p.add_argument("--snapshot", action="append", metavar="T", help="also write a PNG of the "
-                   "frame nearest T seconds, or 'end' (repeatable; default: end; 'none': no PNG)")
+    p.add_argument(
+        "--size",
+        default=f"{DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]}",
+        help="WIDTHxHEIGHT in pixels (default %(default)s)",
+    )
+    p.add_argument(
+        "--out",
+        help="movie file, .mp4 or .gif (default RUN_DIR/render/"
+        "<frame>_<field>.mp4); with --no-movie a directory",
+    )
+    p.add_argument(
+        "--snapshot",
+        action="append",
+        metavar="T",
+        help="also write a PNG of the "
+        "frame nearest T seconds, or 'end' (repeatable; default: end; 'none': no PNG)",
+    )
     p.add_argument("--no-movie", action="store_true", help="write only the snapshots")
-    p.add_argument("--trail", action="store_true", help="draw the free end's (arch: the "
-                   "midpoint's) path")
-    p.add_argument("--panel", help="side panel: Ym against t or Omega (give t or Omega), drawn "
-                   "up to the current time")
-    p.add_argument("--tilt", type=float, default=0.0, help="camera tilt about x in degrees "
-                   "(0: down the rotation axis; a tilt shows the width b)")
+    p.add_argument(
+        "--trail", action="store_true", help="draw the free end's (arch: the midpoint's) path"
+    )
+    p.add_argument(
+        "--panel",
+        help="side panel: Ym against t or Omega (give t or Omega), drawn up to the current time",
+    )
+    p.add_argument(
+        "--tilt",
+        type=float,
+        default=0.0,
+        help="camera tilt about x in degrees (0: down the rotation axis; a tilt shows the width b)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar or report")
 
 
@@ -656,19 +802,34 @@ def cmd(args) -> int:
     import sys
 
     try:
-        res = render_run(args.run_dir, args.out, field=args.field, frame=args.frame,
-                         fps=args.fps, every=args.every, size=_size(args.size),
-                         trail=args.trail, panel=args.panel, tilt=args.tilt,
-                         snapshots=args.snapshot or ("end",), movie=not args.no_movie,
-                         quiet=args.quiet)
+        res = render_run(
+            args.run_dir,
+            args.out,
+            field=args.field,
+            frame=args.frame,
+            fps=args.fps,
+            every=args.every,
+            size=_size(args.size),
+            trail=args.trail,
+            panel=args.panel,
+            tilt=args.tilt,
+            snapshots=args.snapshot or ("end",),
+            movie=not args.no_movie,
+            quiet=args.quiet,
+        )
     except RenderError as exc:
         print(f"gyrorod: error: {exc}", file=sys.stderr)
         return 2
     if not args.quiet:
         what = [str(p) for p in ([res.movie] if res.movie else []) + res.snapshots]
         speed = f", {res.playback:.2g}x real time" if res.movie else ""
-        src = "" if res.run.phi_source in (None, "frames", "timeseries") else \
-            f"; phi {res.run.phi_source}"
-        print(f"gyrorod: {res.frames} frames in {res.wall_time:.1f} s "
-              f"({1e3 * res.seconds_per_frame:.0f} ms/frame{speed}{src}) -> " + ", ".join(what))
+        src = (
+            ""
+            if res.run.phi_source in (None, "frames", "timeseries")
+            else f"; phi {res.run.phi_source}"
+        )
+        print(
+            f"gyrorod: {res.frames} frames in {res.wall_time:.1f} s "
+            f"({1e3 * res.seconds_per_frame:.0f} ms/frame{speed}{src}) -> " + ", ".join(what)
+        )
     return 0

@@ -17,8 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-FIELDS = {"tension": ("tension", "N"), "bending_moment": ("bending moment", "N m"),
-          "curvature": ("curvature", "1/m"), "theta": ("θ", "rad")}
+FIELDS = {
+    "tension": ("tension", "N"),
+    "bending_moment": ("bending moment", "N m"),
+    "curvature": ("curvature", "1/m"),
+    "theta": ("θ", "rad"),
+}
 """Colour fields a viewer offers: name -> (label, SI unit)."""
 
 
@@ -102,8 +106,10 @@ def load_run(directory, need_phi: bool = False) -> RunData:
         raise RunDataError(f"RUN_DIR {str(d)!r}: no such directory")
     if not (d / "scene.toml").exists():
         hint = " (it has summary.json but no scene.toml)" if (d / "summary.json").exists() else ""
-        raise RunDataError(f"RUN_DIR {str(d)!r}: not a gyrorod run directory (no scene.toml"
-                           f"{hint}); give the directory `gyrorod run --out` wrote")
+        raise RunDataError(
+            f"RUN_DIR {str(d)!r}: not a gyrorod run directory (no scene.toml"
+            f"{hint}); give the directory `gyrorod run --out` wrote"
+        )
     try:
         scene = tomllib.loads((d / "scene.toml").read_text())
     except tomllib.TOMLDecodeError as exc:
@@ -115,8 +121,11 @@ def load_run(directory, need_phi: bool = False) -> RunData:
         except json.JSONDecodeError:
             summary = {}
     geo = scene.get("geometry", {})
-    L, R, b = float(geo.get("length", 0.04)), float(geo.get("radius", 0.35)), \
-        float(geo.get("width", 0.01))
+    L, R, b = (
+        float(geo.get("length", 0.04)),
+        float(geo.get("radius", 0.35)),
+        float(geo.get("width", 0.01)),
+    )
     support = scene.get("support", {}).get("kind", "cantilever")
     series = None
     if (d / "timeseries.csv").exists():
@@ -130,21 +139,38 @@ def load_run(directory, need_phi: bool = False) -> RunData:
     except (OSError, ValueError, KeyError, EOFError) as exc:  # (PVDError, DamagedFileError, ...)
         raise RunDataError(f"RUN_DIR {str(d)!r}: its frames cannot be read ({exc})") from None
     if frames is None:
-        raise RunDataError(f"RUN_DIR {str(d)!r}: no frames to render: neither rod.pvd with "
-                           "frames nor centreline.npz (the run wrote neither 'vtu' nor "
-                           "'centreline', or stopped before its first frame)")
+        raise RunDataError(
+            f"RUN_DIR {str(d)!r}: no frames to render: neither rod.pvd with "
+            "frames nor centreline.npz (the run wrote neither 'vtu' nor "
+            "'centreline', or stopped before its first frame)"
+        )
     t, xy, theta, s, fields, h, loads = frames
     if h is None:
         h = thickness_profile(geo.get("thickness", 0.00185), s, L)
-    run = RunData(directory=d, name=summary.get("scene", d.name), solver=summary.get("solver",
-                  "?"), complete=bool(summary.get("complete", False)), length=L, radius=R,
-                  width=b, support=support, t=t, xy=xy, theta=theta, arclength=s, thickness=h,
-                  fields=fields, series=series)
+    run = RunData(
+        directory=d,
+        name=summary.get("scene", d.name),
+        solver=summary.get("solver", "?"),
+        complete=bool(summary.get("complete", False)),
+        length=L,
+        radius=R,
+        width=b,
+        support=support,
+        t=t,
+        xy=xy,
+        theta=theta,
+        arclength=s,
+        thickness=h,
+        fields=fields,
+        series=series,
+    )
     _attach_loading(run, loads)
     if need_phi and run.phi is None:
-        raise RunDataError(f"RUN_DIR {str(d)!r}: the lab frame needs the arm angle phi, and this "
-                           "run has neither phi in its frames nor a timeseries.csv to integrate "
-                           "Omega from")
+        raise RunDataError(
+            f"RUN_DIR {str(d)!r}: the lab frame needs the arm angle phi, and this "
+            "run has neither phi in its frames nor a timeseries.csv to integrate "
+            "Omega from"
+        )
     return run
 
 
@@ -167,8 +193,15 @@ def _read_frames(d: Path, L: float, R: float):
             loads = None
             if all(k in m.field_data for m in meshes for k in keys):
                 loads = {k: np.array([float(m.field_data[k][0]) for m in meshes]) for k in keys}
-            return (np.array([t for t, _ in entries]), xy, fields["theta"],
-                    np.asarray(pd0["arclength"], float), fields, h, loads)
+            return (
+                np.array([t for t, _ in entries]),
+                xy,
+                fields["theta"],
+                np.asarray(pd0["arclength"], float),
+                fields,
+                h,
+                loads,
+            )
     if (d / "centreline.npz").exists():
         from postprocess.io import read_centreline
 

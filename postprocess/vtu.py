@@ -68,8 +68,15 @@ class PVDWriter:
             ``displacement``) or ``"lab"`` (``rod_lab.pvd``, points at their lab positions).
     """
 
-    def __init__(self, directory: Path, length: float, radius: float, EI_ref: float,
-                 keep_until: float | None = None, frame: str = "rotating"):
+    def __init__(
+        self,
+        directory: Path,
+        length: float,
+        radius: float,
+        EI_ref: float,
+        keep_until: float | None = None,
+        frame: str = "rotating",
+    ):
         self.dir = Path(directory)
         self.frame = frame
         self.stem, self.folder = COLLECTIONS[frame]
@@ -80,6 +87,7 @@ class PVDWriter:
         # second Ctrl-C / SIGTERM to land (VTK's lazy loader turns it into an ImportError)
         import pyvista  # noqa: F401
         from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter  # noqa: F401
+
         self.L, self.R, self.B = length, radius, EI_ref
         self.entries: list[tuple[float, str]] = []
         pvd = self.dir / f"{self.stem}.pvd"
@@ -93,14 +101,30 @@ class PVDWriter:
         pattern = _frame_name(self.folder, self.stem)
         with os.scandir(folder) as it:
             for f in it:  # unlink removes a link itself, never its target
-                if pattern.fullmatch(f"{self.folder}/{f.name}") and \
-                        f"{self.folder}/{f.name}" not in keep:
+                if (
+                    pattern.fullmatch(f"{self.folder}/{f.name}")
+                    and f"{self.folder}/{f.name}" not in keep
+                ):
                     os.unlink(f.path)
 
-    def write(self, t: float, S, X, Y, theta, NX=None, NY=None, kappa=None,
-              stiffness=None, kappa0=None, width: float | None = None, thickness=None,
-              omega: float | None = None, domega: float | None = None,
-              phi: float | None = None) -> Path:
+    def write(
+        self,
+        t: float,
+        S,
+        X,
+        Y,
+        theta,
+        NX=None,
+        NY=None,
+        kappa=None,
+        stiffness=None,
+        kappa0=None,
+        width: float | None = None,
+        thickness=None,
+        omega: float | None = None,
+        domega: float | None = None,
+        phi: float | None = None,
+    ) -> Path:
         """Write one frame from dimensionless arrays (see ``fem.problem.RodState``).
 
         ``stiffness`` = b(S) and ``kappa0`` = L kappa0(S) on the same nodes give the bending
@@ -141,8 +165,9 @@ class PVDWriter:
             data["thickness"] = np.broadcast_to(np.asarray(thickness, float), (n,)).copy()
         points = turn(cur) if lab else ref
         cells = np.column_stack([np.full(n - 1, 2), np.arange(n - 1), np.arange(1, n)])
-        grid = pv.UnstructuredGrid(cells.ravel(), np.full(n - 1, pv.CellType.LINE, np.uint8),
-                                   points)
+        grid = pv.UnstructuredGrid(
+            cells.ravel(), np.full(n - 1, pv.CellType.LINE, np.uint8), points
+        )
         for name, v in data.items():
             grid.point_data[name] = v
         fields = {"t": t, "TimeValue": t, "Omega": omega, "dOmega": domega, "phi": phi}
@@ -156,11 +181,15 @@ class PVDWriter:
         return self.dir / name
 
     def _write_pvd(self) -> None:
-        rows = "\n".join(f'    <DataSet timestep="{t:.12g}" group="" part="0" '
-                         f"file={quoteattr(f)}/>" for t, f in self.entries)
-        atomic_write_text(self.dir / f"{self.stem}.pvd",
-                          '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
-                          f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+        rows = "\n".join(
+            f'    <DataSet timestep="{t:.12g}" group="" part="0" file={quoteattr(f)}/>'
+            for t, f in self.entries
+        )
+        atomic_write_text(
+            self.dir / f"{self.stem}.pvd",
+            '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+            f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n",
+        )
 
 
 def _vtu_bytes(grid) -> bytes:
@@ -192,8 +221,11 @@ def read_pvd(path, names: tuple[str, str] | None = None) -> list[tuple[float, Pa
     path = Path(path)
     if path.is_dir():
         path = path / "rod.pvd"
-    allowed = [_frame_name(*names)] if names is not None else \
-        [_frame_name(folder, stem) for stem, folder in COLLECTIONS.values()]
+    allowed = (
+        [_frame_name(*names)]
+        if names is not None
+        else [_frame_name(folder, stem) for stem, folder in COLLECTIONS.values()]
+    )
     try:
         with open_nofollow(path, "rb") as f:
             root = ET.fromstring(f.read(16 * 2**20 + 1))
@@ -203,8 +235,10 @@ def read_pvd(path, names: tuple[str, str] | None = None) -> list[tuple[float, Pa
     for d in root.iter("DataSet"):
         name, ts = d.get("file"), d.get("timestep")
         if name is None or not any(p.fullmatch(name) for p in allowed):
-            raise PVDError(f"{path}: entry file={name!r} is not a frame of this run directory "
-                           "(expected frames/rod_NNNNNN.vtu); refused")
+            raise PVDError(
+                f"{path}: entry file={name!r} is not a frame of this run directory "
+                "(expected frames/rod_NNNNNN.vtu); refused"
+            )
         try:
             t = float(ts)
         except (TypeError, ValueError):

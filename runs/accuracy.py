@@ -11,8 +11,13 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-TIME_ORDER = {"generalized-alpha": 2, "generalized-alpha-endpoint": 2, "midpoint": 2,
-              "radau3": 3, "radau5": 4}
+TIME_ORDER = {
+    "generalized-alpha": 2,
+    "generalized-alpha-endpoint": 2,
+    "midpoint": 2,
+    "radau3": 3,
+    "radau5": 4,
+}
 """Global temporal order of the positions of each FE integrator, as measured (README; Radau
 IIA's are one below its ODE order 2s - 1 for radau5, tests/test_radau.py)."""
 
@@ -26,8 +31,12 @@ MOL_SPACE_ORDER = 2
 AUTO_KEYS = ("elements", "time_step", "tolerance")
 """The keys ``discretization.accuracy`` may choose."""
 
-GUESS_ELEMENTS = {("cantilever", "fe"): 12, ("arch", "fe"): 24, ("cantilever", "mol"): 28,
-                  ("arch", "mol"): 60}
+GUESS_ELEMENTS = {
+    ("cantilever", "fe"): 12,
+    ("arch", "fe"): 24,
+    ("cantilever", "mol"): 28,
+    ("arch", "mol"): 60,
+}
 """First choice of elements at accuracy 1e-3 (scaled by (1e-3 / accuracy)^(1/order))."""
 
 GUESS_STEP = {"cantilever": 0.05, "arch": 0.008}
@@ -91,5 +100,3 @@ def initial_choice(scene, kind: str):
     if kind != "mol" and d.tolerance is None:
         sets["tolerance"] = TOLERANCE_AT_1E3 * (A / 1e-3) ** 1.5
     return replace(scene, discretization=replace(d, **sets)) if sets else scene
-
-

@@ -42,8 +42,9 @@ from postprocess.io import write_csv
 PARAMS = ("C", "E", "Omega")
 
 
-def fe_buckling_table(deltas, elements: int = 64, degree: int = 2,
-                      with_reference: bool = True) -> list[dict]:
+def fe_buckling_table(
+    deltas, elements: int = 64, degree: int = 2, with_reference: bool = True
+) -> list[dict]:
     """FE C*, c1, c2, c3 per delta (and the shooting values): ``fem.stability``'s.
 
     Imported lazily, so that the CLI starts without DOLFINx.
@@ -55,29 +56,41 @@ def fe_buckling_table(deltas, elements: int = 64, degree: int = 2,
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``branch`` to ``gyrorod``'s subparsers (``runs.cli`` wires ``cmd`` to it)."""
-    p = subparsers.add_parser("branch", help="trace a quasi-static equilibrium branch of a scene "
-                              "with stability, folds and bifurcations",
-                              description=__doc__.split("\n\n")[0],
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "branch",
+        help="trace a quasi-static equilibrium branch of a scene "
+        "with stability, folds and bifurcations",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("scene", help="scene TOML file or shipped scene name")
     p.add_argument("--param", required=True, choices=PARAMS)
     p.add_argument("--to", type=float, required=True, help="end value of the parameter")
-    p.add_argument("--from", dest="start", type=float, default=0.0,
-                   help="start value (default 0)")
+    p.add_argument("--from", dest="start", type=float, default=0.0, help="start value (default 0)")
     p.add_argument("--C", type=float, default=0.0, help="C held when --param E")
     p.add_argument("--E", type=float, default=0.0, help="E held when --param C")
-    p.add_argument("--alpha", type=float, default=None,
-                   help="rad/s^2 held when --param Omega (default the scene's loading.alpha)")
+    p.add_argument(
+        "--alpha",
+        type=float,
+        default=None,
+        help="rad/s^2 held when --param Omega (default the scene's loading.alpha)",
+    )
     p.add_argument("--elements", type=int, default=None, help="default: the scene's")
     p.add_argument("--method", choices=("arclength", "natural"), default="arclength")
     p.add_argument("--ds", type=float, default=0.01, help="initial step (scaled arclength)")
     p.add_argument("--ds-max", type=float, default=0.05)
     p.add_argument("--max-points", type=int, default=400)
-    p.add_argument("--switch", action="store_true",
-                   help="also trace the branches bifurcating at the first bifurcation")
-    p.add_argument("--mirror", action="store_true",
-                   help="also trace the disconnected branch: from the mirror image (Y -> -Y) of "
-                        "the end state, back through its fold")
+    p.add_argument(
+        "--switch",
+        action="store_true",
+        help="also trace the branches bifurcating at the first bifurcation",
+    )
+    p.add_argument(
+        "--mirror",
+        action="store_true",
+        help="also trace the disconnected branch: from the mirror image (Y -> -Y) of "
+        "the end state, back through its fold",
+    )
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     p.add_argument("--out", help="output directory")
     p.add_argument("--quiet", action="store_true")
@@ -102,32 +115,38 @@ def check_arguments(args, scene) -> None:
     from runs.scene import SceneError
 
     k = scene.groups().centrifugal_per_omega2
-    bound = {"C": MAX_LOAD_NUMBER, "E": MAX_LOAD_NUMBER,
-             "Omega": math.sqrt(MAX_LOAD_NUMBER / k)}[args.param]
+    bound = {"C": MAX_LOAD_NUMBER, "E": MAX_LOAD_NUMBER, "Omega": math.sqrt(MAX_LOAD_NUMBER / k)}[
+        args.param
+    ]
     low = -bound if args.param == "E" else 0.0
     for flag, v in (("--to", args.to), ("--from", args.start)):
         if not (math.isfinite(v) and low <= v <= bound):
-            raise SceneError(f"{flag}: {v!r} is out of range for --param {args.param}; allowed "
-                             f"[{low:g}, {bound:.6g}]" + (" (C and Omega are not negative)"
-                                                          if args.param != "E" else ""))
+            raise SceneError(
+                f"{flag}: {v!r} is out of range for --param {args.param}; allowed "
+                f"[{low:g}, {bound:.6g}]"
+                + (" (C and Omega are not negative)" if args.param != "E" else "")
+            )
     if args.to == args.start:
         raise SceneError(f"--to: {args.to!r} equals --from; nothing to trace")
     for flag, v, lo in (("--C", args.C, 0.0), ("--E", args.E, -MAX_LOAD_NUMBER)):
         if not (math.isfinite(v) and lo <= v <= MAX_LOAD_NUMBER):
-            raise SceneError(f"{flag}: {v!r} is out of range; allowed [{lo:g}, "
-                             f"{MAX_LOAD_NUMBER:g}]")
-    if args.alpha is not None and not (math.isfinite(args.alpha) and
-                                       abs(args.alpha) * k <= MAX_LOAD_NUMBER):
-        raise SceneError(f"--alpha: {args.alpha!r} is out of range; allowed a finite number "
-                         f"with |alpha| <= {MAX_LOAD_NUMBER / k:.6g} rad/s^2")
+            raise SceneError(
+                f"{flag}: {v!r} is out of range; allowed [{lo:g}, {MAX_LOAD_NUMBER:g}]"
+            )
+    if args.alpha is not None and not (
+        math.isfinite(args.alpha) and abs(args.alpha) * k <= MAX_LOAD_NUMBER
+    ):
+        raise SceneError(
+            f"--alpha: {args.alpha!r} is out of range; allowed a finite number "
+            f"with |alpha| <= {MAX_LOAD_NUMBER / k:.6g} rad/s^2"
+        )
     for flag, v in (("--ds", args.ds), ("--ds-max", args.ds_max)):
         if not (math.isfinite(v) and 0 < v <= 1):
             raise SceneError(f"{flag}: {v!r} is out of range; allowed (0, 1]")
     if args.ds > args.ds_max:
         raise SceneError(f"--ds: {args.ds!r} exceeds --ds-max = {args.ds_max!r}")
     if not 1 <= args.max_points <= 100000:
-        raise SceneError(f"--max-points: {args.max_points!r} is out of range; allowed "
-                         "[1, 100000]")
+        raise SceneError(f"--max-points: {args.max_points!r} is out of range; allowed [1, 100000]")
     if args.elements is not None:
         from dataclasses import fields
 
@@ -135,8 +154,9 @@ def check_arguments(args, scene) -> None:
 
         m = next(f for f in fields(Discretization) if f.name == "elements").metadata
         if not m["lo"] <= args.elements <= m["hi"]:
-            raise SceneError(f"--elements: {args.elements!r} is out of range; allowed "
-                             f"[{m['lo']}, {m['hi']}]")
+            raise SceneError(
+                f"--elements: {args.elements!r} is out of range; allowed [{m['lo']}, {m['hi']}]"
+            )
     if args.out is not None and not str(args.out).strip():
         raise SceneError("--out '': an empty path; give the output directory")
 
@@ -157,11 +177,24 @@ def scene_path(scene, param: str, C0: float = 0.0, E0: float = 0.0, alpha: float
     return prob, path, k
 
 
-def branch_scene(scene, param: str, to: float, start: float = 0.0, *, C0: float = 0.0,
-                 E0: float = 0.0, alpha: float | None = None, elements: int | None = None,
-                 method: str = "arclength", ds: float = 0.01, ds_max: float = 0.05,
-                 max_points: int = 400, switch: bool = False, mirror: bool = False,
-                 quiet: bool = True):
+def branch_scene(
+    scene,
+    param: str,
+    to: float,
+    start: float = 0.0,
+    *,
+    C0: float = 0.0,
+    E0: float = 0.0,
+    alpha: float | None = None,
+    elements: int | None = None,
+    method: str = "arclength",
+    ds: float = 0.01,
+    ds_max: float = 0.05,
+    max_points: int = 400,
+    switch: bool = False,
+    mirror: bool = False,
+    quiet: bool = True,
+):
     """Trace the scene's branch(es). Returns (dict label -> Branch, LoadPath, k)."""
     from fem.continuation import equilibrium, locate_bifurcation, switch_branch, trace
     from fem.static import StaticSystem
@@ -172,25 +205,39 @@ def branch_scene(scene, param: str, to: float, start: float = 0.0, *, C0: float 
     n = elements or scene.discretization.elements
     sysm = StaticSystem(prob, n)
     q = equilibrium(sysm, path, start, substeps=8)
-    main = trace(sysm, path, q, start, to, method=method, ds=ds, ds_max=ds_max,
-                 max_points=max_points, keep_states=switch)
+    main = trace(
+        sysm,
+        path,
+        q,
+        start,
+        to,
+        method=method,
+        ds=ds,
+        ds_max=ds_max,
+        max_points=max_points,
+        keep_states=switch,
+    )
     out = {"main": main}
     if not quiet:
-        print(f"gyrorod branch: {len(main.points)} points, {main.failed_steps} rejected steps; "
-              f"{main.stop_reason}")
+        print(
+            f"gyrorod branch: {len(main.points)} points, {main.failed_steps} rejected steps; "
+            f"{main.stop_reason}"
+        )
     if switch and main.bifurcations:
         pb, qb = locate_bifurcation(sysm, path, main, main.bifurcations[0])
         for lab, sg in (("bifurcated+", 1.0), ("bifurcated-", -1.0)):
             try:
-                out[lab] = switch_branch(sysm, path, qb, pb, to, sign=sg, ds=ds, ds_max=ds_max,
-                                         max_points=max_points)
+                out[lab] = switch_branch(
+                    sysm, path, qb, pb, to, sign=sg, ds=ds, ds_max=ds_max, max_points=max_points
+                )
             except Exception as exc:  # keep the main branch; say what failed
                 print(f"gyrorod branch: switching ({lab}) failed: {exc}", file=sys.stderr)
         main.events[main.events.index(main.bifurcations[0])].p = pb
     if mirror:
         try:
-            out["disconnected"] = mirror_branch(sysm, path, main, to, start, ds=ds,
-                                                ds_max=ds_max, max_points=max_points)
+            out["disconnected"] = mirror_branch(
+                sysm, path, main, to, start, ds=ds, ds_max=ds_max, max_points=max_points
+            )
         except Exception as exc:
             print(f"gyrorod branch: mirror branch failed: {exc}", file=sys.stderr)
     return out, path, k
@@ -219,8 +266,9 @@ def mirror_branch(sysm, path, main, to: float, start: float, **trace_kw):
     return trace(sysm, path, qm, to, start, **trace_kw)
 
 
-def write_outputs(branches: dict, path, out: Path, param: str, k: float = 1.0,
-                  title: str = "") -> None:
+def write_outputs(
+    branches: dict, path, out: Path, param: str, k: float = 1.0, title: str = ""
+) -> None:
     """Write branch.csv, events.csv and the plot branch.png/.pdf into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -230,17 +278,32 @@ def write_outputs(branches: dict, path, out: Path, param: str, k: float = 1.0,
             if param == "Omega":
                 r["Omega"] = r["p"]
             rows.append(r)
-    write_csv(out / "branch.csv", list(rows[0]) if rows else ["branch", "p"],
-              [{kk: (int(v) if isinstance(v, bool) else v) for kk, v in r.items()}
-               for r in rows])
-    write_csv(out / "events.csv", ["branch", "kind", "p", "Ym"],
-              [{"branch": lab, "kind": e.kind, "p": e.p, "Ym": e.Ym}
-               for lab, b in branches.items() for e in b.events])
+    write_csv(
+        out / "branch.csv",
+        list(rows[0]) if rows else ["branch", "p"],
+        [{kk: (int(v) if isinstance(v, bool) else v) for kk, v in r.items()} for r in rows],
+    )
+    write_csv(
+        out / "events.csv",
+        ["branch", "kind", "p", "Ym"],
+        [
+            {"branch": lab, "kind": e.kind, "p": e.p, "Ym": e.Ym}
+            for lab, b in branches.items()
+            for e in b.events
+        ],
+    )
     plot_branches(branches, out / "branch", param, title)
 
 
-def plot_branches(branches: dict, stem: Path, param: str, title: str = "", ax=None,
-                  color=None, label_prefix: str = ""):
+def plot_branches(
+    branches: dict,
+    stem: Path,
+    param: str,
+    title: str = "",
+    ax=None,
+    color=None,
+    label_prefix: str = "",
+):
     """Plot Ym against p: stable solid, unstable dashed, folds o, bifurcations x.
 
     Writes stem.png/.pdf when no axes are given; returns the axes.
@@ -263,15 +326,20 @@ def plot_branches(branches: dict, stem: Path, param: str, title: str = "", ax=No
         for j in range(1, len(p) + 1):
             if j == len(p) or st[j] != st[start]:
                 sl = slice(start, min(j + 1, len(p)))
-                ax.plot(p[sl], y[sl], "-" if st[start] else "--", color=c,
-                        label=(label_prefix + lab) if first else None)
+                ax.plot(
+                    p[sl],
+                    y[sl],
+                    "-" if st[start] else "--",
+                    color=c,
+                    label=(label_prefix + lab) if first else None,
+                )
                 first = False
                 start = j
         for e in b.events:
-            ax.plot([e.p], [e.Ym], "o" if e.kind == "fold" else "x", color="k", ms=6,
-                    mfc="none")
-    ax.set_xlabel({"C": "centrifugal number C", "E": "Euler number E",
-                   "Omega": r"$\Omega$ [rad/s]"}[param])
+            ax.plot([e.p], [e.Ym], "o" if e.kind == "fold" else "x", color="k", ms=6, mfc="none")
+    ax.set_xlabel(
+        {"C": "centrifugal number C", "E": "Euler number E", "Omega": r"$\Omega$ [rad/s]"}[param]
+    )
     ax.set_ylabel(r"$Y_m = y(L/2)/L$")
     if title:
         ax.set_title(title, fontsize=9)
@@ -298,10 +366,22 @@ def cmd(args) -> int:
     out = Path(args.out) if args.out else Path("results") / f"{scene.name}-branch-{args.param}"
     try:
         branches, path, k = branch_scene(
-            scene, args.param, args.to, args.start, C0=args.C, E0=args.E, alpha=args.alpha,
-            elements=args.elements, method=args.method, ds=args.ds, ds_max=args.ds_max,
-            max_points=args.max_points, switch=args.switch, mirror=args.mirror,
-            quiet=args.quiet)
+            scene,
+            args.param,
+            args.to,
+            args.start,
+            C0=args.C,
+            E0=args.E,
+            alpha=args.alpha,
+            elements=args.elements,
+            method=args.method,
+            ds=args.ds,
+            ds_max=args.ds_max,
+            max_points=args.max_points,
+            switch=args.switch,
+            mirror=args.mirror,
+            quiet=args.quiet,
+        )
     except SolverError as exc:
         print(f"gyrorod: error: {exc}", file=sys.stderr)
         return 1

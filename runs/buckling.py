@@ -48,13 +48,17 @@ EIGENVALUE_ORDER = 4
 def check_has_threshold(scene: Scene) -> None:
     """Raise SceneError for a scene whose rod has no linear buckling threshold."""
     if scene.support.kind != "cantilever":
-        raise SceneError(f"buckling: scene {scene.name!r} is an arch (both ends clamped): it has "
-                         "no straight state to buckle from; its instability is the snap-through "
-                         "fold of its equilibrium branch: trace it with `gyrorod branch "
-                         f"{scene.name} --param Omega --to ...` (folds are in events.csv)")
+        raise SceneError(
+            f"buckling: scene {scene.name!r} is an arch (both ends clamped): it has "
+            "no straight state to buckle from; its instability is the snap-through "
+            "fold of its equilibrium branch: trace it with `gyrorod branch "
+            f"{scene.name} --param Omega --to ...` (folds are in events.csv)"
+        )
     if not scene.physics.centrifugal:
-        raise SceneError(f"buckling: scene {scene.name!r} has physics.centrifugal = false: "
-                         "without the centrifugal load the rod has no buckling threshold")
+        raise SceneError(
+            f"buckling: scene {scene.name!r} has physics.centrifugal = false: "
+            "without the centrifugal load the rod has no buckling threshold"
+        )
 
 
 @functools.lru_cache(maxsize=64)
@@ -105,8 +109,10 @@ def scene_buckling(scene: Scene, elements: int = 32) -> dict:
     """
     check_has_threshold(scene)
     if elements < 4:
-        raise SceneError(f"--fe-elements: {elements!r} is out of range; allowed >= 4 (the "
-                         "error estimate uses half as many)")
+        raise SceneError(
+            f"--fe-elements: {elements!r} is out of range; allowed >= 4 (the "
+            "error estimate uses half as many)"
+        )
     from fem.stability import linear_buckling
     from fem.static import StaticSystem, straight_cantilever
 
@@ -120,27 +126,40 @@ def scene_buckling(scene: Scene, elements: int = 32) -> dict:
     C_fe = fe[elements]
     k0 = problem.kappa0
     curved = not (k0.is_constant and k0.values[0] == 0.0)
-    out = {"scene": scene.name, "delta": delta, "uniform": bool(problem.uniform),
-           "kappa0_hat": float(g.kappa0_hat), "elements": int(elements), "C_star_fe": C_fe,
-           "C_star_fe_error": abs(C_fe - fe[elements // 2]) / (2**EIGENVALUE_ORDER - 1),
-           "C_star_shooting": _shooting_or_none(scene),
-           "Omega_star": g.omega_for_centrifugal_number(C_fe),
-           "C_per_Omega2": g.centrifugal_per_omega2, "notes": []}
+    out = {
+        "scene": scene.name,
+        "delta": delta,
+        "uniform": bool(problem.uniform),
+        "kappa0_hat": float(g.kappa0_hat),
+        "elements": int(elements),
+        "C_star_fe": C_fe,
+        "C_star_fe_error": abs(C_fe - fe[elements // 2]) / (2**EIGENVALUE_ORDER - 1),
+        "C_star_shooting": _shooting_or_none(scene),
+        "Omega_star": g.omega_for_centrifugal_number(C_fe),
+        "C_per_Omega2": g.centrifugal_per_omega2,
+        "notes": [],
+    }
     notes = out["notes"]
     if not problem.uniform:
         h = scene.thickness_at
-        notes.append(f"sections vary (h = {1e3 * float(h(0.0)):.3g} mm at the free end, "
-                     f"{1e3 * float(h(scene.geometry.length)):.3g} mm at the clamp): C* is in "
-                     "units of the clamped section's C; the S.M.'s c1, c2, c3 assume a uniform "
-                     "beam and are not given")
+        notes.append(
+            f"sections vary (h = {1e3 * float(h(0.0)):.3g} mm at the free end, "
+            f"{1e3 * float(h(scene.geometry.length)):.3g} mm at the clamp): C* is in "
+            "units of the clamped section's C; the S.M.'s c1, c2, c3 assume a uniform "
+            "beam and are not given"
+        )
     if curved:
-        notes.append(f"natural curvature (kappa0_hat = {g.kappa0_hat:.4g} at the free end): the "
-                     "rest state is not straight and has no bifurcation; kappa0_hat unfolds "
-                     "the pitchfork of the same rod made straight, whose C* this is (S.M. "
-                     "amplitude equation)")
+        notes.append(
+            f"natural curvature (kappa0_hat = {g.kappa0_hat:.4g} at the free end): the "
+            "rest state is not straight and has no bifurcation; kappa0_hat unfolds "
+            "the pitchfork of the same rod made straight, whose C* this is (S.M. "
+            "amplitude equation)"
+        )
     if scene.physics.euler and _has_euler_load(scene):
-        notes.append("the loading's Euler force (" + _euler_text(scene) + ") is an "
-                     "imperfection too (c1 E in the amplitude equation); C* is at E = 0")
+        notes.append(
+            "the loading's Euler force (" + _euler_text(scene) + ") is an "
+            "imperfection too (c1 E in the amplitude equation); C* is at E = 0"
+        )
     if problem.uniform:
         from fem.weakly_nonlinear import weakly_nonlinear_constants
 
@@ -149,9 +168,11 @@ def scene_buckling(scene: Scene, elements: int = 32) -> dict:
         if curved and k0.is_constant:
             out["E_c"] = float(g.kappa0_hat / wnl["c1"])
             out["alpha_c"] = out["E_c"] / g.centrifugal_per_omega2
-            notes.append(f"weakly-nonlinear switch of the buckling direction: E_c = kappa0_hat"
-                         f"/c1 = {out['E_c']:.4g} (alpha = {out['alpha_c']:.4g} rad/s^2): below"
-                         " it the rod buckles with its curvature, above against it")
+            notes.append(
+                f"weakly-nonlinear switch of the buckling direction: E_c = kappa0_hat"
+                f"/c1 = {out['E_c']:.4g} (alpha = {out['alpha_c']:.4g} rad/s^2): below"
+                " it the rod buckles with its curvature, above against it"
+            )
     return out
 
 
@@ -180,18 +201,26 @@ def _euler_text(scene: Scene) -> str:
 def format_scene(row: dict) -> str:
     """The text ``gyrorod buckling SCENE`` prints for one scene."""
     err = row["C_star_fe_error"]
-    lines = [f"scene {row['scene']!r}: delta = {row['delta']:.6g}, "
-             f"{'uniform' if row['uniform'] else 'varying'} section, kappa0_hat = "
-             f"{row['kappa0_hat']:.4g}",
-             f"  C* FE (P2, {row['elements']} elements) {row['C_star_fe']:.10g}  (mesh error "
-             f"~{err:.2g}, from {row['elements'] // 2} elements)",
-             "  C* shooting (scipy)        " + ("none below C = 400" if row["C_star_shooting"]
-                                                    is None else f"{row['C_star_shooting']:.10g}"),
-             f"  Omega* = (C* B/(rhoA R L^3))^(1/2) = {row['Omega_star']:.6g} rad/s  "
-             f"(C/Omega^2 = {row['C_per_Omega2']:.6g} s^2)"]
+    lines = [
+        f"scene {row['scene']!r}: delta = {row['delta']:.6g}, "
+        f"{'uniform' if row['uniform'] else 'varying'} section, kappa0_hat = "
+        f"{row['kappa0_hat']:.4g}",
+        f"  C* FE (P2, {row['elements']} elements) {row['C_star_fe']:.10g}  (mesh error "
+        f"~{err:.2g}, from {row['elements'] // 2} elements)",
+        "  C* shooting (scipy)        "
+        + (
+            "none below C = 400"
+            if row["C_star_shooting"] is None
+            else f"{row['C_star_shooting']:.10g}"
+        ),
+        f"  Omega* = (C* B/(rhoA R L^3))^(1/2) = {row['Omega_star']:.6g} rad/s  "
+        f"(C/Omega^2 = {row['C_per_Omega2']:.6g} s^2)",
+    ]
     if "c1" in row:
-        e = ("inf" if row["c1"] == 0 else f"{1.0 / row['c1']:.5g}")
-        lines.append(f"  weakly nonlinear: c1 = {row['c1']:.7g}, c2 = {row['c2']:.7g}, "
-                     f"c3 = {row['c3']:.7g}, E_c/kappa0_hat = 1/c1 = {e}")
+        e = "inf" if row["c1"] == 0 else f"{1.0 / row['c1']:.5g}"
+        lines.append(
+            f"  weakly nonlinear: c1 = {row['c1']:.7g}, c2 = {row['c2']:.7g}, "
+            f"c3 = {row['c3']:.7g}, E_c/kappa0_hat = 1/c1 = {e}"
+        )
     lines += [f"  note: {n}" for n in row["notes"]]
     return "\n".join(lines)

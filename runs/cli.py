@@ -32,11 +32,11 @@ EXIT_CODES = {
     0: "done",
     1: "sweep: some points failed (each is stored with its error)",
     2: "bad input: a scene value, option or file; a run directory that is busy (another "
-       "writer), foreign or damaged; refused before anything is written",
+    "writer), foreign or damaged; refused before anything is written",
     3: "the solver failed (the run's files up to the last good step are in DIR.partial)",
     4: "results could not be written (disk full, permissions, a read-only file system)",
     130: "interrupted by Ctrl-C or SIGTERM (a run: resumable with --resume; a sweep: "
-         "finished points are stored)",
+    "finished points are stored)",
     141: "stdout was closed early (gyrorod keys | head)",
 }
 """Every exit status of ``gyrorod`` and what it means (the README's table)."""
@@ -50,10 +50,9 @@ def petsc_args_to_dict(args: list[str], prefix: str = "-rod_") -> dict:
         a = args[i]
         if not a.startswith(prefix):
             raise SceneError(f"unknown argument {a!r} (PETSc options must start with {prefix})")
-        key = a[len(prefix):]
+        key = a[len(prefix) :]
         val = ""
-        if i + 1 < len(args) and not (args[i + 1].startswith("-") and
-                                      not _is_number(args[i + 1])):
+        if i + 1 < len(args) and not (args[i + 1].startswith("-") and not _is_number(args[i + 1])):
             val = args[i + 1]
             i += 1
         out[key] = val
@@ -70,66 +69,132 @@ def _is_number(s: str) -> bool:
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="gyrorod", description="Slender elastic rods on "
-                                 "unsteadily rotating frames (FE and MoL solvers).")
+    ap = argparse.ArgumentParser(
+        prog="gyrorod",
+        description="Slender elastic rods on unsteadily rotating frames (FE and MoL solvers).",
+    )
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scene and write its results")
     run.add_argument("scene", nargs="?", help="scene TOML file or shipped scene name")
-    run.add_argument("--resume", metavar="DIR", help="continue the interrupted run in DIR "
-                     "from its last checkpoint (its scene.toml; no SCENE, --set or --solver)")
+    run.add_argument(
+        "--resume",
+        metavar="DIR",
+        help="continue the interrupted run in DIR "
+        "from its last checkpoint (its scene.toml; no SCENE, --set or --solver)",
+    )
     run.add_argument("--solver", choices=("mol", "fe"), help="override [solver] kind")
-    run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                     help="override a scene key (repeatable), e.g. geometry.length=0.05")
-    run.add_argument("--out", help="output directory (default results/<scene>-<solver>); "
-                     "written as OUT.partial and moved to OUT when the run completes")
-    run.add_argument("--overwrite", action="store_true", help="replace OUT even if it holds "
-                     "other files, and discard an interrupted run in OUT.partial")
-    run.add_argument("--wait", action="store_true", help="if another gyrorod process is "
-                     "writing OUT, wait for it instead of refusing")
+    run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a scene key (repeatable), e.g. geometry.length=0.05",
+    )
+    run.add_argument(
+        "--out",
+        help="output directory (default results/<scene>-<solver>); "
+        "written as OUT.partial and moved to OUT when the run completes",
+    )
+    run.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace OUT even if it holds "
+        "other files, and discard an interrupted run in OUT.partial",
+    )
+    run.add_argument(
+        "--wait",
+        action="store_true",
+        help="if another gyrorod process is writing OUT, wait for it instead of refusing",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar or report")
-    conv = sub.add_parser("convergence", help="mesh or time-step convergence study of a scene",
-                          description="Run a scene on a ladder of meshes or time steps and "
-                          "report the error of one time series (max over the run) per level, "
-                          "the observed and fitted orders: a table, convergence.csv and a "
-                          "log-log plot (convergence.png, convergence.pdf).")
+    conv = sub.add_parser(
+        "convergence",
+        help="mesh or time-step convergence study of a scene",
+        description="Run a scene on a ladder of meshes or time steps and "
+        "report the error of one time series (max over the run) per level, "
+        "the observed and fitted orders: a table, convergence.csv and a "
+        "log-log plot (convergence.png, convergence.pdf).",
+    )
     conv.add_argument("scene", help="scene TOML file or shipped scene name")
-    conv.add_argument("--solver", choices=("mol", "fe"),
-                      help="solver (default: the scene's [solver] kind)")
-    conv.add_argument("--elements", default=None, metavar="N1,N2,...",
-                      help="element ladder, comma list, e.g. 8,16,32,64 (default: the "
-                           "scene's elements, held)")
-    conv.add_argument("--dt", default=None, metavar="DT1,DT2,...",
-                      help="time-step ladder in s, comma list, each dividing the largest "
-                           "(default: the scene's time step, held)")
-    conv.add_argument("--quantity", default="Ym", choices=("Ym", "tip", "N"),
-                      help="time series compared: Ym (midpoint deflection y(L/2)/L, "
-                           "dimensionless), tip (inner-end position x, y, in m) or N (clamp "
-                           "force N_x, N_y, in N); default Ym")
-    conv.add_argument("--reference", default="finest", choices=("finest", "richardson"),
-                      help="what the errors are measured against: the finest level, or a "
-                           "Richardson extrapolation of the three finest (it assumes the order "
-                           "estimated from them, so the orders it gives there are circular)")
-    conv.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                      help="override a scene key for every level (repeatable)")
+    conv.add_argument(
+        "--solver", choices=("mol", "fe"), help="solver (default: the scene's [solver] kind)"
+    )
+    conv.add_argument(
+        "--elements",
+        default=None,
+        metavar="N1,N2,...",
+        help="element ladder, comma list, e.g. 8,16,32,64 (default: the scene's elements, held)",
+    )
+    conv.add_argument(
+        "--dt",
+        default=None,
+        metavar="DT1,DT2,...",
+        help="time-step ladder in s, comma list, each dividing the largest "
+        "(default: the scene's time step, held)",
+    )
+    conv.add_argument(
+        "--quantity",
+        default="Ym",
+        choices=("Ym", "tip", "N"),
+        help="time series compared: Ym (midpoint deflection y(L/2)/L, "
+        "dimensionless), tip (inner-end position x, y, in m) or N (clamp "
+        "force N_x, N_y, in N); default Ym",
+    )
+    conv.add_argument(
+        "--reference",
+        default="finest",
+        choices=("finest", "richardson"),
+        help="what the errors are measured against: the finest level, or a "
+        "Richardson extrapolation of the three finest (it assumes the order "
+        "estimated from them, so the orders it gives there are circular)",
+    )
+    conv.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a scene key for every level (repeatable)",
+    )
     conv.add_argument("--out", help="output directory (default results/<scene>-convergence)")
-    buck = sub.add_parser("buckling", help="linear buckling threshold C* and Omega* of a "
-                          "scene's rod, or C*(delta) and the weakly-nonlinear constants c1, c2, "
-                          "c3 of the uniform straight cantilever",
-                          description="With SCENE: the FE and shooting threshold C* of the "
-                          "scene's rod (its delta and sections, made straight and unloaded) and "
-                          "the matching Omega*. With --delta (or neither): the S.M.'s C*(delta), "
-                          "c1, c2, c3 table of the uniform straight cantilever.")
-    buck.add_argument("scene", nargs="*", metavar="SCENE",
-                      help="scene TOML file(s) or shipped scene name(s) (cantilevers)")
-    buck.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                      help="override a key of every SCENE (repeatable)")
-    buck.add_argument("--delta", type=float, action="append", metavar="D",
-                      help="L/R for the uniform-cantilever table (repeatable; default 0 when "
-                           "no SCENE is given)")
+    buck = sub.add_parser(
+        "buckling",
+        help="linear buckling threshold C* and Omega* of a "
+        "scene's rod, or C*(delta) and the weakly-nonlinear constants c1, c2, "
+        "c3 of the uniform straight cantilever",
+        description="With SCENE: the FE and shooting threshold C* of the "
+        "scene's rod (its delta and sections, made straight and unloaded) and "
+        "the matching Omega*. With --delta (or neither): the S.M.'s C*(delta), "
+        "c1, c2, c3 table of the uniform straight cantilever.",
+    )
+    buck.add_argument(
+        "scene",
+        nargs="*",
+        metavar="SCENE",
+        help="scene TOML file(s) or shipped scene name(s) (cantilevers)",
+    )
+    buck.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a key of every SCENE (repeatable)",
+    )
+    buck.add_argument(
+        "--delta",
+        type=float,
+        action="append",
+        metavar="D",
+        help="L/R for the uniform-cantilever table (repeatable; default 0 when no SCENE is given)",
+    )
     buck.add_argument("--out", help="write the rows (table and scenes) as JSON to this file")
-    buck.add_argument("--fe-elements", type=int, default=32, metavar="N",
-                      help="P2 elements of the FE linear buckling eigenproblem (default 32; "
-                           "0: skip the FE in the delta table)")
+    buck.add_argument(
+        "--fe-elements",
+        type=int,
+        default=32,
+        metavar="N",
+        help="P2 elements of the FE linear buckling eigenproblem (default 32; "
+        "0: skip the FE in the delta table)",
+    )
     from postprocess import render
     from runs import branch, sweep_cli
 
@@ -150,12 +215,17 @@ def cmd_run(args, extra) -> int:
     petsc = petsc_args_to_dict(extra)
     if args.resume is not None:
         if args.scene or args.set or args.solver or args.out is not None or args.overwrite:
-            raise SceneError("--resume DIR takes no SCENE, --set, --solver, --out or "
-                             "--overwrite: the run continues with the scene in DIR/scene.toml")
+            raise SceneError(
+                "--resume DIR takes no SCENE, --set, --solver, --out or "
+                "--overwrite: the run continues with the scene in DIR/scene.toml"
+            )
         check_out_path(args.resume, "--resume")
         out = Path(args.resume)
-        return _run_reporting(lambda: resume_run(out, quiet=args.quiet, petsc_options=petsc,
-                                                 wait=args.wait), out, args.quiet)
+        return _run_reporting(
+            lambda: resume_run(out, quiet=args.quiet, petsc_options=petsc, wait=args.wait),
+            out,
+            args.quiet,
+        )
     if args.scene is None:
         raise SceneError("run: give a SCENE (a TOML file or a shipped scene name) or --resume DIR")
     if args.out is not None:
@@ -165,12 +235,24 @@ def cmd_run(args, extra) -> int:
     out = Path(args.out) if args.out is not None else Path("results") / f"{scene.name}-{kind}"
     if not args.quiet:
         g = scene.groups()
-        print(f"gyrorod: scene {scene.name!r}, solver {kind}, t* = {g.t_star:.4g} s, "
-              f"delta = {g.delta:.4g}, Upsilon = {g.damping_number:.4g}, "
-              f"kappa0_hat = {g.kappa0_hat:.4g}, C/Omega^2 = {g.centrifugal_per_omega2:.4g} s^2")
-    return _run_reporting(lambda: run_scene(scene, kind, out, quiet=args.quiet,
-                                            petsc_options=petsc, overwrite=args.overwrite,
-                                            wait=args.wait), out, args.quiet)
+        print(
+            f"gyrorod: scene {scene.name!r}, solver {kind}, t* = {g.t_star:.4g} s, "
+            f"delta = {g.delta:.4g}, Upsilon = {g.damping_number:.4g}, "
+            f"kappa0_hat = {g.kappa0_hat:.4g}, C/Omega^2 = {g.centrifugal_per_omega2:.4g} s^2"
+        )
+    return _run_reporting(
+        lambda: run_scene(
+            scene,
+            kind,
+            out,
+            quiet=args.quiet,
+            petsc_options=petsc,
+            overwrite=args.overwrite,
+            wait=args.wait,
+        ),
+        out,
+        args.quiet,
+    )
 
 
 def _request_stop(signum, frame):
@@ -207,28 +289,36 @@ def _run_reporting(run, out, quiet) -> int:
     from fem.problem import SolverError
 
     _petsc_without_signal_handler()
-    previous = {sig: signal.signal(sig, _request_stop) for sig in (signal.SIGTERM,
-                                                                    signal.SIGINT)}
+    previous = {sig: signal.signal(sig, _request_stop) for sig in (signal.SIGTERM, signal.SIGINT)}
     from runs.runner import partial_dir
 
     part = partial_dir(out)
-    target = part.with_name(part.name[:-len(".partial")])
+    target = part.with_name(part.name[: -len(".partial")])
     try:
         res = run()
     except SolverError as exc:
-        print(f"gyrorod: solver failed: {exc}\n  results up to the last good step are in "
-              f"{part} (summary.json says why); {target} is unchanged", file=sys.stderr)
+        print(
+            f"gyrorod: solver failed: {exc}\n  results up to the last good step are in "
+            f"{part} (summary.json says why); {target} is unchanged",
+            file=sys.stderr,
+        )
         return 3
     except KeyboardInterrupt:
-        print(f"gyrorod: interrupted; results so far are in {part} (marked incomplete); "
-              f"continue with: gyrorod run --resume {target}", file=sys.stderr)
+        print(
+            f"gyrorod: interrupted; results so far are in {part} (marked incomplete); "
+            f"continue with: gyrorod run --resume {target}",
+            file=sys.stderr,
+        )
         return 130
     except OSError as exc:
         if not os.path.isdir(part):
             raise
-        print(f"gyrorod: cannot write the results: {_os_error(exc)}\n  what was written is in "
-              f"{part}; {target} is unchanged; once fixed (free space?), continue with: "
-              f"gyrorod run --resume {target}", file=sys.stderr)
+        print(
+            f"gyrorod: cannot write the results: {_os_error(exc)}\n  what was written is in "
+            f"{part}; {target} is unchanged; once fixed (free space?), continue with: "
+            f"gyrorod run --resume {target}",
+            file=sys.stderr,
+        )
         return 4
     finally:
         for sig, handler in previous.items():
@@ -254,24 +344,29 @@ def report_line(s: dict) -> str:
     parts = []
     if "snapped" in s:
         res = {True: "resolved", False: "NOT resolved", None: "unchecked"}[
-            s.get("outcome_resolved")]
+            s.get("outcome_resolved")
+        ]
         parts.append(f"snapped: {'yes' if s['snapped'] else 'no'} ({res})")
         if s.get("t_snap") is not None:
             parts.append(f"t_snap = {plus_minus(s['t_snap'], e.get('t_snap'), 's')}")
     elif s.get("C_c") is None:
         parts.append("C_c = none")
     else:
-        parts.append(f"C_c = {plus_minus(s['C_c'], e.get('C_c'))} (Omega_c = "
-                     f"{plus_minus(s['Omega_c'], e.get('Omega_c'), 'rad/s')}, t_c = "
-                     f"{plus_minus(s['t_c'], e.get('t_c'), 's')})")
+        parts.append(
+            f"C_c = {plus_minus(s['C_c'], e.get('C_c'))} (Omega_c = "
+            f"{plus_minus(s['Omega_c'], e.get('Omega_c'), 'rad/s')}, t_c = "
+            f"{plus_minus(s['t_c'], e.get('t_c'), 's')})"
+        )
     acc = s.get("accuracy") or {}
     err = acc.get("estimated_error")
     if err is not None:
         what = "max |dYm| to the snap decision" if "snapped" in s else "max |dYm|"
         met = "met" if acc.get("met") else "NOT met"
         if e.get("time_in_range") is False:
-            met += (f", the step outside its asymptotic range: observed order "
-                    f"{e['time_order_observed']:.1f}")
+            met += (
+                f", the step outside its asymptotic range: observed order "
+                f"{e['time_order_observed']:.1f}"
+            )
         parts.append(f"{what} = {err:.2g} (target {acc['target']:g}: {met})")
     elif e.get("note"):
         parts.append(f"no error estimate ({e['note']})")
@@ -281,8 +376,9 @@ def report_line(s: dict) -> str:
     extra = (s.get("wall_time_total") or 0.0) - (s.get("wall_time") or 0.0)
     n = len(acc.get("attempts") or ())
     what = "estimate" + (f" and {n - 1} earlier run{'s' if n > 2 else ''}" if n > 1 else "")
-    parts.append(f"wall {s['wall_time']:.2f} s" + (f" (+{extra:.2f} s {what})"
-                                                   if extra > 0.005 else ""))
+    parts.append(
+        f"wall {s['wall_time']:.2f} s" + (f" (+{extra:.2f} s {what})" if extra > 0.005 else "")
+    )
     return ", ".join(parts)
 
 
@@ -296,12 +392,15 @@ def _os_error(exc: OSError) -> str:
 
 def transient_note(s: dict) -> str:
     """The report line of a run whose first |Ym| = 0.15 crossing was a transient swing."""
+
     def num(k):
         return "none" if s.get(k) is None else f"{s[k]:.4g}"
 
-    return (f"onset: transient (|Ym| fell back below 0.15 at a higher C): buckling onset "
-            f"C_c = {num('C_c_buckling')}, quasi-static C_c = {num('C_c_quasistatic')}, "
-            f"C* = {num('C_star')}")
+    return (
+        f"onset: transient (|Ym| fell back below 0.15 at a higher C): buckling onset "
+        f"C_c = {num('C_c_buckling')}, quasi-static C_c = {num('C_c_quasistatic')}, "
+        f"C* = {num('C_star')}"
+    )
 
 
 def _numbers(text, kind, name):
@@ -317,8 +416,11 @@ def cmd_convergence(args) -> int:
     from runs.scene import load_scene
 
     scene = load_scene(resolve_scene_path(args.scene), args.set)
-    els = _numbers(args.elements, int, "elements") if args.elements else \
-        [scene.discretization.elements]
+    els = (
+        _numbers(args.elements, int, "elements")
+        if args.elements
+        else [scene.discretization.elements]
+    )
     dts = _numbers(args.dt, float, "dt") if args.dt else [scene.discretization.time_step]
     study = convergence_study(scene, els, dts, args.quantity, args.solver, args.reference)
     out = Path(args.out) if args.out else Path("results") / f"{scene.name}-convergence"
@@ -342,8 +444,7 @@ def cmd_buckling(args) -> int:
         if not (0.0 <= d <= 5.0):
             raise SceneError(f"--delta: {d!r} is out of range; allowed [0, 5]")
     if args.fe_elements < 0 or 0 < args.fe_elements < 2:
-        raise SceneError(f"--fe-elements: {args.fe_elements!r} is out of range; allowed 0 or "
-                         ">= 2")
+        raise SceneError(f"--fe-elements: {args.fe_elements!r} is out of range; allowed 0 or >= 2")
     if args.fe_elements or scenes:
         _petsc_without_signal_handler()
     rows = _delta_table(deltas, args.fe_elements) if deltas else []
@@ -360,8 +461,10 @@ def cmd_buckling(args) -> int:
             try:
                 row = scene_buckling(sc, args.fe_elements)
             except SolverError as exc:
-                print(f"gyrorod: buckling: scene {sc.name!r}: the FE eigenproblem failed: {exc}",
-                      file=sys.stderr)
+                print(
+                    f"gyrorod: buckling: scene {sc.name!r}: the FE eigenproblem failed: {exc}",
+                    file=sys.stderr,
+                )
                 return 3
             print(("\n" if rows or i else "") + format_scene(row))
             rows.append(row)
@@ -381,13 +484,19 @@ def _delta_table(deltas, fe_elements: int) -> list[dict]:
         fe_rows = fe_buckling_table(deltas, fe_elements, with_reference=False)
         for r, fe in zip(rows, fe_rows, strict=True):
             r.update({k: fe[k] for k in ("C_star_fe", "c1_fe", "c2_fe", "c3_fe", "elements")})
-    print("shooting (S.M. eq. phiproblem)" + (f"; FE: P2, {fe_elements} elements"
-                                              if fe_elements else ""))
-    print(f"{'delta':>7} {'C*':>12} {'c1':>11} {'c2':>11} {'c3':>11} {'E_c/kappa0':>11}"
-          + (f" {'C* FE':>12} {'c1 FE':>11}" if fe_elements else ""))
+    print(
+        "shooting (S.M. eq. phiproblem)"
+        + (f"; FE: P2, {fe_elements} elements" if fe_elements else "")
+    )
+    print(
+        f"{'delta':>7} {'C*':>12} {'c1':>11} {'c2':>11} {'c3':>11} {'E_c/kappa0':>11}"
+        + (f" {'C* FE':>12} {'c1 FE':>11}" if fe_elements else "")
+    )
     for r in rows:
-        line = (f"{r['delta']:7.4g} {r['C_star']:12.8f} {r['c1']:11.7f} {r['c2']:11.7f} "
-                f"{r['c3']:11.7f} {r['E_c_over_kappa']:11.5g}")
+        line = (
+            f"{r['delta']:7.4g} {r['C_star']:12.8f} {r['c1']:11.7f} {r['c2']:11.7f} "
+            f"{r['c3']:11.7f} {r['E_c_over_kappa']:11.5g}"
+        )
         if fe_elements:
             line += f" {r['C_star_fe']:12.8f} {r['c1_fe']:11.7f}"
         print(line)
@@ -407,8 +516,9 @@ def cmd_keys() -> int:
 def cmd_scenes() -> int:
     """``gyrorod scenes``: the shipped scenes with their first comment line."""
     for p in sorted(SCENES_DIR.glob("*.toml")):
-        first = next((ln[1:].strip() for ln in p.read_text().splitlines()
-                      if ln.startswith("#")), "")
+        first = next(
+            (ln[1:].strip() for ln in p.read_text().splitlines() if ln.startswith("#")), ""
+        )
         print(f"{p.stem:28s} {first}")
     return 0
 

@@ -23,9 +23,9 @@ from runs.runner import run_scene
 from runs.scene import Scene, SceneError, apply_overrides, scene_from_dict
 
 QUANTITIES = {
-    "Ym": ("Ym",),                     # midpoint deflection y(L/2)/L
-    "tip": ("tip_x", "tip_y"),         # inner-end position, m
-    "N": ("N_clamp_x", "N_clamp_y"),   # clamp reaction, N
+    "Ym": ("Ym",),  # midpoint deflection y(L/2)/L
+    "tip": ("tip_x", "tip_y"),  # inner-end position, m
+    "N": ("N_clamp_x", "N_clamp_y"),  # clamp reaction, N
 }
 UNITS = {"Ym": "1", "tip": "m", "N": "N"}
 """Units of the error of each quantity ("1": dimensionless)."""
@@ -53,9 +53,13 @@ def _rescene(scene: Scene, elements: int, dt: float, interval: float | None) -> 
     # A level is its (elements, step): fixed steps even where the scene steps adaptively (the
     # arch), no outcome-check companion and no estimate's companions (the study itself is the
     # refinement and measures the errors).
-    sets = [f"discretization.elements={elements}", f"discretization.time_step={dt!r}",
-            "discretization.adaptive=false", "discretization.outcome_check=false",
-            "discretization.error_estimate=false"]
+    sets = [
+        f"discretization.elements={elements}",
+        f"discretization.time_step={dt!r}",
+        "discretization.adaptive=false",
+        "discretization.outcome_check=false",
+        "discretization.error_estimate=false",
+    ]
     if interval is not None:
         # A temporal ladder must not be cut by the output grid (steps land on output times):
         # sample every level on the coarsest step.
@@ -114,16 +118,26 @@ class Study:
         """
         if self.reference != "richardson":
             return ""
-        which = "the orders printed are" if len(self.levels) == 3 else \
-            "the orders between the three finest levels are"
-        return (f"circular: the Richardson reference assumes order p = "
-                f"{self.richardson_order:.2f} estimated from the three finest levels, so "
-                f"{which} that assumption, not a measurement")
+        which = (
+            "the orders printed are"
+            if len(self.levels) == 3
+            else "the orders between the three finest levels are"
+        )
+        return (
+            f"circular: the Richardson reference assumes order p = "
+            f"{self.richardson_order:.2f} estimated from the three finest levels, so "
+            f"{which} that assumption, not a measurement"
+        )
 
 
-def convergence_study(scene: Scene, elements: list[int], time_steps: list[float],
-                      quantity: str = "Ym", solver: str | None = None,
-                      reference: str = "finest") -> Study:
+def convergence_study(
+    scene: Scene,
+    elements: list[int],
+    time_steps: list[float],
+    quantity: str = "Ym",
+    solver: str | None = None,
+    reference: str = "finest",
+) -> Study:
     """Run the ladder and fill in errors, observed orders and the fitted order.
 
     Exactly one of ``elements`` and ``time_steps`` may have more than one value: that is the
@@ -133,14 +147,18 @@ def convergence_study(scene: Scene, elements: list[int], time_steps: list[float]
         SceneError: a bad quantity, reference or ladder (one line, before any run).
     """
     if quantity not in QUANTITIES:
-        raise SceneError(f"--quantity: {quantity!r} is not allowed; allowed one of "
-                         + ", ".join(QUANTITIES))
+        raise SceneError(
+            f"--quantity: {quantity!r} is not allowed; allowed one of " + ", ".join(QUANTITIES)
+        )
     if reference not in ("finest", "richardson"):
-        raise SceneError(f"--reference: {reference!r} is not allowed; allowed one of "
-                         "finest, richardson")
+        raise SceneError(
+            f"--reference: {reference!r} is not allowed; allowed one of finest, richardson"
+        )
     if (len(elements) > 1) == (len(time_steps) > 1):
-        raise SceneError("convergence: give a ladder in exactly one of --elements and --dt "
-                         f"(got {len(elements)} element counts and {len(time_steps)} steps)")
+        raise SceneError(
+            "convergence: give a ladder in exactly one of --elements and --dt "
+            f"(got {len(elements)} element counts and {len(time_steps)} steps)"
+        )
     ladder = elements if len(elements) > 1 else time_steps
     if len(ladder) < 2 + (reference == "richardson"):
         raise SceneError("convergence: the ladder needs at least 2 levels (3 for richardson)")
@@ -151,13 +169,16 @@ def convergence_study(scene: Scene, elements: list[int], time_steps: list[float]
     if len(time_steps) > 1 and scene.output.interval < max(time_steps):
         interval = max(time_steps)
         if any(abs(interval / dt - round(interval / dt)) > 1e-9 for dt in time_steps):
-            raise SceneError(f"--dt: every step must divide the largest ({interval!r} s) so all "
-                             "levels share output times")
+            raise SceneError(
+                f"--dt: every step must divide the largest ({interval!r} s) so all "
+                "levels share output times"
+            )
     levels = []
     for n in elements:
         for dt in time_steps:
-            res = run_scene(_rescene(scene, n, dt, interval), solver=solver, out_dir=None,
-                            quiet=True)
+            res = run_scene(
+                _rescene(scene, n, dt, interval), solver=solver, out_dir=None, quiet=True
+            )
             series = np.concatenate([res.columns[c] for c in cols])
             levels.append(Level(n, dt, series, res.summary["wall_time"]))
     spatial = len(elements) > 1
@@ -167,8 +188,9 @@ def convergence_study(scene: Scene, elements: list[int], time_steps: list[float]
     h = h[order]
     p_rich = math.nan
     if reference == "richardson":
-        ref, p_rich = richardson(levels[-3].series, levels[-2].series, levels[-1].series,
-                                 h[-2] / h[-1])
+        ref, p_rich = richardson(
+            levels[-3].series, levels[-2].series, levels[-1].series, h[-2] / h[-1]
+        )
         compare = levels
     else:
         ref = levels[-1].series
@@ -200,37 +222,68 @@ def write_report(study: Study, out: Path) -> tuple[str, dict]:
     out.mkdir(parents=True, exist_ok=True)
     q, unit, note = study.quantity, study.unit, study.note
     fit = "" if math.isnan(study.fitted_order) else f"{study.fitted_order:.2f}"  # as plotted
-    cols = ["elements", "time_step_s", f"error_{q}", "error_unit", "observed_order",
-            "fitted_order", "reference", "note", "wall_time_s"]
+    cols = [
+        "elements",
+        "time_step_s",
+        f"error_{q}",
+        "error_unit",
+        "observed_order",
+        "fitted_order",
+        "reference",
+        "note",
+        "wall_time_s",
+    ]
+
     def cell(v):  # no error (the reference level) or no order: an empty cell
         return None if math.isnan(v) else v
 
-    rows = [{"elements": lv.elements, "time_step_s": lv.time_step, f"error_{q}": cell(lv.error),
-             "error_unit": unit, "observed_order": cell(lv.order),
-             "fitted_order": "" if math.isnan(lv.error) else fit,
-             "reference": study.reference, "note": note, "wall_time_s": lv.wall_time}
-            for lv in study.levels]
+    rows = [
+        {
+            "elements": lv.elements,
+            "time_step_s": lv.time_step,
+            f"error_{q}": cell(lv.error),
+            "error_unit": unit,
+            "observed_order": cell(lv.order),
+            "fitted_order": "" if math.isnan(lv.error) else fit,
+            "reference": study.reference,
+            "note": note,
+            "wall_time_s": lv.wall_time,
+        }
+        for lv in study.levels
+    ]
     write_csv(out / "convergence.csv", cols, rows)
-    lines = [f"{'elements':>9} {'dt [s]':>10} {f'error [{unit}]':>11} {'order':>6} "
-             f"{'wall [s]':>9}"]
+    lines = [f"{'elements':>9} {'dt [s]':>10} {f'error [{unit}]':>11} {'order':>6} {'wall [s]':>9}"]
     for lv in study.levels:
         err = "reference" if math.isnan(lv.error) else f"{lv.error:.3e}"
         order = "" if math.isnan(lv.order) else f"{lv.order:.2f}"
-        lines.append(f"{lv.elements:>9d} {lv.time_step:>10.3g} {err:>11} {order:>6} "
-                     f"{lv.wall_time:>9.2f}")
-    ref = ("Richardson extrapolation of the three finest levels" if study.reference ==
-           "richardson" else "the finest level")
-    lines.append(f"fitted order {fit} (least squares over the levels with an error); "
-                 f"reference: {ref}")
+        lines.append(
+            f"{lv.elements:>9d} {lv.time_step:>10.3g} {err:>11} {order:>6} {lv.wall_time:>9.2f}"
+        )
+    ref = (
+        "Richardson extrapolation of the three finest levels"
+        if study.reference == "richardson"
+        else "the finest level"
+    )
+    lines.append(
+        f"fitted order {fit} (least squares over the levels with an error); reference: {ref}"
+    )
     if note:
         lines.append(f"NOTE: {note}")
     ok = [lv for lv in study.levels if not math.isnan(lv.error) and lv.error > 0]
     shown = plot_convergence(
         [lv.elements if study.spatial else lv.time_step for lv in ok],
-        [lv.error for lv in ok], fitted_order=study.fitted_order, spatial=study.spatial,
-        quantity=q, unit=unit, note=note, out=out / "convergence",
+        [lv.error for lv in ok],
+        fitted_order=study.fitted_order,
+        spatial=study.spatial,
+        quantity=q,
+        unit=unit,
+        note=note,
+        out=out / "convergence",
         title=f"{'mesh' if study.spatial else 'time-step'} convergence of {q}, reference: "
-              + (f"Richardson ({_level(study.levels[-1], study.spatial)} and the two "
-                 "coarser)" if study.reference == "richardson" else
-                 f"finest level ({_level(study.levels[-1], study.spatial)})"))
+        + (
+            f"Richardson ({_level(study.levels[-1], study.spatial)} and the two coarser)"
+            if study.reference == "richardson"
+            else f"finest level ({_level(study.levels[-1], study.spatial)})"
+        ),
+    )
     return "\n".join(lines), shown

@@ -57,6 +57,7 @@ from runs.scene import SceneError
 
 # --- criteria: a run's stored result -> a label -----------------------------------------------
 
+
 class CriterionError(ValueError):
     """The criterion cannot be decided for a run (it failed, or lacks the quantity)."""
 
@@ -96,14 +97,19 @@ def label_onset(result: dict) -> bool:
             does not keep ``onset`` and ``C_c_buckling``, see ``runs.points.METRICS``).
     """
     if "onset" not in result:
-        raise CriterionError("onset: the run's record has no onset classification (keep "
-                             "'onset' and 'C_c_buckling' of the summary)")
+        raise CriterionError(
+            "onset: the run's record has no onset classification (keep "
+            "'onset' and 'C_c_buckling' of the summary)"
+        )
     return result.get("C_c_buckling") is not None
 
 
 CRITERIA: dict[str, Callable[[dict], Any]] = {
-    "direction": label_direction, "snapped": label_snapped,
-    "first-passage": label_first_passage, "onset": label_onset}
+    "direction": label_direction,
+    "snapped": label_snapped,
+    "first-passage": label_first_passage,
+    "onset": label_onset,
+}
 
 SNAP_CRITERIA = ("snapped", "first-passage")
 MAX_REFINEMENTS = 3
@@ -124,6 +130,7 @@ class BisectSpec:
 
 
 # --- bracketing and bisection -----------------------------------------------------------------
+
 
 @dataclass
 class CriticalResult:
@@ -146,16 +153,23 @@ class CriticalResult:
     n_runs: int = 0
     n_new: int = 0
     changes: int = 0
-    transients: int = 0         # runs whose first |Ym| = 0.15 crossing was a transient swing
-    unresolved: int = 0         # snap criteria: values whose outcome stayed unresolved
-    status: str = "ok"          # ok | no_change | failed | max_runs
+    transients: int = 0  # runs whose first |Ym| = 0.15 crossing was a transient swing
+    unresolved: int = 0  # snap criteria: values whose outcome stayed unresolved
+    status: str = "ok"  # ok | no_change | failed | max_runs
     error: str | None = None
     history: list = field(default_factory=list)
 
 
-def bracket_and_bisect(label_at: Callable[[float], tuple[Any, str | None]], lo: float,
-                       hi: float, tol: float, scan: int = 2, max_runs: int = 60,
-                       key: str = "x", criterion: str = "label") -> CriticalResult:
+def bracket_and_bisect(
+    label_at: Callable[[float], tuple[Any, str | None]],
+    lo: float,
+    hi: float,
+    tol: float,
+    scan: int = 2,
+    max_runs: int = 60,
+    key: str = "x",
+    criterion: str = "label",
+) -> CriticalResult:
     """Find where ``label_at(x)[0]`` first changes from its value at ``lo``, to ``tol``.
 
     ``label_at(x)`` returns (label, point hash); it raises :class:`CriterionError` when the
@@ -238,18 +252,36 @@ def find_critical(ev, overrides: dict, spec) -> tuple[CriticalResult, list[dict]
         except CriterionError as exc:
             raise CriterionError(f"{spec.key} = {x:.10g}: {exc}") from None
 
-    res = bracket_and_bisect(label_at, spec.lo, spec.hi, spec.tol, spec.scan, spec.max_runs,
-                             key=spec.key, criterion=spec.criterion)
+    res = bracket_and_bisect(
+        label_at,
+        spec.lo,
+        spec.hi,
+        spec.tol,
+        spec.scan,
+        spec.max_runs,
+        key=spec.key,
+        criterion=spec.criterion,
+    )
     res.n_new = ev.fresh - fresh0
     res.unresolved = len(unresolved)
     res.transients = sum((r.get("result") or {}).get("onset") == "transient" for r in records)
     return res, records
 
 
-def find_threshold(scene, key: str, lo: float, hi: float, tol: float,
-                   criterion: str = "direction", sets=(), solver: str | None = None,
-                   out=None, evaluate=None, scan: int = 2,
-                   overrides: dict | None = None) -> CriticalResult:
+def find_threshold(
+    scene,
+    key: str,
+    lo: float,
+    hi: float,
+    tol: float,
+    criterion: str = "direction",
+    sets=(),
+    solver: str | None = None,
+    out=None,
+    evaluate=None,
+    scan: int = 2,
+    overrides: dict | None = None,
+) -> CriticalResult:
     """One bisection from Python: ``scene`` (file, shipped name, Scene or dict) + ``sets``.
 
     Runs are stored in ``out`` (a sweep directory; a temporary one if None), so calling this
@@ -267,8 +299,13 @@ def find_threshold(scene, key: str, lo: float, hi: float, tol: float,
         tmp = tempfile.TemporaryDirectory()
         out = tmp.name
     try:
-        ctx = SweepContext(base=base, name=name, solver=solver or base["solver"]["kind"],
-                           out=str(out), evaluate=evaluate)
+        ctx = SweepContext(
+            base=base,
+            name=name,
+            solver=solver or base["solver"]["kind"],
+            out=str(out),
+            evaluate=evaluate,
+        )
         res, _ = find_critical(PointEvaluator(ctx), dict(overrides or {}), spec)
     finally:
         if tmp is not None:

@@ -79,6 +79,7 @@ SAFETY = 0.8
 
 # --- what a companion is ---------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class Companion:
     """A companion run: its overrides and the factors of its error parts over the run's.
@@ -184,8 +185,7 @@ def companions(scene: Scene, kind: str, finer: bool | None = None) -> list[Compa
     q = space_order(n, kind)
     nc = _like(n / 2, n)
     if kind == "mol":
-        space = Companion({"discretization.elements": nc}, 1.0, (n / nc) ** q,
-                          f"elements {nc}")
+        space = Companion({"discretization.elements": nc}, 1.0, (n / nc) ** q, f"elements {nc}")
         if not finer:
             return [replace(space, a_time=None)]
         sets = {"discretization.rtol": d.rtol / 10, "discretization.atol": d.atol / 10}
@@ -229,13 +229,17 @@ def decision_companion(scene: Scene, kind: str) -> Companion | None:
 
 def companion_scene(scene: Scene, comp: Companion) -> Scene:
     """The companion's scene: its overrides, no estimate or outcome check of its own."""
-    new = replace(scene.discretization, error_estimate=False, outcome_check=False,
-                  **{k.split(".", 1)[1]: v for k, v in comp.sets.items()})
-    return replace(scene, discretization=new, output=replace(scene.output,
-                                                             fields=["timeseries"]))
+    new = replace(
+        scene.discretization,
+        error_estimate=False,
+        outcome_check=False,
+        **{k.split(".", 1)[1]: v for k, v in comp.sets.items()},
+    )
+    return replace(scene, discretization=new, output=replace(scene.output, fields=["timeseries"]))
 
 
 # --- combining the run and its companions ------------------------------------------------------
+
 
 def _parts(y, ys, comps):
     """(e_time, e_space) of a quantity from the run's value y and the companions' ys.
@@ -324,8 +328,10 @@ def crossing_sampling_error(t, Ym, t_cross: float | None) -> float:
     i = int(np.clip(np.searchsorted(t, t_cross) - 1, 1, t.size - 3))
     dt = t[i + 1] - t[i]
     d1 = (Ym[i + 1] - Ym[i]) / dt
-    d2 = max(abs(Ym[i + 1] - 2 * Ym[i] + Ym[i - 1]) / (t[i] - t[i - 1]) ** 2,
-             abs(Ym[i + 2] - 2 * Ym[i + 1] + Ym[i]) / (t[i + 2] - t[i + 1]) ** 2)
+    d2 = max(
+        abs(Ym[i + 1] - 2 * Ym[i] + Ym[i - 1]) / (t[i] - t[i - 1]) ** 2,
+        abs(Ym[i + 2] - 2 * Ym[i + 1] + Ym[i]) / (t[i + 2] - t[i + 1]) ** 2,
+    )
     return 0.0 if d1 == 0 else float(dt * dt / 8.0 * d2 / abs(d1))
 
 
@@ -333,9 +339,17 @@ SCALARS = {"cantilever": ("C_c", "Omega_c", "t_c"), "arch": ("t_snap",)}
 """The scalar headline numbers of each support, with error bars."""
 
 
-def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[Companion],
-             runs: list[dict], finer: bool = False, window: float | None = None,
-             decision: tuple[Companion, dict] | None = None) -> dict:
+def estimate(
+    scene: Scene,
+    kind: str,
+    columns: dict,
+    summary: dict,
+    comps: list[Companion],
+    runs: list[dict],
+    finer: bool = False,
+    window: float | None = None,
+    decision: tuple[Companion, dict] | None = None,
+) -> dict:
     """The error estimate of a run from its companions' results.
 
     Args:
@@ -376,10 +390,11 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
     runs = [r for c, r in pairs if not c.order_check]
     ys = [np.interp(t, r["columns"]["t"], r["columns"]["Ym"]) for r in runs]
     if checks:  # (the finer time companion is the first: :func:`companions`)
-        (cc, rc), = checks
+        ((cc, rc),) = checks
         p = round(math.log2(cc.a_time))
-        out.update(time_order_check(y, ys[0], np.interp(t, rc["columns"]["t"],
-                                                        rc["columns"]["Ym"]), p))
+        out.update(
+            time_order_check(y, ys[0], np.interp(t, rc["columns"]["t"], rc["columns"]["Ym"]), p)
+        )
         if out["time_order_observed"] is not None:  # Y - Y_dt/2 = (1 - 2^-p_obs) e
             p_eff = min(max(out["time_order_observed"], p - ORDER_SLACK), p)
             comps = [replace(comps[0], a_time=2.0**-p_eff), *comps[1:]]
@@ -395,8 +410,11 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
             comp, run = decision
             out["decision_companion"] = comp.what
             if "error" in run:
-                out.update(max_dYm_to_decision=None, resolved=False,
-                           note="the decision companion failed: " + run["error"])
+                out.update(
+                    max_dYm_to_decision=None,
+                    resolved=False,
+                    note="the decision companion failed: " + run["error"],
+                )
                 return out
             tf, yf = (np.asarray(run["columns"][k], float) for k in ("t", "Ym"))
             m &= t <= tf[-1] + 1e-12
@@ -413,8 +431,7 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
                     e_after = e_after + np.abs(e_s[after])
                 out["max_dYm_coarse"] = out["max_dYm"]
                 out["max_dYm_after_decision"] = _max_abs(e_after) if after.any() else 0.0
-                out["max_dYm"] = max(out["max_dYm_to_decision"],
-                                     out["max_dYm_after_decision"])
+                out["max_dYm"] = max(out["max_dYm_to_decision"], out["max_dYm_after_decision"])
     resolved = True
     support = scene.support.kind
     sampling = {}
@@ -457,22 +474,25 @@ def estimate(scene: Scene, kind: str, columns: dict, summary: dict, comps: list[
                     e_space = abs(_parts(t_snap, ts, comps)[1] or 0.0)
                 dt = abs(ts_f - t_snap) / abs(decision[0].a_time - 1.0) + e_space
             else:
-                dt = crossing_error(t, depth, -np.sign(y[0]) * e, t_snap,
-                                    ENVELOPE_WINDOW * scene.groups().t_star)
+                dt = crossing_error(
+                    t, depth, -np.sign(y[0]) * e, t_snap, ENVELOPE_WINDOW * scene.groups().t_star
+                )
             out["t_snap"], sampling["t_snap"] = dt + st, st
         finals = [r["summary"] for r in all_runs]
         if decision is not None and "summary" in decision[1]:
             finals.append(decision[1]["summary"])
-        if any(f.get("snapped_first_passage") != summary.get("snapped_first_passage")
-               for f in finals):
+        if any(
+            f.get("snapped_first_passage") != summary.get("snapped_first_passage") for f in finals
+        ):
             resolved = False
     out["sampling"] = sampling
     out["resolved"] = resolved
     if kind == "mol":
-        out["note"] = ("spatial error only (the MoL's Radau error at rtol is not estimated)"
-                       if comps[0].a_space is not None else
-                       "temporal error only (Radau at rtol / 10; the spatial error is not "
-                       "estimated)")
+        out["note"] = (
+            "spatial error only (the MoL's Radau error at rtol is not estimated)"
+            if comps[0].a_space is not None
+            else "temporal error only (Radau at rtol / 10; the spatial error is not estimated)"
+        )
     return out
 
 
@@ -500,6 +520,7 @@ def target_met(est: dict, scene: Scene, target: float) -> bool | None:
 
 
 # --- accuracy on demand ------------------------------------------------------------------------
+
 
 def refine_choice(scene: Scene, kind: str, est: dict, auto: tuple[str, ...]) -> Scene | None:
     """The next choice after a run whose estimate missed the target (None: nothing to refine).
@@ -544,6 +565,7 @@ def refine_choice(scene: Scene, kind: str, est: dict, auto: tuple[str, ...]) -> 
 
 
 # --- numbers with their error bars ---------------------------------------------------------------
+
 
 def plus_minus(value: float | None, error: float | None, unit: str = "") -> str:
     """A number with its error bar, e.g. ``7.9135 ± 0.0003``.

@@ -42,8 +42,7 @@ from runs.critical import BisectSpec, find_critical
 from runs.points import PointEvaluator, SweepContext
 from runs.scene import SceneError
 
-MPI_ENV_VARS = ("PMI_SIZE", "PMI_RANK", "PMIX_RANK", "OMPI_COMM_WORLD_SIZE",
-                "MV2_COMM_WORLD_SIZE")
+MPI_ENV_VARS = ("PMI_SIZE", "PMI_RANK", "PMIX_RANK", "OMPI_COMM_WORLD_SIZE", "MV2_COMM_WORLD_SIZE")
 """Set by mpiexec / srun (MPICH/Intel hydra, PMIx, Open MPI, MVAPICH): only then is mpi4py
 imported, so a plain run never initialises MPI."""
 
@@ -53,9 +52,9 @@ class Task:
     """A grid point (``bisect`` None: one evaluation) or a bisection at that grid point."""
 
     index: int
-    overrides: tuple                 # ((key, value), ...) of the grid axes
+    overrides: tuple  # ((key, value), ...) of the grid axes
     bisect: BisectSpec | None = None
-    wait: bool = False               # wait for a point another process has claimed
+    wait: bool = False  # wait for a point another process has claimed
 
 
 @dataclass
@@ -68,7 +67,7 @@ class TaskResult:
     failed: int
     critical: dict | None = None
     rank: int = 0
-    busy: bool = False      # the point is claimed by another process: retry the task later
+    busy: bool = False  # the point is claimed by another process: retry the task later
 
 
 _STOP = {"requested": False}
@@ -92,11 +91,13 @@ def execute(ev: PointEvaluator, task: Task) -> TaskResult:
         rec, _ = ev.point(ov, wait=task.wait)
         if rec is None:
             return TaskResult(task.index, [], 0, 0, None, ev.ctx.rank, busy=True)
-        return TaskResult(task.index, [rec], ev.fresh - before,
-                          int(rec["status"] != "ok"), None, ev.ctx.rank)
+        return TaskResult(
+            task.index, [rec], ev.fresh - before, int(rec["status"] != "ok"), None, ev.ctx.rank
+        )
     crit, recs = find_critical(ev, ov, task.bisect)
-    return TaskResult(task.index, recs, ev.fresh - before, int(crit.status == "failed"),
-                      asdict(crit), ev.ctx.rank)
+    return TaskResult(
+        task.index, recs, ev.fresh - before, int(crit.status == "failed"), asdict(crit), ev.ctx.rank
+    )
 
 
 _WORKER: PointEvaluator | None = None
@@ -155,22 +156,33 @@ def _run_task(task: Task) -> TaskResult:
 class Progress:
     """tqdm bar over tasks, with done / failed / remaining and runs computed afresh."""
 
-    def __init__(self, total: int, cached: int, quiet: bool, unit: str = "pt",
-                 cached_failed: int = 0):
+    def __init__(
+        self, total: int, cached: int, quiet: bool, unit: str = "pt", cached_failed: int = 0
+    ):
         self.total, self.finished, self.failed, self.fresh = total, cached, cached_failed, 0
         self.bar = None
         if not quiet:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=cached, unit=unit, desc="sweep",
-                            dynamic_ncols=True, file=sys.stderr)
+            self.bar = tqdm(
+                total=total,
+                initial=cached,
+                unit=unit,
+                desc="sweep",
+                dynamic_ncols=True,
+                file=sys.stderr,
+            )
             self._post()
 
     def _post(self):
         if self.bar is not None:
-            self.bar.set_postfix(done=self.finished - self.failed, failed=self.failed,
-                                 remaining=self.total - self.finished, new=self.fresh,
-                                 refresh=False)
+            self.bar.set_postfix(
+                done=self.finished - self.failed,
+                failed=self.failed,
+                remaining=self.total - self.finished,
+                new=self.fresh,
+                refresh=False,
+            )
 
     def update(self, res: TaskResult):
         """Count one finished task."""
@@ -193,20 +205,23 @@ def _start_method(name: str | None):
     if name is None:
         name = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
     if name == "fork":
-        raise SceneError("--start-method fork: unsafe after PETSc/dolfinx imports; "
-                         "use forkserver or spawn")
+        raise SceneError(
+            "--start-method fork: unsafe after PETSc/dolfinx imports; use forkserver or spawn"
+        )
     ctx = mp.get_context(name)
     if name == "forkserver":
         # imported once in the server, inherited by every worker; no PETSc here (fork safety).
         # The guard makes the server and its children die with this process (its docstring).
         os.environ["GYROROD_SWEEP_PID"] = str(os.getpid())
-        ctx.set_forkserver_preload(["runs._forkserver_guard", "numpy", "scipy.integrate",
-                                    "runs.runner"])
+        ctx.set_forkserver_preload(
+            ["runs._forkserver_guard", "numpy", "scipy.integrate", "runs.runner"]
+        )
     return ctx
 
 
-def _run_local(ctx: SweepContext, tasks: list[Task], workers: int, progress: Progress,
-               start_method: str | None) -> list[TaskResult]:
+def _run_local(
+    ctx: SweepContext, tasks: list[Task], workers: int, progress: Progress, start_method: str | None
+) -> list[TaskResult]:
     results: list[TaskResult] = []
     if workers <= 1 or len(tasks) <= 1:
         ev = PointEvaluator(ctx, warm=bool(tasks))
@@ -228,9 +243,12 @@ def _run_local(ctx: SweepContext, tasks: list[Task], workers: int, progress: Pro
     pending = list(reversed(tasks))
     while pending:
         broken: list[Task] = []
-        with ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=mp_ctx,
-                                 initializer=_init_worker,
-                                 initargs=(ctx, os.getpid())) as pool:
+        with ProcessPoolExecutor(
+            max_workers=min(workers, len(pending)),
+            mp_context=mp_ctx,
+            initializer=_init_worker,
+            initargs=(ctx, os.getpid()),
+        ) as pool:
             inflight = {}
             try:
                 while pending or inflight:
@@ -283,9 +301,14 @@ def _position(tasks: list[Task], index: int) -> int:
 def _crashed_record(ctx: SweepContext, t: Task) -> dict:
     ev = PointEvaluator(ctx)
     h, _, _ = ev.resolve(dict(t.overrides))
-    return {"hash": h, "overrides": dict(t.overrides), "status": "failed",
-            "error": "worker process died (BrokenProcessPool); not stored, rerun to retry",
-            "result": {}, "wall_time": None}
+    return {
+        "hash": h,
+        "overrides": dict(t.overrides),
+        "status": "failed",
+        "error": "worker process died (BrokenProcessPool); not stored, rerun to retry",
+        "result": {},
+        "wall_time": None,
+    }
 
 
 def mpi_comm(mode: str = "auto"):
@@ -311,8 +334,9 @@ def _poll_recv(comm, source, tag, sleep: float = 0.005):
     return comm.recv(source=st.Get_source(), tag=st.Get_tag()), st.Get_source()
 
 
-def _run_mpi(comm, ctx: SweepContext, tasks: list[Task], progress: Progress | None,
-             schedule: str) -> list[TaskResult] | None:
+def _run_mpi(
+    comm, ctx: SweepContext, tasks: list[Task], progress: Progress | None, schedule: str
+) -> list[TaskResult] | None:
     """Evaluate ``tasks`` (the same list on every rank) over COMM_WORLD; results on rank 0."""
     rank, size = comm.Get_rank(), comm.Get_size()
     if schedule == "auto":

@@ -68,8 +68,9 @@ def _split_key(text: str, what: str) -> tuple[str, str]:
     key, raw = (s.strip() for s in text.split("=", 1))
     parts = key.split(".")
     if len(parts) < 2 or not all(p.strip() for p in parts):
-        raise SceneError(f"{what} {text!r}: expected section.key=values, "
-                         "e.g. loading.alpha=1:10:10")
+        raise SceneError(
+            f"{what} {text!r}: expected section.key=values, e.g. loading.alpha=1:10:10"
+        )
     if not raw:
         raise SceneError(f"{what} {text!r}: no values after '='")
     return ".".join(p.strip() for p in parts), raw
@@ -100,8 +101,11 @@ def parse_axis(text: str) -> Axis:
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
             raise SceneError(f"{what}: num {bits[2].strip()!r} is not a positive integer")
         vals = np.linspace(float(start), float(stop), num)
-        if (isinstance(start, int) and isinstance(stop, int)
-                and all(float(v).is_integer() for v in vals)):
+        if (
+            isinstance(start, int)
+            and isinstance(stop, int)
+            and all(float(v).is_integer() for v in vals)
+        ):
             values = tuple(int(round(v)) for v in vals)
         else:
             values = tuple(_clean_float(v) for v in vals)
@@ -130,8 +134,10 @@ def grid_points(axes: Sequence[Axis]) -> list[dict]:
     """The Cartesian product of the axes as override dicts {key: value} (first axis slowest)."""
     if not axes:
         return [{}]
-    return [dict(zip([a.key for a in axes], combo, strict=True))
-            for combo in itertools.product(*[a.values for a in axes])]
+    return [
+        dict(zip([a.key for a in axes], combo, strict=True))
+        for combo in itertools.product(*[a.values for a in axes])
+    ]
 
 
 def parse_bisect(text: str, criterion: str = "direction", scan: int = 2) -> BisectSpec:

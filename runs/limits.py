@@ -102,8 +102,9 @@ def estimate(scene, kind: str, writes: bool = True) -> RunSize:
     steps = None
     if kind == "fe" and not d.adaptive:  # equal steps no longer than time_step per output gap
         per_gap = out.interval / d.time_step
-        steps = (rows - 1) * max(1.0, math.ceil(per_gap - 1e-9)) if math.isfinite(per_gap) \
-            else math.inf
+        steps = (
+            (rows - 1) * max(1.0, math.ceil(per_gap - 1e-9)) if math.isfinite(per_gap) else math.inf
+        )
     nodes = 2 * d.elements + 1 if kind == "fe" else d.elements + 1
     fields = set(out.fields) if writes else set()
     if kind == "fe":
@@ -131,9 +132,12 @@ def _longest_part(scene) -> str:
         return "the loading program's length"
     if ld.kind == "constant":
         return f"loading.duration = {ld.duration!r} s"
-    parts = {"loading.hold_time": ld.hold_time, "loading.final_hold": ld.final_hold,
-             "loading.omega_e / loading.alpha": (ld.omega_e - ld.omega_0) / ld.alpha,
-             "loading.omega_0 / loading.preload_alpha": ld.omega_0 / ld.preload_alpha}
+    parts = {
+        "loading.hold_time": ld.hold_time,
+        "loading.final_hold": ld.final_hold,
+        "loading.omega_e / loading.alpha": (ld.omega_e - ld.omega_0) / ld.alpha,
+        "loading.omega_0 / loading.preload_alpha": ld.omega_0 / ld.preload_alpha,
+    }
     key = max(parts, key=lambda k: parts[k])
     return f"{key} = {_fmt(parts[key])} s"
 
@@ -147,39 +151,51 @@ def check_run_size(scene, kind: str, writes: bool = True) -> RunSize:
     s = estimate(scene, kind, writes)
     out = scene.output
     if not math.isfinite(s.duration) or s.duration <= 0:
-        raise SceneError(f"loading: the program lasts {_fmt(s.duration)} s "
-                         f"({_longest_part(scene)}); allowed a finite, positive length")
+        raise SceneError(
+            f"loading: the program lasts {_fmt(s.duration)} s "
+            f"({_longest_part(scene)}); allowed a finite, positive length"
+        )
     if s.rows > MAX_ROWS:
         need = s.duration / (MAX_ROWS - 2)
-        raise SceneError(f"output.interval: {out.interval!r} s gives {_fmt(s.rows)} output "
-                         f"rows over the {_fmt(s.duration)} s run ({_longest_part(scene)}); "
-                         f"allowed at most {MAX_ROWS:.0e} rows "
-                         f"(~{BYTES_PER_ROW * MAX_ROWS / 1e9:.1g} GB): use output.interval >= "
-                         f"{need:.3g} s or a shorter loading")
+        raise SceneError(
+            f"output.interval: {out.interval!r} s gives {_fmt(s.rows)} output "
+            f"rows over the {_fmt(s.duration)} s run ({_longest_part(scene)}); "
+            f"allowed at most {MAX_ROWS:.0e} rows "
+            f"(~{BYTES_PER_ROW * MAX_ROWS / 1e9:.1g} GB): use output.interval >= "
+            f"{need:.3g} s or a shorter loading"
+        )
     vtu = bool({"vtu", "vtu_lab"} & set(out.fields)) and writes
     cap = MAX_FRAMES_VTU if vtu else MAX_FRAMES
     if s.frames > cap:
         why = " with vtu output (rod.pvd is rewritten at every frame)" if vtu else ""
         need = s.duration / (cap - 1)
-        raise SceneError(f"output.frame_interval: {out.frame_interval!r} s gives "
-                         f"{_fmt(s.frames)} frames over the {_fmt(s.duration)} s run; allowed "
-                         f"at most {cap:.0e}{why}: use output.frame_interval >= {need:.3g} s")
+        raise SceneError(
+            f"output.frame_interval: {out.frame_interval!r} s gives "
+            f"{_fmt(s.frames)} frames over the {_fmt(s.duration)} s run; allowed "
+            f"at most {cap:.0e}{why}: use output.frame_interval >= {need:.3g} s"
+        )
     d = scene.discretization
     if s.steps is not None and s.steps > d.max_steps:
-        raise SceneError(f"discretization.time_step: {d.time_step!r} s needs ~{_fmt(s.steps)} "
-                         f"steps over the {_fmt(s.duration)} s run, more than "
-                         f"discretization.max_steps = {d.max_steps}; raise one of them or "
-                         "shorten the run")
+        raise SceneError(
+            f"discretization.time_step: {d.time_step!r} s needs ~{_fmt(s.steps)} "
+            f"steps over the {_fmt(s.duration)} s run, more than "
+            f"discretization.max_steps = {d.max_steps}; raise one of them or "
+            "shorten the run"
+        )
     if kind == "fe" and d.time_step > s.duration:
-        raise SceneError(f"discretization.time_step: {d.time_step!r} s is longer than the run "
-                         f"({_fmt(s.duration)} s); allowed (0, {s.duration:.6g}] s")
+        raise SceneError(
+            f"discretization.time_step: {d.time_step!r} s is longer than the run "
+            f"({_fmt(s.duration)} s); allowed (0, {s.duration:.6g}] s"
+        )
     limit = memory_limit()
     if s.memory > limit:
-        raise SceneError(f"run size: ~{s.memory / 1e9:.3g} GB of memory estimated "
-                         f"({_fmt(s.rows)} rows, {d.elements} elements, solver {kind}), more "
-                         f"than the {limit / 1e9:.3g} GB allowed ({MEMORY_FRACTION:.0%} of this "
-                         "machine's memory); use fewer elements, a larger output.interval or "
-                         "a shorter loading")
+        raise SceneError(
+            f"run size: ~{s.memory / 1e9:.3g} GB of memory estimated "
+            f"({_fmt(s.rows)} rows, {d.elements} elements, solver {kind}), more "
+            f"than the {limit / 1e9:.3g} GB allowed ({MEMORY_FRACTION:.0%} of this "
+            "machine's memory); use fewer elements, a larger output.interval or "
+            "a shorter loading"
+        )
     return s
 
 
@@ -195,10 +211,12 @@ def check_disk(scene, kind: str, directory) -> None:
     except OSError:
         return
     if s.disk > free:
-        raise SceneError(f"run size: ~{s.disk / 1e9:.3g} GB of result files estimated "
-                         f"({_fmt(s.rows)} rows, {_fmt(s.frames)} frames), but only "
-                         f"{free / 1e9:.3g} GB free in {str(directory)!r}; free space, or "
-                         "write fewer output.fields or frames")
+        raise SceneError(
+            f"run size: ~{s.disk / 1e9:.3g} GB of result files estimated "
+            f"({_fmt(s.rows)} rows, {_fmt(s.frames)} frames), but only "
+            f"{free / 1e9:.3g} GB free in {str(directory)!r}; free space, or "
+            "write fewer output.fields or frames"
+        )
 
 
 def check_groups(scene) -> None:
@@ -214,25 +232,46 @@ def check_groups(scene) -> None:
         rhoA = m.density * g.width * h
     except (OverflowError, ZeroDivisionError):
         EI = rhoA = math.nan
-    for name, v, keys in (("bending stiffness EI", EI, "material.youngs_modulus, "
-                           "geometry.width, geometry.thickness"),
-                          ("mass per length rhoA", rhoA, "material.density, geometry.width, "
-                           "geometry.thickness")):
+    for name, v, keys in (
+        ("bending stiffness EI", EI, "material.youngs_modulus, geometry.width, geometry.thickness"),
+        ("mass per length rhoA", rhoA, "material.density, geometry.width, geometry.thickness"),
+    ):
         if not (math.isfinite(v) and v > 1e-290):
-            raise SceneError(f"{keys.split(',')[0]}: gives a {name} of {v:.3g} (SI), which "
-                             f"is not a usable positive finite number (from {keys}); allowed "
-                             "values whose products stay within floating point")
+            raise SceneError(
+                f"{keys.split(',')[0]}: gives a {name} of {v:.3g} (SI), which "
+                f"is not a usable positive finite number (from {keys}); allowed "
+                "values whose products stay within floating point"
+            )
     try:
         gr = scene.groups()
-        vals = [("t*", gr.t_star, "s", ("material.youngs_modulus", "material.density",
-                                         "geometry.length")),
-                ("C / Omega^2", gr.centrifugal_per_omega2, "s^2", ("geometry.radius",
-                                                                   "geometry.length")),
-                ("Upsilon", gr.damping_number, "", ("material.damping",)),
-                ("delta = L/R", gr.delta, "", ("geometry.radius", "geometry.length"))]
+        vals = [
+            (
+                "t*",
+                gr.t_star,
+                "s",
+                ("material.youngs_modulus", "material.density", "geometry.length"),
+            ),
+            (
+                "C / Omega^2",
+                gr.centrifugal_per_omega2,
+                "s^2",
+                ("geometry.radius", "geometry.length"),
+            ),
+            ("Upsilon", gr.damping_number, "", ("material.damping",)),
+            ("delta = L/R", gr.delta, "", ("geometry.radius", "geometry.length")),
+        ]
     except (OverflowError, ZeroDivisionError, ValueError):
-        gr, vals = None, [("t*", math.nan, "s", ("material.youngs_modulus", "material.density",
-                                                  "geometry.length"))]
+        gr, vals = (
+            None,
+            [
+                (
+                    "t*",
+                    math.nan,
+                    "s",
+                    ("material.youngs_modulus", "material.density", "geometry.length"),
+                )
+            ],
+        )
     for name, v, unit, keys in vals:
         ok = math.isfinite(v) and (v > 0 or (name == "Upsilon" and v == 0))
         if ok and name == "t*":
@@ -240,9 +279,11 @@ def check_groups(scene) -> None:
         if not ok:
             allowed = "in (1e-12, 1e12) s" if name == "t*" else "finite"
             given = ", ".join(f"{k} = {getattr_path(scene, k)!r}" for k in keys)
-            raise SceneError(f"{keys[0]}: {given} make the scene's {name} {v:.3g}"
-                             f"{' ' + unit if unit else ''}; allowed {name} {allowed} (what "
-                             "the solvers can represent)")
+            raise SceneError(
+                f"{keys[0]}: {given} make the scene's {name} {v:.3g}"
+                f"{' ' + unit if unit else ''}; allowed {name} {allowed} (what "
+                "the solvers can represent)"
+            )
     ld = scene.loading
     if gr is None or scene.omega_program is not None:
         return
@@ -256,12 +297,16 @@ def check_groups(scene) -> None:
         w = max((abs(x) for x in ld.samples_omega), default=0.0)
         dw = max((abs(x) for x in ld.samples_domega), default=0.0)
         keys = "loading.samples_omega", "loading.samples_domega"
-    for what, v, key in (("C", gr.centrifugal_per_omega2 * w * w, keys[0]),
-                         ("|E|", gr.centrifugal_per_omega2 * dw, keys[1])):
+    for what, v, key in (
+        ("C", gr.centrifugal_per_omega2 * w * w, keys[0]),
+        ("|E|", gr.centrifugal_per_omega2 * dw, keys[1]),
+    ):
         if not (math.isfinite(v) and v <= MAX_LOAD_NUMBER):
-            raise SceneError(f"{key}: the loading reaches {what} = {v:.3g} (C / Omega^2 = "
-                             f"{gr.centrifugal_per_omega2:.3g} s^2); allowed {what} <= "
-                             f"{MAX_LOAD_NUMBER:.0e}")
+            raise SceneError(
+                f"{key}: the loading reaches {what} = {v:.3g} (C / Omega^2 = "
+                f"{gr.centrifugal_per_omega2:.3g} s^2); allowed {what} <= "
+                f"{MAX_LOAD_NUMBER:.0e}"
+            )
 
 
 def getattr_path(scene, key: str):

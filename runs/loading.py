@@ -224,8 +224,9 @@ class AngularVelocityProgram:
         if self.table is not None:
             return self.table.phi(t)
         if isinstance(t, (float, int)):
-            return self.constant * max(float(t), 0.0) + sum(r._phi_scalar(float(t))
-                                                           for r in self.ramps)
+            return self.constant * max(float(t), 0.0) + sum(
+                r._phi_scalar(float(t)) for r in self.ramps
+            )
         out = self.constant * np.maximum(np.asarray(t, dtype=float), 0.0)
         for r in self.ramps:
             out = out + r.phi(t)
@@ -241,9 +242,15 @@ class AngularVelocityProgram:
         return tuple(sorted(p for p in pts if 0.0 <= p <= self.duration))
 
 
-def paper_protocol(omega_0: float, omega_e: float, alpha: float, jerk_time: float = 0.1,
-                   preload_alpha: float = 5.0, hold_time: float = 2.0,
-                   final_hold: float = 0.0) -> AngularVelocityProgram:
+def paper_protocol(
+    omega_0: float,
+    omega_e: float,
+    alpha: float,
+    jerk_time: float = 0.1,
+    preload_alpha: float = 5.0,
+    hold_time: float = 2.0,
+    final_hold: float = 0.0,
+) -> AngularVelocityProgram:
     """The S.M.'s two-stage protocol; times in s, Omega in rad/s, accelerations in rad/s^2.
 
     Pre-load 0 -> omega_0 at preload_alpha (ends smoothed, see module docstring), hold for
@@ -257,8 +264,9 @@ def paper_protocol(omega_0: float, omega_e: float, alpha: float, jerk_time: floa
         t = pre.t1 + hold_time
     main = Ramp(t, omega_0, omega_e, alpha, jerk_time)
     ramps.append(main)
-    return AngularVelocityProgram(duration=main.t1 + final_hold, ramps=tuple(ramps),
-                                  label="protocol")
+    return AngularVelocityProgram(
+        duration=main.t1 + final_hold, ramps=tuple(ramps), label="protocol"
+    )
 
 
 def loading_start_time(program: AngularVelocityProgram) -> float:
@@ -267,6 +275,7 @@ def loading_start_time(program: AngularVelocityProgram) -> float:
 
 
 # --- tabulated programs -----------------------------------------------------------------------
+
 
 class ProgramError(ValueError):
     """A user-supplied Omega(t) program is inconsistent or cannot be tabulated."""
@@ -294,13 +303,19 @@ class HermiteTable:
         if not (t.ndim == 1 and t.size >= 2 and w.shape == t.shape and dw.shape == t.shape):
             raise ProgramError("samples: t, omega and domega must be arrays of equal length >= 2")
         h = np.diff(t)
-        if t[0] != 0.0 or np.any(h < 0) or not (h[0] > 0 and h[-1] > 0) or np.any(
-                (h[1:] == 0) & (h[:-1] == 0)):
-            raise ProgramError("samples: t must start at 0 and not decrease; a time may repeat "
-                               "once (a jump of domega), not at the ends")
+        if (
+            t[0] != 0.0
+            or np.any(h < 0)
+            or not (h[0] > 0 and h[-1] > 0)
+            or np.any((h[1:] == 0) & (h[:-1] == 0))
+        ):
+            raise ProgramError(
+                "samples: t must start at 0 and not decrease; a time may repeat "
+                "once (a jump of domega), not at the ends"
+            )
         if np.any(w[1:][h == 0] != w[:-1][h == 0]):
             raise ProgramError("samples: omega must be equal at a repeated time (it is continuous)")
-        cell = (t[1:] - t[:-1])
+        cell = t[1:] - t[:-1]
         full = 0.5 * cell * (w[:-1] + w[1:]) + cell**2 * (dw[:-1] - dw[1:]) / 12.0
         self.phi_nodes = np.concatenate([[0.0], np.cumsum(full)])
         # plain lists for the one-time-per-step scalar path (see Ramp._omega_scalar)
@@ -338,14 +353,18 @@ class HermiteTable:
     def omega(self, x):
         """Omega at x [s] (a float or an array), held at the end values outside the table."""
         _, u, h, w0, w1, d0, d1 = self._local(x)
-        return (w0 + u * u * (3.0 - 2.0 * u) * (w1 - w0)
-                + h * u * (1.0 - u) * ((1.0 - u) * d0 - u * d1))
+        return (
+            w0 + u * u * (3.0 - 2.0 * u) * (w1 - w0) + h * u * (1.0 - u) * ((1.0 - u) * d0 - u * d1)
+        )
 
     def domega(self, x):
         """dOmega/dt at x [s]: the interpolant's derivative, right-continuous at a jump."""
         _, u, h, w0, w1, d0, d1 = self._local(x)
-        return (6.0 * u * (1.0 - u) * (w1 - w0) / h
-                + (1.0 - u) * (1.0 - 3.0 * u) * d0 + u * (3.0 * u - 2.0) * d1)
+        return (
+            6.0 * u * (1.0 - u) * (w1 - w0) / h
+            + (1.0 - u) * (1.0 - 3.0 * u) * d0
+            + u * (3.0 * u - 2.0) * d1
+        )
 
     def phi(self, x):
         """int_0^x Omega in rad, exact for the interpolant (Omega held after the end)."""
@@ -359,13 +378,15 @@ class HermiteTable:
         inside = h * (w0 * (u - H01) + w1 * H01 + h * (d0 * H10 + d1 * H11))
         scalar = isinstance(x, (float, int))
         base = self._pl[i] if scalar else self.phi_nodes[i]
-        beyond = self._wl[-1] * np.maximum((float(x) if scalar else np.asarray(x, float))
-                                           - self.duration, 0.0)
+        beyond = self._wl[-1] * np.maximum(
+            (float(x) if scalar else np.asarray(x, float)) - self.duration, 0.0
+        )
         return base + inside + (float(beyond) if scalar else beyond)
 
 
 def _as_vectorized(f: Callable) -> Callable:
     """Return f accepting an array of times: f itself if it does, else f on each float."""
+
     def g(t):
         t = np.asarray(t, dtype=float)
         try:
@@ -375,14 +396,22 @@ def _as_vectorized(f: Callable) -> Callable:
         except (TypeError, ValueError):
             v = np.array([float(f(float(x))) for x in t.ravel()]).reshape(t.shape)
         return v
+
     return g
 
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(5)
 
 
-def check_derivative(omega: Callable, domega: Callable, duration: float, breakpoints=(),
-                     cells: int = 4096, rtol: float = 1e-5, levels: int = 3) -> None:
+def check_derivative(
+    omega: Callable,
+    domega: Callable,
+    duration: float,
+    breakpoints=(),
+    cells: int = 4096,
+    rtol: float = 1e-5,
+    levels: int = 3,
+) -> None:
     """Raise ProgramError unless domega is the derivative of omega on [0, duration].
 
     On ``cells`` intervals (none straddling a breakpoint), Omega(b) - Omega(a) is compared with
@@ -405,8 +434,7 @@ def check_derivative(omega: Callable, domega: Callable, duration: float, breakpo
             if bad.any():
                 raise ProgramError(f"{name}({x[bad][0]:.6g} s) is not finite")
         if scale is None:
-            scale = float(np.abs(dwq).max() + max(np.abs(wa).max(), np.abs(wb).max())
-                          / duration)
+            scale = float(np.abs(dwq).max() + max(np.abs(wa).max(), np.abs(wb).max()) / duration)
         mean_dw = 0.5 * (dwq * _GAUSS_W[None, :]).sum(axis=1)
         slope = (wb - wa) / h
         mismatch = np.abs(slope - mean_dw)
@@ -424,20 +452,28 @@ def check_derivative(omega: Callable, domega: Callable, duration: float, breakpo
         f"[{a[k]:.6g}, {b[k]:.6g}] s, where (omega(b) - omega(a))/(b - a) = {slope[k]:.6g} "
         f"rad/s^2 but the mean of domega is {mean_dw[k]:.6g} rad/s^2 (difference "
         f"{mismatch[k]:.3g}, allowed {rtol * scale:.3g}); if domega jumps there, pass that "
-        "time in breakpoints")
+        "time in breakpoints"
+    )
 
 
 def _segment_grid(duration: float, breakpoints, cells: int) -> np.ndarray:
     """About ``cells`` uniform intervals on [0, duration] with every breakpoint a node."""
-    bps = sorted({0.0, float(duration)} | {float(b) for b in breakpoints
-                                           if 0.0 < b < duration})
-    parts = [np.linspace(p, q, max(2, math.ceil(cells * (q - p) / duration)) + 1)[:-1]
-             for p, q in zip(bps, bps[1:], strict=False)]
+    bps = sorted({0.0, float(duration)} | {float(b) for b in breakpoints if 0.0 < b < duration})
+    parts = [
+        np.linspace(p, q, max(2, math.ceil(cells * (q - p) / duration)) + 1)[:-1]
+        for p, q in zip(bps, bps[1:], strict=False)
+    ]
     return np.concatenate([*parts, [float(duration)]])
 
 
-def tabulate(omega: Callable, domega: Callable, duration: float, breakpoints=(),
-             rtol: float = 1e-10, max_samples: int = 200_000) -> HermiteTable:
+def tabulate(
+    omega: Callable,
+    domega: Callable,
+    duration: float,
+    breakpoints=(),
+    rtol: float = 1e-10,
+    max_samples: int = 200_000,
+) -> HermiteTable:
     """A :class:`HermiteTable` reproducing the callables omega, domega on [0, duration].
 
     Checks the derivative first (:func:`check_derivative`), then bisects, interval by interval,
@@ -475,18 +511,28 @@ def tabulate(omega: Callable, domega: Callable, duration: float, breakpoints=(),
     while a.size:
         h = b - a
         x = a[:, None] + h[:, None] * u[None, :]
-        table_w = (wa[:, None] + u * u * (3 - 2 * u) * (wb - wa)[:, None]
-                   + h[:, None] * u * (1 - u) * ((1 - u) * da[:, None] - u * db[:, None]))
-        table_dw = (6 * u * (1 - u) * ((wb - wa) / h)[:, None]
-                    + (1 - u) * (1 - 3 * u) * da[:, None] + u * (3 * u - 2) * db[:, None])
-        ok = ((np.abs(table_w - w(x)) <= tol_w).all(axis=1)
-              & (np.abs(table_dw - dw(x)) <= tol_dw).all(axis=1)) | (h < min_h)
+        table_w = (
+            wa[:, None]
+            + u * u * (3 - 2 * u) * (wb - wa)[:, None]
+            + h[:, None] * u * (1 - u) * ((1 - u) * da[:, None] - u * db[:, None])
+        )
+        table_dw = (
+            6 * u * (1 - u) * ((wb - wa) / h)[:, None]
+            + (1 - u) * (1 - 3 * u) * da[:, None]
+            + u * (3 * u - 2) * db[:, None]
+        )
+        ok = (
+            (np.abs(table_w - w(x)) <= tol_w).all(axis=1)
+            & (np.abs(table_dw - dw(x)) <= tol_dw).all(axis=1)
+        ) | (h < min_h)
         done.append(np.column_stack([a[ok], b[ok], wa[ok], wb[ok], da[ok], db[ok]]))
         if sum(d.shape[0] for d in done) + 2 * (~ok).sum() > max_samples:
             worst = a[~ok][0]
-            raise ProgramError(f"omega could not be tabulated to {rtol:g} in {max_samples} "
-                               f"samples (not smooth enough near t = {worst:.6g} s); pass the "
-                               "times where domega jumps in breakpoints")
+            raise ProgramError(
+                f"omega could not be tabulated to {rtol:g} in {max_samples} "
+                f"samples (not smooth enough near t = {worst:.6g} s); pass the "
+                "times where domega jumps in breakpoints"
+            )
         a, b, wa, wb, da, db = (v[~ok] for v in (a, b, wa, wb, da, db))
         m = 0.5 * (a + b)
         wm, dm = w(m), dw(m)

@@ -43,13 +43,22 @@ FINE_STEPS = 64
 MAX_ELEMENTS = 32
 """Elements of the quasi-static runs (the scene's, if fewer)."""
 
-KEYS = ("onset", "C_c_buckling", "Omega_c_buckling", "t_c_buckling", "direction_buckling",
-        "C_star", "C_c_quasistatic", "Omega_c_quasistatic")
+KEYS = (
+    "onset",
+    "C_c_buckling",
+    "Omega_c_buckling",
+    "t_c_buckling",
+    "direction_buckling",
+    "C_star",
+    "C_c_quasistatic",
+    "Omega_c_quasistatic",
+)
 """The summary keys :func:`onset_summary` returns."""
 
 
-def onset_summary(scene: Scene, columns: dict, make_solver: Callable,
-                  threshold: float = ONSET_THRESHOLD) -> dict:
+def onset_summary(
+    scene: Scene, columns: dict, make_solver: Callable, threshold: float = ONSET_THRESHOLD
+) -> dict:
     """The onset keys of a cantilever run's summary (see the module docstring).
 
     Args:
@@ -81,8 +90,12 @@ def onset_summary(scene: Scene, columns: dict, make_solver: Callable,
     return out
 
 
-def quasistatic_onset(scene: Scene, make_solver: Callable, threshold: float = ONSET_THRESHOLD,
-                      elements: int | None = None) -> dict:
+def quasistatic_onset(
+    scene: Scene,
+    make_solver: Callable,
+    threshold: float = ONSET_THRESHOLD,
+    elements: int | None = None,
+) -> dict:
     """Where the quasi-static equilibrium under the scene's Omega(t) first reaches |Ym| = 0.15.
 
     Args:
@@ -100,8 +113,10 @@ def quasistatic_onset(scene: Scene, make_solver: Callable, threshold: float = ON
     """
     n = elements or min(scene.discretization.elements, MAX_ELEMENTS)
     qs = dataclasses.replace(
-        scene, physics=dataclasses.replace(scene.physics, inertia=False),
-        discretization=dataclasses.replace(scene.discretization, elements=n))
+        scene,
+        physics=dataclasses.replace(scene.physics, inertia=False),
+        discretization=dataclasses.replace(scene.discretization, elements=n),
+    )
     prog, g = qs.program(), qs.groups()
     dur = prog.duration
     t = np.append(np.arange(0.0, dur, COARSE_DT), dur)

@@ -44,16 +44,26 @@ Check = Callable[[object], str | None]
 
 def _choice(*names: str) -> Check:
     def check(v):
-        return None if isinstance(v, str) and v in names else \
-            "one of " + ", ".join(repr(n) for n in names)
+        return (
+            None
+            if isinstance(v, str) and v in names
+            else "one of " + ", ".join(repr(n) for n in names)
+        )
+
     return check
 
 
 def _real(lo: float, hi: float, lo_open: bool = False) -> Check:
     def check(v):
-        ok = (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-              and (v > lo if lo_open else v >= lo) and v <= hi)
+        ok = (
+            isinstance(v, (int, float))
+            and not isinstance(v, bool)
+            and math.isfinite(v)
+            and (v > lo if lo_open else v >= lo)
+            and v <= hi
+        )
         return None if ok else f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
+
     return check
 
 
@@ -61,22 +71,62 @@ def _int(lo: int, hi: int) -> Check:
     def check(v):
         ok = isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi
         return None if ok else f"an integer in [{lo}, {hi}]"
+
     return check
 
 
 def _flag(v) -> str | None:
     """A monitor or view from a scene file: on or off, to the terminal only (no viewer)."""
-    return None if isinstance(v, bool) or v == "" else \
-        "true or false (to the terminal only; a viewer such as 'ascii:FILE' writes a file: " \
+    return (
+        None
+        if isinstance(v, bool) or v == ""
+        else "true or false (to the terminal only; a viewer such as 'ascii:FILE' writes a file: "
         "give it on the command line instead)"
+    )
 
 
-SNES_TYPES = ("newtonls", "newtontr", "nrichardson", "ngmres", "qn", "ncg", "anderson",
-              "ksponly", "vinewtonrsls", "vinewtonssls")
-KSP_TYPES = ("preonly", "gmres", "fgmres", "lgmres", "bcgs", "bcgsl", "ibcgs", "tfqmr", "cg",
-             "minres", "richardson", "chebyshev", "gcr")
-PC_TYPES = ("lu", "ilu", "cholesky", "icc", "jacobi", "pbjacobi", "bjacobi", "asm", "sor",
-            "eisenstat", "none", "svd", "qr")
+SNES_TYPES = (
+    "newtonls",
+    "newtontr",
+    "nrichardson",
+    "ngmres",
+    "qn",
+    "ncg",
+    "anderson",
+    "ksponly",
+    "vinewtonrsls",
+    "vinewtonssls",
+)
+KSP_TYPES = (
+    "preonly",
+    "gmres",
+    "fgmres",
+    "lgmres",
+    "bcgs",
+    "bcgsl",
+    "ibcgs",
+    "tfqmr",
+    "cg",
+    "minres",
+    "richardson",
+    "chebyshev",
+    "gcr",
+)
+PC_TYPES = (
+    "lu",
+    "ilu",
+    "cholesky",
+    "icc",
+    "jacobi",
+    "pbjacobi",
+    "bjacobi",
+    "asm",
+    "sor",
+    "eisenstat",
+    "none",
+    "svd",
+    "qr",
+)
 
 ALLOWED: dict[str, Check] = {
     "snes_type": _choice(*SNES_TYPES),
@@ -112,10 +162,12 @@ ALLOWED: dict[str, Check] = {
     "ksp_pc_side": _choice("left", "right", "symmetric"),
     "ksp_error_if_not_converged": _flag,
     "pc_type": _choice(*PC_TYPES),
-    "pc_factor_mat_solver_type": _choice("petsc", "mumps", "superlu", "superlu_dist", "umfpack",
-                                         "klu", "cholmod"),
-    "pc_factor_mat_ordering_type": _choice("natural", "nd", "1wd", "rcm", "qmd", "rowlength",
-                                           "amd", "metisnd"),
+    "pc_factor_mat_solver_type": _choice(
+        "petsc", "mumps", "superlu", "superlu_dist", "umfpack", "klu", "cholmod"
+    ),
+    "pc_factor_mat_ordering_type": _choice(
+        "natural", "nd", "1wd", "rcm", "qmd", "rowlength", "amd", "metisnd"
+    ),
     "pc_factor_shift_type": _choice("none", "nonzero", "positive_definite", "inblocks"),
     "pc_factor_shift_amount": _real(0.0, 1e10),
     "pc_factor_levels": _int(0, 20),
@@ -150,8 +202,11 @@ ALLOWED: dict[str, Check] = {
 REFUSED: tuple[tuple[str, str], ...] = (
     (r".*python.*", "would make PETSc import a Python module and call it"),
     (r"options_.*", "reads more options from a file or elsewhere"),
-    (r"(info|history|log_.*|malloc_.*|memory_.*|on_error_.*|start_in_debugger|"
-     r"debugger.*|stop_for_debugger)", "writes files or starts programs"),
+    (
+        r"(info|history|log_.*|malloc_.*|memory_.*|on_error_.*|start_in_debugger|"
+        r"debugger.*|stop_for_debugger)",
+        "writes files or starts programs",
+    ),
     (r".*(_draw.*|_save.*|_dump.*)|viewer_.*|draw_.*", "writes files or opens windows"),
 )
 """Families refused outright (regex on the name, why): a test per family keeps them refused."""
@@ -177,21 +232,27 @@ def check_scene_options(options: dict, where: str = "solver.petsc") -> dict:
             name = name[4:]
         path = f"{where}.{raw}"
         if isinstance(v, str) and re.fullmatch(r"\s*(python|shell)\s*", v, re.IGNORECASE):
-            raise SceneError(f"{path}: {v!r} is refused in a scene file: a {v.strip()} type "
-                             "runs code set from Python; give it on the command line "
-                             f"(-rod_{name} {v.strip()}) if you mean it")
+            raise SceneError(
+                f"{path}: {v!r} is refused in a scene file: a {v.strip()} type "
+                "runs code set from Python; give it on the command line "
+                f"(-rod_{name} {v.strip()}) if you mean it"
+            )
         for pattern, why in REFUSED:
             if re.fullmatch(pattern, name):
-                raise SceneError(f"{path}: refused in a scene file: it {why} (scene files are "
-                                 "shared; give it on the command line as -rod_"
-                                 f"{name} if you mean it)")
+                raise SceneError(
+                    f"{path}: refused in a scene file: it {why} (scene files are "
+                    "shared; give it on the command line as -rod_"
+                    f"{name} if you mean it)"
+                )
         check = ALLOWED.get(name)
         if check is None:
             near = difflib.get_close_matches(name, list(ALLOWED), n=1)
             hint = f"; did you mean {near[0]!r}?" if near else ""
-            raise SceneError(f"{path}: not an option a scene file may set{hint} (the allowed "
-                             "families are listed in the README; the command line may give "
-                             f"any option: -rod_{name} ...)")
+            raise SceneError(
+                f"{path}: not an option a scene file may set{hint} (the allowed "
+                "families are listed in the README; the command line may give "
+                f"any option: -rod_{name} ...)"
+            )
         bad = check(v)
         if bad is not None:
             raise SceneError(f"{path}: {_value_text(v)} is not allowed; allowed {bad}")
@@ -207,8 +268,9 @@ def _option_text(v) -> str:
     return str(v)
 
 
-def check_command_line_options(options: dict | None, kind: str,
-                               scene_options: dict | None = None) -> None:
+def check_command_line_options(
+    options: dict | None, kind: str, scene_options: dict | None = None
+) -> None:
     """Try the FE solver's PETSc options on a 2 x 2 linear system before the run.
 
     ``options`` (the command line's, free) over ``scene_options`` over the solver's defaults
@@ -224,8 +286,9 @@ def check_command_line_options(options: dict | None, kind: str,
     if not options:
         return
     if kind != "fe":
-        raise SceneError(f"-rod_{next(iter(options))}: PETSc options apply to the FE solver "
-                         f"only, not {kind!r}")
+        raise SceneError(
+            f"-rod_{next(iter(options))}: PETSc options apply to the FE solver only, not {kind!r}"
+        )
     reason = _probe({**(scene_options or {}), **options})
     if reason is None:
         return
@@ -235,8 +298,10 @@ def check_command_line_options(options: dict | None, kind: str,
         if alone is not None:
             text = f"-rod_{name}" + (f" {_option_text(value)}" if _option_text(value) else "")
             raise SceneError(f"{text}: refused by PETSc: {alone}")
-    raise SceneError(f"PETSc options {' '.join(f'-rod_{k}' for k in options)}: refused by "
-                     f"PETSc together: {reason}")
+    raise SceneError(
+        f"PETSc options {' '.join(f'-rod_{k}' for k in options)}: refused by "
+        f"PETSc together: {reason}"
+    )
 
 
 _PROBES = [0]

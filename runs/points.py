@@ -46,10 +46,26 @@ version 1 are recomputed.
 3: the snap outcome in both readings and whether it is resolved (the integrator changed too).
 """
 
-METRICS = ("C_c", "Omega_c", "t_c", "direction", "Ym_final", "snapped", "t_end",
-           "snapped_first_passage", "t_snap", "final_well", "Ym_post_mean", "onset",
-           "C_c_buckling", "Omega_c_buckling", "direction_buckling", "C_c_quasistatic",
-           "C_star", "outcome_resolved")
+METRICS = (
+    "C_c",
+    "Omega_c",
+    "t_c",
+    "direction",
+    "Ym_final",
+    "snapped",
+    "t_end",
+    "snapped_first_passage",
+    "t_snap",
+    "final_well",
+    "Ym_post_mean",
+    "onset",
+    "C_c_buckling",
+    "Omega_c_buckling",
+    "direction_buckling",
+    "C_c_quasistatic",
+    "C_star",
+    "outcome_resolved",
+)
 """What the default evaluation keeps from a run's summary (the snap outcome: arches only; the
 onset classification of ``runs.onset``: cantilevers only)."""
 
@@ -64,8 +80,9 @@ def set_path(data: dict, key: str, value) -> dict:
     for i, p in enumerate(parts[:-1]):
         nxt = node.setdefault(p, {})
         if not isinstance(nxt, dict):
-            raise SceneError(f"{'.'.join(parts[:i + 1])}: is {nxt!r}, not a table, so "
-                             f"{key} cannot be set")
+            raise SceneError(
+                f"{'.'.join(parts[: i + 1])}: is {nxt!r}, not a table, so {key} cannot be set"
+            )
         node = nxt
     node[parts[-1]] = copy.deepcopy(value)
     return out
@@ -79,13 +96,16 @@ def point_data(base: dict, overrides: dict) -> dict:
     return data
 
 
-def base_scene_data(scene: str | Path | Scene | dict | None, sets: Sequence[str] = ()
-                    ) -> tuple[dict, str]:
+def base_scene_data(
+    scene: str | Path | Scene | dict | None, sets: Sequence[str] = ()
+) -> tuple[dict, str]:
     """(canonical scene dict with defaults filled in, name) of a scene file/name/Scene/dict."""
     if isinstance(scene, Scene):
         if scene.omega_program is not None:
-            raise SceneError("sweep: a scene with a Python-supplied Omega(t) cannot be swept "
-                             "(its program is not part of the scene dict)")
+            raise SceneError(
+                "sweep: a scene with a Python-supplied Omega(t) cannot be swept "
+                "(its program is not part of the scene dict)"
+            )
         data, name = scene.to_dict(), scene.name
     elif isinstance(scene, dict):
         data, name = scene, "scene"
@@ -137,8 +157,7 @@ def evaluator_id(evaluate) -> str:
 
 def point_hash(data: dict, solver: str, evaluator: str = "default") -> str:
     """Stable 16-hex-digit name of a point: its resolved scene dict, solver and evaluator."""
-    blob = canonical({"v": STORE_VERSION, "solver": solver, "evaluator": evaluator,
-                       "scene": data})
+    blob = canonical({"v": STORE_VERSION, "solver": solver, "evaluator": evaluator, "scene": data})
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -169,8 +188,9 @@ class PointStore:
         """Write via a uniquely named temporary file and ``os.replace`` (atomic on POSIX)."""
         self.points.mkdir(parents=True, exist_ok=True)
         path = self.path(rec["hash"])
-        atomic_write_text(path, json.dumps(rec, indent=1, sort_keys=True,
-                                           default=_json_default) + "\n")
+        atomic_write_text(
+            path, json.dumps(rec, indent=1, sort_keys=True, default=_json_default) + "\n"
+        )
         return path
 
     def claim(self, h: str, wait: bool = True):
@@ -248,7 +268,7 @@ class SweepContext:
     name: str
     solver: str
     out: str
-    evaluate: Any = None          # None (run_point), "module:function" or a picklable callable
+    evaluate: Any = None  # None (run_point), "module:function" or a picklable callable
     keep_runs: bool = False
     retry_failed: bool = False
     rank: int = 0
@@ -268,7 +288,7 @@ class PointEvaluator:
             try:
                 importlib.import_module("fem.mol" if ctx.solver == "mol" else "fem.fe")
             except ImportError:
-                pass        # reported by every point that needs it
+                pass  # reported by every point that needs it
 
     def resolve(self, overrides: dict) -> tuple[str, Scene | None, Exception | None]:
         """(hash, scene or None, the SceneError building it or None)."""
@@ -315,14 +335,24 @@ class PointEvaluator:
             result = dict(self.fn(scene, self.ctx.solver, run_dir) or {})
         except Exception as exc:  # noqa: BLE001 - any failure is recorded, the sweep goes on
             error = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-        rec = {"version": STORE_VERSION, "hash": h, "overrides": dict(overrides),
-               "solver": self.ctx.solver, "evaluator": self.eval_id, "scene": self.ctx.name,
-               "status": "ok" if error is None else "failed", "error": error,
-               "result": result, "wall_time": time.perf_counter() - t0,
-               "cpu_time": time.process_time() - c0,
-               "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "host": socket.gethostname(),
-               "pid": os.getpid(), "rank": self.ctx.rank,
-               "run_dir": str(run_dir) if run_dir is not None else None}
+        rec = {
+            "version": STORE_VERSION,
+            "hash": h,
+            "overrides": dict(overrides),
+            "solver": self.ctx.solver,
+            "evaluator": self.eval_id,
+            "scene": self.ctx.name,
+            "status": "ok" if error is None else "failed",
+            "error": error,
+            "result": result,
+            "wall_time": time.perf_counter() - t0,
+            "cpu_time": time.process_time() - c0,
+            "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            "host": socket.gethostname(),
+            "pid": os.getpid(),
+            "rank": self.ctx.rank,
+            "run_dir": str(run_dir) if run_dir is not None else None,
+        }
         self.store.put(rec)
         self.fresh += 1
         return rec, True

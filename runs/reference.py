@@ -37,14 +37,23 @@ def source_data_dir() -> Path | None:
     d = Path(__file__).resolve().parents[1] / "tests" / "data" / "reference"
     return d if d.is_dir() else None
 
-REFERENCE_DISCRETIZATION = ["discretization.elements=100", "discretization.rtol=1e-8",
-                            "discretization.atol=1e-10", "output.interval=0.01",
-                            "output.frame_interval=0.01"]
+
+REFERENCE_DISCRETIZATION = [
+    "discretization.elements=100",
+    "discretization.rtol=1e-8",
+    "discretization.atol=1e-10",
+    "output.interval=0.01",
+    "output.frame_interval=0.01",
+]
 
 ARCH_SHORT = ["loading.hold_time=0.3", "loading.final_hold=0.0"]
-ARCH_DISCRETIZATION = ["discretization.elements=60", "discretization.rtol=1e-7",
-                       "discretization.atol=1e-9", "output.interval=0.005",
-                       "output.frame_interval=0.005"]
+ARCH_DISCRETIZATION = [
+    "discretization.elements=60",
+    "discretization.rtol=1e-7",
+    "discretization.atol=1e-9",
+    "output.interval=0.005",
+    "output.frame_interval=0.005",
+]
 
 CASES: dict[str, tuple[str, list[str]]] = {
     "straight_alpha1.5": ("cantilever_straight", ["loading.alpha=1.5"]),
@@ -71,9 +80,13 @@ CASES: dict[str, tuple[str, list[str]]] = {
 ARCH_RUN_PROTOCOL = ["loading.hold_time=1.0", "loading.final_hold=0.6"]
 GEOMETRY_B = ["geometry.thickness=0.00193", "geometry.length=0.0937", "geometry.radius=0.608"]
 ARCH_RUN_OUTPUT = ["output.interval=0.002", "output.frame_interval=0.02"]
-ARCH_RUN_DISCRETIZATION = ["discretization.elements=100", "discretization.rtol=1e-7",
-                           "discretization.atol=1e-9", "discretization.outcome_check=false",
-                           *ARCH_RUN_OUTPUT]
+ARCH_RUN_DISCRETIZATION = [
+    "discretization.elements=100",
+    "discretization.rtol=1e-7",
+    "discretization.atol=1e-9",
+    "discretization.outcome_check=false",
+    *ARCH_RUN_OUTPUT,
+]
 
 
 def _far(alpha: float) -> list[str]:
@@ -82,14 +95,36 @@ def _far(alpha: float) -> list[str]:
 
 
 ARCH_RUN_CASES: dict[str, tuple[str, list[str]]] = {
-    **{f"archA_alpha{a:g}": ("arch", ["support.end_shortening=0.035", f"loading.alpha={a}",
-                                      *ARCH_RUN_PROTOCOL, *_far(a)])
-       for a in (11.0, 17.5, 37.0, 80.0)},
-    **{f"archB_alpha{a:g}": ("arch", [*GEOMETRY_B, "support.end_shortening=0.07",
-                                      f"loading.alpha={a}", *ARCH_RUN_PROTOCOL, *_far(a)])
-       for a in (19.0, 30.5, 64.0, 137.0)},
-    "archC_alpha50": ("arch", [*GEOMETRY_B, "support.end_shortening=0.05", "loading.alpha=50.0",
-                               "loading.hold_time=2.0", "loading.final_hold=0.5"]),
+    **{
+        f"archA_alpha{a:g}": (
+            "arch",
+            ["support.end_shortening=0.035", f"loading.alpha={a}", *ARCH_RUN_PROTOCOL, *_far(a)],
+        )
+        for a in (11.0, 17.5, 37.0, 80.0)
+    },
+    **{
+        f"archB_alpha{a:g}": (
+            "arch",
+            [
+                *GEOMETRY_B,
+                "support.end_shortening=0.07",
+                f"loading.alpha={a}",
+                *ARCH_RUN_PROTOCOL,
+                *_far(a),
+            ],
+        )
+        for a in (19.0, 30.5, 64.0, 137.0)
+    },
+    "archC_alpha50": (
+        "arch",
+        [
+            *GEOMETRY_B,
+            "support.end_shortening=0.05",
+            "loading.alpha=50.0",
+            "loading.hold_time=2.0",
+            "loading.final_hold=0.5",
+        ],
+    ),
 }
 CASES.update(ARCH_RUN_CASES)
 
@@ -119,14 +154,25 @@ def write_reference(name: str, out: Path) -> dict:
     c = res.columns
     out.mkdir(parents=True, exist_ok=True)
     cols = ("t", "C", "E", "Ym", "tip_x", "tip_y")
-    write_csv(out / f"{name}.csv", cols, ({k: float(c[k][i]) for k in cols}
-                                         for i in range(c["t"].size)), float_format=".10g")
+    write_csv(
+        out / f"{name}.csv",
+        cols,
+        ({k: float(c[k][i]) for k in cols} for i in range(c["t"].size)),
+        float_format=".10g",
+    )
     s = res.summary
-    meta = {"case": name, "scene": CASES[name][0], "overrides": CASES[name][1],
-            "discretization": disc, "C_c": s.get("C_c"),
-            "Omega_c": s.get("Omega_c"), "direction": s.get("direction"),
-            "snapped": s.get("snapped"), "Ym_final": s.get("Ym_final"),
-            "wall_time": s["wall_time"]}
+    meta = {
+        "case": name,
+        "scene": CASES[name][0],
+        "overrides": CASES[name][1],
+        "discretization": disc,
+        "C_c": s.get("C_c"),
+        "Omega_c": s.get("Omega_c"),
+        "direction": s.get("direction"),
+        "snapped": s.get("snapped"),
+        "Ym_final": s.get("Ym_final"),
+        "wall_time": s["wall_time"],
+    }
     if name in ARCH_RUN_CASES:
         meta["outcome"] = snap_outcome(c["t"], c["Ym"], scene.loading.final_hold)
     (out / f"{name}.json").write_text(json.dumps(meta, indent=2) + "\n")
@@ -140,12 +186,21 @@ def read_reference(name: str, directory: Path) -> tuple[dict, dict]:
     return cols, json.loads((directory / f"{name}.json").read_text())
 
 
-FE_CANTILEVER = ["discretization.elements=32", "discretization.time_step=1e-3",
-                 "discretization.rho_inf=0.8", "output.interval=0.01",
-                 "output.frame_interval=0.01"]
-FE_ARCH = ["discretization.elements=32", "discretization.adaptive=false",
-           "discretization.time_step=5e-4",
-           "discretization.rho_inf=0.5", "output.interval=0.005", "output.frame_interval=0.005"]
+FE_CANTILEVER = [
+    "discretization.elements=32",
+    "discretization.time_step=1e-3",
+    "discretization.rho_inf=0.8",
+    "output.interval=0.01",
+    "output.frame_interval=0.01",
+]
+FE_ARCH = [
+    "discretization.elements=32",
+    "discretization.adaptive=false",
+    "discretization.time_step=5e-4",
+    "discretization.rho_inf=0.5",
+    "output.interval=0.005",
+    "output.frame_interval=0.005",
+]
 
 
 def compare(name: str, directory: Path) -> dict:
@@ -156,20 +211,29 @@ def compare(name: str, directory: Path) -> dict:
     """
     ref, meta = read_reference(name, directory)
     arch = CASES[name][0] == "arch"
-    res = run_scene(case_scene(name, FE_ARCH if arch else FE_CANTILEVER), solver="fe",
-                    out_dir=None, quiet=True)
+    res = run_scene(
+        case_scene(name, FE_ARCH if arch else FE_CANTILEVER), solver="fe", out_dir=None, quiet=True
+    )
     t, Ym = res.columns["t"], res.columns["Ym"]
     if t.size != ref["t"].size or np.max(np.abs(t - ref["t"])) > 1e-9:
         raise ValueError(f"{name}: FE output times differ from the reference's")
     t_ref_snap = snap_time(ref["t"], ref["Ym"]) if arch else None
     window = t < (t_ref_snap - 0.05 if t_ref_snap is not None else np.inf)
     s = res.summary
-    return {"case": name, "max_abs_dYm": float(np.max(np.abs(Ym[window] - ref["Ym"][window]))),
-            "C_c_fe": s.get("C_c"), "C_c_mol": meta["C_c"],
-            "direction_fe": s.get("direction"), "direction_mol": meta["direction"],
-            "snapped_fe": s.get("snapped"), "snapped_mol": meta["snapped"],
-            "t_snap_fe": snap_time(t, Ym) if arch else None, "t_snap_mol": t_ref_snap,
-            "fe_wall_time": s["wall_time"], "mol_wall_time": meta["wall_time"]}
+    return {
+        "case": name,
+        "max_abs_dYm": float(np.max(np.abs(Ym[window] - ref["Ym"][window]))),
+        "C_c_fe": s.get("C_c"),
+        "C_c_mol": meta["C_c"],
+        "direction_fe": s.get("direction"),
+        "direction_mol": meta["direction"],
+        "snapped_fe": s.get("snapped"),
+        "snapped_mol": meta["snapped"],
+        "t_snap_fe": snap_time(t, Ym) if arch else None,
+        "t_snap_mol": t_ref_snap,
+        "fe_wall_time": s["wall_time"],
+        "mol_wall_time": meta["wall_time"],
+    }
 
 
 POST_MEAN_TOLERANCE = 0.02
@@ -190,34 +254,49 @@ def compare_run(name: str, directory: Path, extra: list[str] = ()) -> dict:
     sc = case_scene(name, [*ARCH_RUN_OUTPUT, *extra])
     res = run_scene(sc, solver="fe", out_dir=None, quiet=True)
     s, o = res.summary, meta["outcome"]
-    return {"case": name, "E": float(sc.groups().euler_number(sc.loading.alpha)),
-            "snapped_fe": s["snapped"], "snapped_mol": o["snapped"],
-            "first_passage_fe": s["snapped_first_passage"],
-            "first_passage_mol": o["first_passage"],
-            "t_snap_fe": s["t_snap"], "t_snap_mol": o["t_snap"],
-            "post_mean_fe": s["Ym_post_mean"], "post_mean_mol": o["Ym_post_mean"],
-            "resolved_fe": s.get("outcome_resolved"),
-            "fe_wall_time": s["wall_time"] + (s.get("outcome_check") or {}).get("wall_time", 0),
-            "mol_wall_time": meta["wall_time"]}
+    return {
+        "case": name,
+        "E": float(sc.groups().euler_number(sc.loading.alpha)),
+        "snapped_fe": s["snapped"],
+        "snapped_mol": o["snapped"],
+        "first_passage_fe": s["snapped_first_passage"],
+        "first_passage_mol": o["first_passage"],
+        "t_snap_fe": s["t_snap"],
+        "t_snap_mol": o["t_snap"],
+        "post_mean_fe": s["Ym_post_mean"],
+        "post_mean_mol": o["Ym_post_mean"],
+        "resolved_fe": s.get("outcome_resolved"),
+        "fe_wall_time": s["wall_time"] + (s.get("outcome_check") or {}).get("wall_time", 0),
+        "mol_wall_time": meta["wall_time"],
+    }
 
 
 def main(argv=None) -> int:
     """Regenerate the references, or with ``--compare`` print the FE's agreement with them."""
-    ap = argparse.ArgumentParser(prog="python -m runs.reference", description=__doc__.split(
-        "\n\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m runs.reference", description=__doc__.split("\n\n")[0]
+    )
     default = source_data_dir()
-    ap.add_argument("--out", default=None if default is None else str(default),
-                    required=default is None,
-                    help="the reference directory (default: tests/data/reference of this "
-                         "source checkout)")
+    ap.add_argument(
+        "--out",
+        default=None if default is None else str(default),
+        required=default is None,
+        help="the reference directory (default: tests/data/reference of this source checkout)",
+    )
     ap.add_argument("--case", action="append", choices=sorted(CASES))
-    ap.add_argument("--compare", action="store_true",
-                    help="run the FE solver on the cases and print its agreement with the "
-                         "stored references instead of regenerating them")
+    ap.add_argument(
+        "--compare",
+        action="store_true",
+        help="run the FE solver on the cases and print its agreement with the "
+        "stored references instead of regenerating them",
+    )
     args = ap.parse_args(argv)
     if args.compare:
-        print("| case | max \\|dYm\\| | C_c FE | C_c MoL | dir FE/MoL | snapped FE/MoL | "
-              "t_snap FE/MoL [s] | wall FE/MoL [s] |\n|---|---|---|---|---|---|---|---|")
+        print(
+            "| case | max \\|dYm\\| | C_c FE | C_c MoL | dir FE/MoL | snapped FE/MoL | "
+            "t_snap FE/MoL [s] | wall FE/MoL [s] |\n|---|---|---|---|---|---|---|---|"
+        )
+
         def f(v, p=4):
             if v is None:
                 return "-"
@@ -226,28 +305,37 @@ def main(argv=None) -> int:
         names = args.case or list(CASES)
         for name in (n for n in names if n not in ARCH_RUN_CASES):
             r = compare(name, Path(args.out))
-            print(f"| {name} | {r['max_abs_dYm']:.1e} | {f(r['C_c_fe'])} | {f(r['C_c_mol'])} | "
-                  f"{f(r['direction_fe'])}/{f(r['direction_mol'])} | {f(r['snapped_fe'])}/"
-                  f"{f(r['snapped_mol'])} | {f(r['t_snap_fe'])}/{f(r['t_snap_mol'])} | "
-                  f"{r['fe_wall_time']:.1f}/{r['mol_wall_time']:.1f} |", flush=True)
+            print(
+                f"| {name} | {r['max_abs_dYm']:.1e} | {f(r['C_c_fe'])} | {f(r['C_c_mol'])} | "
+                f"{f(r['direction_fe'])}/{f(r['direction_mol'])} | {f(r['snapped_fe'])}/"
+                f"{f(r['snapped_mol'])} | {f(r['t_snap_fe'])}/{f(r['t_snap_mol'])} | "
+                f"{r['fe_wall_time']:.1f}/{r['mol_wall_time']:.1f} |",
+                flush=True,
+            )
         runs = [n for n in names if n in ARCH_RUN_CASES]
         if runs:
-            print("\n| case | E | first passage FE/MoL | settled snap FE/MoL | t_snap FE/MoL [s] "
-                  "| final-hold mean Ym FE/MoL | FE resolved | wall FE/MoL [s] |\n"
-                  "|---|---|---|---|---|---|---|---|")
+            print(
+                "\n| case | E | first passage FE/MoL | settled snap FE/MoL | t_snap FE/MoL [s] "
+                "| final-hold mean Ym FE/MoL | FE resolved | wall FE/MoL [s] |\n"
+                "|---|---|---|---|---|---|---|---|"
+            )
         for name in runs:
             r = compare_run(name, Path(args.out))
-            print(f"| {name} | {r['E']:.1f} | {f(r['first_passage_fe'])}/"
-                  f"{f(r['first_passage_mol'])} | {f(r['snapped_fe'])}/{f(r['snapped_mol'])} | "
-                  f"{f(r['t_snap_fe'], 5)}/{f(r['t_snap_mol'], 5)} | "
-                  f"{r['post_mean_fe']:+.3f}/{r['post_mean_mol']:+.3f} | "
-                  f"{f(r['resolved_fe'])} | {r['fe_wall_time']:.0f}/{r['mol_wall_time']:.0f} |",
-                  flush=True)
+            print(
+                f"| {name} | {r['E']:.1f} | {f(r['first_passage_fe'])}/"
+                f"{f(r['first_passage_mol'])} | {f(r['snapped_fe'])}/{f(r['snapped_mol'])} | "
+                f"{f(r['t_snap_fe'], 5)}/{f(r['t_snap_mol'], 5)} | "
+                f"{r['post_mean_fe']:+.3f}/{r['post_mean_mol']:+.3f} | "
+                f"{f(r['resolved_fe'])} | {r['fe_wall_time']:.0f}/{r['mol_wall_time']:.0f} |",
+                flush=True,
+            )
         return 0
     for name in args.case or CASES:
         meta = write_reference(name, Path(args.out))
-        print(f"{name:24s} C_c={meta['C_c']} dir={meta['direction']} snapped={meta['snapped']}"
-              f" wall={meta['wall_time']:.1f} s")
+        print(
+            f"{name:24s} C_c={meta['C_c']} dir={meta['direction']} snapped={meta['snapped']}"
+            f" wall={meta['wall_time']:.1f} s"
+        )
     return 0
 
 

@@ -46,11 +46,26 @@ from runs.errors import SceneError
 PARTIAL = ".partial"
 """Suffix of the staging directory beside the run directory."""
 
-RUN_FILES = frozenset({
-    "timeseries.csv", "summary.json", "centreline.npz", "centreline.part", "scene.toml",
-    "Ym.png", "checkpoint.npz", "rod.pvd", "rod_lab.pvd", "frames", "frames_lab",
-    "open_in_paraview.py", "render", ".gyrorod-write-test", "centreline.tmp.npz",
-    "checkpoint.tmp.npz"})
+RUN_FILES = frozenset(
+    {
+        "timeseries.csv",
+        "summary.json",
+        "centreline.npz",
+        "centreline.part",
+        "scene.toml",
+        "Ym.png",
+        "checkpoint.npz",
+        "rod.pvd",
+        "rod_lab.pvd",
+        "frames",
+        "frames_lab",
+        "open_in_paraview.py",
+        "render",
+        ".gyrorod-write-test",
+        "centreline.tmp.npz",
+        "checkpoint.tmp.npz",
+    }
+)
 """Names a run directory may hold (``render/``: ``gyrorod render``'s default output); anything
 else, apart from our own ``.*.tmp`` files, makes a directory "not a gyrorod run"."""
 
@@ -83,8 +98,13 @@ class FileLock:
             KeyboardInterrupt (a signal asked the waiting command to stop).
     """
 
-    def __init__(self, path: Path, what: str, wait: bool = False,
-                 should_stop: Callable[[], bool] | None = None):
+    def __init__(
+        self,
+        path: Path,
+        what: str,
+        wait: bool = False,
+        should_stop: Callable[[], bool] | None = None,
+    ):
         self.path, self.what, self.wait = Path(path), what, wait
         self.should_stop = should_stop or (lambda: False)
         self.fd: int | None = None
@@ -93,14 +113,18 @@ class FileLock:
         """Take the lock without waiting; False if another process holds it."""
         while True:
             try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC,
-                             0o666)
+                fd = os.open(
+                    self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666
+                )
             except OSError as exc:
                 if exc.errno == errno.ELOOP:
-                    raise SceneError(f"{self.what}: its lock file {str(self.path)!r} is a "
-                                     "symbolic link; refused (remove it)") from None
-                raise SceneError(f"{self.what}: cannot create its lock file "
-                                 f"{str(self.path)!r} ({exc.strerror})") from None
+                    raise SceneError(
+                        f"{self.what}: its lock file {str(self.path)!r} is a "
+                        "symbolic link; refused (remove it)"
+                    ) from None
+                raise SceneError(
+                    f"{self.what}: cannot create its lock file {str(self.path)!r} ({exc.strerror})"
+                ) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -115,8 +139,12 @@ class FileLock:
                 os.close(fd)
                 continue
             os.ftruncate(fd, 0)
-            os.pwrite(fd, f"{os.getpid()} {socket.gethostname()} "
-                      f"{time.strftime('%Y-%m-%dT%H:%M:%S')}\n".encode(), 0)
+            os.pwrite(
+                fd,
+                f"{os.getpid()} {socket.gethostname()} "
+                f"{time.strftime('%Y-%m-%dT%H:%M:%S')}\n".encode(),
+                0,
+            )
             self.fd = fd
             return True
 
@@ -124,8 +152,10 @@ class FileLock:
         """Take the lock (waiting if ``wait``); raises :class:`RunDirBusy` if held."""
         while not self.try_acquire():
             if not self.wait:
-                raise RunDirBusy(f"{self.what}: another gyrorod process is writing it"
-                                 f"{self._busy}; wait for it to finish, or pass --wait")
+                raise RunDirBusy(
+                    f"{self.what}: another gyrorod process is writing it"
+                    f"{self._busy}; wait for it to finish, or pass --wait"
+                )
             if self.should_stop():
                 raise KeyboardInterrupt
             time.sleep(0.2)
@@ -201,8 +231,11 @@ def resumable(d: Path) -> bool:
     """
     s = read_state(d)
     err = str(s.get("error") or "")
-    return (not s.get("complete") and os.path.isfile(d / "checkpoint.npz")
-            and not err.startswith("SolverError"))
+    return (
+        not s.get("complete")
+        and os.path.isfile(d / "checkpoint.npz")
+        and not err.startswith("SolverError")
+    )
 
 
 def _rmtree(d: Path) -> None:
@@ -239,11 +272,15 @@ def check_out_path(out, flag: str = "--out") -> Path:
     if os.path.islink(p):
         p = Path(os.path.realpath(p))
     if p.name in ("", ".", "..") or p.name != p.name.strip():
-        raise SceneError(f"{flag} {text!r}: give a directory of the run's own (e.g. "
-                         "results/myrun): a run replaces its whole directory when it completes")
+        raise SceneError(
+            f"{flag} {text!r}: give a directory of the run's own (e.g. "
+            "results/myrun): a run replaces its whole directory when it completes"
+        )
     if p.name.endswith(PARTIAL) and flag == "--out":
-        raise SceneError(f"{flag} {text!r}: names ending in {PARTIAL} are the staging "
-                         "directories of runs; choose another name")
+        raise SceneError(
+            f"{flag} {text!r}: names ending in {PARTIAL} are the staging "
+            "directories of runs; choose another name"
+        )
     return p
 
 
@@ -260,28 +297,38 @@ class RunDirectory:
         flag: how messages name the directory's argument (``--out``, ``--resume``).
     """
 
-    def __init__(self, target, wait: bool = False,
-                 should_stop: Callable[[], bool] | None = None, flag: str = "--out"):
+    def __init__(
+        self,
+        target,
+        wait: bool = False,
+        should_stop: Callable[[], bool] | None = None,
+        flag: str = "--out",
+    ):
         if flag == "--resume" and os.fspath(target).rstrip("/").endswith(PARTIAL):
-            target = os.fspath(target).rstrip("/")[:-len(PARTIAL)]  # the staging dir named
+            target = os.fspath(target).rstrip("/")[: -len(PARTIAL)]  # the staging dir named
         self.target = check_out_path(target, flag)
         self.flag = flag
         self.what = f"{flag} {str(target)!r}"
         self.partial = self.target.with_name(self.target.name + PARTIAL)
         self.replaced = self.target.with_name(f".{self.target.name}.replaced")
-        self.lock = FileLock(self.target.with_name(self.target.name + ".lock"), self.what,
-                             wait, should_stop)
+        self.lock = FileLock(
+            self.target.with_name(self.target.name + ".lock"), self.what, wait, should_stop
+        )
 
     def __enter__(self) -> RunDirectory:
         parent = self.target.parent
         try:
             parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise SceneError(f"{self.what}: output directory is not writable (cannot create "
-                             f"{str(parent)!r}: {exc.strerror})") from None
+            raise SceneError(
+                f"{self.what}: output directory is not writable (cannot create "
+                f"{str(parent)!r}: {exc.strerror})"
+            ) from None
         if not os.access(parent, os.W_OK | os.X_OK):
-            raise SceneError(f"{self.what}: output directory is not writable (no write "
-                             f"permission in {str(parent)!r})")
+            raise SceneError(
+                f"{self.what}: output directory is not writable (no write "
+                f"permission in {str(parent)!r})"
+            )
         self.lock.acquire()
         try:
             self.recover()
@@ -298,14 +345,14 @@ class RunDirectory:
         """Finish a promotion a kill cut short, and promote a completed, unpromoted run."""
         if os.path.lexists(self.replaced):
             if os.path.lexists(self.target):
-                _rmtree(self.replaced)            # killed after D.partial became D
+                _rmtree(self.replaced)  # killed after D.partial became D
             elif classify(self.partial) == "run" and read_state(self.partial).get("complete"):
                 os.rename(self.partial, self.target)
                 _rmtree(self.replaced)
-            else:                                 # (cannot happen) put the old D back
+            else:  # (cannot happen) put the old D back
                 os.rename(self.replaced, self.target)
         if classify(self.partial) == "run" and read_state(self.partial).get("complete"):
-            self.promote()                        # killed between its summary and the rename
+            self.promote()  # killed between its summary and the rename
 
     def fresh(self, overwrite: bool = False) -> Path:
         """An empty ``D.partial`` for a new run, after the refusal policy (module docstring).
@@ -318,22 +365,34 @@ class RunDirectory:
         if kind == "foreign" and not os.path.isdir(self.target):
             raise SceneError(f"{self.what}: exists and is not a directory")
         if kind == "foreign" and not overwrite:
-            odd = next((n for n in sorted(_entries(self.target))
-                        if n not in RUN_FILES and not _temporary(n)), "no summary.json")
-            raise SceneError(f"{self.what}: holds files a gyrorod run does not write (e.g. "
-                             f"{odd!r}); a run replaces its whole directory when it completes, "
-                             "so choose another --out, or pass --overwrite to replace it")
+            odd = next(
+                (
+                    n
+                    for n in sorted(_entries(self.target))
+                    if n not in RUN_FILES and not _temporary(n)
+                ),
+                "no summary.json",
+            )
+            raise SceneError(
+                f"{self.what}: holds files a gyrorod run does not write (e.g. "
+                f"{odd!r}); a run replaces its whole directory when it completes, "
+                "so choose another --out, or pass --overwrite to replace it"
+            )
         pk = classify(self.partial)
         if pk != "missing" and not overwrite:
             if pk == "foreign":
-                raise SceneError(f"{self.what}: {str(self.partial)!r} exists and is not a "
-                                 "gyrorod run; move it away, or pass --overwrite to replace it")
+                raise SceneError(
+                    f"{self.what}: {str(self.partial)!r} exists and is not a "
+                    "gyrorod run; move it away, or pass --overwrite to replace it"
+                )
             if resumable(self.partial):
                 t = read_state(self.partial).get("t_end")
                 at = f" at t = {t:.6g} s" if isinstance(t, (int, float)) else ""
-                raise SceneError(f"{self.what}: {str(self.partial)!r} holds an interrupted run "
-                                 f"(stopped{at}); continue it with gyrorod run --resume "
-                                 f"{self.target}, or pass --overwrite to discard it")
+                raise SceneError(
+                    f"{self.what}: {str(self.partial)!r} holds an interrupted run "
+                    f"(stopped{at}); continue it with gyrorod run --resume "
+                    f"{self.target}, or pass --overwrite to discard it"
+                )
         _rmtree(self.partial)
         self.partial.mkdir()
         return self.partial
@@ -356,17 +415,18 @@ class RunDirectory:
             if s.get("complete"):
                 raise SceneError(f"{where}: the run is complete; nothing to resume")
             if os.path.isfile(self.target / "checkpoint.npz"):
-                os.rename(self.target, self.partial)   # (an interrupted run of the old layout)
+                os.rename(self.target, self.partial)  # (an interrupted run of the old layout)
                 return self.partial
         if kind == "missing":
-            raise SceneError(f"{where}: no scene.toml there (not a gyrorod run; nothing to "
-                             "resume)")
-        raise SceneError(f"{where}: no interrupted run to resume there (no {self.partial.name}"
-                         " with a checkpoint)")
+            raise SceneError(f"{where}: no scene.toml there (not a gyrorod run; nothing to resume)")
+        raise SceneError(
+            f"{where}: no interrupted run to resume there (no {self.partial.name}"
+            " with a checkpoint)"
+        )
 
     def promote(self) -> None:
         """Move the completed ``D.partial`` into ``D``, then remove the previous ``D``."""
-        for n in _entries(self.partial):       # torn temporary files of atomic writes
+        for n in _entries(self.partial):  # torn temporary files of atomic writes
             if _temporary(n):
                 try:
                     os.unlink(self.partial / n)
@@ -383,5 +443,15 @@ class RunDirectory:
             _fsync_dir(self.target.parent)
 
 
-__all__ = ["PARTIAL", "RUN_FILES", "FileLock", "RunDirBusy", "RunDirectory", "UnsafePathError",
-           "check_out_path", "classify", "read_state", "resumable"]
+__all__ = [
+    "PARTIAL",
+    "RUN_FILES",
+    "FileLock",
+    "RunDirBusy",
+    "RunDirectory",
+    "UnsafePathError",
+    "check_out_path",
+    "classify",
+    "read_state",
+    "resumable",
+]

@@ -78,12 +78,19 @@ def make_solver(scene: Scene, kind: str | None = None, petsc_options: dict | Non
 
         # (a Scene built in Python skips validation: the scene's options pass the allow-list)
         opts = {**check_scene_options(scene.solver.petsc), **(petsc_options or {})}
-        return FESolver(problem, elements=d.elements,
-                        time_step=d.time_step / scene.groups().t_star, rho_inf=d.rho_inf,
-                        petsc_options=opts, adaptive=d.adaptive,
-                        **({} if d.tolerance is None else {"tolerance": d.tolerance}),
-                        max_steps=d.max_steps, integrator=d.integrator,
-                        error_modes=d.error_modes, energy="energy" in scene.output.fields)
+        return FESolver(
+            problem,
+            elements=d.elements,
+            time_step=d.time_step / scene.groups().t_star,
+            rho_inf=d.rho_inf,
+            petsc_options=opts,
+            adaptive=d.adaptive,
+            **({} if d.tolerance is None else {"tolerance": d.tolerance}),
+            max_steps=d.max_steps,
+            integrator=d.integrator,
+            error_modes=d.error_modes,
+            energy="energy" in scene.output.fields,
+        )
     raise SceneError(f"solver.kind: {kind!r} is not allowed; allowed one of 'mol', 'fe'")
 
 
@@ -106,13 +113,21 @@ def groups_summary(scene: Scene) -> dict:
     """The summary's ``groups``: t*, delta, Upsilon, kappa0_hat, EI, rhoA, C/Omega^2, loads."""
     g = scene.groups()
     ld = scene.loading
-    out = {"t_star": g.t_star, "delta": g.delta, "Upsilon": g.damping_number,
-           "kappa0_hat": g.kappa0_hat, "EI": g.EI, "rhoA": g.rhoA,
-           "C_per_Omega2": g.centrifugal_per_omega2}
+    out = {
+        "t_star": g.t_star,
+        "delta": g.delta,
+        "Upsilon": g.damping_number,
+        "kappa0_hat": g.kappa0_hat,
+        "EI": g.EI,
+        "rhoA": g.rhoA,
+        "C_per_Omega2": g.centrifugal_per_omega2,
+    }
     if scene.omega_program is None and ld.kind == "protocol":
-        out.update(C_0=float(g.centrifugal_number(ld.omega_0)),
-                   C_e=float(g.centrifugal_number(ld.omega_e)),
-                   E_alpha=float(g.euler_number(ld.alpha)))
+        out.update(
+            C_0=float(g.centrifugal_number(ld.omega_0)),
+            C_e=float(g.centrifugal_number(ld.omega_e)),
+            E_alpha=float(g.euler_number(ld.alpha)),
+        )
     elif scene.omega_program is None and ld.kind == "constant":
         out.update(C=float(g.centrifugal_number(ld.omega)))
     return out
@@ -170,8 +185,7 @@ def read_checkpoint(path: Path) -> tuple[dict, dict]:
         with open_nofollow(path, "rb") as fh, np.load(fh, allow_pickle=False) as f:
             arrays = {k: f[k] for k in f.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise CheckpointError(f"not a readable checkpoint ({type(exc).__name__}: {exc})"
-                              ) from None
+        raise CheckpointError(f"not a readable checkpoint ({type(exc).__name__}: {exc})") from None
     stored = arrays.pop("digest", None)
     if stored is not None and str(stored) != _arrays_digest(arrays):
         raise CheckpointError("its contents do not match their digest (damaged or edited)")
@@ -194,8 +208,13 @@ def merge_stats(before: dict, after: dict) -> dict:
     for k, v in after.items():
         b = out.get(k)
         if isinstance(v, (int, float)) and isinstance(b, (int, float)):
-            out[k] = (min(b, v) if k.startswith("min") else
-                      max(b, v) if k.startswith("max") or k.endswith("_max") else b + v)
+            out[k] = (
+                min(b, v)
+                if k.startswith("min")
+                else max(b, v)
+                if k.startswith("max") or k.endswith("_max")
+                else b + v
+            )
         elif isinstance(v, list) and isinstance(b, list):
             out[k] = b + v
         elif v is not None or k not in out:
@@ -210,8 +229,9 @@ class _Outputs:
     streams.
     """
 
-    def __init__(self, scene: Scene, out: Path | None, fields_: set, k_done: int,
-                 t_done: float | None):
+    def __init__(
+        self, scene: Scene, out: Path | None, fields_: set, k_done: int, t_done: float | None
+    ):
         g = scene.groups()
         self.out, self.fields = out, fields_
         self.L, self.R = scene.geometry.length, scene.geometry.radius
@@ -220,16 +240,21 @@ class _Outputs:
         self.t_done = t_done
         keep = k_done + 1 if t_done is not None else None
         self.columns = timeseries_columns(scene)
-        self.ts = (TimeseriesWriter(out / "timeseries.csv", columns=self.columns,
-                                    keep_rows=keep) if "timeseries" in fields_ else None)
+        self.ts = (
+            TimeseriesWriter(out / "timeseries.csv", columns=self.columns, keep_rows=keep)
+            if "timeseries" in fields_
+            else None
+        )
         self.width, self.thickness = scene.geometry.width, scene.thickness_at
         self.pvd = []  # rod.pvd and, if asked, rod_lab.pvd
         if fields_ & {"vtu", "vtu_lab"}:
             from postprocess.vtu import PVDWriter
 
-            self.pvd = [PVDWriter(out, self.L, self.R, g.EI, keep_until=t_done, frame=frame)
-                        for frame, key in (("rotating", "vtu"), ("lab", "vtu_lab"))
-                        if key in fields_]
+            self.pvd = [
+                PVDWriter(out, self.L, self.R, g.EI, keep_until=t_done, frame=frame)
+                for frame, key in (("rotating", "vtu"), ("lab", "vtu_lab"))
+                if key in fields_
+            ]
         if "vtu" in fields_:  # next to rod.pvd: ParaView in one step
             from postprocess.paraview import write_paraview_script
 
@@ -247,15 +272,29 @@ class _Outputs:
             frames.append(state)
         if "centreline" in self.fields:
             if self.cl is None:
-                self.cl = CentrelineWriter(self.out, state.S, self.L, self.R,
-                                           keep_until=self.t_done)
+                self.cl = CentrelineWriter(
+                    self.out, state.S, self.L, self.R, keep_until=self.t_done
+                )
                 _check_kept(self.cl, self.expect.get("centreline_sha256"))
             self.cl.write(row["t"], row["T"], state.X, state.Y, state.theta)
         for writer in self.pvd:
-            writer.write(row["t"], state.S, state.X, state.Y, state.theta, state.NX, state.NY,
-                         state.kappa, self.stiff(state.S), self.k0(state.S), width=self.width,
-                         thickness=self.thickness(self.L * state.S), omega=row["Omega"],
-                         domega=row["dOmega"], phi=row["phi"])
+            writer.write(
+                row["t"],
+                state.S,
+                state.X,
+                state.Y,
+                state.theta,
+                state.NX,
+                state.NY,
+                state.kappa,
+                self.stiff(state.S),
+                self.k0(state.S),
+                width=self.width,
+                thickness=self.thickness(self.L * state.S),
+                omega=row["Omega"],
+                domega=row["dOmega"],
+                phi=row["phi"],
+            )
 
     def close(self) -> None:
         """Close the streamed files (the centreline's part file becomes centreline.npz)."""
@@ -267,8 +306,10 @@ class _Outputs:
 def _check_kept(writer, expected) -> None:
     """On resume: the rows / frames kept must be the ones the checkpoint saw written."""
     if expected and writer is not None and writer.digest() != str(expected):
-        raise DamagedFileError("the rows or frames kept up to the checkpoint are not the ones "
-                               "the run wrote (damaged or edited)")
+        raise DamagedFileError(
+            "the rows or frames kept up to the checkpoint are not the ones "
+            "the run wrote (damaged or edited)"
+        )
 
 
 def timeseries_columns(scene: Scene) -> tuple[str, ...]:
@@ -293,15 +334,22 @@ def _row(g, prog, L: float, R: float, t: float, T: float, state: RodState) -> di
     force = g.EI / L**2
     w, dw = float(prog.omega(t)), float(prog.domega(t))
     tip_X, tip_Y = state.tip()
-    return {"t": t, "T": float(T), "Omega": w, "dOmega": dw,
-            "C": float(g.centrifugal_number(w)), "E": float(g.euler_number(dw)),
-            "Ym": state.midpoint_deflection(),
-            "tip_x": R - L + L * tip_X, "tip_y": L * tip_Y,
-            # reaction at the clamp (the internal force at S = 1), N
-            "N_clamp_x": np.nan if state.NX is None else force * float(state.NX[-1]),
-            "N_clamp_y": np.nan if state.NY is None else force * float(state.NY[-1]),
-            "phi": float(prog.phi(t)),
-            **{k: v * g.EI / L for k, v in state.extra.get("energy", {}).items()}}
+    return {
+        "t": t,
+        "T": float(T),
+        "Omega": w,
+        "dOmega": dw,
+        "C": float(g.centrifugal_number(w)),
+        "E": float(g.euler_number(dw)),
+        "Ym": state.midpoint_deflection(),
+        "tip_x": R - L + L * tip_X,
+        "tip_y": L * tip_Y,
+        # reaction at the clamp (the internal force at S = 1), N
+        "N_clamp_x": np.nan if state.NX is None else force * float(state.NX[-1]),
+        "N_clamp_y": np.nan if state.NY is None else force * float(state.NY[-1]),
+        "phi": float(prog.phi(t)),
+        **{k: v * g.EI / L for k, v in state.extra.get("energy", {}).items()},
+    }
 
 
 def _progress_bar(scene: Scene, quiet: bool, t_done: float | None):
@@ -309,10 +357,14 @@ def _progress_bar(scene: Scene, quiet: bool, t_done: float | None):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=float(scene.program().duration), unit="s", delay=1.0, leave=False,
-                initial=0.0 if t_done is None else t_done,
-                bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s simulated [{elapsed}<"
-                           "{remaining}]")
+    return tqdm(
+        total=float(scene.program().duration),
+        unit="s",
+        delay=1.0,
+        leave=False,
+        initial=0.0 if t_done is None else t_done,
+        bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s simulated [{elapsed}<{remaining}]",
+    )
 
 
 def snap_summary(scene: Scene, columns: dict) -> dict:
@@ -326,9 +378,14 @@ def snap_summary(scene: Scene, columns: dict) -> dict:
     ld = scene.loading
     window = ld.final_hold if (scene.omega_program is None and ld.kind == "protocol") else None
     o = metrics.snap_outcome(columns["t"], columns["Ym"], window)
-    return {"snapped": o["snapped"], "snapped_first_passage": o["first_passage"],
-            "t_snap": o["t_snap"], "final_well": o["final_well"],
-            "Ym_post_mean": o["Ym_post_mean"], "t_last_crossing": o["t_last_crossing"]}
+    return {
+        "snapped": o["snapped"],
+        "snapped_first_passage": o["first_passage"],
+        "t_snap": o["t_snap"],
+        "final_well": o["final_well"],
+        "Ym_post_mean": o["Ym_post_mean"],
+        "t_last_crossing": o["t_last_crossing"],
+    }
 
 
 def refinement(scene: Scene, kind: str, levels: int = 1) -> dict:
@@ -343,14 +400,16 @@ def refinement(scene: Scene, kind: str, levels: int = 1) -> dict:
     """
     d = scene.discretization
     if auto_keys(scene, kind):
-        return {"discretization.accuracy": min(d.accuracy / 4.0 ** levels, 0.5)}
+        return {"discretization.accuracy": min(d.accuracy / 4.0**levels, 0.5)}
     if kind == "mol":
-        f = 10.0 ** levels
-        return {"discretization.rtol": min(d.rtol / f, 1e-2),
-                "discretization.atol": min(d.atol / f, 1e-3)}
+        f = 10.0**levels
+        return {
+            "discretization.rtol": min(d.rtol / f, 1e-2),
+            "discretization.atol": min(d.atol / f, 1e-3),
+        }
     if d.adaptive:
-        return {"discretization.tolerance": min(d.tolerance / 8.0 ** levels, 1e-2)}
-    return {"discretization.time_step": d.time_step / 2.0 ** levels}
+        return {"discretization.tolerance": min(d.tolerance / 8.0**levels, 1e-2)}
+    return {"discretization.time_step": d.time_step / 2.0**levels}
 
 
 def companion_scene(scene: Scene, kind: str, levels: int) -> tuple[Scene, str]:
@@ -360,11 +419,16 @@ def companion_scene(scene: Scene, kind: str, levels: int) -> tuple[Scene, str]:
     check's companion run.
     """
     ref = refinement(scene, kind, levels)
-    new = replace(scene.discretization, outcome_check=False, error_estimate=False,
-                  **{k.split(".", 1)[1]: v for k, v in ref.items()})
+    new = replace(
+        scene.discretization,
+        outcome_check=False,
+        error_estimate=False,
+        **{k.split(".", 1)[1]: v for k, v in ref.items()},
+    )
     what = ", ".join(f"{k.split('.', 1)[1]} {v:.3g}" for k, v in ref.items())
-    return replace(scene, discretization=new,
-                   output=replace(scene.output, fields=["timeseries"])), what
+    return replace(
+        scene, discretization=new, output=replace(scene.output, fields=["timeseries"])
+    ), what
 
 
 def outcome_resolved(scene: Scene, columns: dict, fine: dict) -> dict:
@@ -383,8 +447,11 @@ def outcome_resolved(scene: Scene, columns: dict, fine: dict) -> dict:
         {"outcome_resolved", "outcome_check": {the companion run's readings, "t_decision" [s],
         "max_dYm_to_decision"}}.
     """
-    window = scene.loading.final_hold if (scene.omega_program is None
-                                          and scene.loading.kind == "protocol") else None
+    window = (
+        scene.loading.final_hold
+        if (scene.omega_program is None and scene.loading.kind == "protocol")
+        else None
+    )
     a = metrics.snap_outcome(columns["t"], columns["Ym"], window)
     b = metrics.snap_outcome(fine["t"], fine["Ym"], window)
     t, y = np.asarray(columns["t"]), np.asarray(columns["Ym"])
@@ -398,18 +465,26 @@ def outcome_resolved(scene: Scene, columns: dict, fine: dict) -> dict:
         t_dec = float(t[np.argmax(-np.sign(y[0]) * y)])
     m = t <= t_dec + 1e-12
     dy = float(np.max(np.abs(y[m] - y_fine[m])))
-    same = (a["snapped"] == b["snapped"] and a["first_passage"] == b["first_passage"])
+    same = a["snapped"] == b["snapped"] and a["first_passage"] == b["first_passage"]
     if same and a["t_snap"] is not None:
         same = abs(a["t_snap"] - b["t_snap"]) <= 1e-3
     ok = bool(same and dy < 0.25 * abs(y[0]))
-    return {"outcome_resolved": ok,
-            "outcome_check": {"snapped": b["snapped"], "snapped_first_passage": b["first_passage"],
-                              "t_snap": b["t_snap"], "Ym_post_mean": b["Ym_post_mean"],
-                              "t_decision": t_dec, "max_dYm_to_decision": dy}}
+    return {
+        "outcome_resolved": ok,
+        "outcome_check": {
+            "snapped": b["snapped"],
+            "snapped_first_passage": b["first_passage"],
+            "t_snap": b["t_snap"],
+            "Ym_post_mean": b["Ym_post_mean"],
+            "t_decision": t_dec,
+            "max_dYm_to_decision": dy,
+        },
+    }
 
 
-def solve_columns(scene: Scene, kind: str, petsc_options: dict | None = None,
-                  t_end: float | None = None) -> dict:
+def solve_columns(
+    scene: Scene, kind: str, petsc_options: dict | None = None, t_end: float | None = None
+) -> dict:
     """Run a scene for its time series only (no files, no summary, no companions of its own).
 
     ``t_end`` [s]: stop after the first output at or after it (default: the whole protocol).
@@ -419,7 +494,7 @@ def solve_columns(scene: Scene, kind: str, petsc_options: dict | None = None,
     L, R = scene.geometry.length, scene.geometry.radius
     t_out, _ = output_schedule(scene)
     if t_end is not None:
-        t_out = t_out[:max(int(np.searchsorted(t_out, t_end)) + 1, 2)]
+        t_out = t_out[: max(int(np.searchsorted(t_out, t_end)) + 1, 2)]
     rows: dict[str, array] = {c: array("d") for c in TIMESERIES_COLUMNS}
     solver = make_solver(scene, kind, petsc_options)
     for k, T, state in solver.solve(t_out / g.t_star):
@@ -442,8 +517,9 @@ def _scalars(scene: Scene, columns: dict) -> dict:
     return out
 
 
-def _companion_run(scene: Scene, kind: str, what: str, petsc_options=None,
-                   t_end: float | None = None) -> dict:
+def _companion_run(
+    scene: Scene, kind: str, what: str, petsc_options=None, t_end: float | None = None
+) -> dict:
     """A companion's {"columns": ...}, or {"error": ...} if its solver or scene failed.
 
     (E.g. N / 2 below the MoL's minimum.) An interrupt propagates.
@@ -454,8 +530,9 @@ def _companion_run(scene: Scene, kind: str, what: str, petsc_options=None,
         return {"error": f"{what}: {exc}"}
 
 
-def companion_step(scene: Scene, kind: str, columns: dict, summary: dict,
-                   petsc_options=None) -> dict:
+def companion_step(
+    scene: Scene, kind: str, columns: dict, summary: dict, petsc_options=None
+) -> dict:
     """The companion runs of a finished run: its error estimate and (arches) outcome check.
 
     With ``discretization.error_estimate``: the companions of
@@ -496,25 +573,32 @@ def companion_step(scene: Scene, kind: str, columns: dict, summary: dict,
     wall = time.perf_counter() - t0
     if results is None:
         if check:
-            add.update(outcome_resolved=None,
-                       outcome_check={"companion": jobs[i_check][1], "error": "interrupted"})
+            add.update(
+                outcome_resolved=None,
+                outcome_check={"companion": jobs[i_check][1], "error": "interrupted"},
+            )
         if d.error_estimate:
-            add["estimate"] = {"companions": [c.what for c in comps], "max_dYm": None,
-                               "note": "interrupted"}
+            add["estimate"] = {
+                "companions": [c.what for c in comps],
+                "max_dYm": None,
+                "note": "interrupted",
+            }
         return add
     window = None
     if check:
         r, what = results[i_check], jobs[i_check][1]
         if "error" in r:
-            add.update(outcome_resolved=False,
-                       outcome_check={"companion": what, "error": r["error"], "wall_time": wall})
+            add.update(
+                outcome_resolved=False,
+                outcome_check={"companion": what, "error": r["error"], "wall_time": wall},
+            )
         else:
             res = outcome_resolved(scene, columns, r["columns"])
             window = res["outcome_check"]["t_decision"]
             res["outcome_check"].update(companion=what, wall_time=wall)
             add.update(res)
     if d.error_estimate:
-        runs = results[len(results) - len(comps):]
+        runs = results[len(results) - len(comps) :]
         for r in runs:
             if "columns" in r:
                 r["summary"] = _scalars(scene, r["columns"])
@@ -523,15 +607,28 @@ def companion_step(scene: Scene, kind: str, columns: dict, summary: dict,
         if fine is not None:
             t1 = time.perf_counter()
             try:
-                decision = (fine, _companion_run(est_.companion_scene(scene, fine), kind,
-                                                 fine.what, petsc_options))
+                decision = (
+                    fine,
+                    _companion_run(
+                        est_.companion_scene(scene, fine), kind, fine.what, petsc_options
+                    ),
+                )
                 if "columns" in decision[1]:
                     decision[1]["summary"] = _scalars(scene, decision[1]["columns"])
             except KeyboardInterrupt:
                 decision = (fine, {"error": f"{fine.what}: interrupted"})
             wall += time.perf_counter() - t1
-        e = est_.estimate(scene, kind, columns, summary, comps, runs, window=window,
-                          decision=decision, finer=est_.finer_in_time(scene, kind))
+        e = est_.estimate(
+            scene,
+            kind,
+            columns,
+            summary,
+            comps,
+            runs,
+            window=window,
+            decision=decision,
+            finer=est_.finer_in_time(scene, kind),
+        )
         e["wall_time"] = wall
         add["estimate"] = e
     return add
@@ -546,8 +643,10 @@ def outcome_check(scene: Scene, kind: str, columns: dict, petsc_options=None) ->
     one level finer (``runs.critical``). (:func:`companion_step` does this and the error
     estimate together.)
     """
-    sc = replace(scene, discretization=replace(scene.discretization, outcome_check=True,
-                                               error_estimate=False))
+    sc = replace(
+        scene,
+        discretization=replace(scene.discretization, outcome_check=True, error_estimate=False),
+    )
     return companion_step(sc, kind, columns, {}, petsc_options)
 
 
@@ -562,12 +661,23 @@ def energy_balance(columns: dict) -> dict:
     mech = np.asarray(columns["E_kinetic"], float) + np.asarray(columns["E_bending"], float)
     peak = float(np.max(mech)) if mech.size else 0.0
     worst = float(np.max(res)) if res.size else 0.0
-    return {"residual_max_J": worst, "mechanical_max_J": peak,
-            "relative": worst / peak if peak > 0 else None}
+    return {
+        "residual_max_J": worst,
+        "mechanical_max_J": peak,
+        "relative": worst / peak if peak > 0 else None,
+    }
 
 
-def _finish_summary(summary: dict, scene: Scene, columns: dict, stats: dict, meta: dict,
-                    resume: bool, wall: float, error: Exception | None) -> None:
+def _finish_summary(
+    summary: dict,
+    scene: Scene,
+    columns: dict,
+    stats: dict,
+    meta: dict,
+    resume: bool,
+    wall: float,
+    error: Exception | None,
+) -> None:
     """Fill in the summary's wall time, solver statistics, metrics and completion."""
     summary["wall_time"] = float(meta.get("wall_time", 0.0)) + wall
     summary["solver_stats"] = merge_stats(_json(meta.get("stats")), stats) if resume else stats
@@ -585,12 +695,14 @@ def _finish_summary(summary: dict, scene: Scene, columns: dict, stats: dict, met
             summary["energy_balance"] = energy_balance(columns)
     summary["complete"] = error is None
     if error is not None:
-        summary["error"] = f"{type(error).__name__}: {error}" if str(error) else \
-            type(error).__name__
+        summary["error"] = (
+            f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
+        )
 
 
-UNFINISHED = ("unfinished: the run is in progress, or was killed before it could record why it "
-              "stopped")
+UNFINISHED = (
+    "unfinished: the run is in progress, or was killed before it could record why it stopped"
+)
 """The error a summary names until the run records its end (what a SIGKILL leaves)."""
 
 
@@ -603,9 +715,16 @@ def partial_dir(out_dir: str | Path) -> Path:
     return RunDirectory(out_dir, flag="--resume").partial  # (DIR.partial itself: the same)
 
 
-def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | None = None,
-              quiet: bool = False, petsc_options: dict | None = None,
-              resume: bool = False, overwrite: bool = False, wait: bool = False) -> RunResult:
+def run_scene(
+    scene: Scene,
+    solver: str | None = None,
+    out_dir: str | Path | None = None,
+    quiet: bool = False,
+    petsc_options: dict | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    wait: bool = False,
+) -> RunResult:
     """Run ``scene`` and write its outputs to ``out_dir`` (nothing is written if None).
 
     Keys of ``[discretization]`` left auto are first chosen for ``discretization.accuracy``
@@ -654,26 +773,40 @@ def run_scene(scene: Scene, solver: str | None = None, out_dir: str | Path | Non
     # before anything is written: the solver's limits and the run's size, the options
     check_solver_limits(first, kind, writes=out_dir is not None)
     check_command_line_options(petsc_options, kind, scene.solver.petsc)
-    acc = {"target": scene.discretization.accuracy, "chosen": list(auto), "attempts": [],
-           "wall0": time.perf_counter()}
+    acc = {
+        "target": scene.discretization.accuracy,
+        "chosen": list(auto),
+        "attempts": [],
+        "wall0": time.perf_counter(),
+    }
     if out_dir is None:
         if resume:
             raise SceneError("resume: needs the output directory of the interrupted run")
         return _attempts(first, kind, None, quiet, petsc_options, False, acc)
-    with RunDirectory(out_dir, wait=wait, should_stop=stop_requested,
-                      flag="--resume" if resume else "--out") as rd:
+    with RunDirectory(
+        out_dir, wait=wait, should_stop=stop_requested, flag="--resume" if resume else "--out"
+    ) as rd:
         if not resume:
             check_disk(first, kind, rd.target.parent)
         work = rd.resume() if resume else rd.fresh(overwrite)
-        res = _attempts(first, kind, work, quiet, petsc_options, resume, acc,
-                        fresh=lambda: rd.fresh(True))
+        res = _attempts(
+            first, kind, work, quiet, petsc_options, resume, acc, fresh=lambda: rd.fresh(True)
+        )
         rd.promote()
     res.out_dir = rd.target
     return res
 
 
-def _attempts(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_options,
-              resume: bool, acc: dict, fresh=None) -> RunResult:
+def _attempts(
+    scene: Scene,
+    kind: str,
+    out: Path | None,
+    quiet: bool,
+    petsc_options,
+    resume: bool,
+    acc: dict,
+    fresh=None,
+) -> RunResult:
     """The run, repeated finer (into an emptied ``out``, ``fresh()``) while it misses its target.
 
     Only keys left auto are refined (``acc["chosen"]``); without any, one run.
@@ -685,8 +818,12 @@ def _attempts(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_opti
             out = fresh()
         res = _run(current, kind, out, quiet, petsc_options, resume, acc)
         s = res.summary
-        if not (auto and s["accuracy"]["met"] is False
-                and attempt + 1 < est_.MAX_ATTEMPTS and not _STOP["requested"]):
+        if not (
+            auto
+            and s["accuracy"]["met"] is False
+            and attempt + 1 < est_.MAX_ATTEMPTS
+            and not _STOP["requested"]
+        ):
             break
         nxt = est_.refine_choice(current, kind, s["estimate"], auto)
         if nxt is None:
@@ -696,8 +833,15 @@ def _attempts(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_opti
     return res
 
 
-def _run(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_options: dict | None,
-         resume: bool, acc: dict | None = None) -> RunResult:
+def _run(
+    scene: Scene,
+    kind: str,
+    out: Path | None,
+    quiet: bool,
+    petsc_options: dict | None,
+    resume: bool,
+    acc: dict | None = None,
+) -> RunResult:
     """The run itself, writing into ``out`` (the locked staging directory) or nowhere.
 
     Then its companion runs (:func:`companion_step`) and, with ``acc`` (the accuracy target,
@@ -711,22 +855,31 @@ def _run(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_options: 
     t_out, is_frame = output_schedule(scene)
     solver_ck, meta = None, {}
     if resume:
-        solver_ck, meta = _resume_state(out, scene_text, kind, t_out,
-                                        timeseries_columns(scene))
+        solver_ck, meta = _resume_state(out, scene_text, kind, t_out, timeseries_columns(scene))
     elif out is not None:
         note = ""
         if acc and acc["chosen"]:
-            note = (f"; {', '.join(acc['chosen'])} chosen for discretization.accuracy = "
-                    f"{acc['target']:g} (run {len(acc['attempts']) + 1})")
-        atomic_write_text(out / "scene.toml",
-                          f"# resolved scene {scene.name!r}, solver {kind}{note}\n" + scene_text)
+            note = (
+                f"; {', '.join(acc['chosen'])} chosen for discretization.accuracy = "
+                f"{acc['target']:g} (run {len(acc['attempts']) + 1})"
+            )
+        atomic_write_text(
+            out / "scene.toml",
+            f"# resolved scene {scene.name!r}, solver {kind}{note}\n" + scene_text,
+        )
 
     k_done = int(meta["k"]) if resume else -1  # last output already on disk
     t_done = float(t_out[k_done]) if resume else None
     # until the run records its end, the summary on disk says it is unfinished (all a SIGKILL
     # leaves; "error": null would read as "no error")
-    summary = {"scene": scene.name, "solver": kind, "complete": False, "error": UNFINISHED,
-               "groups": groups_summary(scene), "outputs": sorted(fields_ | {"summary"})}
+    summary = {
+        "scene": scene.name,
+        "solver": kind,
+        "complete": False,
+        "error": UNFINISHED,
+        "groups": groups_summary(scene),
+        "outputs": sorted(fields_ | {"summary"}),
+    }
     if resume:
         summary["resumed_from"] = [*json.loads(str(meta["resumed_from"])), t_done]
     if out is not None:
@@ -743,10 +896,13 @@ def _run(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_options: 
     # float64 arrays, not lists of Python floats: 8 bytes a value (a long run's memory)
     rows: dict[str, array] = {c: array("d") for c in files.columns}
     if resume:  # the columns so far, for the summary's metrics
-        before = (_resumed_columns(out, k_done, t_out) if "timeseries" in fields_ else
-                  {c: meta[f"col.{c}"] for c in files.columns})
+        before = (
+            _resumed_columns(out, k_done, t_out)
+            if "timeseries" in fields_
+            else {c: meta[f"col.{c}"] for c in files.columns}
+        )
         for c in files.columns:
-            rows[c] = array("d", np.atleast_1d(before[c])[:k_done + 1])
+            rows[c] = array("d", np.atleast_1d(before[c])[: k_done + 1])
     frames: list[RodState] = []
     digest = _scene_digest(scene_text)
     error: BaseException | None = None
@@ -764,35 +920,54 @@ def _run(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_options: 
             for c, v in row.items():
                 rows[c].append(v)
             files.write(row, state, bool(is_frame[k]), frames)
-            if (is_frame[k] or _STOP["requested"]) and "checkpoint" in fields_ \
-                    and k < t_out.size - 1:
-                extra = ({} if "timeseries" in fields_ else
-                         {f"col.{c}": np.asarray(v, float) for c, v in rows.items()})
-                _write_checkpoint(out / CHECKPOINT, solver_obj.checkpoint(), {
-                    "k": k, "t": t, "scene_sha256": digest,
-                    "solver": kind, "wall_time": float(meta.get("wall_time", 0.0))
-                    + time.perf_counter() - wall0,
-                    "stats": json.dumps(merge_stats(_json(meta.get("stats")),
-                                                    dict(solver_obj.stats)),
-                                        default=json_default),
-                    "resumed_from": json.dumps(summary.get("resumed_from", [])),
-                    "csv_sha256": files.ts.digest() if files.ts is not None else "",
-                    "centreline_sha256": files.cl.digest() if files.cl is not None else "",
-                    **extra})
+            if (
+                (is_frame[k] or _STOP["requested"])
+                and "checkpoint" in fields_
+                and k < t_out.size - 1
+            ):
+                extra = (
+                    {}
+                    if "timeseries" in fields_
+                    else {f"col.{c}": np.asarray(v, float) for c, v in rows.items()}
+                )
+                _write_checkpoint(
+                    out / CHECKPOINT,
+                    solver_obj.checkpoint(),
+                    {
+                        "k": k,
+                        "t": t,
+                        "scene_sha256": digest,
+                        "solver": kind,
+                        "wall_time": float(meta.get("wall_time", 0.0))
+                        + time.perf_counter()
+                        - wall0,
+                        "stats": json.dumps(
+                            merge_stats(_json(meta.get("stats")), dict(solver_obj.stats)),
+                            default=json_default,
+                        ),
+                        "resumed_from": json.dumps(summary.get("resumed_from", [])),
+                        "csv_sha256": files.ts.digest() if files.ts is not None else "",
+                        "centreline_sha256": files.cl.digest() if files.cl is not None else "",
+                        **extra,
+                    },
+                )
             if bar is not None:
                 bar.update(t - bar.n)
             if _STOP["requested"]:
                 raise KeyboardInterrupt
     except BaseException as exc:  # noqa: B036 - recorded in the summary, raised again below
         # (on resume the centreline file is first read at the first frame after the cut)
-        error = _classify_error(exc, resume and (k == k_done or isinstance(
-            exc, (UnsafePathError, DamagedFileError))), out)
-        if _STOP["requested"] and not isinstance(error, (KeyboardInterrupt, SolverError,
-                                                         SceneError, OSError)):
+        error = _classify_error(
+            exc,
+            resume and (k == k_done or isinstance(exc, (UnsafePathError, DamagedFileError))),
+            out,
+        )
+        if _STOP["requested"] and not isinstance(
+            error, (KeyboardInterrupt, SolverError, SceneError, OSError)
+        ):
             # a second signal's KeyboardInterrupt that a library turned into its own error
             # (measured: VTK's lazy importer made it an ImportError): it is the interruption
-            error = KeyboardInterrupt(f"stopped by a second signal ({type(exc).__name__}: "
-                                      f"{exc})")
+            error = KeyboardInterrupt(f"stopped by a second signal ({type(exc).__name__}: {exc})")
     finally:
         # from here a second Ctrl-C / SIGTERM no longer cuts the run short: the summary must
         # be written to say how it ended (the CLI's handler reads this flag)
@@ -805,8 +980,16 @@ def _run(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_options: 
         error = error or exc
 
     columns = {c: np.asarray(v, float) for c, v in rows.items()}
-    _finish_summary(summary, scene, columns, dict(getattr(solver_obj, "stats", {}) or {}), meta,
-                    resume, time.perf_counter() - wall0, error)
+    _finish_summary(
+        summary,
+        scene,
+        columns,
+        dict(getattr(solver_obj, "stats", {}) or {}),
+        meta,
+        resume,
+        time.perf_counter() - wall0,
+        error,
+    )
     if error is None:  # (the summary on disk says "unfinished" until they are done too)
         summary.update(companion_step(scene, kind, columns, summary, petsc_options))
     if acc is not None:
@@ -818,8 +1001,7 @@ def _run(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_options: 
             if "plots" in fields_ and columns["t"].size > 1:
                 from postprocess.plots import plot_midpoint_deflection
 
-                plot_midpoint_deflection(columns, out / "Ym.png",
-                                         f"{scene.name} ({kind})", summary)
+                plot_midpoint_deflection(columns, out / "Ym.png", f"{scene.name} ({kind})", summary)
             write_summary(out / "summary.json", summary)
             if error is None:
                 (out / CHECKPOINT).unlink(missing_ok=True)
@@ -831,8 +1013,9 @@ def _run(scene: Scene, kind: str, out: Path | None, quiet: bool, petsc_options: 
                     write_summary(out / "summary.json", summary)
                 except OSError:
                     pass  # the summary on disk still says the run is unfinished
-    result = RunResult(columns, frames, summary, out, error if isinstance(error, Exception)
-                       else None)
+    result = RunResult(
+        columns, frames, summary, out, error if isinstance(error, Exception) else None
+    )
     if error is not None:
         raise error
     return result
@@ -843,20 +1026,40 @@ def _accuracy_summary(summary: dict, scene: Scene, kind: str, acc: dict) -> None
     e = summary.get("estimate") or {}
     err = est_.target_error(e, scene)
     d = scene.discretization
-    acc["attempts"].append({"elements": d.elements, "time_step": d.time_step,
-                            "tolerance": d.tolerance if d.adaptive else None,
-                            "estimated_error": err, "wall_time": summary.get("wall_time"),
-                            **({"time_order_observed": e["time_order_observed"]}
-                               if "time_order_observed" in e else {})})
-    summary["accuracy"] = {"target": acc["target"], "chosen": list(acc["chosen"]),
-                           "met": est_.target_met(e, scene, acc["target"]),
-                           "estimated_error": err, "attempts": list(acc["attempts"])}
-    summary["discretization"] = ({"elements": d.elements, "time_step": d.time_step,
-                                  "adaptive": d.adaptive, "tolerance": d.tolerance,
-                                  "integrator": d.integrator, "rho_inf": d.rho_inf,
-                                  "error_modes": d.error_modes}
-                                 if kind == "fe" else
-                                 {"elements": d.elements, "rtol": d.rtol, "atol": d.atol})
+    acc["attempts"].append(
+        {
+            "elements": d.elements,
+            "time_step": d.time_step,
+            "tolerance": d.tolerance if d.adaptive else None,
+            "estimated_error": err,
+            "wall_time": summary.get("wall_time"),
+            **(
+                {"time_order_observed": e["time_order_observed"]}
+                if "time_order_observed" in e
+                else {}
+            ),
+        }
+    )
+    summary["accuracy"] = {
+        "target": acc["target"],
+        "chosen": list(acc["chosen"]),
+        "met": est_.target_met(e, scene, acc["target"]),
+        "estimated_error": err,
+        "attempts": list(acc["attempts"]),
+    }
+    summary["discretization"] = (
+        {
+            "elements": d.elements,
+            "time_step": d.time_step,
+            "adaptive": d.adaptive,
+            "tolerance": d.tolerance,
+            "integrator": d.integrator,
+            "rho_inf": d.rho_inf,
+            "error_modes": d.error_modes,
+        }
+        if kind == "fe"
+        else {"elements": d.elements, "rtol": d.rtol, "atol": d.atol}
+    )
     summary["wall_time_total"] = time.perf_counter() - acc["wall0"]
 
 
@@ -870,11 +1073,14 @@ def _classify_error(exc: BaseException, before_first_output: bool, out) -> BaseE
         code = exc.args[0] if exc.args else "?"
         return SolverError("PETSc error", reason=f"PETSC_ERROR_{code}")
     if isinstance(exc, (UnsafePathError, DamagedFileError)) and before_first_output:
-        return SceneError(f"--resume {str(out)!r}: its files cannot be continued ({exc}); "
-                          "run it again")
+        return SceneError(
+            f"--resume {str(out)!r}: its files cannot be continued ({exc}); run it again"
+        )
     if before_first_output and isinstance(exc, (ValueError, KeyError, IndexError, TypeError)):
-        return SceneError(f"--resume {str(out)!r}: its checkpoint.npz does not fit this scene "
-                          f"and solver ({type(exc).__name__}: {exc}); run it again")
+        return SceneError(
+            f"--resume {str(out)!r}: its checkpoint.npz does not fit this scene "
+            f"and solver ({type(exc).__name__}: {exc}); run it again"
+        )
     return exc
 
 
@@ -882,15 +1088,22 @@ def _resumed_columns(out: Path, k_done: int, t_out: np.ndarray) -> dict:
     """timeseries.csv of the interrupted run: its first k_done + 1 rows must be this run's."""
     try:
         cols = read_timeseries(out / "timeseries.csv")
-        t = np.atleast_1d(cols["t"])[:k_done + 1]
-        ok = (t.size == k_done + 1 and all(np.all(np.isfinite(np.atleast_1d(cols[c])[:k_done + 1]))
-                                           for c in ("t", "T", "Omega", "Ym"))
-              and np.allclose(t, t_out[:k_done + 1], rtol=1e-9, atol=1e-12))
+        t = np.atleast_1d(cols["t"])[: k_done + 1]
+        ok = (
+            t.size == k_done + 1
+            and all(
+                np.all(np.isfinite(np.atleast_1d(cols[c])[: k_done + 1]))
+                for c in ("t", "T", "Omega", "Ym")
+            )
+            and np.allclose(t, t_out[: k_done + 1], rtol=1e-9, atol=1e-12)
+        )
     except (OSError, ValueError, KeyError, TypeError, IndexError):
         ok = False
     if not ok:
-        raise SceneError(f"--resume {str(out)!r}: its timeseries.csv does not hold the rows "
-                         "up to the checkpoint (damaged or edited); run it again")
+        raise SceneError(
+            f"--resume {str(out)!r}: its timeseries.csv does not hold the rows "
+            "up to the checkpoint (damaged or edited); run it again"
+        )
     return cols
 
 
@@ -923,19 +1136,26 @@ def _check_finite(state: RodState, k: int, T: float, force_bound: float = math.i
     for name in ("X", "Y", "theta", "NX", "NY", "kappa"):
         v = getattr(state, name)
         if v is not None and not np.all(np.isfinite(v)):
-            raise SolverError("non-finite state", step=k, T=T,
-                              reason=f"NaN/Inf in {name} at output {k}")
+            raise SolverError(
+                "non-finite state", step=k, T=T, reason=f"NaN/Inf in {name} at output {k}"
+            )
     reach = float(np.max(np.hypot(np.asarray(state.X) - 1.0, np.asarray(state.Y))))
     if reach > 1.0 + REACH_SLACK:
-        raise SolverError("absurd state", step=k, T=T,
-                          reason=f"a point lies {reach:.6g} rod lengths from the clamp "
-                                 f"(at most 1) at output {k}")
+        raise SolverError(
+            "absurd state",
+            step=k,
+            T=T,
+            reason=f"a point lies {reach:.6g} rod lengths from the clamp (at most 1) at output {k}",
+        )
     if state.NX is not None and state.NY is not None:
         n = float(np.max(np.hypot(state.NX, state.NY)))
         if n > force_bound:
-            raise SolverError("absurd state", step=k, T=T,
-                              reason=f"internal force {n:.3g} (N L^2/B) beyond {force_bound:.3g} "
-                                     f"at output {k}")
+            raise SolverError(
+                "absurd state",
+                step=k,
+                T=T,
+                reason=f"internal force {n:.3g} (N L^2/B) beyond {force_bound:.3g} at output {k}",
+            )
 
 
 def _json(text) -> dict:
@@ -947,8 +1167,13 @@ def _first_line(path: Path) -> str:
         return f.readline().strip()
 
 
-def _resume_state(out: Path, scene_text: str, kind: str, t_out: np.ndarray,
-                  columns: tuple[str, ...] = TIMESERIES_COLUMNS):
+def _resume_state(
+    out: Path,
+    scene_text: str,
+    kind: str,
+    t_out: np.ndarray,
+    columns: tuple[str, ...] = TIMESERIES_COLUMNS,
+):
     """Check that ``out`` holds an interrupted run of this scene; its checkpoint.
 
     Every file read is checked (a damaged or crafted summary, checkpoint, CSV or PVD gives one
@@ -961,22 +1186,27 @@ def _resume_state(out: Path, scene_text: str, kind: str, t_out: np.ndarray,
     try:
         s = read_summary(summ)
     except (OSError, ValueError) as exc:
-        raise SceneError(f"{where}: its summary.json is not readable ({exc}); run it "
-                         "again") from None
+        raise SceneError(
+            f"{where}: its summary.json is not readable ({exc}); run it again"
+        ) from None
     if not isinstance(s, dict):
         raise SceneError(f"{where}: its summary.json is not a gyrorod summary; run it again")
     if s.get("complete") is True:
         raise SceneError(f"{where}: the run is complete; nothing to resume")
     ck = out / CHECKPOINT
     if not os.path.lexists(ck):
-        raise SceneError(f"{where}: no {CHECKPOINT} (the run stopped before "
-                         "its first frame, or 'checkpoint' is not in output.fields); "
-                         "run it again instead")
+        raise SceneError(
+            f"{where}: no {CHECKPOINT} (the run stopped before "
+            "its first frame, or 'checkpoint' is not in output.fields); "
+            "run it again instead"
+        )
     csv = out / "timeseries.csv"
     if os.path.lexists(csv) and _first_line(csv) != ",".join(columns):
-        raise SceneError(f"{where}: its timeseries.csv has other columns than "
-                         "this gyrorod writes (a run from an older version, or damaged); run it "
-                         "again")
+        raise SceneError(
+            f"{where}: its timeseries.csv has other columns than "
+            "this gyrorod writes (a run from an older version, or damaged); run it "
+            "again"
+        )
     try:
         solver_ck, meta = read_checkpoint(ck)
     except CheckpointError as exc:
@@ -984,24 +1214,29 @@ def _resume_state(out: Path, scene_text: str, kind: str, t_out: np.ndarray,
     need = ("k", "t", "solver", "scene_sha256", "resumed_from")
     missing = [m for m in need if m not in meta]
     if missing:
-        raise SceneError(f"{where}: its {CHECKPOINT} lacks {', '.join(missing)} (not a "
-                         "gyrorod checkpoint); run it again")
+        raise SceneError(
+            f"{where}: its {CHECKPOINT} lacks {', '.join(missing)} (not a "
+            "gyrorod checkpoint); run it again"
+        )
     if str(meta["solver"]) != kind:
-        raise SceneError(f"{where}: the checkpoint is from solver "
-                         f"{str(meta['solver'])!r}, not {kind!r}")
+        raise SceneError(
+            f"{where}: the checkpoint is from solver {str(meta['solver'])!r}, not {kind!r}"
+        )
     if str(meta["scene_sha256"]) != _scene_digest(scene_text):
-        raise SceneError(f"{where}: the scene differs from the one the run "
-                         "started with (scene.toml); resume takes no overrides")
+        raise SceneError(
+            f"{where}: the scene differs from the one the run "
+            "started with (scene.toml); resume takes no overrides"
+        )
     try:
         k, t_ck = int(meta["k"]), float(meta["t"])
         json.loads(str(meta["resumed_from"]))
         json.loads(str(meta.get("stats", "{}")))
     except (TypeError, ValueError) as exc:
-        raise SceneError(f"{where}: its {CHECKPOINT} has a malformed entry ({exc}); run it "
-                         "again") from None
+        raise SceneError(
+            f"{where}: its {CHECKPOINT} has a malformed entry ({exc}); run it again"
+        ) from None
     if not (0 <= k < t_out.size - 1 and abs(t_out[k] - t_ck) <= 1e-12 * max(1.0, t_out[k])):
-        raise SceneError(f"{where}: checkpoint time {t_ck} s is "
-                         "not an output time of this scene")
+        raise SceneError(f"{where}: checkpoint time {t_ck} s is not an output time of this scene")
     return solver_ck, meta
 
 
@@ -1015,8 +1250,9 @@ def _first_line(path: Path) -> str:
         return ""
 
 
-def resume_run(out_dir: str | Path, quiet: bool = False,
-               petsc_options: dict | None = None, wait: bool = False) -> RunResult:
+def resume_run(
+    out_dir: str | Path, quiet: bool = False, petsc_options: dict | None = None, wait: bool = False
+) -> RunResult:
     """Continue the interrupted run of ``out_dir`` (in ``out_dir.partial``) from its checkpoint.
 
     The scene and the solver are the ones in its scene.toml and summary.json; on completion
@@ -1038,8 +1274,9 @@ def resume_run(out_dir: str | Path, quiet: bool = False,
         scene = dataclasses.replace(scene, name=str(summ.get("scene", scene.name)))
         kind = summ.get("solver") or scene.solver.kind
         if kind not in ("fe", "mol"):
-            raise SceneError(f"{where}: its summary.json names solver {kind!r}, not 'fe' or "
-                             "'mol'; run it again")
+            raise SceneError(
+                f"{where}: its summary.json names solver {kind!r}, not 'fe' or 'mol'; run it again"
+            )
         check_solver_limits(scene, kind)
         check_command_line_options(petsc_options, kind, scene.solver.petsc)
         res = _run(scene, kind, work, quiet, petsc_options, resume=True)

@@ -69,8 +69,18 @@ from runs.points import (
 )
 from runs.scene import SceneError
 
-CSV_METRICS = ("C_c", "Omega_c", "direction", "onset", "C_c_buckling", "Ym_final", "snapped",
-               "snapped_first_passage", "outcome_resolved", "wall_time")
+CSV_METRICS = (
+    "C_c",
+    "Omega_c",
+    "direction",
+    "onset",
+    "C_c_buckling",
+    "Ym_final",
+    "snapped",
+    "snapped_first_passage",
+    "outcome_resolved",
+    "wall_time",
+)
 CSV_TAIL = ("refined", "status", "error", "point")
 """``refined``: the discretization overrides of a bisection's rerun of an unresolved snap
 outcome (empty for the scene's own discretization)."""
@@ -82,24 +92,35 @@ class SweepResult:
 
     out: Path
     axes: list
-    rows: list = field(default_factory=list)        # one dict per point (as in sweep.csv)
-    critical: list = field(default_factory=list)    # one dict per bisection (critical.csv)
-    total: int = 0           # tasks: grid points (or bisections)
-    cached: int = 0          # grid points found stored before starting
-    evaluated: int = 0       # runs computed afresh in this call
-    failed: int = 0          # tasks that failed
+    rows: list = field(default_factory=list)  # one dict per point (as in sweep.csv)
+    critical: list = field(default_factory=list)  # one dict per bisection (critical.csv)
+    total: int = 0  # tasks: grid points (or bisections)
+    cached: int = 0  # grid points found stored before starting
+    evaluated: int = 0  # runs computed afresh in this call
+    failed: int = 0  # tasks that failed
     wall_time: float = 0.0
     workers: int = 1
     mpi_size: int = 1
 
 
-def run_sweep(scene: str | Path | Scene | dict | None, grid: Sequence[str | Axis] = (),
-              sets: Sequence[str] = (), solver: str | None = None, workers: int = 1,
-              out: str | Path | None = None, bisect: BisectSpec | str | None = None,
-              criterion: str = "direction", scan: int = 2, evaluate=None,
-              keep_runs: bool = False, retry_failed: bool = False, quiet: bool = True,
-              mpi: str = "auto", mpi_schedule: str = "auto", start_method: str | None = None
-              ) -> SweepResult:
+def run_sweep(
+    scene: str | Path | Scene | dict | None,
+    grid: Sequence[str | Axis] = (),
+    sets: Sequence[str] = (),
+    solver: str | None = None,
+    workers: int = 1,
+    out: str | Path | None = None,
+    bisect: BisectSpec | str | None = None,
+    criterion: str = "direction",
+    scan: int = 2,
+    evaluate=None,
+    keep_runs: bool = False,
+    retry_failed: bool = False,
+    quiet: bool = True,
+    mpi: str = "auto",
+    mpi_schedule: str = "auto",
+    start_method: str | None = None,
+) -> SweepResult:
     """Run (or resume) a sweep; see the module docstring. Returns counts and the table rows.
 
     With ``workers > 1`` a script calling this needs the usual ``if __name__ == "__main__":``
@@ -133,11 +154,18 @@ def run_sweep(scene: str | Path | Scene | dict | None, grid: Sequence[str | Axis
         except SceneError as exc:
             problem = str(exc)
     if comm is not None:
-        problem = comm.bcast(problem, root=0)      # every rank stops, or none does
+        problem = comm.bcast(problem, root=0)  # every rank stops, or none does
     if problem is not None:
         raise SceneError(problem)
-    ctx = SweepContext(base=base, name=name, solver=kind, out=str(out), evaluate=evaluate,
-                       keep_runs=keep_runs, retry_failed=retry_failed)
+    ctx = SweepContext(
+        base=base,
+        name=name,
+        solver=kind,
+        out=str(out),
+        evaluate=evaluate,
+        keep_runs=keep_runs,
+        retry_failed=retry_failed,
+    )
     points = grid_points(axes)
     tasks = [Task(i, tuple(p.items()), bisect) for i, p in enumerate(points)]
 
@@ -152,8 +180,7 @@ def run_sweep(scene: str | Path | Scene | dict | None, grid: Sequence[str | Axis
             rec = ev.store.get(h)
             if done(rec, retry_failed):
                 rec = dict(rec, overrides=dict(t.overrides))
-                cached_results.append(TaskResult(t.index, [rec], 0,
-                                                 int(rec["status"] != "ok")))
+                cached_results.append(TaskResult(t.index, [rec], 0, int(rec["status"] != "ok")))
             else:
                 todo.append(t)
     if comm is not None:
@@ -162,9 +189,13 @@ def run_sweep(scene: str | Path | Scene | dict | None, grid: Sequence[str | Axis
 
     progress = None
     if rank == 0:
-        progress = Progress(len(tasks), len(cached_results), quiet,
-                            unit="pt" if bisect is None else "bisection",
-                            cached_failed=sum(r.failed for r in cached_results))
+        progress = Progress(
+            len(tasks),
+            len(cached_results),
+            quiet,
+            unit="pt" if bisect is None else "bisection",
+            cached_failed=sum(r.failed for r in cached_results),
+        )
     try:
         if comm is None:
             new = _run_local(ctx, todo, workers, progress, start_method)
@@ -174,8 +205,11 @@ def run_sweep(scene: str | Path | Scene | dict | None, grid: Sequence[str | Axis
             except BaseException as exc:
                 # one rank cannot go on (interrupt, a bug outside a point's evaluation): the
                 # others would wait for it forever, so end the job; stored points stay
-                print(f"gyrorod sweep: rank {rank}: {type(exc).__name__}: {exc}; aborting the "
-                      "MPI job (finished points are stored; rerun to resume)", file=sys.stderr)
+                print(
+                    f"gyrorod sweep: rank {rank}: {type(exc).__name__}: {exc}; aborting the "
+                    "MPI job (finished points are stored; rerun to resume)",
+                    file=sys.stderr,
+                )
                 sys.stderr.flush()
                 comm.Abort(130 if isinstance(exc, KeyboardInterrupt) else 1)
                 raise
@@ -183,9 +217,14 @@ def run_sweep(scene: str | Path | Scene | dict | None, grid: Sequence[str | Axis
         executors._STOP["requested"] = False  # (a stop request ends with this sweep)
         if progress is not None:
             progress.close()
-    res = SweepResult(out=out, axes=axes, total=len(tasks), cached=len(cached_results),
-                      workers=workers if comm is None else comm.Get_size(),
-                      mpi_size=1 if comm is None else comm.Get_size())
+    res = SweepResult(
+        out=out,
+        axes=axes,
+        total=len(tasks),
+        cached=len(cached_results),
+        workers=workers if comm is None else comm.Get_size(),
+        mpi_size=1 if comm is None else comm.Get_size(),
+    )
     if rank != 0:
         res.wall_time = time.perf_counter() - t0
         return res
@@ -194,8 +233,9 @@ def run_sweep(scene: str | Path | Scene | dict | None, grid: Sequence[str | Axis
     res.failed = sum(r.failed for r in allres)
     keys = [a.key for a in axes] + ([bisect.key] if bisect is not None else [])
     res.rows = _rows(allres, keys, bisect)
-    res.critical = [dict(dict(tasks[r.index].overrides), **r.critical) for r in allres
-                    if r.critical is not None]
+    res.critical = [
+        dict(dict(tasks[r.index].overrides), **r.critical) for r in allres if r.critical is not None
+    ]
     res.wall_time = time.perf_counter() - t0
     write_tables(res, keys, bisect, kind, name, sets, grid)
     return res
@@ -205,8 +245,9 @@ def _check_writable(out: Path) -> None:
     try:
         (out / "points").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise SceneError(f"--out {str(out)!r}: output directory is not writable "
-                         f"({exc.strerror})") from None
+        raise SceneError(
+            f"--out {str(out)!r}: output directory is not writable ({exc.strerror})"
+        ) from None
 
 
 def _rows(results: list[TaskResult], keys: list[str], bisect: BisectSpec | None) -> list[dict]:
@@ -221,8 +262,11 @@ def _rows(results: list[TaskResult], keys: list[str], bisect: BisectSpec | None)
             res = rec.get("result") or {}
             for m in CSV_METRICS:
                 row[m] = rec.get("wall_time") if m == "wall_time" else res.get(m)
-            row["refined"] = "; ".join(f"{k} = {v}" for k, v in ov.items()
-                                       if k.startswith("discretization.") and k not in keys)
+            row["refined"] = "; ".join(
+                f"{k} = {v}"
+                for k, v in ov.items()
+                if k.startswith("discretization.") and k not in keys
+            )
             row.update(status=rec.get("status"), error=rec.get("error"), point=rec["hash"])
             row["_order"] = (r.index, ov.get(bisect.key) if bisect is not None else 0)
             rows.append(row)
@@ -230,24 +274,52 @@ def _rows(results: list[TaskResult], keys: list[str], bisect: BisectSpec | None)
     return rows
 
 
-CRITICAL_COLUMNS = ("lo", "hi", "estimate", "label_lo", "label_hi", "n_runs", "n_new",
-                    "changes", "transients", "status", "error")
+CRITICAL_COLUMNS = (
+    "lo",
+    "hi",
+    "estimate",
+    "label_lo",
+    "label_hi",
+    "n_runs",
+    "n_new",
+    "changes",
+    "transients",
+    "status",
+    "error",
+)
 
 
-def write_tables(res: SweepResult, keys: list[str], bisect: BisectSpec | None, solver: str,
-                 name: str, sets, grid) -> None:
+def write_tables(
+    res: SweepResult, keys: list[str], bisect: BisectSpec | None, solver: str, name: str, sets, grid
+) -> None:
     """Write sweep.csv, critical.csv (with a bisection) and sweep.json into ``res.out``."""
-    write_csv(res.out / "sweep.csv", keys + list(CSV_METRICS) + list(CSV_TAIL), res.rows,
-              float_format=".12g")
+    write_csv(
+        res.out / "sweep.csv",
+        keys + list(CSV_METRICS) + list(CSV_TAIL),
+        res.rows,
+        float_format=".12g",
+    )
     if bisect is not None:
         gkeys = [a.key for a in res.axes]
-        write_csv(res.out / "critical.csv", gkeys + ["key", "criterion", "tol"]
-                  + list(CRITICAL_COLUMNS), res.critical, float_format=".12g")
-    manifest = {"scene": name, "solver": solver, "sets": list(sets),
-                "grid": [a.spec or f"{a.key}={a.values}" for a in res.axes],
-                "axes": {a.key: list(a.values) for a in res.axes},
-                "bisect": asdict(bisect) if bisect is not None else None,
-                "total": res.total, "cached": res.cached, "evaluated": res.evaluated,
-                "failed": res.failed, "wall_time": res.wall_time, "workers": res.workers,
-                "mpi_size": res.mpi_size}
+        write_csv(
+            res.out / "critical.csv",
+            gkeys + ["key", "criterion", "tol"] + list(CRITICAL_COLUMNS),
+            res.critical,
+            float_format=".12g",
+        )
+    manifest = {
+        "scene": name,
+        "solver": solver,
+        "sets": list(sets),
+        "grid": [a.spec or f"{a.key}={a.values}" for a in res.axes],
+        "axes": {a.key: list(a.values) for a in res.axes},
+        "bisect": asdict(bisect) if bisect is not None else None,
+        "total": res.total,
+        "cached": res.cached,
+        "evaluated": res.evaluated,
+        "failed": res.failed,
+        "wall_time": res.wall_time,
+        "workers": res.workers,
+        "mpi_size": res.mpi_size,
+    }
     atomic_write_text(res.out / "sweep.json", json.dumps(manifest, indent=2, default=str) + "\n")

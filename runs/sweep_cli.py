@@ -16,51 +16,91 @@ from runs.sweep import SweepResult, run_sweep
 
 
 def _add_arguments(p: argparse.ArgumentParser, scene_required: bool = True) -> None:
-    p.add_argument("scene", nargs=None if scene_required else "?",
-                   help="scene TOML file or shipped scene name")
-    p.add_argument("--grid", action="append", default=[], metavar="KEY=START:STOP:NUM|V1,V2,..",
-                   help="a grid axis (repeatable; the grid is their Cartesian product)")
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scene key for every point (repeatable)")
+    p.add_argument(
+        "scene", nargs=None if scene_required else "?", help="scene TOML file or shipped scene name"
+    )
+    p.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=START:STOP:NUM|V1,V2,..",
+        help="a grid axis (repeatable; the grid is their Cartesian product)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a scene key for every point (repeatable)",
+    )
     p.add_argument("--solver", choices=("mol", "fe"), help="override [solver] kind")
-    p.add_argument("--workers", type=int, default=1,
-                   help="local worker processes (ignored under mpiexec: one point per rank)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="local worker processes (ignored under mpiexec: one point per rank)",
+    )
     p.add_argument("--out", help="sweep directory (default results/<scene>-sweep)")
-    p.add_argument("--keep-runs", action="store_true",
-                   help="also write each point's run directory DIR/runs/<hash>/")
-    p.add_argument("--retry-failed", action="store_true",
-                   help="recompute points stored as failed")
-    p.add_argument("--bisect", metavar="KEY=LO:HI:TOL",
-                   help="at each point of the grid, bracket and bisect KEY in [LO, HI] to TOL "
-                        "for a change of --criterion")
-    p.add_argument("--criterion", default="direction",
-                   choices=("direction", "snapped", "first-passage", "onset"),
-                   help="what --bisect looks for: the sign of the buckling direction, an arch "
-                        "snapping and staying (snapped: the final hold's mean in the other "
-                        "well) or reaching the other well at all (first-passage), both rerun "
-                        "finer where the outcome is not resolved, or a buckling onset (|Ym| >= "
-                        "0.15 reached and kept; a transient swing through 0.15 does not count)")
-    p.add_argument("--scan", type=int, default=2,
-                   help="--bisect: values scanned evenly in [LO, HI] to bracket (default 2, "
-                        "the ends)")
+    p.add_argument(
+        "--keep-runs",
+        action="store_true",
+        help="also write each point's run directory DIR/runs/<hash>/",
+    )
+    p.add_argument("--retry-failed", action="store_true", help="recompute points stored as failed")
+    p.add_argument(
+        "--bisect",
+        metavar="KEY=LO:HI:TOL",
+        help="at each point of the grid, bracket and bisect KEY in [LO, HI] to TOL "
+        "for a change of --criterion",
+    )
+    p.add_argument(
+        "--criterion",
+        default="direction",
+        choices=("direction", "snapped", "first-passage", "onset"),
+        help="what --bisect looks for: the sign of the buckling direction, an arch "
+        "snapping and staying (snapped: the final hold's mean in the other "
+        "well) or reaching the other well at all (first-passage), both rerun "
+        "finer where the outcome is not resolved, or a buckling onset (|Ym| >= "
+        "0.15 reached and kept; a transient swing through 0.15 does not count)",
+    )
+    p.add_argument(
+        "--scan",
+        type=int,
+        default=2,
+        help="--bisect: values scanned evenly in [LO, HI] to bracket (default 2, the ends)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar or report")
-    p.add_argument("--mpi", choices=("auto", "on", "off"), default="auto",
-                   help="auto: use MPI when started by mpiexec/srun with more than one rank")
-    p.add_argument("--mpi-schedule", choices=("auto", "static", "dynamic"), default="auto",
-                   help="static: round-robin over all ranks; dynamic: rank 0 hands out points "
-                        "(auto: static for 2 ranks, dynamic for more)")
-    p.add_argument("--start-method", choices=("forkserver", "spawn"), default=None,
-                   help="local worker start method (default forkserver where available)")
-    p.add_argument("--evaluator", default=None, metavar="MODULE:FUNCTION",
-                   help=argparse.SUPPRESS)
+    p.add_argument(
+        "--mpi",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="auto: use MPI when started by mpiexec/srun with more than one rank",
+    )
+    p.add_argument(
+        "--mpi-schedule",
+        choices=("auto", "static", "dynamic"),
+        default="auto",
+        help="static: round-robin over all ranks; dynamic: rank 0 hands out points "
+        "(auto: static for 2 ranks, dynamic for more)",
+    )
+    p.add_argument(
+        "--start-method",
+        choices=("forkserver", "spawn"),
+        default=None,
+        help="local worker start method (default forkserver where available)",
+    )
+    p.add_argument("--evaluator", default=None, metavar="MODULE:FUNCTION", help=argparse.SUPPRESS)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``sweep`` to ``gyrorod``'s subparsers (``runs.cli`` wires ``cmd`` to it)."""
-    p = subparsers.add_parser("sweep", help="run a scene over a grid of values (resumable, "
-                              "parallel, MPI), optionally bisecting a critical value",
-                              description=_sweep_module.__doc__.split("\n\n")[0],
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "sweep",
+        help="run a scene over a grid of values (resumable, "
+        "parallel, MPI), optionally bisecting a critical value",
+        description=_sweep_module.__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _add_arguments(p)
     p.set_defaults(func=cmd)
     return p
@@ -90,22 +130,37 @@ def cmd(args) -> int:
         except ImportError:
             pass
     executors._STOP["requested"] = False
-    previous = {sig: signal.signal(sig, _request_stop) for sig in (signal.SIGTERM,
-                                                                    signal.SIGINT)}
+    previous = {sig: signal.signal(sig, _request_stop) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
-        res = run_sweep(args.scene, args.grid, args.set, args.solver, args.workers, args.out,
-                        args.bisect, args.criterion, args.scan, args.evaluator,
-                        keep_runs=args.keep_runs, retry_failed=args.retry_failed, quiet=quiet,
-                        mpi=args.mpi, mpi_schedule=args.mpi_schedule,
-                        start_method=args.start_method)
+        res = run_sweep(
+            args.scene,
+            args.grid,
+            args.set,
+            args.solver,
+            args.workers,
+            args.out,
+            args.bisect,
+            args.criterion,
+            args.scan,
+            args.evaluator,
+            keep_runs=args.keep_runs,
+            retry_failed=args.retry_failed,
+            quiet=quiet,
+            mpi=args.mpi,
+            mpi_schedule=args.mpi_schedule,
+            start_method=args.start_method,
+        )
     except SceneError as exc:
         if rank == 0:
             print(f"gyrorod: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         if rank == 0:
-            print("gyrorod: sweep interrupted; finished points are stored, rerun the same "
-                  "command to resume", file=sys.stderr)
+            print(
+                "gyrorod: sweep interrupted; finished points are stored, rerun the same "
+                "command to resume",
+                file=sys.stderr,
+            )
         return 130
     finally:
         for sig, handler in previous.items():
@@ -126,22 +181,34 @@ def _request_stop(signum, frame):
 
 def report(res: SweepResult) -> str:
     """The text ``gyrorod sweep`` prints: counts, wall time, bisections, failed points."""
-    where = (f"{res.wall_time:.1f} s on {res.workers} "
-             f"{'MPI ranks' if res.mpi_size > 1 else 'worker(s)'} -> {res.out}/sweep.csv")
+    where = (
+        f"{res.wall_time:.1f} s on {res.workers} "
+        f"{'MPI ranks' if res.mpi_size > 1 else 'worker(s)'} -> {res.out}/sweep.csv"
+    )
     if res.critical:
         reused = sum(c["n_runs"] - c["n_new"] for c in res.critical)
-        lines = [f"sweep: {res.total} bisections, {reused} runs read back from the store, "
-                 f"{res.evaluated} computed, {res.failed} bisections failed, {where}"]
+        lines = [
+            f"sweep: {res.total} bisections, {reused} runs read back from the store, "
+            f"{res.evaluated} computed, {res.failed} bisections failed, {where}"
+        ]
     else:
-        lines = [f"sweep: {res.total} points, {res.cached} already stored, {res.evaluated} "
-                 f"computed, {res.failed} failed, {where}"]
+        lines = [
+            f"sweep: {res.total} points, {res.cached} already stored, {res.evaluated} "
+            f"computed, {res.failed} failed, {where}"
+        ]
     for c in res.critical:
-        lines.append(f"  {c['key']} in [{c['lo']:.6g}, {c['hi']:.6g}] ({c['criterion']}: "
-                     f"{c['label_lo']} -> {c['label_hi']}), {c['n_runs']} runs "
-                     f"({c['n_new']} new), {c['status']}"
-                     + (f": {c['error']}" if c.get("error") else "")
-                     + (f"; {c['transients']} run(s) crossed |Ym| = 0.15 on a transient swing "
-                        "first (not an onset)" if c.get("transients") else ""))
+        lines.append(
+            f"  {c['key']} in [{c['lo']:.6g}, {c['hi']:.6g}] ({c['criterion']}: "
+            f"{c['label_lo']} -> {c['label_hi']}), {c['n_runs']} runs "
+            f"({c['n_new']} new), {c['status']}"
+            + (f": {c['error']}" if c.get("error") else "")
+            + (
+                f"; {c['transients']} run(s) crossed |Ym| = 0.15 on a transient swing "
+                "first (not an onset)"
+                if c.get("transients")
+                else ""
+            )
+        )
     for row in res.rows:
         if row["status"] != "ok":
             lines.append(f"  failed {row['point']}: {row['error']}")
@@ -150,7 +217,8 @@ def report(res: SweepResult) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """``gyrorod sweep ...`` as a function (``runs.cli`` parses the same arguments)."""
-    ap = argparse.ArgumentParser(prog="gyrorod sweep",
-                                 description=_sweep_module.__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="gyrorod sweep", description=_sweep_module.__doc__.split("\n\n")[0]
+    )
     _add_arguments(ap)
     return cmd(ap.parse_args(argv))

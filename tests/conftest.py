@@ -15,10 +15,16 @@ from runs.scene import SCENES_DIR, load_scene
 REFERENCE_DIR = Path(__file__).resolve().parent / "data" / "reference"
 
 # A short run: constant Omega just above the Greenhill threshold, a curved beam so it moves.
-SHORT_CANTILEVER = ["loading.kind='constant'", "loading.omega=11.0", "loading.duration=0.3",
-                    "geometry.natural_curvature=1.5", "discretization.elements=16",
-                    "discretization.time_step=2e-3", "output.interval=0.01",
-                    "output.frame_interval=0.05"]
+SHORT_CANTILEVER = [
+    "loading.kind='constant'",
+    "loading.omega=11.0",
+    "loading.duration=0.3",
+    "geometry.natural_curvature=1.5",
+    "discretization.elements=16",
+    "discretization.time_step=2e-3",
+    "output.interval=0.01",
+    "output.frame_interval=0.05",
+]
 
 
 @pytest.fixture(scope="session")

@@ -57,8 +57,11 @@ def with_c_ramp(scene: Scene, C_max: float, ramp: float, end: float) -> Scene:
     g = scene.groups()
     ts, W = g.t_star, g.omega_for_centrifugal_number(C_max)
     tr = ramp * ts
-    return scene.with_program(lambda t: W * smootherstep(np.asarray(t) / tr),
-                              lambda t: W / tr * dsmootherstep(np.asarray(t) / tr), end * ts)
+    return scene.with_program(
+        lambda t: W * smootherstep(np.asarray(t) / tr),
+        lambda t: W / tr * dsmootherstep(np.asarray(t) / tr),
+        end * ts,
+    )
 
 
 def with_omega_bump(scene: Scene, omega_peak: float, width: float, end: float) -> Scene:
@@ -108,14 +111,16 @@ def energy(state: RodState, kappa0: float = 0.0) -> tuple[float, float]:
     vx = at_points(state.extra.get("velocity_X", zero))
     vy = at_points(state.extra.get("velocity_Y", zero))
     th = state.theta
-    dth = (th[i, None] * _DN[0] + th[i + 1, None] * _DN[1]
-           + th[i + 2, None] * _DN[2]) / jac[:, None]
+    dth = (th[i, None] * _DN[0] + th[i + 1, None] * _DN[1] + th[i + 2, None] * _DN[2]) / jac[
+        :, None
+    ]
     kin = 0.5 * float(np.sum(((vx**2 + vy**2) @ _GW) * jac))
     ela = 0.5 * float(np.sum((((dth - kappa0) ** 2) @ _GW) * jac))
     return kin, ela
 
 
 # --- orders and invariants -------------------------------------------------------------------
+
 
 def ratios(values) -> np.ndarray:
     """Successive ratios d_k / d_{k+1} of a sequence of (positive) differences or errors."""
@@ -135,8 +140,10 @@ def assert_all_finite(columns: dict, skip=()) -> None:
             continue
         col = np.asarray(col, dtype=float)
         bad = ~np.isfinite(col)
-        assert not bad.any(), f"column {name}: {bad.sum()} non-finite values, first at row " \
-                              f"{int(np.flatnonzero(bad)[0])}"
+        assert not bad.any(), (
+            f"column {name}: {bad.sum()} non-finite values, first at row "
+            f"{int(np.flatnonzero(bad)[0])}"
+        )
 
 
 def assert_state_finite(state: RodState) -> None:
@@ -156,12 +163,14 @@ def assert_clear_solver_error(exc: BaseException) -> None:
     assert isinstance(exc, SolverError), f"{type(exc).__name__}: {exc}"
     msg = str(exc)
     assert CLEAR_ERROR.search(msg), f"SolverError names no step or time: {msg!r}"
-    assert "residual norm" in msg or "reason" in msg, f"SolverError gives no residual or " \
-                                                      f"reason: {msg!r}"
+    assert "residual norm" in msg or "reason" in msg, (
+        f"SolverError gives no residual or reason: {msg!r}"
+    )
 
 
-def run_converges_or_fails_clearly(scene: Scene, solver: str, out_dir: Path,
-                                   wall_limit: float) -> tuple[dict, dict, SolverError | None]:
+def run_converges_or_fails_clearly(
+    scene: Scene, solver: str, out_dir: Path, wall_limit: float
+) -> tuple[dict, dict, SolverError | None]:
     """Run ``scene`` writing its time series to ``out_dir``. Either it completes, or it raises a
     clear SolverError (step/time and residual/reason) with the summary marked incomplete and the
     error recorded. Either way every row written is finite and it ends within ``wall_limit``

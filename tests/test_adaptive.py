@@ -20,8 +20,7 @@ def _ym(solver, times):
     return np.array([st.midpoint_deflection() for _, _, st in solver.solve(times)])
 
 
-def protocol_problem(C1=2.0, C2=12.0, t1=0.5, t2=4.0, t3=4.3, end=4.8, delta=0.1, ups=2.0,
-                     Ek=0.3):
+def protocol_problem(C1=2.0, C2=12.0, t1=0.5, t2=4.0, t3=4.3, end=4.8, delta=0.1, ups=2.0, Ek=0.3):
     """A protocol in miniature: spin up to C1 (below buckling), a long hold in which the rod
     comes to rest, then a fast ramp to C2 that buckles it."""
 
@@ -39,10 +38,16 @@ def protocol_problem(C1=2.0, C2=12.0, t1=0.5, t2=4.0, t3=4.3, end=4.8, delta=0.1
             return Ek * (C2 - C1) * float(dsmooth((T - t2) / (t3 - t2)))
         return 0.0
 
-    return RodProblem(support="cantilever", delta=delta, damping_number=ups,
-                      centrifugal_number=C, euler_number=E,
-                      omega_tstar=lambda T: math.sqrt(delta * C(T)), duration=end,
-                      breakpoints=(t1, t2, t3))
+    return RodProblem(
+        support="cantilever",
+        delta=delta,
+        damping_number=ups,
+        centrifugal_number=C,
+        euler_number=E,
+        omega_tstar=lambda T: math.sqrt(delta * C(T)),
+        duration=end,
+        breakpoints=(t1, t2, t3),
+    )
 
 
 def test_global_error_scales_as_the_tolerance_to_the_two_thirds():
@@ -144,9 +149,19 @@ def test_fixed_steps_stay_the_default():
 
 def test_snes_failure_cuts_the_step_then_raises():
     p = problem(C=2.0, E=1.0)
-    s = FESolver(p, elements=4, time_step=0.1, adaptive=True, max_step_halvings=2,
-                 petsc_options={"snes_max_it": 1, "snes_rtol": 1e-14, "snes_atol": 1e-12,
-                                "snes_stol": 1e-30})
+    s = FESolver(
+        p,
+        elements=4,
+        time_step=0.1,
+        adaptive=True,
+        max_step_halvings=2,
+        petsc_options={
+            "snes_max_it": 1,
+            "snes_rtol": 1e-14,
+            "snes_atol": 1e-12,
+            "snes_stol": 1e-30,
+        },
+    )
     got = []
     with pytest.raises(SolverError) as err:
         for _, T, _ in s.solve([0.0, 0.3]):
@@ -157,7 +172,6 @@ def test_snes_failure_cuts_the_step_then_raises():
     assert e.T == pytest.approx(0.1 * FESolver.SNES_CUT**2)
     assert e.residual is not None and e.residual > 0
     assert s.stats["rejected_snes"] == 3 and s.stats["snes_failures"] == 3
-
 
 
 def test_snes_failure_is_recovered_by_a_shorter_step():
@@ -182,9 +196,16 @@ def test_snes_failure_is_recovered_by_a_shorter_step():
     assert np.max(np.abs(y - ref)) < 1e-3
 
 
-@pytest.mark.parametrize("kw", [dict(tolerance=0.0), dict(tolerance=-1.0),
-                                dict(min_step=0.0), dict(max_step=-1.0),
-                                dict(min_step=0.1, max_step=0.01)])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(tolerance=0.0),
+        dict(tolerance=-1.0),
+        dict(min_step=0.0),
+        dict(max_step=-1.0),
+        dict(min_step=0.1, max_step=0.01),
+    ],
+)
 def test_bad_arguments(kw):
     with pytest.raises(ValueError):
         FESolver(problem(C=1.0), elements=2, adaptive=True, **kw)

@@ -14,15 +14,16 @@ def _rows(family, pts):
 def test_time_at_error_interpolates_log_log_along_the_pareto_front():
     # error ~ wall^-2: 1e-2 at 1 s, 1e-4 at 10 s; a dominated run (slower, worse) is ignored
     rows = _rows("a", [(1.0, 1e-2), (10.0, 1e-4), (5.0, 5e-2), (math.nan, math.nan)])
-    assert time_at_error(rows, "a", 1e-3) == pytest.approx(10 ** 0.5)
+    assert time_at_error(rows, "a", 1e-3) == pytest.approx(10**0.5)
     assert time_at_error(rows, "a", 1e-2) == pytest.approx(1.0)
     assert math.isnan(time_at_error(rows, "a", 1e-5))  # never reached
     assert time_at_error(rows, "a", 1.0) == pytest.approx(1.0)  # the cheapest already beats it
 
 
 def test_ratios_pair_each_fe_family_with_each_peer():
-    rows = _rows("fe_fixed", [(1.0, 1e-2), (4.0, 1e-4)]) + _rows("mol", [(10.0, 1e-2),
-                                                                          (40.0, 1e-4)])
+    rows = _rows("fe_fixed", [(1.0, 1e-2), (4.0, 1e-4)]) + _rows(
+        "mol", [(10.0, 1e-2), (40.0, 1e-4)]
+    )
     r = ratios(rows, 1e-3)
     t_fe, t_mol, ratio = r[("fe_fixed", "mol")]
     assert ratio == pytest.approx(0.1) and t_fe == pytest.approx(2.0)
@@ -42,14 +43,25 @@ def test_accuracy_cost_tables_put_another_integrator_beside_the_default():
     from runs.studies.accuracy_cost import readme_table
 
     def row(solver, wall, dt=4.75e-3):
-        return {"scene": "cantilever_straight", "accuracy": 1e-3, "solver": solver,
-                "elements": 12, "time_step": dt if solver != "mol" else None, "runs": 1,
-                "estimated_error": 9e-4, "true_error": 8e-4, "met": True, "wall_run": wall / 2,
-                "wall_total": wall}
+        return {
+            "scene": "cantilever_straight",
+            "accuracy": 1e-3,
+            "solver": solver,
+            "elements": 12,
+            "time_step": dt if solver != "mol" else None,
+            "runs": 1,
+            "estimated_error": 9e-4,
+            "true_error": 8e-4,
+            "met": True,
+            "wall_run": wall / 2,
+            "wall_total": wall,
+        }
 
     text = readme_table([row("fe", 3.0), row("mol", 18.0), row("fe-radau5", 1.5, 0.05)])
     lines = text.splitlines()
     assert lines[2].endswith("| 6.0 |")  # MoL / FE, in total
     assert "radau5: N, dt [ms], runs" in lines[4]
-    assert lines[6] == ("| cantilever_straight | 0.001 | 12, 4.75, 1 | 12, 50.00, 1 | "
-                        "9.0e-04 / 8.0e-04; 9.0e-04 / 8.0e-04 | 3.00 / 1.50 | 2.0 |")
+    assert lines[6] == (
+        "| cantilever_straight | 0.001 | 12, 4.75, 1 | 12, 50.00, 1 | "
+        "9.0e-04 / 8.0e-04; 9.0e-04 / 8.0e-04 | 3.00 / 1.50 | 2.0 |"
+    )

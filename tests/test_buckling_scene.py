@@ -22,7 +22,8 @@ def test_general_shooting_is_the_weakly_nonlinear_threshold_for_a_uniform_rod(de
     # two formulations (Y and its integral as states, against the double integral J):
     # the same eigenvalue to the integrators' tolerance
     assert cantilever_threshold(delta) == pytest.approx(
-        weakly_nonlinear_constants(delta)["C_star"], rel=1e-11)
+        weakly_nonlinear_constants(delta)["C_star"], rel=1e-11
+    )
 
 
 def test_tapered_scene_against_the_tapered_column_threshold():
@@ -69,20 +70,24 @@ def test_other_delta_and_no_euler_note(tmp_path):
 
 def test_cli_scene_and_delta_table(tmp_path, capsys):
     out = tmp_path / "b.json"
-    rc = main(["buckling", "cantilever_straight", "--delta", "0", "--fe-elements", "8",
-               "--out", str(out)])
+    rc = main(
+        ["buckling", "cantilever_straight", "--delta", "0", "--fe-elements", "8", "--out", str(out)]
+    )
     text = capsys.readouterr().out
     assert rc == 0 and "7.837347" in text and "Omega*" in text
     rows = json.loads(out.read_text())
     assert [r.get("scene") for r in rows] == [None, "cantilever_straight"]
 
 
-@pytest.mark.parametrize("args, words", [
-    (["arch"], "gyrorod branch"),
-    (["cantilever_straight", "--set", "physics.centrifugal=false"], "centrifugal"),
-    (["cantilever_straight", "--fe-elements", "2"], "--fe-elements"),
-    (["--set", "geometry.length=0.05"], "needs a SCENE"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["arch"], "gyrorod branch"),
+        (["cantilever_straight", "--set", "physics.centrifugal=false"], "centrifugal"),
+        (["cantilever_straight", "--fe-elements", "2"], "--fe-elements"),
+        (["--set", "geometry.length=0.05"], "needs a SCENE"),
+    ],
+)
 def test_cli_refusals_are_one_line_exit_2(capsys, args, words):
     rc = main(["buckling", *args])
     err = capsys.readouterr().err.strip()

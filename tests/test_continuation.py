@@ -116,7 +116,7 @@ def test_disconnected_branch_fold(imperfect, connected, wnl):
     qm = q.copy()
     qm[d.idx_Y] *= -1
     qm[d.idx_t] *= -1
-    qm[d.idx_N[1::2]] *= -1               # mirror: a guess for the other stable branch
+    qm[d.idx_N[1::2]] *= -1  # mirror: a guess for the other stable branch
     b = trace(imperfect, path, qm, C0, 7.5, ds=0.02, ds_max=0.05, p_scale=1.0)
     assert b.points[0].theta0 > 0.5 and b.points[0].stable
     assert len(b.folds) == 1 and not b.bifurcations
@@ -126,16 +126,26 @@ def test_disconnected_branch_fold(imperfect, connected, wnl):
     # stability: stable on the buckled side, unstable on the near-straight side of the fold
     i = fold.index
     st = [pt.stable for pt in b.points]
-    assert all(st[:i - 1]) and not any(st[i + 1:])
+    assert all(st[: i - 1]) and not any(st[i + 1 :])
     assert b.points[-1].p == pytest.approx(C0)  # back at C0 on the unstable part
 
 
 @pytest.fixture(scope="module")
 def arch():
     z = lambda T: 0.0  # noqa: E731
-    pr = RodProblem(support="arch", delta=0.138, damping_number=0.0, centrifugal_number=z,
-                    euler_number=z, omega_tstar=z, duration=1.0, end_shortening=0.05,
-                    inertia=False, damping=False, coriolis=False)
+    pr = RodProblem(
+        support="arch",
+        delta=0.138,
+        damping_number=0.0,
+        centrifugal_number=z,
+        euler_number=z,
+        omega_tstar=z,
+        duration=1.0,
+        end_shortening=0.05,
+        inertia=False,
+        damping=False,
+        coriolis=False,
+    )
     return StaticSystem(pr, 32)
 
 
@@ -148,18 +158,28 @@ def test_arch_snap_fold(arch):
     assert len(b.folds) >= 1
     f = b.folds[0]
     st = [pt.stable for pt in b.points]
-    assert all(st[:f.index - 1]) and not st[f.index + 1]
+    assert all(st[: f.index - 1]) and not st[f.index + 1]
     assert 10.0 < f.p < 200.0
     E = b.column("p")
-    assert E[:f.index].max() <= f.p + 1e-6 * f.p  # the fold is the maximum of E
+    assert E[: f.index].max() <= f.p + 1e-6 * f.p  # the fold is the maximum of E
     # refined fold: the smallest finite eigenvalue vanishes there (static = dynamic criterion)
     assert f.refined
     lam = stability(arch, f.q, 0.0, f.p).eigenvalues
     assert abs(lam[0].real) < 1e-6 * abs(lam[1].real)
     assert abs(b.points[f.index - 1].lam_min) > 100 * abs(lam[0].real)
     # natural-parameter continuation cannot pass the fold: it stops short of it
-    bn = trace(arch, path, q, 0.0, 200.0, method="natural", ds=5.0, ds_max=20.0,
-               ds_min=1e-3, with_stability=False)
+    bn = trace(
+        arch,
+        path,
+        q,
+        0.0,
+        200.0,
+        method="natural",
+        ds=5.0,
+        ds_max=20.0,
+        ds_min=1e-3,
+        with_stability=False,
+    )
     assert bn.points[-1].p < f.p + 1e-6 * f.p
     assert bn.points[-1].p > 0.9 * f.p
     assert "ds_min" in bn.stop_reason
@@ -200,8 +220,24 @@ def test_branch_cli(tmp_path):
     from runs.branch import main
 
     out = tmp_path / "br"
-    rc = main(["branch", "cantilever_straight", "--param", "Omega", "--to", "12", "--alpha",
-               "0", "--elements", "16", "--switch", "--out", str(out), "--quiet"])
+    rc = main(
+        [
+            "branch",
+            "cantilever_straight",
+            "--param",
+            "Omega",
+            "--to",
+            "12",
+            "--alpha",
+            "0",
+            "--elements",
+            "16",
+            "--switch",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert rc == 0
     rows = list(csv.DictReader(open(out / "branch.csv")))
     labels = {r["branch"] for r in rows}
@@ -229,8 +265,9 @@ def test_arch_fold_mesh_convergence(arch):
     for n in (16, 32, 64):
         sysm = arch if n == 32 else StaticSystem(arch.problem, n)
         q = equilibrium(sysm, path, 0.0)
-        b = trace(sysm, path, q, 0.0, 200.0, ds=0.01, ds_max=0.05, max_points=40,
-                  with_stability=False)
+        b = trace(
+            sysm, path, q, 0.0, 200.0, ds=0.01, ds_max=0.05, max_points=40, with_stability=False
+        )
         assert b.folds and b.folds[0].refined
         folds.append(b.folds[0].p)
     d1, d2 = abs(folds[0] - folds[1]), abs(folds[1] - folds[2])
@@ -246,8 +283,22 @@ def test_branch_cli_mirror_curved(tmp_path):
     from runs.branch import main
 
     out = tmp_path / "br"
-    rc = main(["branch", "cantilever_curved_plus", "--param", "Omega", "--to", "15",
-               "--elements", "16", "--mirror", "--out", str(out), "--quiet"])
+    rc = main(
+        [
+            "branch",
+            "cantilever_curved_plus",
+            "--param",
+            "Omega",
+            "--to",
+            "15",
+            "--elements",
+            "16",
+            "--mirror",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert rc == 0
     rows = list(csv.DictReader(open(out / "branch.csv")))
     main_rows = [r for r in rows if r["branch"] == "main"]

@@ -11,9 +11,16 @@ from runs.cli import main
 from runs.convergence import convergence_study, write_report
 from runs.scene import SCENES_DIR, load_scene
 
-SHORT = ["loading.kind='constant'", "loading.omega=11.0", "loading.duration=0.3",
-         "geometry.natural_curvature=1.5", "output.interval=0.01", "output.frame_interval=0.05",
-         "output.fields=[]", "discretization.time_step=2e-3"]
+SHORT = [
+    "loading.kind='constant'",
+    "loading.omega=11.0",
+    "loading.duration=0.3",
+    "geometry.natural_curvature=1.5",
+    "output.interval=0.01",
+    "output.frame_interval=0.05",
+    "output.fields=[]",
+    "discretization.time_step=2e-3",
+]
 
 
 @pytest.fixture(scope="module")
@@ -74,16 +81,29 @@ def _subparser(name):
 
 def test_every_option_has_help():
     opts = [a for a in _subparser("convergence")._actions if a.dest != "help"]
-    assert {a.dest for a in opts} >= {"scene", "solver", "elements", "dt", "quantity",
-                                      "reference", "set", "out"}
+    assert {a.dest for a in opts} >= {
+        "scene",
+        "solver",
+        "elements",
+        "dt",
+        "quantity",
+        "reference",
+        "set",
+        "out",
+    }
     assert all(a.help and a.help.strip() for a in opts), [a.dest for a in opts if not a.help]
-    text = subprocess.run([sys.executable, "-m", "runs.cli", "convergence", "--help"],
-                          capture_output=True, text=True, check=True).stdout
+    text = subprocess.run(
+        [sys.executable, "-m", "runs.cli", "convergence", "--help"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert all(a.option_strings[0] in text for a in opts if a.option_strings)
 
 
 def test_bad_ladder_is_one_line_exit_2(capsys):
-    rc = main(["convergence", "cantilever_straight", "--elements", "4,8", "--reference",
-               "richardson"])
+    rc = main(
+        ["convergence", "cantilever_straight", "--elements", "4,8", "--reference", "richardson"]
+    )
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.count("\n") == 0 and "3 for richardson" in err

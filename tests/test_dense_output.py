@@ -71,8 +71,7 @@ def test_outputs_inside_steps_converge_at_second_order():
         s = FESolver(p, elements=8, time_step=h)
         e_in.append(np.max(np.abs(_ym(s, inside) - ref_in)))
         assert s.stats["min_step"] == pytest.approx(h)  # no output shortened a step
-        e_on.append(np.max(np.abs(_ym(FESolver(p, elements=8, time_step=h), on_ends)
-                                  - ref_on)))
+        e_on.append(np.max(np.abs(_ym(FESolver(p, elements=8, time_step=h), on_ends) - ref_on)))
     assert e_in[0] > 1e-4  # the comparison means something
     assert observed_orders(hs, e_in) == pytest.approx([2.0, 2.0], abs=0.3)
     assert np.all(np.array(e_in) < 1.5 * np.array(e_on))

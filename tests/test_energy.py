@@ -12,14 +12,26 @@ import pytest
 from runs.runner import run_scene
 from runs.scene import SCENES_DIR, SceneError, load_scene
 
-SNAP = ["discretization.elements=16", "loading.hold_time=0.3", "loading.final_hold=0.0",
-        "loading.alpha=20", "output.fields=['timeseries','energy']"]
+SNAP = [
+    "discretization.elements=16",
+    "loading.hold_time=0.3",
+    "loading.final_hold=0.0",
+    "loading.alpha=20",
+    "output.fields=['timeseries','energy']",
+]
 
 
 def _arch(dt, rho, extra=()):
-    sc = load_scene(SCENES_DIR / "arch.toml", [*SNAP, "discretization.adaptive=false",
-                                               f"discretization.time_step={dt}",
-                                               f"discretization.rho_inf={rho}", *extra])
+    sc = load_scene(
+        SCENES_DIR / "arch.toml",
+        [
+            *SNAP,
+            "discretization.adaptive=false",
+            f"discretization.time_step={dt}",
+            f"discretization.rho_inf={rho}",
+            *extra,
+        ],
+    )
     return run_scene(sc, solver="fe", quiet=True)
 
 
@@ -58,9 +70,11 @@ def test_energy_columns_are_in_joules_and_only_when_asked(tmp_path):
     U0 = c["E_bending"][0]
     assert U0 == pytest.approx(4 * np.pi**2 * 0.05 * g["EI"] / 0.0963526, rel=0.06)
     assert r.summary["energy_balance"]["relative"] < 1e-3
-    plain = run_scene(load_scene(SCENES_DIR / "arch.toml", [*SNAP[:-1],
-                                                            "discretization.time_step=1e-3"]),
-                      solver="fe", quiet=True)
+    plain = run_scene(
+        load_scene(SCENES_DIR / "arch.toml", [*SNAP[:-1], "discretization.time_step=1e-3"]),
+        solver="fe",
+        quiet=True,
+    )
     assert "E_kinetic" not in plain.columns and "energy_balance" not in plain.summary
 
 

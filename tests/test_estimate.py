@@ -29,13 +29,16 @@ def _scene(name="cantilever_straight", *sets):
 
 # --- the algebra, on synthetic errors --------------------------------------------------------
 
+
 def test_the_coarser_pair_separates_time_and_space_errors_of_the_assumed_orders():
-    sc = _scene("cantilever_straight", "discretization.elements=16",
-                "discretization.time_step=0.004")
+    sc = _scene(
+        "cantilever_straight", "discretization.elements=16", "discretization.time_step=0.004"
+    )
     comps = est.companions(sc, "fe")
     assert [c.sets for c in comps] == [
         {"discretization.time_step": pytest.approx(0.008)},
-        {"discretization.time_step": pytest.approx(0.008), "discretization.elements": 8}]
+        {"discretization.time_step": pytest.approx(0.008), "discretization.elements": 8},
+    ]
     t = np.linspace(0.0, 1.0, 50)
     exact = np.sin(3 * t)
     e_t, e_s = 1e-3 * np.cos(5 * t), -2e-5 * t  # the run's own errors
@@ -47,21 +50,30 @@ def test_the_coarser_pair_separates_time_and_space_errors_of_the_assumed_orders(
 
 
 def test_odd_meshes_keep_their_node_kind_and_lower_order():
-    sc = _scene("cantilever_straight", "discretization.elements=15",
-                "discretization.time_step=0.004")
+    sc = _scene(
+        "cantilever_straight", "discretization.elements=15", "discretization.time_step=0.004"
+    )
     space = est.companions(sc, "fe")[1]
     assert space.sets["discretization.elements"] % 2 == 1  # Ym on a P2 midpoint node too
     assert space.a_space == pytest.approx((15 / space.sets["discretization.elements"]) ** 3)
 
 
 def test_adaptive_companions_scale_the_tolerance_and_respect_its_cap():
-    sc = _scene("cantilever_straight", "discretization.adaptive=true",
-                "discretization.tolerance=1e-4", "discretization.elements=16")
+    sc = _scene(
+        "cantilever_straight",
+        "discretization.adaptive=true",
+        "discretization.tolerance=1e-4",
+        "discretization.elements=16",
+    )
     c = est.companions(sc, "fe")[0]
     assert c.sets == {"discretization.tolerance": pytest.approx(8e-4)}
     assert c.a_time == pytest.approx(4.0)
-    loose = _scene("cantilever_straight", "discretization.adaptive=true",
-                   "discretization.tolerance=5e-3", "discretization.elements=16")
+    loose = _scene(
+        "cantilever_straight",
+        "discretization.adaptive=true",
+        "discretization.tolerance=5e-3",
+        "discretization.elements=16",
+    )
     c = est.companions(loose, "fe")[0]
     assert c.sets == {"discretization.tolerance": pytest.approx(1e-2)}
     assert c.a_time == pytest.approx(2.0 ** (2 / 3))  # what the capped tolerance gives
@@ -74,8 +86,12 @@ def test_an_adaptive_arch_takes_its_error_to_the_decision_from_a_finer_companion
     arch = _scene("arch")
     assert est.decision_companion(_scene("cantilever_straight"), "fe") is None
     assert est.decision_companion(arch, "mol") is None
-    assert est.decision_companion(_scene("arch", "discretization.adaptive=false",
-                                         "discretization.time_step=5e-4"), "fe") is None
+    assert (
+        est.decision_companion(
+            _scene("arch", "discretization.adaptive=false", "discretization.time_step=5e-4"), "fe"
+        )
+        is None
+    )
     fine = est.decision_companion(arch, "fe")
     tol = arch.discretization.tolerance
     assert fine.sets == {"discretization.tolerance": pytest.approx(tol / 8)}
@@ -85,22 +101,34 @@ def test_an_adaptive_arch_takes_its_error_to_the_decision_from_a_finer_companion
     exact = 0.1 * np.cos(2 * t)
     e_t, e_s = 1e-3 * np.sin(7 * t), 3e-5 * np.ones_like(t)
     y = exact + e_t + e_s
-    runs = [{"columns": {"t": t, "Ym": exact + 2.0 * e_t + c.a_space * e_s}, "summary": {}}
-            for c in comps]
+    runs = [
+        {"columns": {"t": t, "Ym": exact + 2.0 * e_t + c.a_space * e_s}, "summary": {}}
+        for c in comps
+    ]
     window = 1.5
     upto = t <= window + 0.01  # the companion stops at the first output past the decision
     fine_run = {"columns": {"t": t[upto], "Ym": (exact + 0.25 * e_t + e_s)[upto]}}
     true = float(np.max(np.abs(e_t + e_s)[t <= window]))
     coarse = est.estimate(arch, "fe", {"t": t, "Ym": y}, {}, comps, runs, window=window)
     assert coarse["max_dYm_to_decision"] == pytest.approx(
-        float(np.max(np.abs(e_t / 3 + e_s)[t <= window])), rel=1e-6)  # optimistic by ~3
-    got = est.estimate(arch, "fe", {"t": t, "Ym": y}, {}, comps, runs, window=window,
-                       decision=(fine, fine_run))
+        float(np.max(np.abs(e_t / 3 + e_s)[t <= window])), rel=1e-6
+    )  # optimistic by ~3
+    got = est.estimate(
+        arch, "fe", {"t": t, "Ym": y}, {}, comps, runs, window=window, decision=(fine, fine_run)
+    )
     assert got["max_dYm_to_decision"] == pytest.approx(true, rel=1e-6)
     assert got["max_dYm_to_decision_coarse"] == coarse["max_dYm_to_decision"]
     assert got["decision_companion"] == fine.what
-    failed = est.estimate(arch, "fe", {"t": t, "Ym": y}, {}, comps, runs, window=window,
-                          decision=(fine, {"error": "boom"}))
+    failed = est.estimate(
+        arch,
+        "fe",
+        {"t": t, "Ym": y},
+        {},
+        comps,
+        runs,
+        window=window,
+        decision=(fine, {"error": "boom"}),
+    )
     assert failed["max_dYm_to_decision"] is None and failed["resolved"] is False
 
 
@@ -119,10 +147,17 @@ def test_past_the_decision_the_finer_companion_gives_the_error_unscaled():
     y = exact + e_t
     runs = [{"columns": {"t": t, "Ym": exact + 2.0 * e_t}, "summary": {}} for c in comps]
     y_fine = exact + np.where(before, 0.25 * e_t, -e_t)
-    got = est.estimate(arch, "fe", {"t": t, "Ym": y}, {}, comps, runs, window=window,
-                       decision=(fine, {"columns": {"t": t, "Ym": y_fine}}))
-    assert got["max_dYm_to_decision"] == pytest.approx(float(np.max(np.abs(e_t[before]))),
-                                                       rel=1e-6)
+    got = est.estimate(
+        arch,
+        "fe",
+        {"t": t, "Ym": y},
+        {},
+        comps,
+        runs,
+        window=window,
+        decision=(fine, {"columns": {"t": t, "Ym": y_fine}}),
+    )
+    assert got["max_dYm_to_decision"] == pytest.approx(float(np.max(np.abs(e_t[before]))), rel=1e-6)
     after = float(np.max(np.abs(y - y_fine)[~before]))
     assert got["max_dYm_after_decision"] == pytest.approx(after, rel=1e-12)
     assert got["max_dYm"] == pytest.approx(after, rel=1e-12)  # 2 x the true 4e-3: pessimistic
@@ -134,28 +169,52 @@ def test_past_the_decision_the_finer_companion_gives_the_error_unscaled():
     snap = {"t_snap": ts, "snapped_first_passage": True}
     for r, c in zip(runs, comps, strict=True):
         r["summary"] = {**snap, "t_snap": ts + dts * c.a_time + dss * c.a_space}
-    fine_snap = {"columns": {"t": t, "Ym": y_fine},
-                 "summary": {**snap, "t_snap": ts + 0.25 * dts + dss}}
-    got = est.estimate(arch, "fe", {"t": t, "Ym": y}, {**snap, "t_snap": ts + dts + dss},
-                       comps, runs, window=window, decision=(fine, fine_snap))
+    fine_snap = {
+        "columns": {"t": t, "Ym": y_fine},
+        "summary": {**snap, "t_snap": ts + 0.25 * dts + dss},
+    }
+    got = est.estimate(
+        arch,
+        "fe",
+        {"t": t, "Ym": y},
+        {**snap, "t_snap": ts + dts + dss},
+        comps,
+        runs,
+        window=window,
+        decision=(fine, fine_snap),
+    )
     assert got["t_snap"] - got["sampling"]["t_snap"] == pytest.approx(dts + dss, rel=1e-6)
     assert got["resolved"]
     fine_snap["summary"]["snapped_first_passage"] = False  # the finer run did not snap
-    assert not est.estimate(arch, "fe", {"t": t, "Ym": y}, {**snap, "t_snap": ts + dts + dss},
-                            comps, runs, window=window, decision=(fine, fine_snap))["resolved"]
+    assert not est.estimate(
+        arch,
+        "fe",
+        {"t": t, "Ym": y},
+        {**snap, "t_snap": ts + dts + dss},
+        comps,
+        runs,
+        window=window,
+        decision=(fine, fine_snap),
+    )["resolved"]
 
 
 def test_radau_takes_a_finer_time_companion_and_the_mesh_at_the_runs_step():
     """Radau IIA's long steps put a 2 dt companion out of range (README): its time companion is
     at dt / 2 (error 2^-4 of the run's with radau5), its space companion at N / 2 and dt; the
     pair still separates the two parts exactly."""
-    sc = _scene("cantilever_straight", "discretization.elements=16",
-                "discretization.time_step=0.04", "discretization.integrator='radau5'")
+    sc = _scene(
+        "cantilever_straight",
+        "discretization.elements=16",
+        "discretization.time_step=0.04",
+        "discretization.integrator='radau5'",
+    )
     assert est.finer_in_time(sc, "fe") and not est.finer_in_time(sc, "mol")
     comps = est.companions(sc, "fe")
-    assert [c.sets for c in comps] == [{"discretization.time_step": pytest.approx(0.02)},
-                                       {"discretization.elements": 8},
-                                       {"discretization.time_step": pytest.approx(0.08)}]
+    assert [c.sets for c in comps] == [
+        {"discretization.time_step": pytest.approx(0.02)},
+        {"discretization.elements": 8},
+        {"discretization.time_step": pytest.approx(0.08)},
+    ]
     assert (comps[0].a_time, comps[0].a_space) == (pytest.approx(1 / 16), 1.0)
     assert (comps[1].a_time, comps[1].a_space) == (1.0, pytest.approx(16.0))
     assert [c.order_check for c in comps] == [False, False, True]
@@ -166,8 +225,9 @@ def test_radau_takes_a_finer_time_companion_and_the_mesh_at_the_runs_step():
     g_t, g_s = est._parts(y, ys[:2], comps[:2])
     np.testing.assert_allclose(g_t, e_t, atol=1e-15)
     np.testing.assert_allclose(g_s, e_s, atol=1e-15)
-    ga = _scene("cantilever_straight", "discretization.elements=16",
-                "discretization.time_step=0.004")
+    ga = _scene(
+        "cantilever_straight", "discretization.elements=16", "discretization.time_step=0.004"
+    )
     assert not est.finer_in_time(ga, "fe")
 
 
@@ -176,17 +236,23 @@ def test_a_run_outside_the_asymptotic_range_in_time_misses_its_target_and_halves
     4 / 1 / 1/4 pass, the second scaled by its observed order; errors of 1.3 / 1 / 0.75 (an error
     that hardly changes with the step) do not, and the run then misses its target
     whatever the estimate says, and is refined by at least 2."""
-    sc = _scene("cantilever_straight", "discretization.elements=16",
-                "discretization.time_step=0.08", "discretization.integrator='radau5'",
-                "discretization.accuracy=1e-3")
+    sc = _scene(
+        "cantilever_straight",
+        "discretization.elements=16",
+        "discretization.time_step=0.08",
+        "discretization.integrator='radau5'",
+        "discretization.accuracy=1e-3",
+    )
     comps = est.companions(sc, "fe")
     t = np.linspace(0.0, 4.0, 400)
     exact, e = np.sin(3 * t), 2e-4 * np.cos(9 * t)
 
     def check(a_fine, a_coarse):
         cols = {"t": t, "Ym": exact + e, "C": t, "Omega": t}
-        runs = [{"columns": {"t": t, "Ym": exact + a * e}, "summary": {}}
-                for a in (a_fine, 1.0, a_coarse)]
+        runs = [
+            {"columns": {"t": t, "Ym": exact + a * e}, "summary": {}}
+            for a in (a_fine, 1.0, a_coarse)
+        ]
         return est.estimate(sc, "fe", cols, {}, comps, runs, finer=True)
 
     inside = check(1 / 16, 16.0)
@@ -208,35 +274,45 @@ def test_a_run_outside_the_asymptotic_range_in_time_misses_its_target_and_halves
 def test_a_companion_run_stops_at_its_end_time():
     from runs.runner import solve_columns
 
-    sc = _scene("cantilever_straight", "discretization.elements=4",
-                "discretization.time_step=0.01", "output.fields=['timeseries']")
+    sc = _scene(
+        "cantilever_straight",
+        "discretization.elements=4",
+        "discretization.time_step=0.01",
+        "output.fields=['timeseries']",
+    )
     cols = solve_columns(sc, "fe", t_end=0.1)
     dt = sc.output.interval
     assert cols["t"][-1] == pytest.approx(0.1, abs=dt)
     assert cols["t"].size == pytest.approx(0.1 / dt + 1, abs=1)
 
 
-@pytest.mark.parametrize("value, error, text", [
-    (7.91353, 0.00031, "7.9135 ± 0.0003"),
-    (10.01264, 0.0014, "10.0126 ± 0.0014"),
-    (1.8494, None, "1.849"),
-    (None, 0.1, "none"),
-])
+@pytest.mark.parametrize(
+    "value, error, text",
+    [
+        (7.91353, 0.00031, "7.9135 ± 0.0003"),
+        (10.01264, 0.0014, "10.0126 ± 0.0014"),
+        (1.8494, None, "1.849"),
+        (None, 0.1, "none"),
+    ],
+)
 def test_numbers_are_printed_with_their_error_bars(value, error, text):
     assert est.plus_minus(value, error) == text
 
 
 # --- accuracy on demand: what is chosen, and what is not touched -------------------------------
 
+
 def test_explicit_keys_win_and_auto_keys_are_chosen_for_the_target():
-    explicit = _scene("cantilever_straight", "discretization.elements=40",
-                      "discretization.time_step=0.0007")
+    explicit = _scene(
+        "cantilever_straight", "discretization.elements=40", "discretization.time_step=0.0007"
+    )
     assert est.auto_keys(explicit, "fe") == ()
     auto = _scene("cantilever_straight", "discretization.accuracy=1e-3")
     assert est.auto_keys(auto, "fe") == ("elements", "time_step")
     a3 = est.initial_choice(auto, "fe").discretization
-    a4 = est.initial_choice(_scene("cantilever_straight", "discretization.accuracy=1e-4"),
-                            "fe").discretization
+    a4 = est.initial_choice(
+        _scene("cantilever_straight", "discretization.accuracy=1e-4"), "fe"
+    ).discretization
     assert a4.time_step == pytest.approx(a3.time_step / math.sqrt(10))  # second order in time
     assert a4.elements > a3.elements and a4.elements % 4 == 0
     half = _scene("cantilever_straight", "discretization.elements=24")
@@ -253,17 +329,24 @@ def test_the_shipped_arch_keeps_its_explicit_discretization():
 
 
 def test_shipped_cantilevers_leave_their_discretization_to_the_accuracy():
-    for name in ("cantilever_straight", "cantilever_curved_plus", "cantilever_curved_minus",
-                 "cantilever_tapered"):
+    for name in (
+        "cantilever_straight",
+        "cantilever_curved_plus",
+        "cantilever_curved_minus",
+        "cantilever_tapered",
+    ):
         d = _scene(name).discretization
         assert d.accuracy == 1e-3 and d.elements is None and d.time_step is None, name
 
 
-@pytest.mark.parametrize("value, words", [
-    ("discretization.accuracy=0", "discretization.accuracy: 0 is out of range; allowed (0, 1)"),
-    ("discretization.accuracy=2", "discretization.accuracy: 2 is out of range; allowed (0, 1)"),
-    ("discretization.elements='many'", "discretization.elements: 'many'"),
-])
+@pytest.mark.parametrize(
+    "value, words",
+    [
+        ("discretization.accuracy=0", "discretization.accuracy: 0 is out of range; allowed (0, 1)"),
+        ("discretization.accuracy=2", "discretization.accuracy: 2 is out of range; allowed (0, 1)"),
+        ("discretization.elements='many'", "discretization.elements: 'many'"),
+    ],
+)
 def test_bad_accuracy_settings_are_refused_with_the_allowed_range(value, words):
     with pytest.raises(SceneError, match="discretization"):
         _scene("cantilever_straight", value)
@@ -276,19 +359,29 @@ def test_bad_accuracy_settings_are_refused_with_the_allowed_range(value, words):
 def test_a_missed_target_refines_the_part_that_is_too_large():
     sc = est.initial_choice(_scene("cantilever_straight", "discretization.accuracy=1e-3"), "fe")
     d = sc.discretization
-    nxt = est.refine_choice(sc, "fe", {"max_dYm": 2e-3, "max_dYm_time": 1.9e-3,
-                                       "max_dYm_space": 1e-4}, ("elements", "time_step"))
+    nxt = est.refine_choice(
+        sc,
+        "fe",
+        {"max_dYm": 2e-3, "max_dYm_time": 1.9e-3, "max_dYm_space": 1e-4},
+        ("elements", "time_step"),
+    )
     assert nxt.discretization.elements == d.elements  # the mesh is within its share
     assert nxt.discretization.time_step < 0.7 * d.time_step
-    assert est.refine_choice(sc, "fe", {"max_dYm": 2e-3, "max_dYm_time": 1.9e-3,
-                                        "max_dYm_space": 1e-4}, ()) is None
+    assert (
+        est.refine_choice(
+            sc, "fe", {"max_dYm": 2e-3, "max_dYm_time": 1.9e-3, "max_dYm_space": 1e-4}, ()
+        )
+        is None
+    )
 
 
 # --- the estimate against true errors --------------------------------------------------------
 
-SHIPPED_MOL = {"cantilever_straight": "straight_alpha5",
-               "cantilever_curved_plus": "curved_plus_alpha10",
-               "cantilever_curved_minus": "curved_minus_alpha10"}
+SHIPPED_MOL = {
+    "cantilever_straight": "straight_alpha5",
+    "cantilever_curved_plus": "curved_plus_alpha10",
+    "cantilever_curved_minus": "curved_minus_alpha10",
+}
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_MOL))
@@ -331,8 +424,13 @@ def test_radau5_estimate_is_within_a_factor_3_of_a_fine_reference(name, monkeypa
 
 
 def _outside(rows):
-    return [r for r in rows if r["reference"] == "fe" and r["true_error"] is not None
-            and not (1 / FACTOR <= r["ratio"] <= FACTOR)]
+    return [
+        r
+        for r in rows
+        if r["reference"] == "fe"
+        and r["true_error"] is not None
+        and not (1 / FACTOR <= r["ratio"] <= FACTOR)
+    ]
 
 
 @pytest.mark.slow
@@ -347,9 +445,17 @@ def test_estimate_check_study_every_specimen_and_both_targets(tmp_path):
 @pytest.mark.slow
 def test_estimate_check_study_with_radau5(tmp_path):
     """The cantilever specimens with radau5 (README, Error bars: "With radau5")."""
-    names = ["straight", "curved_plus", "curved_minus", "tapered", "straight_alpha1.5",
-             "long_L60_h2_R500", "curved_kappa3_alpha8", "large_L80_h2.3_R700_kappa-2",
-             "fast_alpha20_transient"]
+    names = [
+        "straight",
+        "curved_plus",
+        "curved_minus",
+        "tapered",
+        "straight_alpha1.5",
+        "long_L60_h2_R500",
+        "curved_kappa3_alpha8",
+        "large_L80_h2.3_R700_kappa-2",
+        "fast_alpha20_transient",
+    ]
     argv = ["--out", str(tmp_path), "--integrator", "radau5"]
     for n in names:
         argv += ["--specimen", n]
@@ -362,14 +468,20 @@ def test_estimate_check_study_with_radau5(tmp_path):
 def test_the_one_line_report_carries_the_error_bars_and_the_target():
     from runs.cli import report_line
 
-    s = {"C_c": 7.91353, "Omega_c": 10.01264, "t_c": 4.15251, "Ym_final": -0.35,
-         "wall_time": 1.5, "wall_time_total": 3.0,
-         "estimate": {"C_c": 3.1e-4, "Omega_c": 1.4e-4, "t_c": 2e-5, "resolved": True},
-         "accuracy": {"target": 1e-3, "estimated_error": 9e-4, "met": True,
-                      "attempts": [{}]}}
+    s = {
+        "C_c": 7.91353,
+        "Omega_c": 10.01264,
+        "t_c": 4.15251,
+        "Ym_final": -0.35,
+        "wall_time": 1.5,
+        "wall_time_total": 3.0,
+        "estimate": {"C_c": 3.1e-4, "Omega_c": 1.4e-4, "t_c": 2e-5, "resolved": True},
+        "accuracy": {"target": 1e-3, "estimated_error": 9e-4, "met": True, "attempts": [{}]},
+    }
     line = report_line(s)
-    assert line.startswith("C_c = 7.9135 ± 0.0003 (Omega_c = 10.01264 ± 0.00014 rad/s, "
-                           "t_c = 4.15251 ± 0.00002 s)"), line
+    assert line.startswith(
+        "C_c = 7.9135 ± 0.0003 (Omega_c = 10.01264 ± 0.00014 rad/s, t_c = 4.15251 ± 0.00002 s)"
+    ), line
     assert "max |dYm| = 0.0009 (target 0.001: met)" in line and "+1.50 s estimate" in line
     s["accuracy"].update(estimated_error=2e-3, met=False, attempts=[{}, {}])
     s["estimate"]["resolved"] = False
@@ -383,6 +495,7 @@ def test_the_large_specimen_is_outside_radau5s_asymptotic_range_at_its_first_ste
     from runs.studies import time_range
 
     (_, e82), (_, e41), (_, e21) = time_range.errors(
-        "large_L80_h2.3_R700_kappa-2", "radau5", 12, time_range.STEPS[:3], 0.0025738)
+        "large_L80_h2.3_R700_kappa-2", "radau5", 12, time_range.STEPS[:3], 0.0025738
+    )
     assert e82 / e41 < 4.0
     assert e41 / e21 > 8.0

@@ -60,9 +60,16 @@ def max_diff(a, b, key="Ym", mask=None):
 # at the clamp and points outward (tip at x = 0.389 m > R = 0.35 m) under a tension of ~1e4: the
 # fold is a boundary layer of width ~ C^(-1/2) = 0.01 L, so the meshes below go to 256 elements.
 
+
 def c_big(N, extra=()):
-    sc = base_scene(overrides=["geometry.natural_curvature=1.5", f"discretization.elements={N}",
-                               *DETAIL, *extra])
+    sc = base_scene(
+        overrides=[
+            "geometry.natural_curvature=1.5",
+            f"discretization.elements={N}",
+            *DETAIL,
+            *extra,
+        ]
+    )
     return sc
 
 
@@ -112,9 +119,17 @@ def test_c_1e4_sudden_start_completes_or_fails_clearly(tmp_path):
     The FE solver stops there (measured: SNES diverges at T = 0.017 for every step tried) with
     a clear SolverError; every row written before is finite."""
     W = base_scene().groups().omega_for_centrifugal_number(1e4)
-    sc = c_big(16, ["loading.kind='constant'", f"loading.omega={W}",
-                    f"loading.duration={0.2 * TS}", f"discretization.time_step={1e-4 * TS}",
-                    f"output.interval={0.005 * TS}", f"output.frame_interval={0.005 * TS}"])
+    sc = c_big(
+        16,
+        [
+            "loading.kind='constant'",
+            f"loading.omega={W}",
+            f"loading.duration={0.2 * TS}",
+            f"discretization.time_step={1e-4 * TS}",
+            f"output.interval={0.005 * TS}",
+            f"output.frame_interval={0.005 * TS}",
+        ],
+    )
     cols, summary, err = run_converges_or_fails_clearly(sc, "fe", tmp_path, wall_limit=60.0)
     assert summary["groups"]["C"] == pytest.approx(1e4, rel=1e-9)
 
@@ -123,14 +138,25 @@ def test_c_1e4_sudden_start_completes_or_fails_clearly(tmp_path):
 # The straight cantilever's protocol with Omega 5 -> 15 rad/s at alpha = 1267 rad/s^2 (E = 100
 # for 0.13 t*), pre-load shortened (preload_alpha 50, hold 0.2 s, jerk intervals 5 ms).
 
+
 def e100(N, dt, final_hold, extra=()):
     al = 100.0 / base_scene().groups().centrifugal_per_omega2
-    return base_scene(overrides=[
-        f"loading.alpha={al}", "loading.jerk_time=0.005", "loading.preload_alpha=50",
-        "loading.hold_time=0.2", f"loading.final_hold={final_hold}",
-        f"discretization.elements={N}", f"discretization.time_step={dt}",
-        "output.interval=0.005", "output.frame_interval=0.005", "discretization.rtol=1e-7",
-        "discretization.atol=1e-9", *extra])
+    return base_scene(
+        overrides=[
+            f"loading.alpha={al}",
+            "loading.jerk_time=0.005",
+            "loading.preload_alpha=50",
+            "loading.hold_time=0.2",
+            f"loading.final_hold={final_hold}",
+            f"discretization.elements={N}",
+            f"discretization.time_step={dt}",
+            "output.interval=0.005",
+            "output.frame_interval=0.005",
+            "discretization.rtol=1e-7",
+            "discretization.atol=1e-9",
+            *extra,
+        ]
+    )
 
 
 def test_e_100_converges_in_time_through_the_impulse():
@@ -154,7 +180,8 @@ def test_e_100_long_run_completes_or_fails_clearly(tmp_path):
     for rho in (0.8, 0.5):
         out = tmp_path / f"rho{rho}"
         cols, _, err = run_converges_or_fails_clearly(
-            e100(16, 1e-3, 0.5, [f"discretization.rho_inf={rho}"]), "fe", out, wall_limit=60.0)
+            e100(16, 1e-3, 0.5, [f"discretization.rho_inf={rho}"]), "fe", out, wall_limit=60.0
+        )
         assert cols["t"][-1] > 0.33  # at least through the impulse
 
 
@@ -176,10 +203,16 @@ def test_e_100_fe_agrees_with_mol():
 # vibrates freely in an inertial frame and its energy 1/2 int |v|^2 + 1/2 int theta'^2 is
 # conserved by the semi-discrete FE system (exactly, see extreme_cases.energy).
 
+
 def free_vibration(rho, dt, omega_peak=1.0, width=1.0, end=11.0, N=8):
-    sc = base_scene(overrides=["material.damping=0.0", f"discretization.elements={N}",
-                               f"discretization.time_step={dt * TS}",
-                               f"discretization.rho_inf={rho}"])
+    sc = base_scene(
+        overrides=[
+            "material.damping=0.0",
+            f"discretization.elements={N}",
+            f"discretization.time_step={dt * TS}",
+            f"discretization.rho_inf={rho}",
+        ]
+    )
     assert sc.groups().damping_number == 0.0
     return with_omega_bump(sc, omega_peak, width, end)
 
@@ -258,8 +291,7 @@ def test_undamped_energy_is_conserved_with_rho_1():
         assert r[-1] < 0.0, "the projection gave energy to the rod"
         long.append(np.abs(r).max())
     assert long[0] / long[1] > 5.0 and long[1] < 1.5e-4, long
-    T2, H2 = energy_history(with_integrator(free_vibration(1.0, 0.01, end=60.0), "midpoint"),
-                            0.5)
+    T2, H2 = energy_history(with_integrator(free_vibration(1.0, 0.01, end=60.0), "midpoint"), 0.5)
     np.testing.assert_allclose(H2, H, rtol=1e-10)
 
 
@@ -302,12 +334,20 @@ def test_rho_1_small_amplitude_conserves_energy():
 # Overdamped (eta = 228 Pa s): the first mode relaxes over Upsilon / 12.4 = 81 t*, so a step of
 # 10 t* resolves the motion. C ramps to 6 (below C*) over 40 t*, held to 200 t*.
 
+
 def overdamped(N, dt_ts):
-    sc = base_scene(overrides=[
-        "geometry.natural_curvature=1.5", f"material.damping={damping_for(1000.0)}",
-        f"discretization.elements={N}", f"discretization.time_step={dt_ts * TS}",
-        f"output.interval={10 * TS}", f"output.frame_interval={10 * TS}",
-        "discretization.rtol=1e-8", "discretization.atol=1e-10"])
+    sc = base_scene(
+        overrides=[
+            "geometry.natural_curvature=1.5",
+            f"material.damping={damping_for(1000.0)}",
+            f"discretization.elements={N}",
+            f"discretization.time_step={dt_ts * TS}",
+            f"output.interval={10 * TS}",
+            f"output.frame_interval={10 * TS}",
+            "discretization.rtol=1e-8",
+            "discretization.atol=1e-10",
+        ]
+    )
     assert sc.groups().damping_number == pytest.approx(1000.0, rel=1e-12)
     return with_c_ramp(sc, 6.0, 40.0, 200.0)
 
@@ -333,9 +373,11 @@ def test_overdamped_large_steps_converge_at_second_order():
 # ============================================================================ delta = 5
 # R = L / 5 = 8 mm: the inner 80 % of the beam lies across the rotation axis.
 
+
 def delta5(N, extra=()):
-    return base_scene(overrides=["geometry.radius=0.008", f"discretization.elements={N}", *DETAIL,
-                                 *extra])
+    return base_scene(
+        overrides=["geometry.radius=0.008", f"discretization.elements={N}", *DETAIL, *extra]
+    )
 
 
 def test_delta_5_post_buckling_matches_weakly_nonlinear_theory():
@@ -371,12 +413,22 @@ def test_delta_5_dynamics_fe_agrees_with_mol():
     ts5 = delta5(16).groups().t_star
 
     def sc(N, dt=0.01):
-        return with_c_ramp(delta5(N, ["geometry.natural_curvature=1.5",
-                                      f"discretization.time_step={dt * ts5}",
-                                      f"output.interval={0.5 * ts5}",
-                                      f"output.frame_interval={0.5 * ts5}",
-                                      "discretization.rtol=1e-8", "discretization.atol=1e-10"]),
-                           20.0, 20.0, 30.0)
+        return with_c_ramp(
+            delta5(
+                N,
+                [
+                    "geometry.natural_curvature=1.5",
+                    f"discretization.time_step={dt * ts5}",
+                    f"output.interval={0.5 * ts5}",
+                    f"output.frame_interval={0.5 * ts5}",
+                    "discretization.rtol=1e-8",
+                    "discretization.atol=1e-10",
+                ],
+            ),
+            20.0,
+            20.0,
+            30.0,
+        )
 
     fe16, fe32 = dyn(sc(16)).columns, dyn(sc(32)).columns
     assert abs(fe16["Ym"][-1] - fe32["Ym"][-1]) < 1e-4
@@ -389,10 +441,17 @@ def test_delta_5_dynamics_fe_agrees_with_mol():
 
 # ============================================================================ N from 8 to 4000
 
+
 def n_case(N):
-    sc = base_scene(overrides=["geometry.natural_curvature=3.0", f"discretization.elements={N}",
-                               f"discretization.time_step={0.05 * TS}",
-                               f"output.interval={0.1 * TS}", f"output.frame_interval={0.1 * TS}"])
+    sc = base_scene(
+        overrides=[
+            "geometry.natural_curvature=3.0",
+            f"discretization.elements={N}",
+            f"discretization.time_step={0.05 * TS}",
+            f"output.interval={0.1 * TS}",
+            f"output.frame_interval={0.1 * TS}",
+        ]
+    )
     return with_c_ramp(sc, 12.0, 1.0, 1.0)
 
 
@@ -429,8 +488,11 @@ def test_mol_refuses_huge_meshes_before_allocating():
     with pytest.raises(SceneError, match="use solver.kind = 'fe' for fine meshes"):
         run_scene(n_case(4000), solver="mol", quiet=True)  # checked before the run
     assert time.perf_counter() - t0 < 2.0
-    with pytest.raises(SceneError, match=r"discretization.elements: 4000 is out of range for "
-                                         r"solver.kind = 'mol'; allowed \[3, 2000\]"):
+    with pytest.raises(
+        SceneError,
+        match=r"discretization.elements: 4000 is out of range for "
+        r"solver.kind = 'mol'; allowed \[3, 2000\]",
+    ):
         base_scene(overrides=["solver.kind='mol'", "discretization.elements=4000"])
     with pytest.raises(SceneError, match=r"discretization.elements: 2 is out of range"):
         base_scene(overrides=["solver.kind='mol'", "discretization.elements=2"])
@@ -442,6 +504,7 @@ def test_mol_refuses_huge_meshes_before_allocating():
 
 # ============================================================================ Delta t = 1e-5 t*
 
+
 def test_tiny_steps_1e_5_t_star():
     """A sudden start (constant Omega, C = 5, consistent initial accelerations) on a curved beam,
     0.01 t* at Delta t = 1e-3, 1e-4, 1e-5 t* (10 to 1000 steps): one Newton iteration per
@@ -449,11 +512,18 @@ def test_tiny_steps_1e_5_t_star():
     W = base_scene().groups().omega_for_centrifugal_number(5.0)
     states = []
     for dt in (1e-3, 1e-4, 1e-5):
-        sc = base_scene(overrides=[
-            "geometry.natural_curvature=3.0", "discretization.elements=8",
-            f"discretization.time_step={dt * TS}", "loading.kind='constant'",
-            f"loading.omega={W}", f"loading.duration={0.01 * TS}",
-            f"output.interval={0.002 * TS}", f"output.frame_interval={0.002 * TS}"])
+        sc = base_scene(
+            overrides=[
+                "geometry.natural_curvature=3.0",
+                "discretization.elements=8",
+                f"discretization.time_step={dt * TS}",
+                "loading.kind='constant'",
+                f"loading.omega={W}",
+                f"loading.duration={0.01 * TS}",
+                f"output.interval={0.002 * TS}",
+                f"output.frame_interval={0.002 * TS}",
+            ]
+        )
         s = make_solver(sc, "fe")
         out = [x for _, _, x in s.solve(np.linspace(0.0, 0.01, 6))]
         for x in out:
@@ -463,12 +533,15 @@ def test_tiny_steps_1e_5_t_star():
         assert st["newton_iterations"] <= 2.2 * st["steps"]
         assert out[-1].Y[0] - out[0].Y[0] > 2e-5  # it moved (by a0 T^2 / 2)
         states.append(out[-1])
-    d = [max(np.abs(a.X - b.X).max(), np.abs(a.Y - b.Y).max())
-         for a, b in zip(states, states[1:], strict=False)]
+    d = [
+        max(np.abs(a.X - b.X).max(), np.abs(a.Y - b.Y).max())
+        for a, b in zip(states, states[1:], strict=False)
+    ]
     assert d[0] < 1e-6 and ratios(d)[0] > 20.0, d
 
 
 # ============================================================================ chi up to 0.3
+
 
 @pytest.mark.parametrize("chi", [0.1, 0.3])
 def test_deep_arch_rest_thrust_converges_to_the_exact_elastica(chi):
@@ -478,25 +551,38 @@ def test_deep_arch_rest_thrust_converges_to_the_exact_elastica(chi):
     P = arch_thrust_exact(chi)
     fe, mol = [], []
     for N in (4, 8, 16):
-        st = make_solver(base_scene("arch", [f"support.end_shortening={chi}",
-                                             f"discretization.elements={N}"]), "fe").rest_state()
+        st = make_solver(
+            base_scene("arch", [f"support.end_shortening={chi}", f"discretization.elements={N}"]),
+            "fe",
+        ).rest_state()
         assert_state_finite(st)
         assert np.ptp(st.NX) < 1e-10  # no load: N_X uniform
         fe.append(abs(np.mean(st.NX) - P))
     for N in (25, 50, 100):
-        st = MoLSolver(base_scene("arch", [f"support.end_shortening={chi}"]).rod_problem(),
-                       elements=N).rest_state()
+        st = MoLSolver(
+            base_scene("arch", [f"support.end_shortening={chi}"]).rod_problem(), elements=N
+        ).rest_state()
         mol.append(abs(st.extra["P"] - P))
     assert orders(fe)[-1] > 3.5 and fe[-1] < 3e-3, fe
     assert np.all(np.abs(orders(mol) - 2.0) < 0.1), mol
 
 
 def deep_arch(N, dt, solver_tol=(), extra=()):
-    return base_scene("arch", overrides=[
-        "support.end_shortening=0.3", "loading.hold_time=0.3", "loading.final_hold=0.3",
-        f"discretization.elements={N}", f"discretization.time_step={dt}",
-        "discretization.adaptive=false", "output.interval=0.005", "output.frame_interval=0.005",
-        *solver_tol, *extra])
+    return base_scene(
+        "arch",
+        overrides=[
+            "support.end_shortening=0.3",
+            "loading.hold_time=0.3",
+            "loading.final_hold=0.3",
+            f"discretization.elements={N}",
+            f"discretization.time_step={dt}",
+            "discretization.adaptive=false",
+            "output.interval=0.005",
+            "output.frame_interval=0.005",
+            *solver_tol,
+            *extra,
+        ],
+    )
 
 
 @pytest.mark.slow
@@ -511,8 +597,10 @@ def test_deep_arch_dynamics_fe_converges_and_agrees_with_mol():
         assert_all_finite(c)
         assert np.all(c["Ym"] > 0.1)  # never snaps
     assert max_diff(f1, f2) < 3e-4 and max_diff(f2, f3) < 3e-4
-    m24, m48 = dyn(deep_arch(24, 1e-3, tol), "mol").columns, dyn(deep_arch(48, 1e-3, tol),
-                                                                   "mol").columns
+    m24, m48 = (
+        dyn(deep_arch(24, 1e-3, tol), "mol").columns,
+        dyn(deep_arch(48, 1e-3, tol), "mol").columns,
+    )
     assert max_diff(m48, f3) < 0.4 * max_diff(m24, f3)
     rich = {"Ym": m48["Ym"] + (m48["Ym"] - m24["Ym"]) / 3.0}
     assert max_diff(rich, f3) < 3e-4
@@ -522,14 +610,27 @@ def test_deep_arch_dynamics_fe_converges_and_agrees_with_mol():
 # The arch (chi = 0.05) spun from rest straight to 12 rad/s at alpha = 400 rad/s^2 (E = 1036,
 # 20x the paper's), jerk intervals 10 ms: it snaps (Ym changes sign) at t = 0.016 s.
 
+
 def fast_snap(N, dt, final_hold=0.01, extra=()):
     # fixed steps at rho_inf = 0.5, as measured (the arch scene itself is adaptive now)
-    return base_scene("arch", overrides=[
-        "discretization.adaptive=false", "discretization.rho_inf=0.5", "loading.omega_0=0",
-        "loading.alpha=400", "loading.jerk_time=0.01",
-        f"loading.final_hold={final_hold}", f"discretization.elements={N}",
-        f"discretization.time_step={dt}", "output.interval=0.001", "output.frame_interval=0.001",
-        "discretization.rtol=1e-7", "discretization.atol=1e-9", *extra])
+    return base_scene(
+        "arch",
+        overrides=[
+            "discretization.adaptive=false",
+            "discretization.rho_inf=0.5",
+            "loading.omega_0=0",
+            "loading.alpha=400",
+            "loading.jerk_time=0.01",
+            f"loading.final_hold={final_hold}",
+            f"discretization.elements={N}",
+            f"discretization.time_step={dt}",
+            "output.interval=0.001",
+            "output.frame_interval=0.001",
+            "discretization.rtol=1e-7",
+            "discretization.atol=1e-9",
+            *extra,
+        ],
+    )
 
 
 def test_snap_at_very_high_alpha_converges_through_the_snap():
@@ -540,8 +641,9 @@ def test_snap_at_very_high_alpha_converges_through_the_snap():
     for dt in (2e-4, 1e-4, 5e-5):
         c = dyn(fast_snap(32, dt)).columns
         assert_all_finite(c)
-        assert c["E"].max() == pytest.approx(400 * base_scene("arch").groups()
-                                             .centrifugal_per_omega2, rel=1e-9)
+        assert c["E"].max() == pytest.approx(
+            400 * base_scene("arch").groups().centrifugal_per_omega2, rel=1e-9
+        )
         runs.append(c)
     snaps = [snap_time(c["t"], c["Ym"]) for c in runs]
     assert snaps[0] is not None and 0.015 < snaps[0] < 0.03
@@ -570,10 +672,19 @@ def test_snap_at_very_high_alpha_fe_agrees_with_mol():
 
 # ============================================================ sudden start (no jerk interval)
 
+
 def sudden(dt, N=16, extra=()):
-    return base_scene(overrides=[
-        "loading.jerk_time=0", "loading.alpha=10", "loading.hold_time=0.5",
-        f"discretization.elements={N}", f"discretization.time_step={dt}", *DETAIL, *extra])
+    return base_scene(
+        overrides=[
+            "loading.jerk_time=0",
+            "loading.alpha=10",
+            "loading.hold_time=0.5",
+            f"discretization.elements={N}",
+            f"discretization.time_step={dt}",
+            *DETAIL,
+            *extra,
+        ]
+    )
 
 
 def test_sudden_start_converges_at_reduced_order():
@@ -595,8 +706,9 @@ def test_sudden_start_fe_agrees_with_mol():
     """MoL N = 16 at rtol 1e-5 (37 s: the jumps force ~3e4 Radau steps; at rtol 1e-7, N = 32
     it takes 410 s and 3e5 steps) against FE 16 elements at 0.5 ms: max |dYm| 2.2e-3."""
     fe = dyn(sudden(5e-4)).columns
-    mol = dyn(sudden(1e-3, extra=["discretization.rtol=1e-5", "discretization.atol=1e-7"]),
-              "mol").columns
+    mol = dyn(
+        sudden(1e-3, extra=["discretization.rtol=1e-5", "discretization.atol=1e-7"]), "mol"
+    ).columns
     assert_all_finite(mol)
     assert max_diff(fe, mol) < 4e-3
 
@@ -606,18 +718,33 @@ def test_step_budget_stops_fixed_steps_before_the_first_step_and_adaptive_when_s
     """A run that would take more than discretization.max_steps steps is a clear error: with
     fixed steps a SceneError before anything is written (the size estimate counts them), with
     adaptive steps a SolverError when the budget is spent."""
-    sets = ["loading.kind='constant'", "loading.omega=11.0", "loading.duration=0.3",
-            "discretization.elements=8", "discretization.time_step=1e-4",
-            "discretization.max_steps=1000", *DETAIL]
+    sets = [
+        "loading.kind='constant'",
+        "loading.omega=11.0",
+        "loading.duration=0.3",
+        "discretization.elements=8",
+        "discretization.time_step=1e-4",
+        "discretization.max_steps=1000",
+        *DETAIL,
+    ]
     with pytest.raises(SceneError, match="needs ~3e\\+03 steps.*max_steps = 1000"):
         base_scene(overrides=sets)
-    sc = base_scene(overrides=[*sets[:-len(DETAIL)], "discretization.max_steps=3000", *DETAIL])
-    assert run_scene(sc, "fe", tmp_path / "fixed", quiet=True).summary["solver_stats"][
-        "steps"] == 3000  # (the estimate is the exact count for equal output intervals)
-    ad = base_scene(overrides=["loading.kind='constant'", "loading.omega=11.0",
-                               "loading.duration=0.3", "discretization.elements=8",
-                               "discretization.adaptive=true", "discretization.tolerance=1e-5",
-                               "discretization.max_steps=5", *DETAIL])
+    sc = base_scene(overrides=[*sets[: -len(DETAIL)], "discretization.max_steps=3000", *DETAIL])
+    assert (
+        run_scene(sc, "fe", tmp_path / "fixed", quiet=True).summary["solver_stats"]["steps"] == 3000
+    )  # (the estimate is the exact count for equal output intervals)
+    ad = base_scene(
+        overrides=[
+            "loading.kind='constant'",
+            "loading.omega=11.0",
+            "loading.duration=0.3",
+            "discretization.elements=8",
+            "discretization.adaptive=true",
+            "discretization.tolerance=1e-5",
+            "discretization.max_steps=5",
+            *DETAIL,
+        ]
+    )
     with pytest.raises(SolverError, match="spent discretization.max_steps = 5.*MAX_STEPS"):
         run_scene(ad, "fe", None, quiet=True)
 
@@ -628,7 +755,18 @@ def test_mol_size_limit_is_checked_before_anything_is_written(tmp_path):
     from runs.cli import main
 
     out = tmp_path / "never"
-    rc = main(["run", "cantilever_straight", "--solver", "mol", "--quiet", "--out", str(out),
-               "--set", f"discretization.elements={MAX_ELEMENTS + 1}"])
+    rc = main(
+        [
+            "run",
+            "cantilever_straight",
+            "--solver",
+            "mol",
+            "--quiet",
+            "--out",
+            str(out),
+            "--set",
+            f"discretization.elements={MAX_ELEMENTS + 1}",
+        ]
+    )
     assert rc == 2
     assert not out.exists()

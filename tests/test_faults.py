@@ -36,17 +36,25 @@ def test_the_fuzz_finds_what_it_is_meant_to_find():
     """The checker itself: a traceback or a multi-line error is not a clean refusal."""
     from runs.scene import SceneError
 
-    assert faults.clean_refusal(SceneError("geometry.length: -1 is out of range; allowed (0, "
-                                           "inf) m"))
+    assert faults.clean_refusal(
+        SceneError("geometry.length: -1 is out of range; allowed (0, inf) m")
+    )
     assert not faults.clean_refusal(SceneError("two\nlines: x"))
     assert not faults.clean_refusal(ZeroDivisionError("float division by zero"))
 
 
-@pytest.mark.parametrize("names", [
-    ["checkpoint: random bytes", "checkpoint: k edited (digest)", "checkpoint: a FIFO"],
-    ["summary: not JSON", "timeseries: values garbled", "pvd: ../../etc/passwd entry"],
-    ["frames: a symlink to another directory", "centreline part: random bytes",
-     "scene.toml: binary"]])
+@pytest.mark.parametrize(
+    "names",
+    [
+        ["checkpoint: random bytes", "checkpoint: k edited (digest)", "checkpoint: a FIFO"],
+        ["summary: not JSON", "timeseries: values garbled", "pvd: ../../etc/passwd entry"],
+        [
+            "frames: a symlink to another directory",
+            "centreline part: random bytes",
+            "scene.toml: binary",
+        ],
+    ],
+)
 def test_damaged_run_files_are_refused_on_resume(names):
     t = faults.Tally("damaged run files")
     faults.crafted_files(t, names)

@@ -33,27 +33,40 @@ def dsmooth(u):
     return np.where((u > 0) & (u < 1), 30.0 * u**2 * (1.0 - u) ** 2, 0.0)
 
 
-def problem(support="cantilever", C=0.0, E=0.0, delta=0.1, ups=0.5, w=None, duration=2.0,
-            **kw):
+def problem(support="cantilever", C=0.0, E=0.0, delta=0.1, ups=0.5, w=None, duration=2.0, **kw):
     """Constant loads (as callables); w defaults to the consistent sqrt(delta C)."""
     wv = math.sqrt(delta * C) if w is None else w
-    return RodProblem(support=support, delta=delta, damping_number=ups,
-                      centrifugal_number=lambda T: C, euler_number=lambda T: E,
-                      omega_tstar=lambda T: wv, duration=duration, **kw)
+    return RodProblem(
+        support=support,
+        delta=delta,
+        damping_number=ups,
+        centrifugal_number=lambda T: C,
+        euler_number=lambda T: E,
+        omega_tstar=lambda T: wv,
+        duration=duration,
+        **kw,
+    )
 
 
-def ramp_problem(Cmax=12.0, Tr=1.0, delta=0.1, ups=0.5, Ek=0.3, duration=2.0, support="cantilever",
-                 **kw):
+def ramp_problem(
+    Cmax=12.0, Tr=1.0, delta=0.1, ups=0.5, Ek=0.3, duration=2.0, support="cantilever", **kw
+):
     """C ramps smoothly (smootherstep) from 0 to Cmax over [0, Tr], E = Ek Cmax S2'(T/Tr)."""
     return RodProblem(
-        support=support, delta=delta, damping_number=ups,
+        support=support,
+        delta=delta,
+        damping_number=ups,
         centrifugal_number=lambda T: Cmax * float(smooth(T / Tr)),
         euler_number=lambda T: Ek * Cmax * float(dsmooth(T / Tr)),
         omega_tstar=lambda T: math.sqrt(delta * Cmax * float(smooth(T / Tr))),
-        duration=duration, breakpoints=(Tr,), **kw)
+        duration=duration,
+        breakpoints=(Tr,),
+        **kw,
+    )
 
 
 # --- rest states -------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("kappa0", [Profile.constant(2.0), Profile.linear(-1.0, 3.0)])
 def test_cantilever_rest_state_is_the_natural_shape_and_stays_at_rest(kappa0):
@@ -93,17 +106,26 @@ def test_arch_rest_state_against_bvp_and_exact_thrust():
 
 # --- static equilibria and the failure mode of unstable pairs
 
+
 @pytest.fixture(scope="module")
 def postbuckled_reference():
     return static_reference_path("cantilever", 12.0, 0.5, 0.1)
 
 
 def _quasistatic(pair=None, elements=16):
-    p = RodProblem(support="cantilever", delta=0.1, damping_number=0.0,
-                   centrifugal_number=lambda T: 12.0 * T, euler_number=lambda T: 0.5,
-                   omega_tstar=lambda T: 0.0, duration=1.0, inertia=False)
-    s = FESolver(p, elements=elements, pair=pair,
-                 petsc_options={"snes_rtol": 1e-12, "snes_atol": 1e-13})
+    p = RodProblem(
+        support="cantilever",
+        delta=0.1,
+        damping_number=0.0,
+        centrifugal_number=lambda T: 12.0 * T,
+        euler_number=lambda T: 0.5,
+        omega_tstar=lambda T: 0.0,
+        duration=1.0,
+        inertia=False,
+    )
+    s = FESolver(
+        p, elements=elements, pair=pair, petsc_options={"snes_rtol": 1e-12, "snes_atol": 1e-13}
+    )
     return s, list(s.solve(np.linspace(0.0, 1.0, 13)))[-1][2]
 
 
@@ -121,7 +143,8 @@ def test_static_postbuckled_cantilever_against_bvp(postbuckled_reference):
 
 
 def test_unstable_pair_converges_to_a_wrong_answer_and_the_reference_check_catches_it(
-        postbuckled_reference):
+    postbuckled_reference,
+):
     """P2-P2-DG0: SNES reports convergence, the answer is wrong. Only the comparison with an
     independent solution sees it, so that comparison is what the tests above rely on."""
     s, st = _quasistatic(pair=ElementPair.parse("P2-P2-DG0"))
@@ -140,6 +163,7 @@ def test_quasistatic_has_no_dynamic_terms():
 
 
 # --- time loop bookkeeping ---------------------------------------------------------------------
+
 
 def test_steps_land_on_breakpoints_and_outputs_are_dense():
     p = problem(C=2.0, E=0.5, breakpoints=(0.6,))
@@ -161,9 +185,18 @@ def test_steps_land_on_breakpoints_and_outputs_are_dense():
 
 def test_solver_error_carries_step_time_reason_and_earlier_states_stay_valid():
     p = problem(C=2.0, E=1.0)
-    s = FESolver(p, elements=4, time_step=0.1, max_step_halvings=0,
-                 petsc_options={"snes_max_it": 1, "snes_rtol": 1e-14, "snes_atol": 1e-12,
-                                "snes_stol": 1e-30})
+    s = FESolver(
+        p,
+        elements=4,
+        time_step=0.1,
+        max_step_halvings=0,
+        petsc_options={
+            "snes_max_it": 1,
+            "snes_rtol": 1e-14,
+            "snes_atol": 1e-12,
+            "snes_stol": 1e-30,
+        },
+    )
     got = []
     with pytest.raises(SolverError) as err:
         for k, T, st in s.solve([0.0, 0.3]):
@@ -180,8 +213,9 @@ def test_petsc_options_precedence():
     opts = PETSc.Options()
     opts["rod_snes_max_it"] = 7  # as if given on the command line: wins
     try:
-        s = FESolver(problem(C=1.0), elements=4,
-                     petsc_options={"snes_max_it": 3, "snes_rtol": 1e-9})
+        s = FESolver(
+            problem(C=1.0), elements=4, petsc_options={"snes_max_it": 3, "snes_rtol": 1e-9}
+        )
         rtol, atol, stol, max_it = s.stepper.problem.solver.getTolerances()[:4]
         assert max_it == 7
         assert rtol == pytest.approx(1e-9)  # the dict beats the default
@@ -196,6 +230,7 @@ def test_petsc_options_precedence():
 
 # --- conservation: the Jacobi integral of the rotating frame --------------------------------------
 
+
 def _jacobi_integral(s, delta, C):
     """H = int m|v|^2/2 + b (theta' - kappa0)^2 / 2 - m C [(1 - delta + delta X)^2 + (delta Y)^2]
     / (2 delta): conserved without damping and Euler force (Coriolis does no work)."""
@@ -204,8 +239,11 @@ def _jacobi_integral(s, delta, C):
     r, th, _ = ufl.split(d.w)
     co = d.coeffs
     dx = d.dx
-    H = (0.5 * co.m * ufl.inner(v, v) + 0.5 * co.b * (th.dx(0) - co.kappa0) ** 2
-         - co.m * C / (2 * delta) * ((1 - delta + delta * r[0]) ** 2 + (delta * r[1]) ** 2)) * dx
+    H = (
+        0.5 * co.m * ufl.inner(v, v)
+        + 0.5 * co.b * (th.dx(0) - co.kappa0) ** 2
+        - co.m * C / (2 * delta) * ((1 - delta + delta * r[0]) ** 2 + (delta * r[1]) ** 2)
+    ) * dx
     Hf = fem.form(H)
     D = fem.form(ufl.inner(v, v) * dx)
 
@@ -227,8 +265,7 @@ def test_energy_balance_rho_one(ups):
     errs = []
     dts = (0.04, 0.02, 0.01, 0.005)
     for dt in dts:
-        p = problem(C=C, E=0.0, delta=delta, ups=ups, kappa0=Profile.constant(1.5),
-                    euler=False)
+        p = problem(C=C, E=0.0, delta=delta, ups=ups, kappa0=Profile.constant(1.5), euler=False)
         s = FESolver(p, elements=8, time_step=dt, rho_inf=1.0)
         val = None
         Hs, Ds = [], []
@@ -250,6 +287,7 @@ def test_energy_balance_rho_one(ups):
 
 
 # --- against the MoL reference -----------------------------------------------------------------
+
 
 def _ym(solver, times):
     return np.array([st.midpoint_deflection() for _, _, st in solver.solve(times)])
@@ -275,10 +313,19 @@ def test_coriolis_matters_and_matches_mol():
     by much more than the FE-MoL difference (a sign error in the Coriolis term would show)."""
     from fem.mol import MoLSolver
 
-    p = ramp_problem(Cmax=10.0, Tr=0.6, delta=0.8, ups=0.2, Ek=1.0, duration=1.0,
-                     kappa0=Profile.constant(1.0))
-    q = ramp_problem(Cmax=10.0, Tr=0.6, delta=0.8, ups=0.2, Ek=1.0, duration=1.0,
-                     kappa0=Profile.constant(1.0), coriolis=False)
+    p = ramp_problem(
+        Cmax=10.0, Tr=0.6, delta=0.8, ups=0.2, Ek=1.0, duration=1.0, kappa0=Profile.constant(1.0)
+    )
+    q = ramp_problem(
+        Cmax=10.0,
+        Tr=0.6,
+        delta=0.8,
+        ups=0.2,
+        Ek=1.0,
+        duration=1.0,
+        kappa0=Profile.constant(1.0),
+        coriolis=False,
+    )
     ts = np.linspace(0.0, 1.0, 21)
     fe = _ym(FESolver(p, elements=16, time_step=0.005), ts)
     fe_nc = _ym(FESolver(q, elements=16, time_step=0.005), ts)
@@ -296,8 +343,10 @@ def _arch_problem(duration=None):
 
     from runs.scene import load_scene
 
-    sc = load_scene(Path(__file__).parent.parent / "runs" / "scenes" / "arch.toml",
-                    ["loading.hold_time=0.3", "loading.final_hold=0.3"])
+    sc = load_scene(
+        Path(__file__).parent.parent / "runs" / "scenes" / "arch.toml",
+        ["loading.hold_time=0.3", "loading.final_hold=0.3"],
+    )
     p = sc.rod_problem()
     return p if duration is None else replace(p, duration=duration)
 
@@ -330,8 +379,12 @@ def test_arch_snaps_through_with_rho_half():
 
 # --- full protocols (slow): the scenes of runs/scenes against the MoL ---------------------------
 
-CANTILEVER_SCENES = ("cantilever_straight", "cantilever_curved_plus", "cantilever_curved_minus",
-                     "cantilever_tapered")
+CANTILEVER_SCENES = (
+    "cantilever_straight",
+    "cantilever_curved_plus",
+    "cantilever_curved_minus",
+    "cantilever_tapered",
+)
 
 
 @pytest.mark.slow
@@ -385,8 +438,9 @@ def _protocol_start(petsc_options):
 
     sc = case_scene("straight_alpha10", [])
     g = sc.groups()
-    s = FESolver(sc.rod_problem(), elements=8, time_step=2e-3 / g.t_star,
-                 petsc_options=petsc_options)
+    s = FESolver(
+        sc.rod_problem(), elements=8, time_step=2e-3 / g.t_star, petsc_options=petsc_options
+    )
     Y = np.array([st.Y for _, _, st in s.solve(np.linspace(0.0, 0.05, 6) / g.t_star)])
     return s, Y
 
@@ -402,8 +456,9 @@ def test_zero_pivot_in_the_default_lu_falls_back_to_mumps():
     _, Y_default = _protocol_start({})  # natural order: no zero pivot, no fallback
     assert np.abs(Y_default - Y_mumps).max() < 1e-12
     with pytest.raises(SolverError, match="DIVERGED_LINEAR_SOLVE"):
-        _protocol_start({"pc_factor_mat_solver_type": "petsc",
-                         "pc_factor_mat_ordering_type": "rcm"})
+        _protocol_start(
+            {"pc_factor_mat_solver_type": "petsc", "pc_factor_mat_ordering_type": "rcm"}
+        )
 
 
 @pytest.mark.parametrize("case", ["curved_plus_alpha10", "arch_snap"])
@@ -441,8 +496,9 @@ def _arch_start(monkeypatch, reuse: bool, step_max_it: int | None = None):
     monkeypatch.setattr(integrators_module, "JACOBIAN_REUSE", reuse)
     sc = case_scene("arch_snap", [])
     g = sc.groups()
-    s = FESolver(sc.rod_problem(), elements=8, time_step=1e-2 / g.t_star, rho_inf=0.8,
-                 max_step_halvings=0)
+    s = FESolver(
+        sc.rod_problem(), elements=8, time_step=1e-2 / g.t_star, rho_inf=0.8, max_step_halvings=0
+    )
     if step_max_it is not None:  # the dynamic steps only (the rest state needs three)
         s.stepper.problem.solver.setTolerances(max_it=step_max_it)
     times = np.linspace(0.0, 0.4, 5) / g.t_star

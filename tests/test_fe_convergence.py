@@ -29,17 +29,29 @@ PTS = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
 
 # --- static spatial orders ---------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def ref_static():
     return static_reference_path("cantilever", 12.0, 0.5, 0.1)
 
 
 def _static_errors(pair, n, ref):
-    p = RodProblem(support="cantilever", delta=0.1, damping_number=0.0,
-                   centrifugal_number=lambda T: 12.0 * T, euler_number=lambda T: 0.5,
-                   omega_tstar=lambda T: 0.0, duration=1.0, inertia=False)
-    s = FESolver(p, elements=n, pair=pair,
-                 petsc_options={"snes_rtol": 1e-13, "snes_atol": 1e-13, "snes_stol": 1e-14})
+    p = RodProblem(
+        support="cantilever",
+        delta=0.1,
+        damping_number=0.0,
+        centrifugal_number=lambda T: 12.0 * T,
+        euler_number=lambda T: 0.5,
+        omega_tstar=lambda T: 0.0,
+        duration=1.0,
+        inertia=False,
+    )
+    s = FESolver(
+        p,
+        elements=n,
+        pair=pair,
+        petsc_options={"snes_rtol": 1e-13, "snes_atol": 1e-13, "snes_stol": 1e-14},
+    )
     st = list(s.solve(np.linspace(0.0, 1.0, 13)))[-1][2]
     y = ref(st.S)
     tip = math.hypot(st.X[0] - y[0, 0], st.Y[0] - y[1, 0])
@@ -50,11 +62,14 @@ def _static_errors(pair, n, ref):
     return tip, rb, tb, eN
 
 
-@pytest.mark.parametrize("name, meshes, expect", [
-    # expected orders: tip, r between nodes, theta between nodes, N
-    ("P2-P2-DG1", (8, 16, 32), (3.8, 2.8, 2.7, 1.9)),
-    ("P1-P1-DG0", (8, 16, 32), (1.9, 1.85, 1.85, 1.9)),
-])
+@pytest.mark.parametrize(
+    "name, meshes, expect",
+    [
+        # expected orders: tip, r between nodes, theta between nodes, N
+        ("P2-P2-DG1", (8, 16, 32), (3.8, 2.8, 2.7, 1.9)),
+        ("P1-P1-DG0", (8, 16, 32), (1.9, 1.85, 1.85, 1.9)),
+    ],
+)
 def test_static_spatial_orders(ref_static, name, meshes, expect):
     errs = np.array([_static_errors(ElementPair.parse(name), n, ref_static) for n in meshes])
     hs = 1.0 / np.array(meshes)
@@ -64,6 +79,7 @@ def test_static_spatial_orders(ref_static, name, meshes, expect):
 
 
 # --- dynamic: spatial and temporal
+
 
 def _dyn(ne, dt, T=1.5, rho=0.8):
     p = ramp_problem(Cmax=12.0, Tr=1.0, duration=T)
@@ -75,8 +91,11 @@ def _dyn(ne, dt, T=1.5, rho=0.8):
 
 def _err(a, b):
     """max over the sample points of |r - r_ref|, |theta - theta_ref|, |N - N_ref|."""
-    return (np.max(np.hypot(a[0] - b[0], a[1] - b[1])), np.max(np.abs(a[2] - b[2])),
-            np.max(np.hypot(a[3] - b[3], a[4] - b[4])))
+    return (
+        np.max(np.hypot(a[0] - b[0], a[1] - b[1])),
+        np.max(np.abs(a[2] - b[2])),
+        np.max(np.hypot(a[3] - b[3], a[4] - b[4])),
+    )
 
 
 def test_dynamic_spatial_orders():
@@ -108,6 +127,7 @@ def test_temporal_order():
 
 # --- the multiplier in time
 
+
 def _alternation(d):
     """|sum (-1)^n d_n| / sum |d_n|: 1 for a step-to-step alternation, ~0 for smooth variation."""
     s = (-1.0) ** np.arange(d.size)
@@ -115,8 +135,9 @@ def _alternation(d):
 
 
 def _N_history(p, rho, consistent=True, dt=0.01, steps=100, integrator="generalized-alpha"):
-    s = FESolver(p, elements=8, time_step=dt, rho_inf=rho, consistent_start=consistent,
-                 integrator=integrator)
+    s = FESolver(
+        p, elements=8, time_step=dt, rho_inf=rho, consistent_start=consistent, integrator=integrator
+    )
     N = np.array([st.NX[len(st.S) // 2] for _, _, st in s.solve(np.arange(steps + 1) * dt)])
     return np.diff(N)[1:]  # first differences, from the second step on
 

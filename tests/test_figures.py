@@ -19,11 +19,17 @@ pytest.importorskip("dolfinx_solver")  # the FE solver (sets up the MPI librarie
 
 
 def run_fig(name: str, out: Path) -> subprocess.CompletedProcess:
-    proc = subprocess.run([sys.executable, "-m", f"runs.figures.{name}", "--quick",
-                           "--out", str(out)], cwd=ROOT, capture_output=True, text=True,
-                          timeout=300, env={"OPENBLAS_NUM_THREADS": "1",
-                                            **{k: v for k, v in __import__("os").environ.items()
-                                               if k != "OPENBLAS_NUM_THREADS"}})
+    proc = subprocess.run(
+        [sys.executable, "-m", f"runs.figures.{name}", "--quick", "--out", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={
+            "OPENBLAS_NUM_THREADS": "1",
+            **{k: v for k, v in __import__("os").environ.items() if k != "OPENBLAS_NUM_THREADS"},
+        },
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return proc
 
@@ -48,7 +54,7 @@ def test_fig2b_quick(out):
     assert {float(r["alpha"]) for r in rows} == {1.5, 5.0, 10.0}
     om = [float(r["Omega"]) for r in rows]
     assert min(om) >= 0.0 and abs(max(om) - 15.0) < 1e-6
-    assert all(abs(float(r["Ym"])) < 0.6 for r in rows)      # |Ym| <= 1/2 for any shape
+    assert all(abs(float(r["Ym"])) < 0.6 for r in rows)  # |Ym| <= 1/2 for any shape
     _, onset = read(out / "fig2b_onset.csv")
     cc = {float(r["alpha"]): float(r["C_c"]) for r in onset}
     # the paper: a higher alpha lowers the onset; the onset is near C* ~ 7.8 ... 8
@@ -81,15 +87,19 @@ def test_fig2d_marks_transient_onsets_apart(tmp_path, monkeypatch):
     def rec(alpha, **res):
         return {"overrides": {"loading.alpha": alpha}, "status": "ok", "result": res}
 
-    recs = {"full": [rec(5.0, C_c=7.91, onset="buckling", C_c_buckling=7.91),
-                     rec(20.0, C_c=3.50, onset="transient", C_c_buckling=7.33,
-                         C_c_quasistatic=5.33)],
-            "quasistatic": [rec(20.0, C_c=5.33, onset="buckling", C_c_buckling=5.33)],
-            "no_euler": []}
+    recs = {
+        "full": [
+            rec(5.0, C_c=7.91, onset="buckling", C_c_buckling=7.91),
+            rec(20.0, C_c=3.50, onset="transient", C_c_buckling=7.33, C_c_quasistatic=5.33),
+        ],
+        "quasistatic": [rec(20.0, C_c=5.33, onset="buckling", C_c_buckling=5.33)],
+        "no_euler": [],
+    }
     marked = []
     real = cm.mark_transient
-    monkeypatch.setattr(cm, "mark_transient",
-                        lambda ax, x, y, ms=10: (marked.append((x, y)), real(ax, x, y, ms)))
+    monkeypatch.setattr(
+        cm, "mark_transient", lambda ax, x, y, ms=10: (marked.append((x, y)), real(ax, x, y, ms))
+    )
     monkeypatch.setattr(fig2d, "c_star", lambda delta: 7.96)
     rows = fig2d.write(recs, 0.0789, 0.114, tmp_path)
     assert marked == [(pytest.approx(0.0789 * 20.0), 3.50)]
@@ -119,8 +129,10 @@ def test_fig4b_protocol_readings_set_the_ramp_they_say():
     for w in (7.6355, 12.0, 15.28):
         for reading in ("from-rest", "same-increment"):
             w0 = fig4b.omega_0(reading, w, 5.0)
-            sc = load_scene(resolve_scene_path("arch"),
-                            [f"loading.omega_e={w}", f"loading.omega_0={w0}", "loading.alpha=20"])
+            sc = load_scene(
+                resolve_scene_path("arch"),
+                [f"loading.omega_e={w}", f"loading.omega_0={w0}", "loading.alpha=20"],
+            )
             prog = sc.program()
             t = np.linspace(0.0, prog.duration, 20001)
             om, dom = prog.omega(t), prog.domega(t)

@@ -45,17 +45,23 @@ def setup():
     V1 = fem.functionspace(msh, ("Lagrange", 3))
     u, psi, mu = ufl.TestFunction(V2), ufl.TestFunction(V1), ufl.TestFunction(V2)
     dx = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": 14})
-    coeffs = RodCoefficients(C=const["C"], E=const["E"], w=const["w"], delta=const["delta"],
-                             Upsilon=const["Upsilon"], b=b, m=m, kappa0=kappa0)
+    coeffs = RodCoefficients(
+        C=const["C"],
+        E=const["E"],
+        w=const["w"],
+        delta=const["delta"],
+        Upsilon=const["Upsilon"],
+        b=b,
+        m=m,
+        kappa0=kappa0,
+    )
     weak = rod_residual((r, theta, N), (u, psi, mu), coeffs, Physics(), r_t=r_t, r_tt=r_tt, dx=dx)
 
     # --- the strong form, typed from the S.M. ---
     C, E, w, d, Ups = (const[k] for k in ("C", "E", "w", "delta", "Upsilon"))
     Xt, Yt = r_t[0], r_t[1]
-    RX = (N[0].dx(0) + m * (C * (1 - d + d * X) + d * E * Y + 2 * w * Yt)
-          - m * r_tt[0] - Ups * Xt)
-    RY = (N[1].dx(0) + m * (d * C * Y - E * (1 - d + d * X) - 2 * w * Xt)
-          - m * r_tt[1] - Ups * Yt)
+    RX = N[0].dx(0) + m * (C * (1 - d + d * X) + d * E * Y + 2 * w * Yt) - m * r_tt[0] - Ups * Xt
+    RY = N[1].dx(0) + m * (d * C * Y - E * (1 - d + d * X) - 2 * w * Xt) - m * r_tt[1] - Ups * Yt
     RM = (b * (theta.dx(0) - kappa0)).dx(0) - N[0] * ufl.sin(theta) + N[1] * ufl.cos(theta)
     strong_force = -(RX * u[0] + RY * u[1]) * dx
     strong_moment = -RM * psi * dx
@@ -77,14 +83,24 @@ def setup():
         return int(np.argmin(np.abs(xs - 0.0))), int(np.argmin(np.abs(xs - 1.0)))
 
     return dict(
-        const=const, sc=sc, V2=V2, V1=V1,
-        weak_force=vec(weak.force), weak_moment=vec(weak.moment),
+        const=const,
+        sc=sc,
+        V2=V2,
+        V1=V1,
+        weak_force=vec(weak.force),
+        weak_moment=vec(weak.moment),
         weak_constraint=vec(weak.constraint),
-        strong_force=vec(strong_force), strong_moment=vec(strong_moment),
+        strong_force=vec(strong_force),
+        strong_moment=vec(strong_moment),
         strong_constraint=vec(constraint),
-        N0=at(N, 0.0), N1=at(N, 1.0),
-        M0=at(b * (theta.dx(0) - kappa0), 0.0), M1=at(b * (theta.dx(0) - kappa0), 1.0),
-        ends2=end_dofs(V2), ends1=end_dofs(V1), weak=weak)
+        N0=at(N, 0.0),
+        N1=at(N, 1.0),
+        M0=at(b * (theta.dx(0) - kappa0), 0.0),
+        M1=at(b * (theta.dx(0) - kappa0), 1.0),
+        ends2=end_dofs(V2),
+        ends1=end_dofs(V1),
+        weak=weak,
+    )
 
 
 def _reset(s):
@@ -111,8 +127,9 @@ def test_force_balance_matches_strong_form(setup):
     np.testing.assert_allclose(wk, st, atol=1e-11)
 
 
-@pytest.mark.parametrize("term", ["centrifugal", "euler", "coriolis", "damping", "inertia",
-                                  "contact_force"])
+@pytest.mark.parametrize(
+    "term", ["centrifugal", "euler", "coriolis", "damping", "inertia", "contact_force"]
+)
 def test_each_force_term_alone(setup, term):
     """Only one effect nonzero at a time: catches a sign error in that term alone."""
     s = setup
@@ -162,11 +179,21 @@ def test_switched_off_terms_are_absent():
     co = RodCoefficients(**c)
     q, tests = (r, th, N), (u, psi, u)
     full = rod_residual(q, tests, co, Physics(), r_t=r, r_tt=r)
-    assert set(full.terms) == {"inertia", "damping", "coriolis", "centrifugal", "euler",
-                               "contact_force", "bending", "contact_moment", "inextensibility"}
+    assert set(full.terms) == {
+        "inertia",
+        "damping",
+        "coriolis",
+        "centrifugal",
+        "euler",
+        "contact_force",
+        "bending",
+        "contact_moment",
+        "inextensibility",
+    }
     assert c["w"] in full.force.constants() and c["C"] in full.force.constants()
-    off = rod_residual(q, tests, co, Physics(coriolis=False, euler=False, damping=False),
-                       r_t=r, r_tt=r)
+    off = rod_residual(
+        q, tests, co, Physics(coriolis=False, euler=False, damping=False), r_t=r, r_tt=r
+    )
     assert "coriolis" not in off.terms and "euler" not in off.terms
     consts = off.force.constants()
     assert c["w"] not in consts and c["E"] not in consts and c["Upsilon"] not in consts

@@ -34,8 +34,13 @@ def _oscillator(h, rho, T=4.0, m=1.0, c=0.3, k=9.0):
     n = int(round(T / h))
     for i in range(n):
         st = s.step_linear(h, m, c, k, f((i + 1) * h), st)
-    ref = solve_ivp(lambda t, y: [y[1], (f(t) - c * y[1] - k * y[0]) / m], (0, T), [r0, v0],
-                    rtol=1e-12, atol=1e-13).y[:, -1]
+    ref = solve_ivp(
+        lambda t, y: [y[1], (f(t) - c * y[1] - k * y[0]) / m],
+        (0, T),
+        [r0, v0],
+        rtol=1e-12,
+        atol=1e-13,
+    ).y[:, -1]
     return abs(st[0] - ref[0]), abs(st[1] - ref[1])
 
 
@@ -99,9 +104,17 @@ def test_fe_history_matches_scheme():
     k, c = 25.0, 0.4
     Fc = fem.Constant(msh, 0.0)
     F = (hist.acceleration(q) + c * hist.velocity(q) + k * q - Fc) * v * ufl.dx
-    prob = NonlinearProblem(F, q, petsc_options_prefix="gatest_",
-                            petsc_options={"snes_rtol": 1e-14, "snes_atol": 1e-14,
-                                           "ksp_type": "preonly", "pc_type": "lu"})
+    prob = NonlinearProblem(
+        F,
+        q,
+        petsc_options_prefix="gatest_",
+        petsc_options={
+            "snes_rtol": 1e-14,
+            "snes_atol": 1e-14,
+            "ksp_type": "preonly",
+            "pc_type": "lu",
+        },
+    )
     r0 = 0.2
     hist.initialize([r0], [0.0], [-k * r0])
     st = np.array([r0, 0.0, -k * r0, -k * r0])

@@ -45,8 +45,10 @@ def imports_of(path: Path, modules: set[str], top_only: bool = False) -> set[str
             names = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
             # "from pkg import mod" imports pkg.mod when that is a module
-            names = [f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in modules
-                     else node.module for a in node.names]
+            names = [
+                f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in modules else node.module
+                for a in node.names
+            ]
         else:
             continue
         for n in names:
@@ -61,8 +63,9 @@ def _graph(top_only: bool) -> dict[str, set[str]]:
     for m, deps in g.items():  # importing a.b.c imports a and a.b first
         for d in list(deps):
             parts = d.split(".")
-            deps.update(".".join(parts[:i]) for i in range(1, len(parts))
-                        if ".".join(parts[:i]) in g)
+            deps.update(
+                ".".join(parts[:i]) for i in range(1, len(parts)) if ".".join(parts[:i]) in g
+            )
         deps.discard(m)
     return g
 
@@ -89,7 +92,7 @@ def test_no_import_cycles(graph):
         stack.append(m)
         for d in sorted(project[m]):
             if state.get(d) == 1:
-                cycle = stack[stack.index(d):] + [d]
+                cycle = stack[stack.index(d) :] + [d]
                 pytest.fail("import cycle: " + " -> ".join(cycle))
             if d not in state:
                 visit(d)
@@ -102,13 +105,20 @@ def test_no_import_cycles(graph):
 
 
 def _deps(graph, prefix):
-    return {(m, d) for m, deps in graph.items() if m == prefix or m.startswith(prefix + ".")
-            for d in deps}
+    return {
+        (m, d)
+        for m, deps in graph.items()
+        if m == prefix or m.startswith(prefix + ".")
+        for d in deps
+    }
 
 
 def test_forms_depend_on_ufl_only(graph):
-    bad = {(m, d) for m, d in _deps(graph, "forms") if d.split(".")[0] in PACKAGES
-           and not d.startswith("forms")}
+    bad = {
+        (m, d)
+        for m, d in _deps(graph, "forms")
+        if d.split(".")[0] in PACKAGES and not d.startswith("forms")
+    }
     assert not bad, bad
 
 
@@ -118,22 +128,41 @@ def test_fem_never_imports_runs_or_postprocess(graph):
 
 
 def test_postprocess_needs_neither_dolfinx_nor_runs(graph):
-    bad = {(m, d) for m, d in _deps(graph, "postprocess")
-           if d.split(".")[0] in ("runs", "fem", "forms", *DOLFINX_STACK)}
+    bad = {
+        (m, d)
+        for m, d in _deps(graph, "postprocess")
+        if d.split(".")[0] in ("runs", "fem", "forms", *DOLFINX_STACK)
+    }
     assert not bad, bad
 
 
 def test_the_library_never_imports_studies_or_figures(graph):
     scripts = ("runs.studies", "runs.figures")
-    bad = {(m, d) for m, d in _deps(graph, "runs")
-           if not m.startswith(scripts) and d.startswith(scripts)}
+    bad = {
+        (m, d)
+        for m, d in _deps(graph, "runs")
+        if not m.startswith(scripts) and d.startswith(scripts)
+    }
     assert not bad, bad
 
 
-@pytest.mark.parametrize("module", ["fem", "fem.problem", "fem.profile", "fem.mol",
-                                    "fem.weakly_nonlinear", "fem.references", "postprocess.io",
-                                    "postprocess.metrics", "runs.scene", "runs.runner",
-                                    "runs.cli", "runs.sweep"])
+@pytest.mark.parametrize(
+    "module",
+    [
+        "fem",
+        "fem.problem",
+        "fem.profile",
+        "fem.mol",
+        "fem.weakly_nonlinear",
+        "fem.references",
+        "postprocess.io",
+        "postprocess.metrics",
+        "runs.scene",
+        "runs.runner",
+        "runs.cli",
+        "runs.sweep",
+    ],
+)
 def test_importing_the_mol_side_needs_no_dolfinx(import_time_graph, module):
     """The MoL reference, the scene model, the runner and the CLI import without DOLFINx, PETSc
     or UFL (the FE solver's modules import them when a run needs them)."""

@@ -15,29 +15,37 @@ from runs.cli import main
 from runs.runner import output_schedule, run_scene
 from runs.scene import SCENES_DIR, SceneError, load_scene
 
-S = ["discretization.elements=16", "discretization.time_step=0.004", "loading.hold_time=0.2",
-     "loading.omega_e=8"]
+S = [
+    "discretization.elements=16",
+    "discretization.time_step=0.004",
+    "loading.hold_time=0.2",
+    "loading.omega_e=8",
+]
 
 
 def scene(*extra, name="cantilever_straight"):
     return load_scene(SCENES_DIR / f"{name}.toml", [*S, *extra])
 
 
-@pytest.mark.parametrize("value, words", [
-    ("loading.hold_time=1e308", "output.interval: 0.002 s gives inf output rows"),
-    ("discretization.time_step=1e308", "discretization.time_step: 1e+308 s is longer than"),
-    ("material.youngs_modulus=1e-308", "material.youngs_modulus: gives a bending stiffness"),
-    ("loading.omega_e=1e6", "gives 1e+08 output rows over the 2e+05 s run (loading.omega_e / "
-                            "loading.alpha"),
-    ("material.density=1e308", "t* 2.78e+151 s"),
-    ("material.damping=1e308", "material.damping = 1e+308 make the scene's Upsilon inf"),
-    ("geometry.radius=1e308", "loading.omega_e: the loading reaches C = inf"),
-    ("discretization.time_step=1e-300", "more than discretization.max_steps"),
-    ("output.frame_interval=1e-5", "output.frame_interval"),
-    ("discretization.elements=8001", "allowed auto or [2, 8000]"),
-])
-def test_in_range_values_that_blow_up_are_refused_before_anything(value, words, tmp_path,
-                                                                    capsys):
+@pytest.mark.parametrize(
+    "value, words",
+    [
+        ("loading.hold_time=1e308", "output.interval: 0.002 s gives inf output rows"),
+        ("discretization.time_step=1e308", "discretization.time_step: 1e+308 s is longer than"),
+        ("material.youngs_modulus=1e-308", "material.youngs_modulus: gives a bending stiffness"),
+        (
+            "loading.omega_e=1e6",
+            "gives 1e+08 output rows over the 2e+05 s run (loading.omega_e / loading.alpha",
+        ),
+        ("material.density=1e308", "t* 2.78e+151 s"),
+        ("material.damping=1e308", "material.damping = 1e+308 make the scene's Upsilon inf"),
+        ("geometry.radius=1e308", "loading.omega_e: the loading reaches C = inf"),
+        ("discretization.time_step=1e-300", "more than discretization.max_steps"),
+        ("output.frame_interval=1e-5", "output.frame_interval"),
+        ("discretization.elements=8001", "allowed auto or [2, 8000]"),
+    ],
+)
+def test_in_range_values_that_blow_up_are_refused_before_anything(value, words, tmp_path, capsys):
     out = tmp_path / "never"
     sets = [a for s in [*S, value] for a in ("--set", s)]
     assert main(["run", "cantilever_straight", *sets, "--out", str(out), "--quiet"]) == 2
@@ -46,28 +54,39 @@ def test_in_range_values_that_blow_up_are_refused_before_anything(value, words, 
     assert not out.exists() and not out.with_name("never.partial").exists()
 
 
-@pytest.mark.parametrize("value, words", [
-    ("discretization.atol=1e308", "allowed [1e-16, 0.001]"),
-    ("discretization.atol=1e-300", "allowed [1e-16, 0.001]"),
-    ("discretization.rtol=0.5", "allowed [1e-13, 0.01]"),
-    ("discretization.elements=2001", "out of range for solver.kind = 'mol'"),
-])
+@pytest.mark.parametrize(
+    "value, words",
+    [
+        ("discretization.atol=1e308", "allowed [1e-16, 0.001]"),
+        ("discretization.atol=1e-300", "allowed [1e-16, 0.001]"),
+        ("discretization.rtol=0.5", "allowed [1e-13, 0.01]"),
+        ("discretization.elements=2001", "out of range for solver.kind = 'mol'"),
+    ],
+)
 def test_mol_tolerances_and_size_are_bounded(value, words):
     with pytest.raises(SceneError, match=words.replace("[", r"\[").replace("]", r"\]")):
         scene("solver.kind='mol'", value)
 
 
-@pytest.mark.parametrize("extra", [[], ["output.interval=0.003", "output.frame_interval=0.03"],
-                                   ["loading.final_hold=0.0123"],
-                                   ["loading.kind='constant'", "loading.duration=0.37"]])
+@pytest.mark.parametrize(
+    "extra",
+    [
+        [],
+        ["output.interval=0.003", "output.frame_interval=0.03"],
+        ["loading.final_hold=0.0123"],
+        ["loading.kind='constant'", "loading.duration=0.37"],
+    ],
+)
 def test_the_estimate_counts_rows_frames_and_steps_exactly(extra):
     sc = scene(*extra)
     t, frames = output_schedule(sc)
     est = limits.estimate(sc, "fe")
     assert est.rows == t.size
     assert abs(est.frames - frames.sum()) <= 1
-    plan = sum(max(1, math.ceil((b - a) / sc.discretization.time_step - 1e-9))
-               for a, b in zip(t, t[1:], strict=False))
+    plan = sum(
+        max(1, math.ceil((b - a) / sc.discretization.time_step - 1e-9))
+        for a, b in zip(t, t[1:], strict=False)
+    )
     assert est.steps == pytest.approx(plan, rel=0.01)
 
 
@@ -99,7 +118,7 @@ class Absurd:
         for k, T in enumerate(times):
             X, Y, N = S.copy(), np.zeros(5), np.zeros(5)
             if k == 2 and self.what == "force":
-                N = np.full(5, 1e149)        # the issue's MoL at atol = 1e308: 3.5e146 N
+                N = np.full(5, 1e149)  # the issue's MoL at atol = 1e308: 3.5e146 N
             if k == 2 and self.what == "reach":
                 X = 3.0 * S
             yield k, T, RodState(T=T, S=S, X=X, Y=Y, theta=np.zeros(5), NX=N, NY=N.copy())
@@ -108,8 +127,10 @@ class Absurd:
         return {"solver": "fe", "k": 0}
 
 
-@pytest.mark.parametrize("what, words", [("force", "internal force 1.41e\\+149"),
-                                         ("reach", "rod lengths from the clamp")])
+@pytest.mark.parametrize(
+    "what, words",
+    [("force", "internal force 1.41e\\+149"), ("reach", "rod lengths from the clamp")],
+)
 def test_an_absurd_state_ends_the_run_as_a_failure(what, words, monkeypatch, tmp_path):
     monkeypatch.setattr(runner, "make_solver", lambda *a, **k: Absurd(what))
     with pytest.raises(SolverError, match=f"absurd state.*{words}"):
@@ -121,37 +142,55 @@ def test_an_absurd_state_ends_the_run_as_a_failure(what, words, monkeypatch, tmp
 def test_the_absurd_force_bound_leaves_real_runs_alone():
     """The shipped arch snapping at a high rate: its resolved arrest peaks at |N| ~ 1.2e3
     (dimensionless), two orders of magnitude below the bound at every output."""
-    res = run_scene(scene("loading.alpha=30", "loading.hold_time=0.3", "loading.final_hold=0.2",
-                          "discretization.outcome_check=false", name="arch"), "fe", None,
-                    quiet=True)
+    res = run_scene(
+        scene(
+            "loading.alpha=30",
+            "loading.hold_time=0.3",
+            "loading.final_hold=0.2",
+            "discretization.outcome_check=false",
+            name="arch",
+        ),
+        "fe",
+        None,
+        quiet=True,
+    )
     g = scene(name="arch").groups()
     c = res.columns
-    force = np.hypot(c["N_clamp_x"], c["N_clamp_y"]) * g.EI ** -1 * \
-        scene(name="arch").geometry.length ** 2
+    force = (
+        np.hypot(c["N_clamp_x"], c["N_clamp_y"])
+        * g.EI**-1
+        * scene(name="arch").geometry.length ** 2
+    )
     bound = runner.FORCE_FACTOR * (10.0 + (np.abs(c["C"]) + np.abs(c["E"])) * (1.0 + g.delta))
     assert res.summary["complete"] and force.max() > 300.0  # the arrest is in the run
     assert np.all(force < 1e-2 * bound)
 
 
-@pytest.mark.parametrize("args, words", [
-    (["--to", "nan"], "--to: nan is out of range"),
-    (["--to", "-5"], "--to: -5.0 is out of range"),
-    (["--to", "1e300"], "--to: 1e+300 is out of range"),
-    (["--to", "10", "--from", "10"], "equals --from"),
-    (["--to", "10", "--ds", "0"], "--ds: 0.0 is out of range"),
-    (["--to", "10", "--max-points", "0"], "--max-points: 0"),
-    (["--to", "10", "--E", "inf"], "--E: inf"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--to", "nan"], "--to: nan is out of range"),
+        (["--to", "-5"], "--to: -5.0 is out of range"),
+        (["--to", "1e300"], "--to: 1e+300 is out of range"),
+        (["--to", "10", "--from", "10"], "equals --from"),
+        (["--to", "10", "--ds", "0"], "--ds: 0.0 is out of range"),
+        (["--to", "10", "--max-points", "0"], "--max-points: 0"),
+        (["--to", "10", "--E", "inf"], "--E: inf"),
+    ],
+)
 def test_branch_arguments_are_checked(args, words, capsys):
     assert branch_main(["branch", "cantilever_straight", "--param", "C", *args]) == 2
     assert words in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("content, words", [
-    (b"\xef\xbb\xbf[material]\ndensity = 1100.0\n", None),
-    (b"[material]\x00\x01\x02", "binary data (a NUL byte at offset 10)"),
-    (b"[material]\ndensity = \xff\xfe\n", "not UTF-8 text (byte 0xff at offset 21)"),
-])
+@pytest.mark.parametrize(
+    "content, words",
+    [
+        (b"\xef\xbb\xbf[material]\ndensity = 1100.0\n", None),
+        (b"[material]\x00\x01\x02", "binary data (a NUL byte at offset 10)"),
+        (b"[material]\ndensity = \xff\xfe\n", "not UTF-8 text (byte 0xff at offset 21)"),
+    ],
+)
 def test_scene_file_encodings(content, words, tmp_path):
     p = tmp_path / "s.toml"
     p.write_bytes(content)

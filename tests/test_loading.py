@@ -85,13 +85,24 @@ def test_scalar_fast_path_equals_the_array_formulas(jerk_time):
 
 # --- the arm angle phi = int Omega, and tabulated programs --------------------------------------
 
+
 @pytest.mark.parametrize("jerk_time, final_hold", [(0.1, 0.5), (0.0, 0.0), (0.3, 1.0)])
 def test_phi_is_the_exact_integral_of_omega(jerk_time, final_hold):
     prog = paper_protocol(5.0, 15.0, 10.0, jerk_time, hold_time=0.7, final_hold=final_hold)
     ts = np.concatenate([np.linspace(0.0, prog.duration, 41), prog.breakpoints()])
     for t in ts:
-        ref = quad(lambda s: float(prog.omega(s)), 0.0, t, epsabs=1e-13, limit=200,
-                   points=[b for b in prog.breakpoints() if 0 < b < t] or None)[0] if t else 0.0
+        ref = (
+            quad(
+                lambda s: float(prog.omega(s)),
+                0.0,
+                t,
+                epsabs=1e-13,
+                limit=200,
+                points=[b for b in prog.breakpoints() if 0 < b < t] or None,
+            )[0]
+            if t
+            else 0.0
+        )
         assert prog.phi(float(t)) == pytest.approx(ref, abs=1e-11)
     assert np.allclose(prog.phi(ts), [prog.phi(float(t)) for t in ts], rtol=0, atol=1e-12)
     # a symmetric smootherstep ramp covers the mean of its end speeds times its duration
@@ -130,21 +141,32 @@ def test_hermite_table_is_consistent_and_reproduces_the_callables():
 def test_tabulate_keeps_a_declared_jump_of_domega():
     from runs.loading import tabulate
 
-    tab = tabulate(lambda t: np.where(t < 1.0, 5.0 * t, 5.0),
-                   lambda t: np.where(t < 1.0, 5.0, 0.0), 3.0, breakpoints=[1.0])
+    tab = tabulate(
+        lambda t: np.where(t < 1.0, 5.0 * t, 5.0),
+        lambda t: np.where(t < 1.0, 5.0, 0.0),
+        3.0,
+        breakpoints=[1.0],
+    )
     assert 1.0 in tab.breakpoints()
     assert tab.domega(0.999) == pytest.approx(5.0) and tab.domega(1.0) == 0.0
     assert tab.phi(3.0) == pytest.approx(2.5 + 10.0, abs=1e-12)
 
 
-@pytest.mark.parametrize("omega, domega, where", [
-    # a wrong factor: d/dt 12(1 - e^{-2t}) = 24 e^{-2t}, largest mismatch at t = 0
-    (lambda t: 12.0 * (1 - np.exp(-2 * t)), lambda t: 12.0 * np.exp(-t), "[0, "),
-    # an undeclared jump of dOmega at t = 1
-    (lambda t: np.where(t < 1.0, 5.0 * t, 5.0), lambda t: np.where(t < 1.0, 5.0, 0.0), ", 1] s"),
-    # the sign
-    (lambda t: np.sin(t), lambda t: -np.cos(t), "["),
-])
+@pytest.mark.parametrize(
+    "omega, domega, where",
+    [
+        # a wrong factor: d/dt 12(1 - e^{-2t}) = 24 e^{-2t}, largest mismatch at t = 0
+        (lambda t: 12.0 * (1 - np.exp(-2 * t)), lambda t: 12.0 * np.exp(-t), "[0, "),
+        # an undeclared jump of dOmega at t = 1
+        (
+            lambda t: np.where(t < 1.0, 5.0 * t, 5.0),
+            lambda t: np.where(t < 1.0, 5.0, 0.0),
+            ", 1] s",
+        ),
+        # the sign
+        (lambda t: np.sin(t), lambda t: -np.cos(t), "["),
+    ],
+)
 def test_check_derivative_names_the_largest_mismatch_and_where(omega, domega, where):
     from runs.loading import ProgramError, check_derivative
 
@@ -160,6 +182,8 @@ def test_check_derivative_accepts_a_kink_of_domega():
     from runs.loading import check_derivative
 
     tau = 0.19
-    check_derivative(lambda t: 8.0 * np.where(t < tau, np.sin(np.pi * t / tau) ** 2, 0.0),
-                     lambda t: 8.0 * np.pi / tau * np.where(t < tau, np.sin(2 * np.pi * t / tau),
-                                                            0.0), 3.0)
+    check_derivative(
+        lambda t: 8.0 * np.where(t < tau, np.sin(np.pi * t / tau) ** 2, 0.0),
+        lambda t: 8.0 * np.pi / tau * np.where(t < tau, np.sin(2 * np.pi * t / tau), 0.0),
+        3.0,
+    )

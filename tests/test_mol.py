@@ -23,20 +23,44 @@ def s2(T, T0, T1, a0, a1):
     return a0 + (a1 - a0) * u**3 * (10.0 + u * (-15.0 + 6.0 * u))
 
 
-def cantilever(C, E=lambda T: 0.0, delta=0.1, ups=1.0, duration=10.0, kappa0=0.06, taper=None,
-               breakpoints=(), **kw):
+def cantilever(
+    C,
+    E=lambda T: 0.0,
+    delta=0.1,
+    ups=1.0,
+    duration=10.0,
+    kappa0=0.06,
+    taper=None,
+    breakpoints=(),
+    **kw,
+):
     return RodProblem(
-        support="cantilever", delta=delta, damping_number=ups, centrifugal_number=C,
-        euler_number=E, omega_tstar=lambda T: (delta * C(T)) ** 0.5, duration=duration,
+        support="cantilever",
+        delta=delta,
+        damping_number=ups,
+        centrifugal_number=C,
+        euler_number=E,
+        omega_tstar=lambda T: (delta * C(T)) ** 0.5,
+        duration=duration,
         kappa0=kappa0 if isinstance(kappa0, Profile) else Profile.constant(kappa0),
         thickness_ratio=taper if taper is not None else Profile.constant(1.0),
-        breakpoints=breakpoints, **kw)
+        breakpoints=breakpoints,
+        **kw,
+    )
 
 
 def arch(chi=0.05, C=lambda T: 0.0, E=lambda T: 0.0, delta=0.1, ups=1.0, duration=5.0, **kw):
     return RodProblem(
-        support="arch", delta=delta, damping_number=ups, centrifugal_number=C, euler_number=E,
-        omega_tstar=lambda T: (delta * C(T)) ** 0.5, duration=duration, end_shortening=chi, **kw)
+        support="arch",
+        delta=delta,
+        damping_number=ups,
+        centrifugal_number=C,
+        euler_number=E,
+        omega_tstar=lambda T: (delta * C(T)) ** 0.5,
+        duration=duration,
+        end_shortening=chi,
+        **kw,
+    )
 
 
 def final(solver, T):
@@ -64,8 +88,12 @@ def test_jacobian_is_exact(support):
     rng = np.random.default_rng(1)
     kw = dict(thickness_ratio=Profile.linear(0.6, 1.0))
     if support == "cantilever":
-        pb = cantilever(lambda T: 5.0 + T, E=lambda T: 0.3, kappa0=Profile.linear(0.06, 0.1),
-                        taper=kw["thickness_ratio"])
+        pb = cantilever(
+            lambda T: 5.0 + T,
+            E=lambda T: 0.3,
+            kappa0=Profile.linear(0.06, 0.1),
+            taper=kw["thickness_ratio"],
+        )
     else:
         pb = arch(C=lambda T: 5.0 + T, E=lambda T: 0.3, **kw)
     m = MoLSolver(pb, elements=10)
@@ -73,20 +101,34 @@ def test_jacobian_is_exact(support):
     y = np.concatenate([0.3 * rng.normal(size=n), rng.normal(size=n)])
     J = m._jac(1.3, y)
     eps = 1e-6
-    Jfd = np.column_stack([(m._fun(1.3, y + eps * e) - m._fun(1.3, y - eps * e)) / (2 * eps)
-                           for e in np.eye(2 * n)])
+    Jfd = np.column_stack(
+        [(m._fun(1.3, y + eps * e) - m._fun(1.3, y - eps * e)) / (2 * eps) for e in np.eye(2 * n)]
+    )
     assert np.abs(J - Jfd).max() < 1e-7 * np.abs(J).max()
     x = y[:n] if support == "cantilever" else np.concatenate([y[:n], [-30.0, 2.0]])
     _, Js = m._static(x, None, (6.0, 0.4), jac=True)
-    Jsfd = np.column_stack([(m.static_residual(x + eps * e, loads=(6.0, 0.4))
-                             - m.static_residual(x - eps * e, loads=(6.0, 0.4))) / (2 * eps)
-                            for e in np.eye(x.size)])
+    Jsfd = np.column_stack(
+        [
+            (
+                m.static_residual(x + eps * e, loads=(6.0, 0.4))
+                - m.static_residual(x - eps * e, loads=(6.0, 0.4))
+            )
+            / (2 * eps)
+            for e in np.eye(x.size)
+        ]
+    )
     assert np.abs(Js - Jsfd).max() < 1e-7 * np.abs(Js).max()
 
 
 # ------------------------------------------------------------------------------ rest states
-@pytest.mark.parametrize("kappa0", [Profile.constant(0.06), Profile.linear(0.2, -0.1),
-                                    Profile.table([0.0, 0.3, 1.0], [0.1, 0.0, 0.05])])
+@pytest.mark.parametrize(
+    "kappa0",
+    [
+        Profile.constant(0.06),
+        Profile.linear(0.2, -0.1),
+        Profile.table([0.0, 0.3, 1.0], [0.1, 0.0, 0.05]),
+    ],
+)
 def test_cantilever_rest_state_is_natural_shape_and_equilibrium(kappa0):
     pb = cantilever(lambda T: 0.0, kappa0=kappa0, taper=Profile.linear(0.7, 1.0))
     m = MoLSolver(pb, elements=64)
@@ -95,12 +137,12 @@ def test_cantilever_rest_state_is_natural_shape_and_equilibrium(kappa0):
     np.testing.assert_allclose(st.theta, theta, atol=1e-14)
     np.testing.assert_allclose(st.X, X, atol=1e-5)  # trapezium reconstruction, O(h^2)
     np.testing.assert_allclose(st.Y, Y, atol=1e-5)
-    res = m.static_residual(st.theta[1:m.N])
-    scale = np.abs(m.Lmat @ st.theta[1:m.N]).max()
+    res = m.static_residual(st.theta[1 : m.N])
+    scale = np.abs(m.Lmat @ st.theta[1 : m.N]).max()
     assert np.abs(res).max() < 1e-10 * max(scale, 1.0)
     assert np.abs(st.NX).max() == 0.0 and np.abs(st.NY).max() == 0.0
     # A load would not leave it in equilibrium (the residual can fail).
-    assert np.abs(m.static_residual(st.theta[1:m.N], loads=(1.0, 0.1))).max() > 1e-3
+    assert np.abs(m.static_residual(st.theta[1 : m.N], loads=(1.0, 0.1))).max() > 1e-3
     if kappa0.is_constant:
         k = kappa0.values[0]
         np.testing.assert_allclose(theta, -k * (1 - m.S), atol=1e-15)
@@ -118,7 +160,7 @@ def test_arch_rest_state_is_equilibrium():
     chi = 0.05
     m = MoLSolver(arch(chi), elements=50)
     st = m.rest_state()
-    x = np.concatenate([st.theta[1:m.N], [st.extra["P"], st.extra["Q"]]])
+    x = np.concatenate([st.theta[1 : m.N], [st.extra["P"], st.extra["Q"]]])
     assert np.abs(m.static_residual(x)).max() < 1e-9
     assert st.X[0] == pytest.approx(chi, abs=1e-12) and abs(st.Y[0]) < 1e-12
     assert abs(st.extra["Q"]) < 1e-10
@@ -136,8 +178,9 @@ def test_arch_thrust_converges_at_second_order():
     chi = 0.05
     P_ex = arch_thrust_exact(chi)
     Ns = np.array([25, 50, 100, 200])
-    errs = np.array([abs(MoLSolver(arch(chi), elements=N).rest_state().extra["P"] - P_ex)
-                     for N in Ns])
+    errs = np.array(
+        [abs(MoLSolver(arch(chi), elements=N).rest_state().extra["P"] - P_ex) for N in Ns]
+    )
     slope = -np.polyfit(np.log(Ns), np.log(errs), 1)[0]
     assert slope >= 1.8
     assert errs[-1] < 1e-4 * abs(P_ex)
@@ -164,8 +207,9 @@ def test_greenhill_threshold(C_end, buckles):
 def test_dynamic_spatial_error_second_order():
     """Ym at T = 10 of a curved cantilever loaded by ramps of C and E (Richardson-free order)."""
     C = lambda T: s2(T, 0.0, 8.0, 0.0, 10.0)  # noqa: E731
-    pb = cantilever(C, E=lambda T: s2(T, 0.0, 4.0, 0.0, 0.3), ups=0.5, duration=10.0,
-                    breakpoints=(4.0, 8.0))
+    pb = cantilever(
+        C, E=lambda T: s2(T, 0.0, 4.0, 0.0, 0.3), ups=0.5, duration=10.0, breakpoints=(4.0, 8.0)
+    )
     Ym = [final(MoLSolver(pb, elements=N), 10.0).midpoint_deflection() for N in (16, 32, 64)]
     assert Ym[-1] < -0.2  # buckled by the Euler force
     assert order(Ym)[0] >= 1.8
@@ -173,12 +217,20 @@ def test_dynamic_spatial_error_second_order():
 
 def test_static_spatial_error_second_order():
     """Quasi-static post-buckled Ym (tapered, delta = 0.1) at N = 20, 40, 80, 160."""
-    pb = cantilever(lambda T: 10.0 * T, E=lambda T: 0.1 * T, duration=1.0, inertia=False,
-                    taper=Profile.linear(0.7, 1.0))
+    pb = cantilever(
+        lambda T: 10.0 * T,
+        E=lambda T: 0.1 * T,
+        duration=1.0,
+        inertia=False,
+        taper=Profile.linear(0.7, 1.0),
+    )
     Ym = []
     for N in (20, 40, 80, 160):
-        Ym.append([s for _, _, s in MoLSolver(pb, elements=N).solve(np.linspace(0, 1, 6))][-1]
-                  .midpoint_deflection())
+        Ym.append(
+            [s for _, _, s in MoLSolver(pb, elements=N).solve(np.linspace(0, 1, 6))][
+                -1
+            ].midpoint_deflection()
+        )
     assert abs(Ym[-1]) > 0.1
     assert np.all(order(Ym) >= 1.8)
 
@@ -188,8 +240,15 @@ def test_curved_cantilever_buckling_direction(E_end, sign):
     """kappa0 = 0.06: toward +y below E_c (~3.59 kappa0 = 0.215), toward -y above."""
     delta = 0.1
     C = lambda T: s2(T, 0.0, 40.0, 0.0, 11.0)  # noqa: E731
-    pb = cantilever(C, E=lambda T: s2(T, 0.0, 5.0, 0.0, E_end), delta=delta, ups=1.0,
-                    kappa0=0.06, duration=45.0, breakpoints=(5.0, 40.0))
+    pb = cantilever(
+        C,
+        E=lambda T: s2(T, 0.0, 5.0, 0.0, E_end),
+        delta=delta,
+        ups=1.0,
+        kappa0=0.06,
+        duration=45.0,
+        breakpoints=(5.0, 40.0),
+    )
     states = [s for _, _, s in MoLSolver(pb, elements=24).solve([0.0, 20.0, 45.0])]
     assert sign * states[-1].midpoint_deflection() > 0.1
     # Most of the deflection comes after the threshold (C(20) = 5.5 < C* ~ 7.8).
@@ -221,14 +280,16 @@ def test_tapered_beam_runs_and_zero_taper_is_uniform():
     times = [0.0, 2.0, 5.0]
     uni = [s for _, _, s in MoLSolver(cantilever(C, E=E, duration=5.0), 20).solve(times)]
     flat = Profile.table([0.0, 0.5, 1.0], [1.0, 1.0, 1.0])  # not "constant": general code path
-    zt = [s for _, _, s in MoLSolver(cantilever(C, E=E, duration=5.0, taper=flat),
-                                      20).solve(times)]
+    zt = [s for _, _, s in MoLSolver(cantilever(C, E=E, duration=5.0, taper=flat), 20).solve(times)]
     for a, b in zip(uni, zt, strict=True):
         np.testing.assert_allclose(a.theta, b.theta, atol=1e-12)
         np.testing.assert_allclose(a.NY, b.NY, atol=1e-11)
-    tap = [s for _, _, s in MoLSolver(cantilever(C, E=E, duration=5.0,
-                                                 taper=Profile.linear(0.65, 1.0)),
-                                      20).solve(times)]
+    tap = [
+        s
+        for _, _, s in MoLSolver(
+            cantilever(C, E=E, duration=5.0, taper=Profile.linear(0.65, 1.0)), 20
+        ).solve(times)
+    ]
     assert np.all(np.isfinite(tap[-1].theta))
     assert abs(tap[-1].midpoint_deflection() - uni[-1].midpoint_deflection()) > 1e-3
     assert tap[-1].NX[0] == 0.0 and tap[-1].NY[0] == 0.0
@@ -243,10 +304,16 @@ def test_tapered_statics_match_independent_bvp():
     def rhs(S, u):
         X, Y, th, NX, NY, q = u
         m, bb = h(S), h(S) ** 3
-        return np.vstack([np.cos(th), np.sin(th), k0 + q / bb,
-                          -m * (C * (1 - delta + delta * X) + delta * E * Y),
-                          -m * (delta * C * Y - E * (1 - delta + delta * X)),
-                          NX * np.sin(th) - NY * np.cos(th)])
+        return np.vstack(
+            [
+                np.cos(th),
+                np.sin(th),
+                k0 + q / bb,
+                -m * (C * (1 - delta + delta * X) + delta * E * Y),
+                -m * (delta * C * Y - E * (1 - delta + delta * X)),
+                NX * np.sin(th) - NY * np.cos(th),
+            ]
+        )
 
     def bc(u0, u1):
         return np.array([u0[3], u0[4], u0[5], u1[0] - 1.0, u1[1], u1[2]])
@@ -255,15 +322,22 @@ def test_tapered_statics_match_independent_bvp():
     guess = np.vstack([Sg, 0 * Sg, 0 * Sg, -C * Sg, E * Sg, 0 * Sg])
     bvp = solve_bvp(rhs, bc, Sg, guess, tol=1e-10, max_nodes=100000)
     assert bvp.success
-    pb = cantilever(lambda T: C, E=lambda T: E, delta=delta, kappa0=k0, taper=taper,
-                    duration=1.0, inertia=False)
+    pb = cantilever(
+        lambda T: C, E=lambda T: E, delta=delta, kappa0=k0, taper=taper, duration=1.0, inertia=False
+    )
     errs = []
     for N in (100, 200):
         st = [s for _, _, s in MoLSolver(pb, elements=N).solve([1.0])][0]
         ref = bvp.sol(st.S)
         assert np.abs(ref[2]).max() > 0.05  # a real deflection
-        errs.append([np.abs(st.theta - ref[2]).max(), np.abs(st.Y - ref[1]).max(),
-                     np.abs(st.NX - ref[3]).max(), np.abs(st.NY - ref[4]).max()])
+        errs.append(
+            [
+                np.abs(st.theta - ref[2]).max(),
+                np.abs(st.Y - ref[1]).max(),
+                np.abs(st.NX - ref[3]).max(),
+                np.abs(st.NY - ref[4]).max(),
+            ]
+        )
     errs = np.array(errs)
     assert np.all(errs[1] < 1e-5)
     assert np.all(np.log2(errs[0] / errs[1]) >= 1.8)
@@ -271,6 +345,7 @@ def test_tapered_statics_match_independent_bvp():
 
 def _cantilever_frequencies(h, count=2):
     """omega_k of (b y'')'' = omega^2 m y, b = h^3, m = h, by shooting from the clamp."""
+
     def shoot(om):
         ends = []
         for init in ([0, 0, 1, 0], [0, 0, 0, 1]):
@@ -280,8 +355,11 @@ def _cantilever_frequencies(h, count=2):
 
     grid = np.linspace(1.0, 25.0, 49)  # omega_1, omega_2 ~ 3.5, 22 for the uniform beam
     vals = [shoot(o) for o in grid]
-    roots = [brentq(shoot, a, b, xtol=1e-13) for a, b, fa, fb in
-             zip(grid[:-1], grid[1:], vals[:-1], vals[1:], strict=True) if fa * fb < 0]
+    roots = [
+        brentq(shoot, a, b, xtol=1e-13)
+        for a, b, fa, fb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:], strict=True)
+        if fa * fb < 0
+    ]
     return np.array(roots[:count])
 
 
@@ -297,7 +375,7 @@ def test_linear_frequencies_match_beam_theory(inner):
     for N in (50, 100):
         m = MoLSolver(pb, elements=N)
         J = m._jac(0.0, np.zeros(2 * m.n))
-        om = np.sort(np.sqrt(-np.linalg.eigvals(J[m.n:, :m.n]).real))[:2]
+        om = np.sort(np.sqrt(-np.linalg.eigvals(J[m.n :, : m.n]).real))[:2]
         errs.append(np.abs(om / ref - 1.0))
     assert np.all(errs[1] < 1e-4)
     assert np.all(np.log2(errs[0] / errs[1]) >= 1.8)
@@ -306,8 +384,14 @@ def test_linear_frequencies_match_beam_theory(inner):
 # ------------------------------------------------------------------------------ arch dynamics
 def test_arch_dynamics_keeps_constraints_and_segments():
     chi = 0.05
-    pb = arch(chi, E=lambda T: s2(T, 0.0, 1.0, 0.0, 20.0), C=lambda T: s2(T, 0.0, 1.0, 0.0, 5.0),
-              ups=1.0, duration=3.0, breakpoints=(1.0,))
+    pb = arch(
+        chi,
+        E=lambda T: s2(T, 0.0, 1.0, 0.0, 20.0),
+        C=lambda T: s2(T, 0.0, 1.0, 0.0, 5.0),
+        ups=1.0,
+        duration=3.0,
+        breakpoints=(1.0,),
+    )
     m = MoLSolver(pb, elements=40)
     states = [s for _, _, s in m.solve(np.linspace(0.0, 3.0, 7))]
     for s in states:
@@ -343,8 +427,9 @@ def _paper_residual(S_eval, th, th_S, th_SS, v, a, P, Q, C, E, delta, ups, fine=
     he = eta[1] - eta[0]
     out = []
     for S in S_eval:
-        G = ((a(eta) + ups * v(eta) + delta * E) * np.cos(th(S) - th(eta))
-             + (v(eta) + np.sqrt(delta * C)) ** 2 * np.sin(th(S) - th(eta)))
+        G = (a(eta) + ups * v(eta) + delta * E) * np.cos(th(S) - th(eta)) + (
+            v(eta) + np.sqrt(delta * C)
+        ) ** 2 * np.sin(th(S) - th(eta))
         inner = np.concatenate([[0.0], np.cumsum(0.5 * he * (G[1:] + G[:-1]))])
         inner = inner[-1] - inner  # int_xi^1 G
         mask = eta <= S + 1e-14
@@ -357,10 +442,16 @@ def _paper_residual(S_eval, th, th_S, th_SS, v, a, P, Q, C, E, delta, ups, fine=
 def test_generalised_equation_reduces_to_the_papers():
     """For m = b = 1 and w = (delta C)^{1/2} the discrete Phi approximates minus the S.M.'s eq."""
     C, E, delta, ups, P, Q = 6.0, 0.7, 0.3, 0.8, -20.0, 3.0
-    th = lambda S: 0.4 * np.sin(2 * np.pi * S) + 0.2 * np.sin(np.pi * S)  # noqa: E731
-    th_S = lambda S: 0.8 * np.pi * np.cos(2 * np.pi * S) + 0.2 * np.pi * np.cos(np.pi * S)  # noqa
-    th_SS = lambda S: (-1.6 * np.pi**2 * np.sin(2 * np.pi * S)  # noqa: E731
-                       - 0.2 * np.pi**2 * np.sin(np.pi * S))
+
+    def th(S):
+        return 0.4 * np.sin(2 * np.pi * S) + 0.2 * np.sin(np.pi * S)
+
+    def th_S(S):
+        return 0.8 * np.pi * np.cos(2 * np.pi * S) + 0.2 * np.pi * np.cos(np.pi * S)
+
+    def th_SS(S):
+        return -1.6 * np.pi**2 * np.sin(2 * np.pi * S) - 0.2 * np.pi**2 * np.sin(np.pi * S)
+
     v = lambda S: 0.9 * np.sin(np.pi * S) * (1 + S)  # noqa: E731
     a = lambda S: 2.0 * np.sin(3 * np.pi * S) - 0.5 * np.sin(np.pi * S)  # noqa: E731
     pb = arch(0.05, C=lambda T: C, E=lambda T: E, delta=delta, ups=ups)

@@ -14,20 +14,26 @@ import pytest
 from runs.runner import run_scene
 from runs.scene import SCENES_DIR, load_scene
 
-SETS = ["discretization.elements=16", "discretization.time_step=4e-3", "output.interval=4e-3",
-        "output.frame_interval=4e-3", "output.fields=[]"]
+SETS = [
+    "discretization.elements=16",
+    "discretization.time_step=4e-3",
+    "output.interval=4e-3",
+    "output.frame_interval=4e-3",
+    "output.fields=[]",
+]
 
 
 def run(alpha, extra=()):
-    scene = load_scene(SCENES_DIR / "cantilever_straight.toml",
-                       SETS + [f"loading.alpha={alpha}", *extra])
+    scene = load_scene(
+        SCENES_DIR / "cantilever_straight.toml", SETS + [f"loading.alpha={alpha}", *extra]
+    )
     return run_scene(scene, solver="fe", quiet=True).summary
 
 
 def test_start_of_ramp_swing_is_labelled_transient():
     s = run(20.0)
     assert s["onset"] == "transient"
-    assert s["C_c"] == pytest.approx(3.5, abs=0.1)            # the paper's rule fires early
+    assert s["C_c"] == pytest.approx(3.5, abs=0.1)  # the paper's rule fires early
     assert s["C_c"] < 0.5 * s["C_star"]
     assert s["C_star"] == pytest.approx(7.9568, abs=1e-4)
     assert s["C_c_quasistatic"] == pytest.approx(5.33, abs=0.02)
@@ -44,10 +50,15 @@ def test_normal_ramp_is_a_buckling_onset():
 
 # --- onset classification: buckling or a transient swing ----------------------------------------
 
+
 def _series(ym, C):
     n = len(ym)
-    return {"t": np.arange(n, dtype=float), "Ym": np.asarray(ym, float),
-            "C": np.asarray(C, float), "Omega": np.sqrt(np.asarray(C, float))}
+    return {
+        "t": np.arange(n, dtype=float),
+        "Ym": np.asarray(ym, float),
+        "C": np.asarray(C, float),
+        "Omega": np.sqrt(np.asarray(C, float)),
+    }
 
 
 def test_classify_onset_transient_then_buckling():

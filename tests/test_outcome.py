@@ -66,13 +66,13 @@ def test_different_snap_times_are_unresolved():
 
 def test_no_snap_is_judged_up_to_the_deepest_excursion():
     sc = _arch_scene()
-    y = 0.14 - 0.12 * np.exp(-((T - 1.0) / 0.05) ** 2)  # dips to 0.02: not across the chord
+    y = 0.14 - 0.12 * np.exp(-(((T - 1.0) / 0.05) ** 2))  # dips to 0.02: not across the chord
     r = outcome_resolved(sc, {"t": T, "Ym": y}, {"t": T, "Ym": y + 0.001})
     assert r["outcome_resolved"] is True and r["outcome_check"]["snapped_first_passage"] is False
     assert r["outcome_check"]["t_decision"] == pytest.approx(1.0, abs=0.003)
     # across the chord (to -0.01) and back, never half way into the other well: decided when
     # it crosses back home
-    y = 0.14 - 0.15 * np.exp(-((T - 1.0) / 0.05) ** 2)
+    y = 0.14 - 0.15 * np.exp(-(((T - 1.0) / 0.05) ** 2))
     r = outcome_resolved(sc, {"t": T, "Ym": y}, {"t": T, "Ym": y + 0.001})
     assert r["outcome_resolved"] is True
     assert 1.0 < r["outcome_check"]["t_decision"] < 1.03
@@ -97,23 +97,45 @@ def resolving_evaluator(scene, solver, run_dir):
     a, dt = scene.loading.alpha, scene.discretization.time_step
     fine = dt < 1e-4
     snapped = a >= 24 or (a >= 20 and not fine) or (a >= 22 and fine)
-    return {"snapped": bool(snapped), "snapped_first_passage": bool(a >= 20),
-            "outcome_resolved": bool(fine or a < 20 or a >= 24)}
+    return {
+        "snapped": bool(snapped),
+        "snapped_first_passage": bool(a >= 20),
+        "outcome_resolved": bool(fine or a < 20 or a >= 24),
+    }
 
 
 def test_bisection_refines_unresolved_points(tmp_path):
     """The coarse outcome puts the threshold at 20, the resolved one at 22: bisecting
     ``snapped`` reruns the unresolved points at half the step until resolved (dt 5e-4 -> 6.25e-5,
     three levels) and finds 22; ``first-passage`` needs no refinement and finds 20."""
-    sets = ["discretization.adaptive=false", "discretization.time_step=5e-4",
-            "loading.hold_time=0.3"]
-    r = find_threshold("arch", "loading.alpha", 10.0, 30.0, 0.25, criterion="snapped",
-                       sets=sets, out=tmp_path / "s", evaluate="tests.test_outcome:"
-                       "resolving_evaluator")
+    sets = [
+        "discretization.adaptive=false",
+        "discretization.time_step=5e-4",
+        "loading.hold_time=0.3",
+    ]
+    r = find_threshold(
+        "arch",
+        "loading.alpha",
+        10.0,
+        30.0,
+        0.25,
+        criterion="snapped",
+        sets=sets,
+        out=tmp_path / "s",
+        evaluate="tests.test_outcome:resolving_evaluator",
+    )
     assert r.status == "ok" and r.estimate == pytest.approx(22.0, abs=0.25)
     assert r.unresolved == 0
-    f = find_threshold("arch", "loading.alpha", 10.0, 30.0, 0.25, criterion="first-passage",
-                       sets=sets, out=tmp_path / "f", evaluate="tests.test_outcome:"
-                       "resolving_evaluator")
+    f = find_threshold(
+        "arch",
+        "loading.alpha",
+        10.0,
+        30.0,
+        0.25,
+        criterion="first-passage",
+        sets=sets,
+        out=tmp_path / "f",
+        evaluate="tests.test_outcome:resolving_evaluator",
+    )
     assert f.estimate == pytest.approx(20.0, abs=0.25)
     assert math.ceil(math.log2(5e-4 / 1e-4)) == MAX_REFINEMENTS  # it takes all three levels

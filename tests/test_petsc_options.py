@@ -14,41 +14,44 @@ def scene_with(options: dict):
     return scene_from_dict({"solver": {"petsc": options}})
 
 
-@pytest.mark.parametrize("options, words", [
-    # python types: PETSc would import a module and call it (the reproduction)
-    ({"pc_type": "python", "pc_python_type": "tempfile.mkdtemp"}, "a python type runs code"),
-    ({"snes_type": "python"}, "a python type runs code"),
-    ({"ksp_type": "shell"}, "a shell type runs code"),
-    # any option naming python
-    ({"pc_python_type": "tempfile.mkdtemp"}, "import a Python module"),
-    ({"snes_python_type": "x.y"}, "import a Python module"),
-    # options read from elsewhere
-    ({"options_file": "/tmp/opts"}, "reads more options"),
-    ({"options_file_yaml": "x.yaml"}, "reads more options"),
-    # files, programs
-    ({"log_view": "ascii:/tmp/log"}, "writes files or starts programs"),
-    ({"info": "/tmp/info"}, "writes files or starts programs"),
-    ({"history": "/tmp/h"}, "writes files or starts programs"),
-    ({"malloc_dump": True}, "writes files or starts programs"),
-    ({"start_in_debugger": True}, "writes files or starts programs"),
-    # viewers writing files or opening windows
-    ({"snes_monitor": "ascii:/some/path"}, "to the terminal only"),
-    ({"ksp_monitor": "binary:out.bin"}, "to the terminal only"),
-    ({"ksp_view": "ascii:/tmp/view.txt"}, "to the terminal only"),
-    ({"snes_monitor_draw": True}, "writes files or opens windows"),
-    ({"ksp_view_mat_save": True}, "writes files or opens windows"),
-    ({"mat_view_dump": True}, "writes files or opens windows"),
-    ({"viewer_binary_filename": "x"}, "writes files or opens windows"),
-    ({"draw_pause": 1}, "writes files or opens windows"),
-    # not on the list, or a value outside the family's check
-    ({"snes_rtoll": 1e-8}, "did you mean 'snes_rtol'"),
-    ({"mat_mumps_icntl_22": 1}, "not an option a scene file may set"),
-    ({"snes_rtol": 2.0}, "allowed a number in [0, 1]"),
-    ({"snes_max_it": 0}, "allowed an integer in [1, 10000]"),
-    ({"snes_max_it": 1.5}, "allowed an integer"),
-    ({"pc_type": "nonexistent"}, "allowed one of 'lu'"),
-    ({"snes_monitor": "yes"}, "to the terminal only"),
-])
+@pytest.mark.parametrize(
+    "options, words",
+    [
+        # python types: PETSc would import a module and call it (the reproduction)
+        ({"pc_type": "python", "pc_python_type": "tempfile.mkdtemp"}, "a python type runs code"),
+        ({"snes_type": "python"}, "a python type runs code"),
+        ({"ksp_type": "shell"}, "a shell type runs code"),
+        # any option naming python
+        ({"pc_python_type": "tempfile.mkdtemp"}, "import a Python module"),
+        ({"snes_python_type": "x.y"}, "import a Python module"),
+        # options read from elsewhere
+        ({"options_file": "/tmp/opts"}, "reads more options"),
+        ({"options_file_yaml": "x.yaml"}, "reads more options"),
+        # files, programs
+        ({"log_view": "ascii:/tmp/log"}, "writes files or starts programs"),
+        ({"info": "/tmp/info"}, "writes files or starts programs"),
+        ({"history": "/tmp/h"}, "writes files or starts programs"),
+        ({"malloc_dump": True}, "writes files or starts programs"),
+        ({"start_in_debugger": True}, "writes files or starts programs"),
+        # viewers writing files or opening windows
+        ({"snes_monitor": "ascii:/some/path"}, "to the terminal only"),
+        ({"ksp_monitor": "binary:out.bin"}, "to the terminal only"),
+        ({"ksp_view": "ascii:/tmp/view.txt"}, "to the terminal only"),
+        ({"snes_monitor_draw": True}, "writes files or opens windows"),
+        ({"ksp_view_mat_save": True}, "writes files or opens windows"),
+        ({"mat_view_dump": True}, "writes files or opens windows"),
+        ({"viewer_binary_filename": "x"}, "writes files or opens windows"),
+        ({"draw_pause": 1}, "writes files or opens windows"),
+        # not on the list, or a value outside the family's check
+        ({"snes_rtoll": 1e-8}, "did you mean 'snes_rtol'"),
+        ({"mat_mumps_icntl_22": 1}, "not an option a scene file may set"),
+        ({"snes_rtol": 2.0}, "allowed a number in [0, 1]"),
+        ({"snes_max_it": 0}, "allowed an integer in [1, 10000]"),
+        ({"snes_max_it": 1.5}, "allowed an integer"),
+        ({"pc_type": "nonexistent"}, "allowed one of 'lu'"),
+        ({"snes_monitor": "yes"}, "to the terminal only"),
+    ],
+)
 def test_refused_family(options, words):
     with pytest.raises(SceneError, match="solver.petsc.") as exc:
         scene_with(options)
@@ -64,9 +67,17 @@ def test_every_refused_family_is_tested():
 
 
 def test_allowed_options_pass_and_are_normalised():
-    ok = {"-snes_rtol": 1e-9, "rod_ksp_type": "preonly", "pc_type": "lu",
-          "pc_factor_mat_solver_type": "mumps", "snes_monitor": True, "ksp_view": False,
-          "snes_max_it": 50, "mat_mumps_icntl_14": 50, "snes_linesearch_type": "basic"}
+    ok = {
+        "-snes_rtol": 1e-9,
+        "rod_ksp_type": "preonly",
+        "pc_type": "lu",
+        "pc_factor_mat_solver_type": "mumps",
+        "snes_monitor": True,
+        "ksp_view": False,
+        "snes_max_it": 50,
+        "mat_mumps_icntl_14": 50,
+        "snes_linesearch_type": "basic",
+    }
     out = check_scene_options(ok)
     assert out["snes_rtol"] == 1e-9 and out["ksp_type"] == "preonly"
     assert set(out) <= set(ALLOWED)
@@ -82,15 +93,18 @@ def test_a_scene_file_cannot_make_petsc_write_a_file(tmp_path, capsys):
     assert not target.exists() and not (tmp_path / "run").exists()
 
 
-@pytest.mark.parametrize("options, reason", [
-    ({"pc_type": "nonexistent"}, "Unable to find requested PC type nonexistent"),
-    ({"snes_rtol": "abc"}, "Input string abc has no numeric value"),
-    ({"ksp_type": ""}, "Unable to find requested KSP type"),
-    ({"snes_monitor": "ascii:/nonexistent/dir/x"}, "Cannot open PetscViewer file"),
-    ({"pc_factor_mat_solver_type": "nonexistent"}, "Could not locate solver type nonexistent"),
-    ({"snes_max_it": "-5"}, "must be non-negative"),
-    ({"snes_linesearch_type": "zz"}, "Unable to find requested Line Search type"),
-])
+@pytest.mark.parametrize(
+    "options, reason",
+    [
+        ({"pc_type": "nonexistent"}, "Unable to find requested PC type nonexistent"),
+        ({"snes_rtol": "abc"}, "Input string abc has no numeric value"),
+        ({"ksp_type": ""}, "Unable to find requested KSP type"),
+        ({"snes_monitor": "ascii:/nonexistent/dir/x"}, "Cannot open PetscViewer file"),
+        ({"pc_factor_mat_solver_type": "nonexistent"}, "Could not locate solver type nonexistent"),
+        ({"snes_max_it": "-5"}, "must be non-negative"),
+        ({"snes_linesearch_type": "zz"}, "Unable to find requested Line Search type"),
+    ],
+)
 def test_bad_command_line_options_are_one_line_before_the_run(options, reason):
     with pytest.raises(SceneError) as exc:
         check_command_line_options(options, "fe")

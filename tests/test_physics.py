@@ -7,9 +7,16 @@ from runs.scene import load_scene
 def test_no_inertia_means_no_damping_and_no_coriolis():
     assert Physics(inertia=False) == Physics(coriolis=False, damping=False, inertia=False)
     assert Physics(coriolis=True, damping=True).coriolis  # with inertia they stay as asked
-    p = RodProblem(support="cantilever", delta=0.1, damping_number=0.5,
-                   centrifugal_number=lambda T: 2.0, euler_number=lambda T: 1.0,
-                   omega_tstar=lambda T: 3.0, duration=1.0, inertia=False)
+    p = RodProblem(
+        support="cantilever",
+        delta=0.1,
+        damping_number=0.5,
+        centrifugal_number=lambda T: 2.0,
+        euler_number=lambda T: 1.0,
+        omega_tstar=lambda T: 3.0,
+        duration=1.0,
+        inertia=False,
+    )
     assert (p.coriolis, p.damping) == (False, False)
     assert p.loads(0.5) == (2.0, 1.0, 0.0)  # no Coriolis coefficient without inertia
     assert Physics.of(p) == Physics(inertia=False)

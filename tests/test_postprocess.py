@@ -28,14 +28,17 @@ from postprocess.vtu import PVDWriter, read_pvd
 
 
 def test_postprocess_imports_without_dolfinx():
-    code = ("import sys; import postprocess.io, postprocess.metrics, postprocess.vtu, "
-            "postprocess.plots; heavy = {'dolfinx', 'petsc4py', 'ufl', 'runs', 'fem'} & "
-            "{m.split('.')[0] for m in sys.modules}; assert not heavy, heavy")
+    code = (
+        "import sys; import postprocess.io, postprocess.metrics, postprocess.vtu, "
+        "postprocess.plots; heavy = {'dolfinx', 'petsc4py', 'ufl', 'runs', 'fem'} & "
+        "{m.split('.')[0] for m in sys.modules}; assert not heavy, heavy"
+    )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
 
 
 # --- reading what a run wrote ---------------------------------------------------------------
+
 
 def test_readers_give_back_what_the_run_returned(short_mol_run):
     out, res = short_mol_run
@@ -98,7 +101,7 @@ def test_pvd_frames_carry_si_fields(tmp_path):
     L, R, B = 0.04, 0.35, 2e-5
     w = PVDWriter(tmp_path, L, R, B)
     w.write(0.5, S, S, 0.1 * S, 0 * S, NX=-np.ones(9), NY=0 * S, kappa=np.full(9, 2.0))
-    (t, path), = read_pvd(tmp_path)
+    ((t, path),) = read_pvd(tmp_path)
     mesh = meshio.read(path)
     assert t == 0.5
     np.testing.assert_allclose(mesh.point_data["displacement"][:, 1], L * 0.1 * S)
@@ -108,6 +111,7 @@ def test_pvd_frames_carry_si_fields(tmp_path):
 
 
 # --- metrics ----------------------------------------------------------------------------------
+
 
 def test_first_crossing_absolute_and_signed():
     t = np.arange(5.0)
@@ -141,12 +145,12 @@ def test_snap_outcome_reports_both_readings():
     assert o["Ym_post_mean"] == pytest.approx(-0.14) and o["t_last_crossing"] == 1.0
     assert metrics.snap_time(t, snap) == o["t_snap"]
     # reaches the other well and comes back: a snap in the first-passage reading only
-    back = 0.14 - 0.32 * np.exp(-((t - 1.0) / 0.1) ** 2)
+    back = 0.14 - 0.32 * np.exp(-(((t - 1.0) / 0.1) ** 2))
     o = metrics.snap_outcome(t, back, final_window=0.5)
     assert back.min() < -0.07 and o["first_passage"] and not o["snapped"]
     assert o["final_well"] == 1
     # crosses the chord but never gets half way into the other well: no snap at all
-    shallow = 0.14 - 0.2 * np.exp(-((t - 1.0) / 0.1) ** 2)
+    shallow = 0.14 - 0.2 * np.exp(-(((t - 1.0) / 0.1) ** 2))
     o = metrics.snap_outcome(t, shallow)
     assert shallow.min() < 0 and not o["first_passage"] and o["t_snap"] is None
     # still ringing across the barrier at the end: undecided, not snapped
@@ -179,13 +183,17 @@ def test_orders_of_a_synthetic_ladder():
 
 # --- the table writer -------------------------------------------------------------------------
 
+
 def test_write_csv_formats_cells_and_writes_atomically(tmp_path):
     path = tmp_path / "sub" / "t.csv"
-    rows = [{"a": 1.0 / 3.0, "b": None, "c": [1, {"x": 2}], "d": True},
-            {"a": np.float64(2.5), "b": 7, "c": "text, with comma"}]
+    rows = [
+        {"a": 1.0 / 3.0, "b": None, "c": [1, {"x": 2}], "d": True},
+        {"a": np.float64(2.5), "b": 7, "c": "text, with comma"},
+    ]
     write_csv(path, ["a", "b", "c", "d"], rows, float_format=".4g")
-    assert path.read_bytes() == (b'a,b,c,d\n0.3333,,"[1,{""x"":2}]",True\n'
-                                 b'2.5,7,"text, with comma",\n')
+    assert path.read_bytes() == (
+        b'a,b,c,d\n0.3333,,"[1,{""x"":2}]",True\n2.5,7,"text, with comma",\n'
+    )
     write_csv(path, ["a"], [{"a": 0.1 + 0.2}])  # default: str(), which round-trips
     assert path.read_text() == "a\n0.30000000000000004\n"
     assert not list(path.parent.glob("*.tmp"))

@@ -33,8 +33,10 @@ OMEGA_1, T_RAMP, T_HOLD = 6.0, 0.5, 0.2
 def _spin_up(extra=()):
     from runs.scene import SCENES_DIR
 
-    scene = load_scene(SCENES_DIR / "cantilever_straight.toml",
-                       ["output.interval=0.01", "output.frame_interval=0.01", *extra])
+    scene = load_scene(
+        SCENES_DIR / "cantilever_straight.toml",
+        ["output.interval=0.01", "output.frame_interval=0.01", *extra],
+    )
 
     def omega(t):
         u = np.clip(np.asarray(t, float) / T_RAMP, 0.0, 1.0)
@@ -71,8 +73,9 @@ def test_centrifugal_compression_of_a_straight_rod():
 def test_spin_up_agrees_with_mol():
     from runs.runner import run_scene
 
-    scene = _spin_up(["discretization.elements=40", "discretization.rtol=1e-6",
-                      "discretization.atol=1e-8"])  # the MoL's keys; the peer ignores them
+    scene = _spin_up(
+        ["discretization.elements=40", "discretization.rtol=1e-6", "discretization.atol=1e-8"]
+    )  # the MoL's keys; the peer ignores them
     t, ym, _, _ = peer.run(scene, 20, section_radius=1e-3)
     ref = run_scene(scene, solver="mol", out_dir=None, quiet=True)
     assert np.allclose(ref.columns["t"], t)

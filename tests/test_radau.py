@@ -36,8 +36,9 @@ def _ym(solver, times):
     return np.array([st.midpoint_deflection() for _, _, st in solver.solve(times)])
 
 
-@pytest.mark.parametrize("integrator, order, at_004", [("radau3", 2.4, 1e-4),
-                                                       ("radau5", 3.4, 3e-6)])
+@pytest.mark.parametrize(
+    "integrator, order, at_004", [("radau3", 2.4, 1e-4), ("radau5", 3.4, 3e-6)]
+)
 def test_temporal_order_and_dense_output(integrator, order, at_004):
     """At step ends (every 0.04) and inside steps (every 0.015): the collocation polynomial's
     dense output converges like the step ends do."""
@@ -49,10 +50,20 @@ def test_temporal_order_and_dense_output(integrator, order, at_004):
     hs = np.array([0.04, 0.02, 0.01])
     e_end, e_in = [], []
     for h in hs:
-        e_end.append(np.max(np.abs(_ym(FESolver(p, elements=8, time_step=h,
-                                                integrator=integrator), ends) - ref_e)))
-        e_in.append(np.max(np.abs(_ym(FESolver(p, elements=8, time_step=h,
-                                               integrator=integrator), inside) - ref_i)))
+        e_end.append(
+            np.max(
+                np.abs(
+                    _ym(FESolver(p, elements=8, time_step=h, integrator=integrator), ends) - ref_e
+                )
+            )
+        )
+        e_in.append(
+            np.max(
+                np.abs(
+                    _ym(FESolver(p, elements=8, time_step=h, integrator=integrator), inside) - ref_i
+                )
+            )
+        )
     assert e_end[0] < at_004
     assert np.all(observed_orders(hs, e_end) > order), e_end
     assert np.all(observed_orders(hs, e_in) > order - 0.5), e_in
@@ -64,8 +75,7 @@ def test_radau_beats_generalized_alpha_at_the_same_step():
     t = np.arange(0.0, 1.2 + 1e-12, 0.04)
     ref = _ym(FESolver(p, elements=8, time_step=2.5e-4, integrator="radau5"), t)
     ga = np.abs(_ym(FESolver(p, elements=8, time_step=0.04), t) - ref).max()
-    r5 = np.abs(_ym(FESolver(p, elements=8, time_step=0.04, integrator="radau5"), t)
-                - ref).max()
+    r5 = np.abs(_ym(FESolver(p, elements=8, time_step=0.04, integrator="radau5"), t) - ref).max()
     assert r5 < 1e-2 * ga
 
 

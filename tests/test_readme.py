@@ -13,7 +13,10 @@ def test_readme_key_table_is_current():
     assert start in text and end in text
     table = text.split(start)[1].split(end)[0]
     for key, unit, default, allowed, meaning in key_table():
-        row = "| " + " | ".join(x.replace("|", "\\|") for x in
-                                (key, unit, default, allowed, meaning)) + " |"
+        row = (
+            "| "
+            + " | ".join(x.replace("|", "\\|") for x in (key, unit, default, allowed, meaning))
+            + " |"
+        )
         assert row in table, f"README key table is stale for {key}: run `gyrorod keys`"
     assert table.count("\n| ") - 1 == len(key_table())

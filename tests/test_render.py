@@ -45,20 +45,34 @@ def opengl():
     assert img.shape[:2] == (64, 64)
 
 
-def synthetic_run(d: Path, phis=(0.0,), thickness=0.00185, tension=0.5, n=41, *,
-                  with_loads=True, complete=True, support="cantilever") -> Path:
+def synthetic_run(
+    d: Path,
+    phis=(0.0,),
+    thickness=0.00185,
+    tension=0.5,
+    n=41,
+    *,
+    with_loads=True,
+    complete=True,
+    support="cantilever",
+) -> Path:
     """A run directory of a straight rod at rest in every frame, frame k at arm angle phis[k].
 
     Written with the writers a real run uses; ``with_loads=False`` mimics a run from before phi
     was an output (no phi column, no field data).
     """
     d.mkdir(parents=True, exist_ok=True)
-    scene = {"geometry": {"length": L, "width": B_WIDTH, "radius": R, "thickness": thickness},
-             "support": {"kind": support}}
+    scene = {
+        "geometry": {"length": L, "width": B_WIDTH, "radius": R, "thickness": thickness},
+        "support": {"kind": support},
+    }
     (d / "scene.toml").write_text(tomli_w.dumps(scene))
     S = np.linspace(0.0, 1.0, n)
-    h = (np.full(n, thickness) if not isinstance(thickness, dict) else
-         thickness["inner"] + (thickness["outer"] - thickness["inner"]) * S)
+    h = (
+        np.full(n, thickness)
+        if not isinstance(thickness, dict)
+        else thickness["inner"] + (thickness["outer"] - thickness["inner"]) * S
+    )
     t = np.arange(len(phis)) * 0.1
     pvd = PVDWriter(d, L, R, EI)
     cols = ["t", "Omega", "dOmega", "Ym"] + (["phi"] if with_loads else [])
@@ -67,12 +81,24 @@ def synthetic_run(d: Path, phis=(0.0,), thickness=0.00185, tension=0.5, n=41, *,
     for k, phi in enumerate(phis):
         NX = np.full(n, tension * L**2 / EI)  # tension [N] = EI/L^2 NX along theta = 0
         loads = dict(omega=omega[k], domega=0.0, phi=phi) if with_loads else {}
-        pvd.write(t[k], S, S, np.zeros(n), np.zeros(n), NX, np.zeros(n), np.zeros(n),
-                  width=B_WIDTH, thickness=h, **loads)
+        pvd.write(
+            t[k],
+            S,
+            S,
+            np.zeros(n),
+            np.zeros(n),
+            NX,
+            np.zeros(n),
+            np.zeros(n),
+            width=B_WIDTH,
+            thickness=h,
+            **loads,
+        )
         ts.write({"t": t[k], "Omega": omega[k], "dOmega": 0.0, "Ym": 0.0, "phi": phi})
     ts.close()
-    write_summary(d / "summary.json", {"scene": "synthetic", "solver": "none",
-                                       "complete": complete})
+    write_summary(
+        d / "summary.json", {"scene": "synthetic", "solver": "none", "complete": complete}
+    )
     return d
 
 
@@ -81,7 +107,7 @@ def rod_mask(img: np.ndarray) -> np.ndarray:
     background, clamp, arm, text, scale bar — is grey)."""
     rgb = img[..., :3].astype(int)
     mask = (rgb[..., 0] - np.maximum(rgb[..., 1], rgb[..., 2])) > 60
-    mask[:, int(0.84 * img.shape[1]):] = False  # the scalar bar (its red end)
+    mask[:, int(0.84 * img.shape[1]) :] = False  # the scalar bar (its red end)
     return mask
 
 
@@ -104,7 +130,7 @@ def test_rest_state_is_a_horizontal_strip_of_the_right_length(tmp_path):
     assert abs((cols.max() + 1 - cols.min()) - L * m.px_per_m) <= 2.0
     # horizontal: every column of the strip has the same rows, centred on y = 0
     thickness_px = 0.00185 * m.px_per_m
-    per_col = mask[:, cols.min() + 2:cols.max() - 2].sum(axis=0)
+    per_col = mask[:, cols.min() + 2 : cols.max() - 2].sum(axis=0)
     assert np.all(np.abs(per_col - thickness_px) <= 1.5), (per_col.min(), per_col.max())
     assert abs(0.5 * (rows.min() + rows.max() + 1) - r0) <= 1.0
     # the scale: the picture is to scale at the mapping's px per m (a sanity bound on it)
@@ -119,7 +145,7 @@ def test_tapered_rod_is_thinner_at_the_free_end(tmp_path):
 
     def px_thickness(x):
         col = int(m.to_pixel(x, 0.0)[0])
-        return mask[:, col - 1:col + 2].sum(axis=0).mean()
+        return mask[:, col - 1 : col + 2].sum(axis=0).mean()
 
     free, clamp = px_thickness(R - 0.95 * L), px_thickness(R - 0.05 * L)
     assert free == pytest.approx((0.0012 + 0.05 * 0.00065) * m.px_per_m, abs=1.5)
@@ -156,7 +182,7 @@ def test_lab_inset_shows_the_rod_turned_by_phi(tmp_path):
         m = res.inset[k]
         left, top, w, h = m.viewport
         mask = np.zeros(img.shape[:2], bool)
-        mask[top:top + h, left:left + w] = rod_mask(img)[top:top + h, left:left + w]
+        mask[top : top + h, left : left + w] = rod_mask(img)[top : top + h, left : left + w]
         rows, cols = np.nonzero(mask)
         x, y = cols + 0.5, -(rows + 0.5)
         cov = np.cov(np.vstack([x, y]))
@@ -175,7 +201,7 @@ def test_stamp_is_drawn_on_every_frame(tmp_path):
     top = slice(0, int(0.09 * SIZE[1]))
     differs = np.abs(on[top].astype(int) - off[top].astype(int)).sum(axis=-1) > 60
     assert differs.sum() > 100  # text pixels in the stamp's band
-    assert np.array_equal(on[SIZE[1] // 2:], off[SIZE[1] // 2:])  # and nowhere else
+    assert np.array_equal(on[SIZE[1] // 2 :], off[SIZE[1] // 2 :])  # and nowhere else
 
 
 def test_old_runs_without_phi_integrate_omega(tmp_path):
@@ -209,29 +235,44 @@ def test_interrupted_run_renders_what_is_there(tmp_path):
 
 # --- a real run: movies, ParaView script, CLI ---------------------------------------------------
 
-SHORT = ["loading.kind='constant'", "loading.omega=11.0", "loading.duration=0.2",
-         "geometry.natural_curvature=1.5", "discretization.elements=8",
-         "discretization.time_step=4e-3", "output.interval=0.01", "output.frame_interval=0.04",
-         "output.fields=['timeseries', 'vtu', 'centreline']"]
+SHORT = [
+    "loading.kind='constant'",
+    "loading.omega=11.0",
+    "loading.duration=0.2",
+    "geometry.natural_curvature=1.5",
+    "discretization.elements=8",
+    "discretization.time_step=4e-3",
+    "output.interval=0.01",
+    "output.frame_interval=0.04",
+    "output.fields=['timeseries', 'vtu', 'centreline']",
+]
 
 
 @pytest.fixture(scope="module")
 def real_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("real") / "run"
-    rc = main(["run", "cantilever_straight", "--out", str(out), "--quiet",
-               *sum((["--set", s] for s in SHORT), [])])
+    rc = main(
+        [
+            "run",
+            "cantilever_straight",
+            "--out",
+            str(out),
+            "--quiet",
+            *sum((["--set", s] for s in SHORT), []),
+        ]
+    )
     assert rc == 0
     return out
 
 
 @pytest.mark.parametrize("suffix, every, frame", [(".gif", 2, "rotating"), (".mp4", 1, "lab")])
-def test_movie_decodes_to_the_expected_number_of_frames(real_run, tmp_path, suffix, every,
-                                                        frame):
+def test_movie_decodes_to_the_expected_number_of_frames(real_run, tmp_path, suffix, every, frame):
     n = len(read_pvd(real_run))
     assert n == 6  # 0, 0.04, ..., 0.2 s
     out = tmp_path / f"movie{suffix}"
-    res = render_run(real_run, out, frame=frame, every=every, size=SIZE, fps=10, trail=True,
-                     panel="t")
+    res = render_run(
+        real_run, out, frame=frame, every=every, size=SIZE, fps=10, trail=True, panel="t"
+    )
     frames = iio.imread(out, index=None)
     assert len(frames) == res.frames == math.ceil(n / every)
     assert frames[0].shape[:2] == (SIZE[1], SIZE[0])
@@ -254,8 +295,11 @@ def test_paraview_script_compiles_and_names_only_arrays_the_frames_have(real_run
     assert set(POINT_ARRAYS) <= set(mesh.point_data)
     assert set(FIELD_ARRAYS) <= set(mesh.field_data)
     # every array name the script quotes is one the frames have
-    names = {n.value for n in ast.walk(ast.parse(text)) if isinstance(n, ast.Constant)
-             and isinstance(n.value, str) and n.value.isidentifier()}
+    names = {
+        n.value
+        for n in ast.walk(ast.parse(text))
+        if isinstance(n, ast.Constant) and isinstance(n.value, str) and n.value.isidentifier()
+    }
     known = set(mesh.point_data) | set(mesh.field_data)
     quoted = names & (known | {"tension", "displacement", "Omega", "dOmega", "thickness"})
     assert quoted <= known and {"displacement", "tension"} <= quoted
@@ -288,32 +332,47 @@ def test_paraview_script_runs_against_a_recording_paraview_stub(real_run, monkey
 
     simple = types.ModuleType("paraview.simple")
     simple.PVDReader, simple.ColorBy = PVDReader, ColorBy
-    for name in ("GetActiveViewOrCreate", "GetAnimationScene", "PythonAnnotation", "Render",
-                 "ResetCamera", "Show", "WarpByVector"):
+    for name in (
+        "GetActiveViewOrCreate",
+        "GetAnimationScene",
+        "PythonAnnotation",
+        "Render",
+        "ResetCamera",
+        "Show",
+        "WarpByVector",
+    ):
         setattr(simple, name, lambda *a, _n=name, **kw: (calls.append((_n, a, kw)), Proxy())[1])
     monkeypatch.setitem(sys.modules, "paraview", types.ModuleType("paraview"))
     monkeypatch.setitem(sys.modules, "paraview.simple", simple)
-    exec(compile((real_run / SCRIPT_NAME).read_text(), str(real_run / SCRIPT_NAME), "exec"),
-         {"__file__": str(real_run / SCRIPT_NAME), "__name__": "__main__"})
+    exec(
+        compile((real_run / SCRIPT_NAME).read_text(), str(real_run / SCRIPT_NAME), "exec"),
+        {"__file__": str(real_run / SCRIPT_NAME), "__name__": "__main__"},
+    )
     assert ("ColorBy", ("POINTS", "tension")) in calls
     assert any(c[0] == "Render" for c in calls)
 
 
-@pytest.mark.parametrize("args, fragment", [
-    (["render", "{tmp}/nowhere"], "no such directory"),
-    (["render", "{tmp}"], "not a gyrorod run directory (no scene.toml"),
-    (["render", "{run}", "--field", "stress"], "--field: 'stress' is not allowed; allowed one"),
-    (["render", "{run}", "--fps", "0"], "--fps: 0.0 is out of range; allowed (0, 120]"),
-    (["render", "{run}", "--every", "0"], "--every: 0 is out of range"),
-    (["render", "{run}", "--out", "{tmp}/m.avi"], "must end in .mp4 or .gif"),
-    (["render", "{run}", "--size", "961x540"], "must be even for MP4"),
-    (["render", "{run}", "--frame", "inertial"], "--frame: 'inertial' is not allowed"),
-    (["render", "{cl}", "--field", "tension"], "--field: 'tension' is not in this run's frames"),
-    (["render", "{empty}"], "no frames to render"),
-    (["render", "{run}", "--no-movie", "--snapshot", "none"], "nothing to write"),
-    (["render", "{run}", "--snapshot", "soon"], "--snapshot: 'soon' is not a time in s"),
-    (["render", "{run}", "--panel", "C"], "--panel: 'C' is not allowed; allowed one of"),
-])
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["render", "{tmp}/nowhere"], "no such directory"),
+        (["render", "{tmp}"], "not a gyrorod run directory (no scene.toml"),
+        (["render", "{run}", "--field", "stress"], "--field: 'stress' is not allowed; allowed one"),
+        (["render", "{run}", "--fps", "0"], "--fps: 0.0 is out of range; allowed (0, 120]"),
+        (["render", "{run}", "--every", "0"], "--every: 0 is out of range"),
+        (["render", "{run}", "--out", "{tmp}/m.avi"], "must end in .mp4 or .gif"),
+        (["render", "{run}", "--size", "961x540"], "must be even for MP4"),
+        (["render", "{run}", "--frame", "inertial"], "--frame: 'inertial' is not allowed"),
+        (
+            ["render", "{cl}", "--field", "tension"],
+            "--field: 'tension' is not in this run's frames",
+        ),
+        (["render", "{empty}"], "no frames to render"),
+        (["render", "{run}", "--no-movie", "--snapshot", "none"], "nothing to write"),
+        (["render", "{run}", "--snapshot", "soon"], "--snapshot: 'soon' is not a time in s"),
+        (["render", "{run}", "--panel", "C"], "--panel: 'C' is not allowed; allowed one of"),
+    ],
+)
 def test_render_cli_errors_are_one_line_and_exit_2(real_run, tmp_path, capsys, args, fragment):
     cl = tmp_path / "cl"  # centreline only: theta and curvature, no tension
     cl.mkdir()
@@ -348,8 +407,9 @@ def test_centreline_only_run_renders_theta_and_curvature(real_run, tmp_path):
 
 def test_broken_pipe_ends_quietly():
     """`gyrorod keys | head` used to end in a BrokenPipeError traceback."""
-    proc = subprocess.Popen([sys.executable, "-m", "runs.cli", "keys"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "runs.cli", "keys"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
     proc.stdout.close()  # the reader goes away before the table is written
     with proc.stderr:
         err = proc.stderr.read().decode()

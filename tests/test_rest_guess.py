@@ -19,8 +19,16 @@ def arch(chi):
     def z(T):
         return 0.0
 
-    return RodProblem(support="arch", delta=0.1, damping_number=0.5, centrifugal_number=z,
-                      euler_number=z, omega_tstar=z, duration=1.0, end_shortening=chi)
+    return RodProblem(
+        support="arch",
+        delta=0.1,
+        damping_number=0.5,
+        centrifugal_number=z,
+        euler_number=z,
+        omega_tstar=z,
+        duration=1.0,
+        end_shortening=chi,
+    )
 
 
 @pytest.mark.parametrize("chi", [0.05, 0.1, 0.3, 0.7])
@@ -28,8 +36,9 @@ def test_arch_guess_holds_both_clamps_exactly(chi):
     g = rest_guess(arch(chi), np.array([0.0, 0.25, 0.5, 0.75, 1.0]))
     assert (g.X[0], g.Y[0], g.theta[0]) == (chi, 0.0, 0.0)
     assert (g.X[-1], g.Y[-1], g.theta[-1]) == (1.0, 0.0, 0.0)
-    np.testing.assert_allclose(g.X, chi + (1 - chi) * np.array([0, 0.25, 0.5, 0.75, 1]),
-                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        g.X, chi + (1 - chi) * np.array([0, 0.25, 0.5, 0.75, 1]), rtol=0, atol=1e-15
+    )
     assert g.NX[2] == pytest.approx(-4 * np.pi**2) and not g.NY.any()
 
 

@@ -27,22 +27,35 @@ from runs.scene import SceneError, load_scene
 from runs.studies.faults import stopping_solver
 
 ROOT = Path(__file__).resolve().parents[1]
-SHORT = ["loading.kind='constant'", "loading.omega=11.0", "loading.duration=0.3",
-         "geometry.natural_curvature=1.5", "discretization.elements=12",
-         "discretization.time_step=2e-3", "output.interval=0.01", "output.frame_interval=0.05"]
+SHORT = [
+    "loading.kind='constant'",
+    "loading.omega=11.0",
+    "loading.duration=0.3",
+    "geometry.natural_curvature=1.5",
+    "discretization.elements=12",
+    "discretization.time_step=2e-3",
+    "output.interval=0.01",
+    "output.frame_interval=0.05",
+]
 CASES = {
     "fe": (SHORT, 0.0),
-    "fe_adaptive": ([*SHORT, "discretization.adaptive=true", "discretization.tolerance=1e-4"],
-                    0.0),
+    "fe_adaptive": ([*SHORT, "discretization.adaptive=true", "discretization.tolerance=1e-4"], 0.0),
     # steps of 3 ms, outputs every 10 ms: outputs inside steps (dense output), energy too
-    "fe_dense": ([*SHORT, "discretization.time_step=3e-3",
-                  "output.fields=['timeseries', 'centreline', 'vtu', 'checkpoint', 'energy']"],
-                 0.0),
+    "fe_dense": (
+        [
+            *SHORT,
+            "discretization.time_step=3e-3",
+            "output.fields=['timeseries', 'centreline', 'vtu', 'checkpoint', 'energy']",
+        ],
+        0.0,
+    ),
     "fe_quasistatic": ([*SHORT, "physics.inertia=false"], 0.0),
     "fe_midpoint": ([*SHORT, "discretization.integrator='midpoint'"], 0.0),
     # stage unknowns, the collocation polynomial's dense output, a Jacobian kept across steps
-    "fe_radau5": ([*SHORT, "discretization.integrator='radau5'", "discretization.time_step=7e-3"],
-                  0.0),
+    "fe_radau5": (
+        [*SHORT, "discretization.integrator='radau5'", "discretization.time_step=7e-3"],
+        0.0,
+    ),
     "mol": ([*SHORT, "discretization.rtol=1e-8", "discretization.atol=1e-10"], 1e-6),
 }
 
@@ -94,8 +107,9 @@ def test_resumed_run_matches_the_uninterrupted_run(case, tmp_path, monkeypatch):
     ca, cb = read_centreline(tmp_path / "full"), read_centreline(out)
     assert ca["t"] == pytest.approx(cb["t"])
     assert np.abs(ca["Y"] - cb["Y"]).max() <= tol
-    assert [t for t, _ in read_pvd(out)] == pytest.approx([t for t, _ in read_pvd(
-        tmp_path / "full")])
+    assert [t for t, _ in read_pvd(out)] == pytest.approx(
+        [t for t, _ in read_pvd(tmp_path / "full")]
+    )
     assert len(list((out / "frames").glob("*.vtu"))) == len(read_pvd(out))
     assert res.summary["C_c"] == full.summary["C_c"] or tol > 0
     if kind == "fe":
@@ -125,8 +139,10 @@ def test_resume_refuses_what_it_cannot_continue(tmp_path, monkeypatch):
     with pytest.raises(SceneError, match="no scene.toml"):
         resume_run(tmp_path / "nothing-here", quiet=True)
     # a run that wrote no checkpoint
-    sc = load_scene(ROOT / "runs" / "scenes" / "cantilever_straight.toml",
-                    [*SHORT, "output.fields=['timeseries']"])
+    sc = load_scene(
+        ROOT / "runs" / "scenes" / "cantilever_straight.toml",
+        [*SHORT, "output.fields=['timeseries']"],
+    )
     with monkeypatch.context() as m:
         _interrupt_after(m, 7)
         with pytest.raises(KeyboardInterrupt):
@@ -138,15 +154,30 @@ def test_resume_refuses_what_it_cannot_continue(tmp_path, monkeypatch):
 def test_sigterm_then_resume_on_the_command_line(tmp_path):
     """A real `kill` of `gyrorod run`: exit 130, incomplete summary, then --resume completes
     with the rows of an uninterrupted run."""
-    sets = [*SHORT, "loading.duration=3.0", "output.interval=0.005", "output.frame_interval=0.005",
-            "output.fields=['timeseries', 'checkpoint']"]
+    sets = [
+        *SHORT,
+        "loading.duration=3.0",
+        "output.interval=0.005",
+        "output.frame_interval=0.005",
+        "output.fields=['timeseries', 'checkpoint']",
+    ]
     args = sum((["--set", s] for s in sets), [])
     out = tmp_path / "killed"
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "runs.cli", "run", "cantilever_straight", "--quiet",
-           "--out", str(out), *args]
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "runs.cli",
+        "run",
+        "cantilever_straight",
+        "--quiet",
+        "--out",
+        str(out),
+        *args,
+    ]
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     t0 = time.time()
     while not (runner.partial_dir(out) / "checkpoint.npz").exists() and time.time() - t0 < 120:
         time.sleep(0.1)
@@ -160,13 +191,22 @@ def test_sigterm_then_resume_on_the_command_line(tmp_path):
     assert s["complete"] is False
     t_cut = read_timeseries(part)["t"][-1]
     assert 0.0 < t_cut < 3.0
-    rc = subprocess.run([sys.executable, "-m", "runs.cli", "run", "--resume", str(out),
-                         "--quiet"], cwd=ROOT, env=env, capture_output=True, text=True)
+    rc = subprocess.run(
+        [sys.executable, "-m", "runs.cli", "run", "--resume", str(out), "--quiet"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert rc.returncode == 0, rc.stderr
     assert read_summary(out)["complete"] is True
     ref = tmp_path / "ref"
-    run_scene(load_scene(ROOT / "runs" / "scenes" / "cantilever_straight.toml", sets), "fe",
-              ref, quiet=True)
+    run_scene(
+        load_scene(ROOT / "runs" / "scenes" / "cantilever_straight.toml", sets),
+        "fe",
+        ref,
+        quiet=True,
+    )
     a, b = read_timeseries(ref), read_timeseries(out)
     assert a["t"].size == b["t"].size
     assert np.array_equal(a["Ym"], b["Ym"])

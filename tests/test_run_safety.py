@@ -71,6 +71,7 @@ class FailsAt:
 
 # --- one writer ------------------------------------------------------------------------------
 
+
 def test_a_second_writer_gets_one_line_and_exit_2(tmp_path, capsys):
     d = tmp_path / "D"
     with RunDirectory(d):  # (another process would hold the same flock; so does another fd)
@@ -95,12 +96,22 @@ def test_wait_waits_for_the_other_writer(tmp_path):
 
 # --- staging and the refusal policy ----------------------------------------------------------
 
-def test_a_failing_run_leaves_the_finished_result_intact(finished, tmp_path, monkeypatch,
-                                                         capsys):
+
+def test_a_failing_run_leaves_the_finished_result_intact(finished, tmp_path, monkeypatch, capsys):
     d = copy_of(finished, tmp_path)
     # refused before anything is written: a bad PETSc option (the issue's reproduction)
-    rc = main(["run", "cantilever_straight", *CLI_SHORT, "-rod_pc_type", "nonexistent",
-               "--out", str(d), "--quiet"])
+    rc = main(
+        [
+            "run",
+            "cantilever_straight",
+            *CLI_SHORT,
+            "-rod_pc_type",
+            "nonexistent",
+            "--out",
+            str(d),
+            "--quiet",
+        ]
+    )
     assert rc == 2 and "Unable to find requested PC type" in capsys.readouterr().err
     assert digest(d) == finished[1] and not partial_dir(d).exists()
     # a solver failure during the run: D as it was, the failed run's files in D.partial
@@ -126,8 +137,9 @@ def test_a_foreign_directory_is_refused_without_overwrite(tmp_path):
     d = tmp_path / "thesis"
     d.mkdir()
     (d / "chapter1.tex").write_text("keep")
-    with pytest.raises(SceneError, match="holds files a gyrorod run does not write.*"
-                                         "chapter1.tex.*--overwrite"):
+    with pytest.raises(
+        SceneError, match="holds files a gyrorod run does not write.*chapter1.tex.*--overwrite"
+    ):
         run_scene(scene(), "fe", d, quiet=True)
     assert os.listdir(d) == ["chapter1.tex"]
     run_scene(scene("output.fields=['timeseries']"), "fe", d, quiet=True, overwrite=True)
@@ -138,16 +150,18 @@ def test_a_foreign_directory_is_refused_without_overwrite(tmp_path):
         run_scene(scene(), "fe", f, quiet=True, overwrite=True)
 
 
-def test_an_interrupted_run_is_kept_until_resumed_or_overwritten(finished, tmp_path,
-                                                                  monkeypatch):
+def test_an_interrupted_run_is_kept_until_resumed_or_overwritten(finished, tmp_path, monkeypatch):
     d = copy_of(finished, tmp_path)
     with monkeypatch.context() as m:
         stop_after(m, 12)
         with pytest.raises(KeyboardInterrupt):
             run_scene(scene(), "fe", d, quiet=True)
     assert digest(d) == finished[1]
-    with pytest.raises(SceneError, match=r"holds an interrupted run \(stopped at t = 0.13 s\);"
-                                         " continue it with gyrorod run --resume"):
+    with pytest.raises(
+        SceneError,
+        match=r"holds an interrupted run \(stopped at t = 0.13 s\);"
+        " continue it with gyrorod run --resume",
+    ):
         run_scene(scene(), "fe", d, quiet=True)
     # --resume DIR or --resume DIR.partial
     assert main(["run", "--resume", str(partial_dir(d)), "--quiet"]) == 0
@@ -172,9 +186,15 @@ def test_a_solver_failure_is_not_kept_for_resuming(tmp_path, monkeypatch):
     assert read_summary(d)["complete"]
 
 
-@pytest.mark.parametrize("out, words", [("", "an empty path"), (".", "of the run's own"),
-                                         ("x/..", "of the run's own"),
-                                         ("r.partial", "staging directories")])
+@pytest.mark.parametrize(
+    "out, words",
+    [
+        ("", "an empty path"),
+        (".", "of the run's own"),
+        ("x/..", "of the run's own"),
+        ("r.partial", "staging directories"),
+    ],
+)
 def test_out_paths_that_cannot_be_a_run_directory(out, words, capsys):
     assert main(["run", "cantilever_straight", "--out", out, "--quiet"]) == 2
     assert words in capsys.readouterr().err
@@ -205,6 +225,7 @@ def test_the_summary_names_an_error_from_the_first_write(tmp_path, monkeypatch):
 
 # --- kills in the finishing window (simulated: a process that vanishes at that point) --------
 
+
 class Killed(BaseException):
     """Stands for SIGKILL: nothing after the point where it is raised runs."""
 
@@ -228,8 +249,9 @@ def test_killed_while_plotting_the_run_stays_resumable(tmp_path, monkeypatch):
     assert res.summary["complete"] and (d / "Ym.png").exists()
 
 
-def test_killed_after_the_complete_summary_the_next_writer_promotes_it(finished, tmp_path,
-                                                                       monkeypatch):
+def test_killed_after_the_complete_summary_the_next_writer_promotes_it(
+    finished, tmp_path, monkeypatch
+):
     d = tmp_path / "D"
     with monkeypatch.context() as m:
         m.setattr(RunDirectory, "promote", lambda self: (_ for _ in ()).throw(Killed()))
@@ -247,10 +269,10 @@ def test_a_promotion_cut_short_is_finished_by_the_next_writer(finished, tmp_path
 
     d = copy_of(finished, tmp_path)
     rd = RunDirectory(d)
-    if state == "old moved away":      # killed between the two renames
+    if state == "old moved away":  # killed between the two renames
         shutil.copytree(d, rd.partial)
         os.rename(d, rd.replaced)
-    else:                              # killed before the old one was removed
+    else:  # killed before the old one was removed
         shutil.copytree(d, rd.replaced)
         (rd.replaced / "summary.json").write_text('{"old": true}')
     with RunDirectory(d):
@@ -261,8 +283,10 @@ def test_a_promotion_cut_short_is_finished_by_the_next_writer(finished, tmp_path
 
 # --- links planted in a run directory --------------------------------------------------------
 
-@pytest.mark.parametrize("name", ["frames", "checkpoint.npz", "timeseries.csv", "rod.pvd",
-                                  "centreline.part"])
+
+@pytest.mark.parametrize(
+    "name", ["frames", "checkpoint.npz", "timeseries.csv", "rod.pvd", "centreline.part"]
+)
 def test_links_planted_in_an_interrupted_run_are_refused(name, tmp_path, monkeypatch):
     d = tmp_path / "D"
     with monkeypatch.context() as m:
@@ -318,14 +342,16 @@ def test_atomic_writes_never_follow_a_planted_temporary_name(tmp_path):
     assert meta["k"] == 1 and list(solver["x"]) == [0, 1, 2]
     link = tmp_path / "summary.json"
     link.symlink_to(victim)
-    io.write_summary(link, {"a": 1})     # replaces the link itself
+    io.write_summary(link, {"a": 1})  # replaces the link itself
     assert victim.read_text() == "keep" and not link.is_symlink()
 
 
 # --- disk full (simulated; tests/test_faults.py has a real tmpfs) ----------------------------
 
-def test_disk_full_ends_the_run_with_exit_4_and_resume_completes_it(finished, tmp_path,
-                                                                    monkeypatch, capsys):
+
+def test_disk_full_ends_the_run_with_exit_4_and_resume_completes_it(
+    finished, tmp_path, monkeypatch, capsys
+):
     d = tmp_path / "D"
     monkeypatch.setattr(io.TimeseriesWriter, "write", full_after(40))
     rc = main(["run", "cantilever_straight", *CLI_SHORT, "--out", str(d), "--quiet"])
@@ -376,8 +402,9 @@ def _wait(pred, timeout):
     return pred()
 
 
-def test_a_second_signal_turned_into_a_library_error_is_still_an_interruption(tmp_path,
-                                                                            monkeypatch):
+def test_a_second_signal_turned_into_a_library_error_is_still_an_interruption(
+    tmp_path, monkeypatch
+):
     """The campaign caught VTK's lazy importer turning a second SIGTERM's KeyboardInterrupt into
     an ImportError (a traceback, exit 1): after a stop request, such an error is the stop."""
 

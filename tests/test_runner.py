@@ -13,19 +13,42 @@ from runs.runner import run_scene
 from runs.scene import load_scene
 
 # A short run: constant Omega just above the Greenhill threshold, a curved beam so it moves.
-SHORT = ["loading.kind='constant'", "loading.omega=11.0", "loading.duration=0.3",
-         "geometry.natural_curvature=1.5", "discretization.elements=16",
-         "discretization.time_step=2e-3", "output.interval=0.01", "output.frame_interval=0.05"]
+SHORT = [
+    "loading.kind='constant'",
+    "loading.omega=11.0",
+    "loading.duration=0.3",
+    "geometry.natural_curvature=1.5",
+    "discretization.elements=16",
+    "discretization.time_step=2e-3",
+    "output.interval=0.01",
+    "output.frame_interval=0.05",
+]
 
 
 @pytest.mark.parametrize("solver", ["mol", "fe"])
 def test_run_writes_every_output_and_vtu_matches_centreline(solver, tmp_path):
     out = tmp_path / solver
-    rc = main(["run", "cantilever_straight", "--solver", solver, "--out", str(out), "--quiet",
-               *sum((["--set", s] for s in SHORT), [])])
+    rc = main(
+        [
+            "run",
+            "cantilever_straight",
+            "--solver",
+            solver,
+            "--out",
+            str(out),
+            "--quiet",
+            *sum((["--set", s] for s in SHORT), []),
+        ]
+    )
     assert rc == 0
-    for name in ("timeseries.csv", "summary.json", "centreline.npz", "scene.toml", "Ym.png",
-                 "rod.pvd"):
+    for name in (
+        "timeseries.csv",
+        "summary.json",
+        "centreline.npz",
+        "scene.toml",
+        "Ym.png",
+        "rod.pvd",
+    ):
         assert (out / name).exists(), name
     ts = read_timeseries(out)
     assert set(TIMESERIES_COLUMNS) <= set(ts)
@@ -69,10 +92,20 @@ def test_run_writes_every_output_and_vtu_matches_centreline(solver, tmp_path):
 def test_lab_frame_collection_has_the_points_turned_by_phi(tmp_path):
     """output.fields 'vtu_lab': rod_lab.pvd with the rotating-frame centreline turned by phi."""
     out = tmp_path / "lab"
-    rc = main(["run", "cantilever_straight", "--out", str(out), "--quiet", "--set",
-               "output.fields=['timeseries', 'vtu', 'vtu_lab']", "--set",
-               "geometry.thickness={inner=0.0012, outer=0.00185}",
-               *sum((["--set", s] for s in SHORT), [])])
+    rc = main(
+        [
+            "run",
+            "cantilever_straight",
+            "--out",
+            str(out),
+            "--quiet",
+            "--set",
+            "output.fields=['timeseries', 'vtu', 'vtu_lab']",
+            "--set",
+            "geometry.thickness={inner=0.0012, outer=0.00185}",
+            *sum((["--set", s] for s in SHORT), []),
+        ]
+    )
     assert rc == 0
     rot, lab = read_pvd(out), read_pvd(out / "rod_lab.pvd")
     assert [t for t, _ in lab] == [t for t, _ in rot]
@@ -93,25 +126,50 @@ def test_lab_frame_collection_has_the_points_turned_by_phi(tmp_path):
 
 def test_outputs_not_asked_for_are_not_written(tmp_path):
     out = tmp_path / "o"
-    rc = main(["run", "cantilever_straight", "--out", str(out), "--quiet",
-               "--set", "output.fields=['timeseries']", *sum((["--set", s] for s in SHORT), [])])
+    rc = main(
+        [
+            "run",
+            "cantilever_straight",
+            "--out",
+            str(out),
+            "--quiet",
+            "--set",
+            "output.fields=['timeseries']",
+            *sum((["--set", s] for s in SHORT), []),
+        ]
+    )
     assert rc == 0
-    assert sorted(p.name for p in out.iterdir()) == ["scene.toml", "summary.json",
-                                                     "timeseries.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["scene.toml", "summary.json", "timeseries.csv"]
 
 
 def test_resolved_scene_reruns_identically(tmp_path):
     out = tmp_path / "a"
-    main(["run", "cantilever_straight", "--out", str(out), "--quiet",
-          *sum((["--set", s] for s in SHORT), [])])
+    main(
+        [
+            "run",
+            "cantilever_straight",
+            "--out",
+            str(out),
+            "--quiet",
+            *sum((["--set", s] for s in SHORT), []),
+        ]
+    )
     again = run_scene(load_scene(out / "scene.toml"), out_dir=None, quiet=True)
     assert np.allclose(again.columns["Ym"], read_timeseries(out)["Ym"], atol=1e-11)
 
 
 def test_summary_is_json_with_groups_and_stats(tmp_path):
     out = tmp_path / "s"
-    main(["run", "cantilever_straight", "--out", str(out), "--quiet",
-          *sum((["--set", s] for s in SHORT), [])])
+    main(
+        [
+            "run",
+            "cantilever_straight",
+            "--out",
+            str(out),
+            "--quiet",
+            *sum((["--set", s] for s in SHORT), []),
+        ]
+    )
     s = json.loads((out / "summary.json").read_text())
     for k in ("C_c", "Omega_c", "Ym_final", "wall_time", "solver_stats", "groups"):
         assert k in s

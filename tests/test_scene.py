@@ -9,8 +9,9 @@ from runs.scene import SCENES_DIR, SceneError, key_table, load_scene, scene_from
 
 
 def test_groups_match_hand_computation():
-    s = load_scene(None, ["geometry.length=0.05", "geometry.thickness=0.002",
-                          "geometry.radius=0.5"])
+    s = load_scene(
+        None, ["geometry.length=0.05", "geometry.thickness=0.002", "geometry.radius=0.5"]
+    )
     E, rho, eta, b, h, L, R = 1.164e6, 1170.0, 0.0323, 0.01, 0.002, 0.05, 0.5
     B, rhoA = E * b * h**3 / 12, rho * b * h
     g = s.groups()
@@ -47,37 +48,53 @@ def test_arch_scene_has_the_papers_centrifugal_number():
     assert s.groups().centrifugal_number(12.0) == pytest.approx(373.0, rel=1e-5)
 
 
-@pytest.mark.parametrize("override, fragment", [
-    ("material.youngs_modulus=0", "material.youngs_modulus: 0 is out of range; allowed (0, inf)"),
-    ("material.youngs_modulus=-1e6", "material.youngs_modulus"),
-    ("material.density=-5", "material.density: -5 is out of range"),
-    ("material.damping=-0.1", "material.damping: -0.1 is out of range; allowed [0, inf)"),
-    ("geometry.length=0", "geometry.length: 0 is out of range"),
-    ("geometry.length=nan", "geometry.length: nan is not finite"),
-    ("geometry.radius=inf", "geometry.radius: inf is not finite"),
-    ("geometry.thickness=0.02", "geometry.thickness: 0.02 m is not below geometry.width"),
-    ("geometry.width=0.5", "geometry.width: 0.5 m is not below geometry.length"),
-    ("support.end_shortening=1.0", "support.end_shortening: 1.0 is out of range; allowed (0, 1)"),
-    ("support.end_shortening=0", "support.end_shortening: 0 is out of range"),
-    ("support.kind='clamped'", "support.kind: 'clamped' is not allowed; allowed one of"),
-    ("geometry.length='long'", "geometry.length: 'long' is a string, expected a number"),
-    ("physics.euler=1", "physics.euler: 1 is an integer, expected true or false"),
-    ("discretization.elements=10.5", "discretization.elements: 10.5 is a number, expected an"),
-    ("discretization.elements=1",
-     "discretization.elements: 1 is out of range; allowed auto or [2, 8000]"),
-    ("discretization.rho_inf=1.5", "discretization.rho_inf: 1.5 is out of range; allowed [0, 1]"),
-    ("discretization.rtol=0", "discretization.rtol: 0 is out of range"),
-    ("geometry.lenght=0.05", "geometry.lenght: unknown key; did you mean 'length'?"),
-    ("geometri.length=0.05", "geometri: unknown key; did you mean 'geometry'?"),
-    ("loading.omega_e=4", "loading.omega_e: 4.0 rad/s must exceed loading.omega_0"),
-    ("loading.alpha=1000", "loading.alpha: 1000.0 rad/s^2 makes the ramp"),
-    ("output.fields=['vtk']", "output.fields: ['vtk'] is not allowed"),
-    ("output.interval=0.1", "output.frame_interval: 0.02 s must be at least output.interval"),
-    ("geometry.thickness={inner=0.001}", "geometry.thickness: a table must have keys"),
-    ("geometry.thickness={s=[0, 0.01], values=[0.001, 0.001]}",
-     "geometry.thickness.s: must run from 0 to geometry.length"),
-    ("solver.petsc={snes_monitor=[1]}", "solver.petsc.snes_monitor"),
-])
+@pytest.mark.parametrize(
+    "override, fragment",
+    [
+        (
+            "material.youngs_modulus=0",
+            "material.youngs_modulus: 0 is out of range; allowed (0, inf)",
+        ),
+        ("material.youngs_modulus=-1e6", "material.youngs_modulus"),
+        ("material.density=-5", "material.density: -5 is out of range"),
+        ("material.damping=-0.1", "material.damping: -0.1 is out of range; allowed [0, inf)"),
+        ("geometry.length=0", "geometry.length: 0 is out of range"),
+        ("geometry.length=nan", "geometry.length: nan is not finite"),
+        ("geometry.radius=inf", "geometry.radius: inf is not finite"),
+        ("geometry.thickness=0.02", "geometry.thickness: 0.02 m is not below geometry.width"),
+        ("geometry.width=0.5", "geometry.width: 0.5 m is not below geometry.length"),
+        (
+            "support.end_shortening=1.0",
+            "support.end_shortening: 1.0 is out of range; allowed (0, 1)",
+        ),
+        ("support.end_shortening=0", "support.end_shortening: 0 is out of range"),
+        ("support.kind='clamped'", "support.kind: 'clamped' is not allowed; allowed one of"),
+        ("geometry.length='long'", "geometry.length: 'long' is a string, expected a number"),
+        ("physics.euler=1", "physics.euler: 1 is an integer, expected true or false"),
+        ("discretization.elements=10.5", "discretization.elements: 10.5 is a number, expected an"),
+        (
+            "discretization.elements=1",
+            "discretization.elements: 1 is out of range; allowed auto or [2, 8000]",
+        ),
+        (
+            "discretization.rho_inf=1.5",
+            "discretization.rho_inf: 1.5 is out of range; allowed [0, 1]",
+        ),
+        ("discretization.rtol=0", "discretization.rtol: 0 is out of range"),
+        ("geometry.lenght=0.05", "geometry.lenght: unknown key; did you mean 'length'?"),
+        ("geometri.length=0.05", "geometri: unknown key; did you mean 'geometry'?"),
+        ("loading.omega_e=4", "loading.omega_e: 4.0 rad/s must exceed loading.omega_0"),
+        ("loading.alpha=1000", "loading.alpha: 1000.0 rad/s^2 makes the ramp"),
+        ("output.fields=['vtk']", "output.fields: ['vtk'] is not allowed"),
+        ("output.interval=0.1", "output.frame_interval: 0.02 s must be at least output.interval"),
+        ("geometry.thickness={inner=0.001}", "geometry.thickness: a table must have keys"),
+        (
+            "geometry.thickness={s=[0, 0.01], values=[0.001, 0.001]}",
+            "geometry.thickness.s: must run from 0 to geometry.length",
+        ),
+        ("solver.petsc={snes_monitor=[1]}", "solver.petsc.snes_monitor"),
+    ],
+)
 def test_validation_errors_name_field_value_range(override, fragment):
     with pytest.raises(SceneError) as exc:
         load_scene(None, [override])
@@ -99,8 +116,16 @@ def test_malformed_toml_and_missing_file(tmp_path):
 
 
 def test_cli_reports_bad_input_and_exits_nonzero(tmp_path, capsys):
-    rc = main(["run", str(SCENES_DIR / "cantilever_straight.toml"), "--set",
-               "geometry.length=-1", "--out", str(tmp_path / "o")])
+    rc = main(
+        [
+            "run",
+            str(SCENES_DIR / "cantilever_straight.toml"),
+            "--set",
+            "geometry.length=-1",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
     assert rc == 2
     assert "geometry.length: -1 is out of range" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()  # nothing that looks like output
@@ -117,17 +142,24 @@ def test_unwritable_output_directory(tmp_path, capsys):
 def test_key_table_covers_every_key_with_unit_and_range():
     rows = key_table()
     keys = {r[0] for r in rows}
-    assert {"geometry.length", "material.youngs_modulus", "loading.alpha",
-            "support.end_shortening", "physics.coriolis"} <= keys
+    assert {
+        "geometry.length",
+        "material.youngs_modulus",
+        "loading.alpha",
+        "support.end_shortening",
+        "physics.coriolis",
+    } <= keys
     assert all(r[1] and r[3] and r[4] for r in rows)
 
 
 def test_frame_interval_must_be_a_multiple_of_the_interval():
     with pytest.raises(SceneError) as exc:
         load_scene(None, ["output.interval=0.01", "output.frame_interval=0.025"])
-    assert str(exc.value) == ("output.frame_interval: 0.025 s is not a whole multiple of "
-                              "output.interval = 0.01 s (frames are written at output rows); "
-                              "allowed e.g. 0.02 or 0.03")
+    assert str(exc.value) == (
+        "output.frame_interval: 0.025 s is not a whole multiple of "
+        "output.interval = 0.01 s (frames are written at output rows); "
+        "allowed e.g. 0.02 or 0.03"
+    )
     # multiples within round-off are accepted (0.3 / 0.1 = 2.9999999999999996)
     assert load_scene(None, ["output.interval=0.1", "output.frame_interval=0.3"])
 
@@ -137,8 +169,9 @@ def test_with_program_writes_a_scene_that_reruns_the_same_loading(tmp_path):
     import tomli_w
 
     base = load_scene(SCENES_DIR / "cantilever_straight.toml")
-    s = base.with_program(omega=lambda t: 12.0 * (1 - np.exp(-t)),
-                          domega=lambda t: 12.0 * np.exp(-t), duration=6.0)
+    s = base.with_program(
+        omega=lambda t: 12.0 * (1 - np.exp(-t)), domega=lambda t: 12.0 * np.exp(-t), duration=6.0
+    )
     assert s.loading.kind == "samples" and s.omega_program is None
     path = tmp_path / "scene.toml"
     path.write_text(tomli_w.dumps(s.to_dict()))
@@ -156,23 +189,45 @@ def test_with_program_refuses_a_domega_that_is_not_the_derivative():
     import numpy as np
 
     base = load_scene(None)
-    with pytest.raises(SceneError, match=r"with_program: domega is not the derivative of omega: "
-                                         r"the largest mismatch is over t = \[0, "):
-        base.with_program(omega=lambda t: 12.0 * (1 - np.exp(-2 * t)),
-                          domega=lambda t: 12.0 * np.exp(-t), duration=6.0)
+    with pytest.raises(
+        SceneError,
+        match=r"with_program: domega is not the derivative of omega: "
+        r"the largest mismatch is over t = \[0, ",
+    ):
+        base.with_program(
+            omega=lambda t: 12.0 * (1 - np.exp(-2 * t)),
+            domega=lambda t: 12.0 * np.exp(-t),
+            duration=6.0,
+        )
     with pytest.raises(SceneError, match="duration: -1 is not allowed"):
         base.with_program(np.sin, np.cos, -1)
 
 
-@pytest.mark.parametrize("sets, fragment", [
-    (["loading.kind='samples'", "loading.samples_t=[0.0, 1.0]", "loading.samples_omega=[0.0]",
-      "loading.samples_domega=[0.0, 0.0]"], "loading.samples: t, omega and domega must be arrays"),
-    (["loading.kind='samples'", "loading.samples_t=[0.0, 2.0, 1.0]",
-      "loading.samples_omega=[0.0, 1.0, 1.0]", "loading.samples_domega=[0.0, 0.0, 0.0]"],
-     "loading.samples: t must start at 0 and not decrease"),
-    (["loading.samples_t=[0.0, 1.0]"], "samples are used only with loading.kind = 'samples'"),
-    (["loading.kind='samples'", "loading.samples_t=[0.0, 'a']"], "loading.samples_t[1]: 'a'"),
-])
+@pytest.mark.parametrize(
+    "sets, fragment",
+    [
+        (
+            [
+                "loading.kind='samples'",
+                "loading.samples_t=[0.0, 1.0]",
+                "loading.samples_omega=[0.0]",
+                "loading.samples_domega=[0.0, 0.0]",
+            ],
+            "loading.samples: t, omega and domega must be arrays",
+        ),
+        (
+            [
+                "loading.kind='samples'",
+                "loading.samples_t=[0.0, 2.0, 1.0]",
+                "loading.samples_omega=[0.0, 1.0, 1.0]",
+                "loading.samples_domega=[0.0, 0.0, 0.0]",
+            ],
+            "loading.samples: t must start at 0 and not decrease",
+        ),
+        (["loading.samples_t=[0.0, 1.0]"], "samples are used only with loading.kind = 'samples'"),
+        (["loading.kind='samples'", "loading.samples_t=[0.0, 'a']"], "loading.samples_t[1]: 'a'"),
+    ],
+)
 def test_sample_tables_are_validated(sets, fragment):
     with pytest.raises(SceneError) as exc:
         load_scene(None, sets)

@@ -22,8 +22,11 @@ def _run(rho, sets, fixed_step=None):
     sc = load_scene(SCENES_DIR / "arch.toml", [*SNAP, f"discretization.rho_inf={rho}", *sets])
     d, ts = sc.discretization, sc.groups().t_star
     p = sc.rod_problem()
-    kw = (dict(time_step=fixed_step / ts) if fixed_step is not None else
-          dict(time_step=d.time_step / ts, adaptive=True, tolerance=d.tolerance))
+    kw = (
+        dict(time_step=fixed_step / ts)
+        if fixed_step is not None
+        else dict(time_step=d.time_step / ts, adaptive=True, tolerance=d.tolerance)
+    )
     s = FESolver(p, elements=d.elements, rho_inf=rho, **kw)
     xs = s.disc.V_N.tabulate_dof_coordinates()[:, 0]
     clamp = 2 * int(np.argmax(xs))  # the N_X dof of the clamp's cell end (DG1, blocked)
@@ -63,9 +66,16 @@ def test_fixed_steps_run_through_the_snap_and_the_hold_at_every_rho(rho):
     assert late < early, (early, late)
 
 
-@pytest.mark.parametrize("rho", [pytest.param(0.0, marks=pytest.mark.slow),
-                                 pytest.param(0.5, marks=pytest.mark.slow), 0.8,
-                                 pytest.param(0.9, marks=pytest.mark.slow), 1.0])
+@pytest.mark.parametrize(
+    "rho",
+    [
+        pytest.param(0.0, marks=pytest.mark.slow),
+        pytest.param(0.5, marks=pytest.mark.slow),
+        0.8,
+        pytest.param(0.9, marks=pytest.mark.slow),
+        1.0,
+    ],
+)
 def test_the_arch_scenes_own_steps_resolve_the_contact_force_at_every_rho(rho):
     """The scene's adaptive steps (tolerance 1e-5, 32 elements) follow the arrest's ringing:
     N at the clamp turns at few steps (it is resolved, not alternating), even at rho_inf = 1

@@ -50,9 +50,16 @@ def test_c_star_delta0_airy():
     assert abs(res.C_star / greenhill_threshold_airy() - 1.0) < 1e-6
 
 
-@pytest.mark.parametrize("delta,degree,elements", [
-    (0.0, 2, (4, 8, 16, 32)), (1.0, 2, (4, 8, 16, 32)), (5.0, 2, (4, 8, 16, 32)),
-    (2.0, 1, (16, 32, 64)), (0.0, 3, (2, 4, 8))])
+@pytest.mark.parametrize(
+    "delta,degree,elements",
+    [
+        (0.0, 2, (4, 8, 16, 32)),
+        (1.0, 2, (4, 8, 16, 32)),
+        (5.0, 2, (4, 8, 16, 32)),
+        (2.0, 1, (16, 32, 64)),
+        (0.0, 3, (2, 4, 8)),
+    ],
+)
 def test_c_star_convergence_order(delta, degree, elements):
     """P_k-P_k-DG_{k-1}: the eigenvalue error falls like h^(2k) (h^4 for the default P2)."""
     conv = buckling_convergence(delta, elements=elements, degree=degree)
@@ -94,6 +101,7 @@ def test_fe_buckling_table_rows():
 
 
 # -- stability of equilibria -----------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def cantilever():

@@ -52,10 +52,17 @@ def test_taper_to_zero_recovers_uniform():
 
 def _static_tapered(n, inner=0.6, C=14.0, E=0.5, delta=0.1, profile=None):
     prof = profile or Profile.linear(inner, 1.0)
-    p = RodProblem(support="cantilever", delta=delta, damping_number=0.0,
-                   centrifugal_number=lambda T: C * T, euler_number=lambda T: E,
-                   omega_tstar=lambda T: 0.0, duration=1.0, inertia=False,
-                   thickness_ratio=prof)
+    p = RodProblem(
+        support="cantilever",
+        delta=delta,
+        damping_number=0.0,
+        centrifugal_number=lambda T: C * T,
+        euler_number=lambda T: E,
+        omega_tstar=lambda T: 0.0,
+        duration=1.0,
+        inertia=False,
+        thickness_ratio=prof,
+    )
     s = FESolver(p, elements=n, petsc_options={"snes_rtol": 1e-13, "snes_atol": 1e-13})
     return list(s.solve(np.linspace(0.0, 1.0, 15)))[-1][2]
 
@@ -88,9 +95,17 @@ def test_tapered_dynamic_matches_mol():
 
     p = ramp_problem(Cmax=14.0, Tr=1.0, duration=1.0, thickness_ratio=Profile.linear(0.6, 1.0))
     ts = np.linspace(0.0, 1.0, 21)
-    fe = np.array([st.midpoint_deflection()
-                   for _, _, st in FESolver(p, elements=16, time_step=0.005).solve(ts)])
-    mol = np.array([st.midpoint_deflection()
-                    for _, _, st in MoLSolver(p, elements=80, rtol=1e-8, atol=1e-10).solve(ts)])
+    fe = np.array(
+        [
+            st.midpoint_deflection()
+            for _, _, st in FESolver(p, elements=16, time_step=0.005).solve(ts)
+        ]
+    )
+    mol = np.array(
+        [
+            st.midpoint_deflection()
+            for _, _, st in MoLSolver(p, elements=80, rtol=1e-8, atol=1e-10).solve(ts)
+        ]
+    )
     assert np.max(np.abs(fe)) > 0.05
     assert np.max(np.abs(fe - mol)) < 1e-3

@@ -52,12 +52,20 @@ CHEAP_RUNS = ("archA_alpha11", "archB_alpha19")
 # final hold's mean sits at the edge of a well (the band is half the rest deflection, 0.082):
 # FE -0.082 (just inside the inverted one: settled snap), MoL +0.071 (in neither). A 0.6 s mean
 # is no converged statistic there; the FE's outcome check calls it unresolved.
-UNSETTLED = {"archB_alpha137": "final-hold mean FE -0.082 (settled snap, unresolved) vs MoL "
-                               "+0.071 (neither well)"}
-RUNS = [n if n in CHEAP_RUNS else
-        pytest.param(n, marks=[pytest.mark.slow] + ([pytest.mark.xfail(
-            strict=True, reason=UNSETTLED[n])] if n in UNSETTLED else []))
-        for n in ARCH_RUN_CASES]
+UNSETTLED = {
+    "archB_alpha137": "final-hold mean FE -0.082 (settled snap, unresolved) vs MoL "
+    "+0.071 (neither well)"
+}
+RUNS = [
+    n
+    if n in CHEAP_RUNS
+    else pytest.param(
+        n,
+        marks=[pytest.mark.slow]
+        + ([pytest.mark.xfail(strict=True, reason=UNSETTLED[n])] if n in UNSETTLED else []),
+    )
+    for n in ARCH_RUN_CASES
+]
 
 
 @pytest.mark.parametrize("name", RUNS)
@@ -77,8 +85,11 @@ def test_arch_through_the_whole_run_matches_mol_reference(name, reference_dir):
 
 def test_arch_run_references_cover_below_and_above_the_threshold(reference_dir):
     """Item 4 of the snap-through issue: two geometries, below and above the threshold."""
-    metas = {n: read_reference(n, reference_dir)[1]["outcome"] for n in ARCH_RUN_CASES
-             if (reference_dir / f"{n}.json").exists()}
+    metas = {
+        n: read_reference(n, reference_dir)[1]["outcome"]
+        for n in ARCH_RUN_CASES
+        if (reference_dir / f"{n}.json").exists()
+    }
     for geom in ("archA", "archB"):
         fp = [metas[n]["first_passage"] for n in metas if n.startswith(geom)]
         assert False in fp and fp.count(True) >= 2, (geom, fp)
@@ -87,8 +98,10 @@ def test_arch_run_references_cover_below_and_above_the_threshold(reference_dir):
 def test_references_cover_the_required_cases(reference_dir):
     """Straight at alpha 1.5, 5, 10; curved +-1.5 1/m at low and high alpha; snap / no snap."""
     metas = {n: read_reference(n, reference_dir)[1] for n in [*CANTILEVERS, *ARCHES]}
-    assert {metas[n]["direction"] for n in ("curved_plus_alpha2", "curved_plus_alpha10")} == \
-        {1, -1}, "curvature wins at low alpha, the Euler force at high alpha"
+    assert {metas[n]["direction"] for n in ("curved_plus_alpha2", "curved_plus_alpha10")} == {
+        1,
+        -1,
+    }, "curvature wins at low alpha, the Euler force at high alpha"
     assert metas["arch_snap"]["snapped"] is True
     assert metas["arch_nosnap"]["snapped"] is False
 

@@ -136,7 +136,14 @@ def test_pitchfork_and_unfolding(consts):
 def test_table_rows():
     rows = wn.table([0.0, 1.0])
     assert [r["delta"] for r in rows] == [0.0, 1.0]
-    assert set(rows[0]) == {"delta", "C_star", "c1", "c2", "c3", "E_c_over_kappa",
-                            "amplitude_coefficient"}
+    assert set(rows[0]) == {
+        "delta",
+        "C_star",
+        "c1",
+        "c2",
+        "c3",
+        "E_c_over_kappa",
+        "amplitude_coefficient",
+    }
     assert rows[0]["C_star"] == pytest.approx(wn.greenhill_threshold_airy(), rel=1e-10)
     assert all(isinstance(v, float) for r in rows for v in r.values())

@@ -39,15 +39,29 @@ from runs.runner import make_solver, partial_dir, run_scene
 from runs.scene import load_scene, resolve_scene_path
 from runs.sweep import run_sweep
 
-CANTILEVER_SETS = ("discretization.elements=16", "discretization.time_step=2e-3",
-                   "output.fields=['timeseries']")
-CANTILEVER_QUICK_SETS = ("discretization.elements=8", "discretization.time_step=4e-3",
-                         "output.fields=['timeseries']", "loading.hold_time=0.5")
-ARCH_SETS = ("loading.hold_time=0.3", "output.fields=['timeseries']",
-             "discretization.error_estimate=false")
-ARCH_QUICK_SETS = ("discretization.elements=16", "discretization.time_step=1e-3",
-                   "discretization.rho_inf=0.5", "loading.hold_time=0.3",
-                   "output.fields=['timeseries']")
+CANTILEVER_SETS = (
+    "discretization.elements=16",
+    "discretization.time_step=2e-3",
+    "output.fields=['timeseries']",
+)
+CANTILEVER_QUICK_SETS = (
+    "discretization.elements=8",
+    "discretization.time_step=4e-3",
+    "output.fields=['timeseries']",
+    "loading.hold_time=0.5",
+)
+ARCH_SETS = (
+    "loading.hold_time=0.3",
+    "output.fields=['timeseries']",
+    "discretization.error_estimate=false",
+)
+ARCH_QUICK_SETS = (
+    "discretization.elements=16",
+    "discretization.time_step=1e-3",
+    "discretization.rho_inf=0.5",
+    "loading.hold_time=0.3",
+    "output.fields=['timeseries']",
+)
 
 SERIES_DT = 0.01
 """Spacing [s] of the time series kept per point (every 5th row of the 2 ms output)."""
@@ -76,9 +90,12 @@ def timeseries_point(scene, solver, run_dir) -> dict:
             cols, s = read_timeseries(part / "timeseries.csv"), read_summary(part / "summary.json")
             if not cols["t"].size:
                 raise
-            s.update(metrics.onset(cols), Ym_final=float(cols["Ym"][-1]),
-                     t_end=float(cols["t"][-1]),
-                     error=f"{type(exc).__name__}: {exc}")
+            s.update(
+                metrics.onset(cols),
+                Ym_final=float(cols["Ym"][-1]),
+                t_end=float(cols["t"][-1]),
+                error=f"{type(exc).__name__}: {exc}",
+            )
             if scene.support.kind == "cantilever":
                 s.update(onset_summary(scene, cols, make_solver))
     out = point_metrics(scene, cols, s)
@@ -101,8 +118,16 @@ TRANSIENT_LABEL = r"first $|Y_\mathrm{m}|$ = 0.15 crossing on a transient swing 
 def mark_transient(ax, x: float, y: float, ms: float = 10) -> None:
     """A red cross at a transient first crossing (one legend entry per axes)."""
     first = not any(ln.get_label() == TRANSIENT_LABEL for ln in ax.lines)
-    ax.plot(x, y, "x", color="C3", ms=0.8 * ms, mew=1.6, zorder=6,
-            label=TRANSIENT_LABEL if first else None)
+    ax.plot(
+        x,
+        y,
+        "x",
+        color="C3",
+        ms=0.8 * ms,
+        mew=1.6,
+        zorder=6,
+        label=TRANSIENT_LABEL if first else None,
+    )
 
 
 def mark_onsets(ax, res: dict, x: str, y, color, ms: float = 10, **star) -> None:
@@ -122,6 +147,7 @@ def mark_onsets(ax, res: dict, x: str, y, color, ms: float = 10, **star) -> None
         ms: the star's size.
         **star: more keywords for the star (e.g. ``mec``, ``zorder``).
     """
+
     def yv(direction):
         return y(direction) if callable(y) else y
 
@@ -149,17 +175,27 @@ def sweep_points(scene: str, grid: list[str], sets, out: Path, workers: int = 2)
         "error", "result": {...}}``.
     """
     store = store_dir(out)
-    run_sweep(scene, grid, list(sets), solver="fe", workers=workers, out=store,
-              evaluate=EVALUATOR, quiet=True)
+    run_sweep(
+        scene,
+        grid,
+        list(sets),
+        solver="fe",
+        workers=workers,
+        out=store,
+        evaluate=EVALUATOR,
+        quiet=True,
+    )
     base, name = base_scene_data(scene, list(sets))
-    ev = PointEvaluator(SweepContext(base=base, name=name, solver="fe", out=str(store),
-                                     evaluate=EVALUATOR))
+    ev = PointEvaluator(
+        SweepContext(base=base, name=name, solver="fe", out=str(store), evaluate=EVALUATOR)
+    )
     recs = []
     for p in grid_points(parse_grid(grid)):
         h, _, _ = ev.resolve(p)
         rec = ev.store.get(h)
-        recs.append(dict(rec or {"status": "missing", "error": "not stored", "result": {}},
-                         overrides=p))
+        recs.append(
+            dict(rec or {"status": "missing", "error": "not stored", "result": {}}, overrides=p)
+        )
     return recs
 
 
@@ -198,8 +234,9 @@ def save(fig, out: Path, name: str) -> list[Path]:
 def parser(doc: str):
     import argparse
 
-    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=doc.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--out", default="results/figures", help="output directory")
     ap.add_argument("--quick", action="store_true", help="coarse version (tests)")
     ap.add_argument("--workers", type=int, default=2, help="parallel runs")

@@ -36,8 +36,9 @@ SCENE = "cantilever_straight"
 
 def compute(out: Path, quick: bool = False, workers: int = 2):
     sets = cm.CANTILEVER_QUICK_SETS if quick else cm.CANTILEVER_SETS
-    recs = cm.sweep_points(SCENE, ["loading.alpha=" + ",".join(f"{a}" for a in ALPHAS)],
-                           sets, out, workers)
+    recs = cm.sweep_points(
+        SCENE, ["loading.alpha=" + ",".join(f"{a}" for a in ALPHAS)], sets, out, workers
+    )
     k = cm.groups(SCENE, sets).centrifugal_per_omega2
     return recs, k
 
@@ -56,10 +57,13 @@ def equilibrium_overlay(out: Path, mode: str = "auto"):
     for r in csv.DictReader(open(p)):
         if float(r["alpha"]) != 0.0:
             continue
-        curves.setdefault(r["branch"], []).append((float(r["Omega"]), float(r["Ym"]),
-                                                   int(r["stable"])))
-    return [(lab, [v[0] for v in pts], [v[1] for v in pts], [v[2] for v in pts])
-            for lab, pts in curves.items()]
+        curves.setdefault(r["branch"], []).append(
+            (float(r["Omega"]), float(r["Ym"]), int(r["stable"]))
+        )
+    return [
+        (lab, [v[0] for v in pts], [v[1] for v in pts], [v[2] for v in pts])
+        for lab, pts in curves.items()
+    ]
 
 
 def write(recs, k, out: Path, branch_mode="auto") -> dict:
@@ -71,32 +75,60 @@ def write(recs, k, out: Path, branch_mode="auto") -> dict:
         s = cm.series(rec)
         res = rec.get("result") or {}
         if not s:
-            print(f"fig2b: alpha = {a}: run {rec['status']}: {rec.get('error')}",
-                  file=sys.stderr)
+            print(f"fig2b: alpha = {a}: run {rec['status']}: {rec.get('error')}", file=sys.stderr)
             continue
         for j in range(s["t"].size):
-            rows.append({"alpha": a, "E": k * a, "t": s["t"][j], "Omega": s["Omega"][j],
-                         "C": s["C"][j], "Ym": s["Ym"][j]})
-        ax.plot(s["Omega"], s["Ym"], color=f"C{i}",
-                label=rf"$\alpha$ = {a:g} rad/s$^2$ ($\mathcal{{E}}$ = {k * a:.3f})")
-        onset.append({"alpha": a, "E": k * a, "Omega_c": res.get("Omega_c"),
-                      "C_c": res.get("C_c"), "direction": res.get("direction"),
-                      "onset": res.get("onset"), "C_c_buckling": res.get("C_c_buckling"),
-                      "Ym_final": res.get("Ym_final")})
-        cm.mark_onsets(ax, res, "Omega", lambda d: 0.15 * d, f"C{i}", ms=12, mec="k",
-                       zorder=5)
+            rows.append(
+                {
+                    "alpha": a,
+                    "E": k * a,
+                    "t": s["t"][j],
+                    "Omega": s["Omega"][j],
+                    "C": s["C"][j],
+                    "Ym": s["Ym"][j],
+                }
+            )
+        ax.plot(
+            s["Omega"],
+            s["Ym"],
+            color=f"C{i}",
+            label=rf"$\alpha$ = {a:g} rad/s$^2$ ($\mathcal{{E}}$ = {k * a:.3f})",
+        )
+        onset.append(
+            {
+                "alpha": a,
+                "E": k * a,
+                "Omega_c": res.get("Omega_c"),
+                "C_c": res.get("C_c"),
+                "direction": res.get("direction"),
+                "onset": res.get("onset"),
+                "C_c_buckling": res.get("C_c_buckling"),
+                "Ym_final": res.get("Ym_final"),
+            }
+        )
+        cm.mark_onsets(ax, res, "Omega", lambda d: 0.15 * d, f"C{i}", ms=12, mec="k", zorder=5)
     eq = equilibrium_overlay(out, branch_mode)
     import numpy as np
 
     for n, (_, om, ym, st) in enumerate(eq):
         om, ym, st = np.asarray(om), np.asarray(ym), np.asarray(st, bool)
-        ax.plot(om, np.where(st, ym, np.nan), "k--", lw=1,
-                label="equilibrium, perfect (fig2b_branch): stable" if n == 0 else None)
-        ax.plot(om, np.where(~st, ym, np.nan), "k:", lw=0.8,
-                label="unstable" if n == 0 else None)
+        ax.plot(
+            om,
+            np.where(st, ym, np.nan),
+            "k--",
+            lw=1,
+            label="equilibrium, perfect (fig2b_branch): stable" if n == 0 else None,
+        )
+        ax.plot(om, np.where(~st, ym, np.nan), "k:", lw=0.8, label="unstable" if n == 0 else None)
     if not eq:
-        ax.text(0.02, 0.02, "equilibrium branch: not overlaid (no fig2b_branch.csv)",
-                transform=ax.transAxes, fontsize=6, color="0.4")
+        ax.text(
+            0.02,
+            0.02,
+            "equilibrium branch: not overlaid (no fig2b_branch.csv)",
+            transform=ax.transAxes,
+            fontsize=6,
+            color="0.4",
+        )
     ax.axhline(0.15, color="0.8", lw=0.6, ls=":")
     ax.axhline(-0.15, color="0.8", lw=0.6, ls=":")
     ax.set_xlabel(r"$\Omega$ [rad/s]")
@@ -108,9 +140,11 @@ def write(recs, k, out: Path, branch_mode="auto") -> dict:
     cm.save(fig, out, "fig2b")
     plt.close(fig)
     cm.write_csv(out / "fig2b.csv", ["alpha", "E", "t", "Omega", "C", "Ym"], rows)
-    cm.write_csv(out / "fig2b_onset.csv",
-                 ["alpha", "E", "Omega_c", "C_c", "direction", "onset", "C_c_buckling",
-                  "Ym_final"], onset)
+    cm.write_csv(
+        out / "fig2b_onset.csv",
+        ["alpha", "E", "Omega_c", "C_c", "direction", "onset", "C_c_buckling", "Ym_final"],
+        onset,
+    )
     return {"onset": onset, "equilibrium_overlaid": bool(eq)}
 
 
@@ -123,8 +157,10 @@ def main(argv=None) -> int:
     recs, k = compute(out, args.quick, args.workers)
     info = write(recs, k, out, args.branch)
     for o in info["onset"]:
-        print(f"fig2b: alpha = {o['alpha']:g}: E = {o['E']:.3f}, Omega_c = {o['Omega_c']}, "
-              f"C_c = {o['C_c']}, direction = {o['direction']}")
+        print(
+            f"fig2b: alpha = {o['alpha']:g}: E = {o['E']:.3f}, Omega_c = {o['Omega_c']}, "
+            f"C_c = {o['C_c']}, direction = {o['direction']}"
+        )
     print(f"fig2b: wrote {out}/fig2b.png/.pdf/.csv in {tm}")
     return 0
 

@@ -30,12 +30,14 @@ ALPHAS = (1.5, 5.0, 10.0)
 def compute(elements: int = 64, omega_end: float = 15.0):
     scene = load_scene(resolve_scene_path("cantilever_straight"))
     out = {}
-    br, _, _ = branch_scene(scene, "Omega", omega_end, 0.0, alpha=0.0, elements=elements,
-                            switch=True, ds_max=0.02)
+    br, _, _ = branch_scene(
+        scene, "Omega", omega_end, 0.0, alpha=0.0, elements=elements, switch=True, ds_max=0.02
+    )
     out[0.0] = br
     for a in ALPHAS:
-        br, _, _ = branch_scene(scene, "Omega", omega_end, 0.0, alpha=a, elements=elements,
-                                ds_max=0.02)
+        br, _, _ = branch_scene(
+            scene, "Omega", omega_end, 0.0, alpha=a, elements=elements, ds_max=0.02
+        )
         out[a] = br
     return scene, out
 
@@ -46,16 +48,29 @@ def write(scene, result, out: Path, dynamic=()):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    write_csv(out / "fig2b_branch.csv",
-              ["alpha", "branch", "Omega", "C", "E", "Ym", "stable", "lam_min"],
-              [{"alpha": a, "branch": lab, "Omega": pt.p, "C": pt.C, "E": pt.E, "Ym": pt.Ym,
-                "stable": int(bool(pt.stable)), "lam_min": pt.lam_min}
-               for a, brs in result.items() for lab, b in brs.items() for pt in b.points])
+    write_csv(
+        out / "fig2b_branch.csv",
+        ["alpha", "branch", "Omega", "C", "E", "Ym", "stable", "lam_min"],
+        [
+            {
+                "alpha": a,
+                "branch": lab,
+                "Omega": pt.p,
+                "C": pt.C,
+                "E": pt.E,
+                "Ym": pt.Ym,
+                "stable": int(bool(pt.stable)),
+                "lam_min": pt.lam_min,
+            }
+            for a, brs in result.items()
+            for lab, b in brs.items()
+            for pt in b.points
+        ],
+    )
     fig, ax = plt.subplots(figsize=(6, 4.2))
     plot_branches(result[0.0], None, "Omega", ax=ax, color="k", label_prefix="alpha=0 ")
     for i, a in enumerate(ALPHAS):
-        plot_branches(result[a], None, "Omega", ax=ax, color=f"C{i}",
-                      label_prefix=f"alpha={a:g} ")
+        plot_branches(result[a], None, "Omega", ax=ax, color=f"C{i}", label_prefix=f"alpha={a:g} ")
     for j, d in enumerate(dynamic):
         cols = read_timeseries(Path(d) / "timeseries.csv")
         col = f"C{j + 4}"
@@ -70,8 +85,9 @@ def write(scene, result, out: Path, dynamic=()):
         lab = f"dynamic, alpha={a:g}" if a is not None else f"dynamic: {Path(d).name}"
         ax.plot(cols["Omega"], cols["Ym"], ":", color=col, label=lab)
     ax.set_xlim(5.0, 15.0)
-    ax.set_title(f"{scene.name}: quasi-static equilibria (FE); stable solid, unstable dashed",
-                 fontsize=8)
+    ax.set_title(
+        f"{scene.name}: quasi-static equilibria (FE); stable solid, unstable dashed", fontsize=8
+    )
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "fig2b_branch.png", dpi=150)
@@ -83,8 +99,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="results/figures")
     ap.add_argument("--elements", type=int, default=64)
-    ap.add_argument("--dynamic", action="append", default=[],
-                    help="a gyrorod run output directory (timeseries.csv) to overlay")
+    ap.add_argument(
+        "--dynamic",
+        action="append",
+        default=[],
+        help="a gyrorod run output directory (timeseries.csv) to overlay",
+    )
     args = ap.parse_args(argv)
     scene, result = compute(args.elements)
     write(scene, result, Path(args.out), args.dynamic)

@@ -37,8 +37,9 @@ OMEGA = np.linspace(5.0, 15.0, 201)
 def compute(out: Path, quick: bool = False, workers: int = 2):
     alphas = fig2d.QUICK_ALPHAS if quick else fig2d.ALPHAS
     sets = cm.CANTILEVER_QUICK_SETS if quick else cm.CANTILEVER_SETS
-    recs = cm.sweep_points(SCENE, ["loading.alpha=" + ",".join(f"{a}" for a in alphas)],
-                           sets, out, workers)
+    recs = cm.sweep_points(
+        SCENE, ["loading.alpha=" + ",".join(f"{a}" for a in alphas)], sets, out, workers
+    )
     k = cm.groups(SCENE, sets).centrifugal_per_omega2
     alph, maps, onset = [], [], []
     for rec in recs:
@@ -54,12 +55,19 @@ def compute(out: Path, quick: bool = False, workers: int = 2):
         y = np.interp(OMEGA, om, ym, right=np.nan)
         alph.append(a)
         maps.append(y)
-        onset.append({"alpha": a, "E": k * a, "Omega_c": res.get("Omega_c"),
-                      "C_c": res.get("C_c"), "onset": res.get("onset"),
-                      "Omega_c_buckling": res.get("Omega_c_buckling"),
-                      "C_c_buckling": res.get("C_c_buckling"),
-                      "direction": res.get("direction"),
-                      "direction_buckling": res.get("direction_buckling")})
+        onset.append(
+            {
+                "alpha": a,
+                "E": k * a,
+                "Omega_c": res.get("Omega_c"),
+                "C_c": res.get("C_c"),
+                "onset": res.get("onset"),
+                "Omega_c_buckling": res.get("Omega_c_buckling"),
+                "C_c_buckling": res.get("C_c_buckling"),
+                "direction": res.get("direction"),
+                "direction_buckling": res.get("direction_buckling"),
+            }
+        )
     return np.array(alph), np.array(maps), onset, k
 
 
@@ -68,13 +76,15 @@ def write(alph, maps, onset, k, out: Path):
     transient = any(o["onset"] == "transient" for o in onset)
     fig, ax = plt.subplots(figsize=(5.4, 4.1 if transient else 3.8), layout="constrained")
     la = np.log(alph)
-    edges = np.r_[la[0] - (la[1] - la[0]) / 2, (la[1:] + la[:-1]) / 2,
-                  la[-1] + (la[-1] - la[-2]) / 2] if alph.size > 1 else np.r_[la - 0.5, la + 0.5]
+    edges = (
+        np.r_[la[0] - (la[1] - la[0]) / 2, (la[1:] + la[:-1]) / 2, la[-1] + (la[-1] - la[-2]) / 2]
+        if alph.size > 1
+        else np.r_[la - 0.5, la + 0.5]
+    )
     dO = OMEGA[1] - OMEGA[0]
     oe = np.r_[OMEGA - dO / 2, OMEGA[-1] + dO / 2]
     lim = np.nanmax(np.abs(maps))
-    pc = ax.pcolormesh(oe, np.exp(edges), maps, cmap="RdBu_r", vmin=-lim, vmax=lim,
-                       shading="flat")
+    pc = ax.pcolormesh(oe, np.exp(edges), maps, cmap="RdBu_r", vmin=-lim, vmax=lim, shading="flat")
     ax.set_yscale("log")
     ax.set_yticks(alph)
     ax.set_yticklabels([f"{a:g}" for a in alph])
@@ -89,11 +99,17 @@ def write(alph, maps, onset, k, out: Path):
     ax.set_title("Fig. 2(c): straight cantilever, FE simulations", fontsize=9)
     cm.save(fig, out, "fig2c")
     plt.close(fig)
-    rows = [{"alpha": a, "E": k * a, "Omega": float(o), "Ym": float(y)}
-            for a, m in zip(alph, maps, strict=True) for o, y in zip(OMEGA, m, strict=True)]
+    rows = [
+        {"alpha": a, "E": k * a, "Omega": float(o), "Ym": float(y)}
+        for a, m in zip(alph, maps, strict=True)
+        for o, y in zip(OMEGA, m, strict=True)
+    ]
     cm.write_csv(out / "fig2c.csv", ["alpha", "E", "Omega", "Ym"], rows)
-    cm.write_csv(out / "fig2c_onset.csv", ["alpha", "E", "Omega_c", "C_c", "onset",
-                                           "Omega_c_buckling", "C_c_buckling"], onset)
+    cm.write_csv(
+        out / "fig2c_onset.csv",
+        ["alpha", "E", "Omega_c", "C_c", "onset", "Omega_c_buckling", "C_c_buckling"],
+        onset,
+    )
 
 
 def main(argv=None) -> int:

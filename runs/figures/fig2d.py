@@ -50,9 +50,14 @@ SEED_KAPPA0 = 0.0025
 MODELS = {
     "full": ((), "full dynamic model"),
     "quasistatic": (("physics.inertia=false",), "quasi-static, with Euler force"),
-    "no_euler": (("physics.euler=false", f"geometry.natural_curvature={SEED_KAPPA0}",
-                  "loading.omega_e=20.0"),
-                 r"dynamic, Euler force omitted ($\hat\kappa_0$ = 1e-4 seed)"),
+    "no_euler": (
+        (
+            "physics.euler=false",
+            f"geometry.natural_curvature={SEED_KAPPA0}",
+            "loading.omega_e=20.0",
+        ),
+        r"dynamic, Euler force omitted ($\hat\kappa_0$ = 1e-4 seed)",
+    ),
 }
 
 
@@ -60,8 +65,10 @@ def compute(out: Path, quick: bool = False, workers: int = 2, alphas=None):
     alphas = alphas or (QUICK_ALPHAS if quick else ALPHAS)
     base = cm.CANTILEVER_QUICK_SETS if quick else cm.CANTILEVER_SETS
     grid = ["loading.alpha=" + ",".join(f"{a}" for a in alphas)]
-    recs = {m: cm.sweep_points(SCENE, grid, list(base) + list(extra), out, workers)
-            for m, (extra, _) in MODELS.items()}
+    recs = {
+        m: cm.sweep_points(SCENE, grid, list(base) + list(extra), out, workers)
+        for m, (extra, _) in MODELS.items()
+    }
     k = cm.groups(SCENE, base).centrifugal_per_omega2
     delta = cm.groups(SCENE, base).delta
     return recs, k, delta
@@ -83,12 +90,21 @@ def write(recs, k, delta, out: Path) -> list[dict]:
         for rec in rs:
             a = float(rec["overrides"]["loading.alpha"])
             res = rec.get("result") or {}
-            rows.append({"model": m, "alpha": a, "E": k * a, "C_c": res.get("C_c"),
-                         "onset": res.get("onset"), "C_c_buckling": res.get("C_c_buckling"),
-                         "C_c_quasistatic": res.get("C_c_quasistatic"),
-                         "Omega_c": res.get("Omega_c"), "direction": res.get("direction"),
-                         "complete": res.get("complete"),
-                         "error": res.get("error") or rec.get("error")})
+            rows.append(
+                {
+                    "model": m,
+                    "alpha": a,
+                    "E": k * a,
+                    "C_c": res.get("C_c"),
+                    "onset": res.get("onset"),
+                    "C_c_buckling": res.get("C_c_buckling"),
+                    "C_c_quasistatic": res.get("C_c_quasistatic"),
+                    "Omega_c": res.get("Omega_c"),
+                    "direction": res.get("direction"),
+                    "complete": res.get("complete"),
+                    "error": res.get("error") or rec.get("error"),
+                }
+            )
     cs = c_star(delta)
     plt = cm.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 5.0), layout="constrained")
@@ -99,27 +115,46 @@ def write(recs, k, delta, out: Path) -> list[dict]:
         mk, col = marks[m]
         if pts:
             e, c = zip(*pts, strict=True)
-            ax.plot(e, c, mk + "-", color=col, mfc="none" if m == "no_euler" else col,
-                    label=lab, lw=0.8)
+            ax.plot(
+                e, c, mk + "-", color=col, mfc="none" if m == "no_euler" else col, label=lab, lw=0.8
+            )
         for r in mine:  # the transient first crossings, apart from the curve
             if r["onset"] != "transient":
                 continue
             if r["C_c_buckling"] is not None:
-                ax.plot([r["E"], r["E"]], [r["C_c"], r["C_c_buckling"]], color="C3", lw=0.5,
-                        ls=":")
+                ax.plot([r["E"], r["E"]], [r["C_c"], r["C_c_buckling"]], color="C3", lw=0.5, ls=":")
             cm.mark_transient(ax, r["E"], r["C_c"], ms=7)
     if cs is not None:
-        ax.axhline(cs, color="k", ls=":", lw=0.8,
-                   label=rf"$\mathcal{{C}}^\star(\delta={delta:.3f})$ = {cs:.2f}")
+        ax.axhline(
+            cs,
+            color="k",
+            ls=":",
+            lw=0.8,
+            label=rf"$\mathcal{{C}}^\star(\delta={delta:.3f})$ = {cs:.2f}",
+        )
     ax.set_xlabel(r"$\mathcal{E}$")
     ax.set_ylabel(r"$\mathcal{C}_c$ (buckling onset, $|Y_\mathrm{m}|$ = 0.15)")
     ax.set_title("Fig. 2(d): straight cantilever, FE simulations", fontsize=9)
     fig.legend(fontsize=6.5, loc="outside lower center")
     cm.save(fig, out, "fig2d")
     plt.close(fig)
-    cm.write_csv(out / "fig2d.csv", ["model", "alpha", "E", "C_c", "onset", "C_c_buckling",
-                                     "C_c_quasistatic", "Omega_c", "direction", "complete",
-                                     "error"], rows)
+    cm.write_csv(
+        out / "fig2d.csv",
+        [
+            "model",
+            "alpha",
+            "E",
+            "C_c",
+            "onset",
+            "C_c_buckling",
+            "C_c_quasistatic",
+            "Omega_c",
+            "direction",
+            "complete",
+            "error",
+        ],
+        rows,
+    )
     return rows
 
 
@@ -129,11 +164,17 @@ def main(argv=None) -> int:
     tm = cm.Timer()
     recs, k, delta = compute(out, args.quick, args.workers)
     for r in write(recs, k, delta, out):
-        print(f"fig2d: {r['model']:12s} alpha = {r['alpha']:5g} E = {r['E']:.3f} "
-              f"C_c = {r['C_c']}" + (f" (transient; buckling onset {r['C_c_buckling']}, "
-                                     f"quasi-static {r['C_c_quasistatic']})"
-                                     if r["onset"] == "transient" else "")
-              + (f"  [{r['error']}]" if r["error"] else ""))
+        print(
+            f"fig2d: {r['model']:12s} alpha = {r['alpha']:5g} E = {r['E']:.3f} "
+            f"C_c = {r['C_c']}"
+            + (
+                f" (transient; buckling onset {r['C_c_buckling']}, "
+                f"quasi-static {r['C_c_quasistatic']})"
+                if r["onset"] == "transient"
+                else ""
+            )
+            + (f"  [{r['error']}]" if r["error"] else "")
+        )
     print(f"fig2d: wrote {out}/fig2d.png/.pdf/.csv in {tm}")
     return 0
 

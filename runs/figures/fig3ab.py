@@ -33,8 +33,10 @@ KAPPAS = (1.5, -1.5)
 
 def compute(out: Path, quick: bool = False, workers: int = 2):
     sets = cm.CANTILEVER_QUICK_SETS if quick else cm.CANTILEVER_SETS
-    grid = ["loading.alpha=" + ",".join(f"{a}" for _, a in PANELS),
-            "geometry.natural_curvature=" + ",".join(f"{k}" for k in KAPPAS)]
+    grid = [
+        "loading.alpha=" + ",".join(f"{a}" for _, a in PANELS),
+        "geometry.natural_curvature=" + ",".join(f"{k}" for k in KAPPAS),
+    ]
     recs = cm.sweep_points(SCENE, grid, sets, out, workers)
     k = cm.groups(SCENE, sets).centrifugal_per_omega2
     return recs, k
@@ -52,23 +54,45 @@ def write(recs, k, out: Path) -> list[dict]:
         s = cm.series(rec)
         res = rec.get("result") or {}
         if not s:
-            print(f"fig3ab: alpha={a}, kappa0={k0}: {rec['status']} {rec.get('error')}",
-                  file=sys.stderr)
+            print(
+                f"fig3ab: alpha={a}, kappa0={k0}: {rec['status']} {rec.get('error')}",
+                file=sys.stderr,
+            )
             continue
         for j in range(s["t"].size):
-            rows.append({"panel": p, "alpha": a, "kappa0": k0, "E": k * a, "t": s["t"][j],
-                         "Omega": s["Omega"][j], "C": s["C"][j], "Ym": s["Ym"][j]})
+            rows.append(
+                {
+                    "panel": p,
+                    "alpha": a,
+                    "kappa0": k0,
+                    "E": k * a,
+                    "t": s["t"][j],
+                    "Omega": s["Omega"][j],
+                    "C": s["C"][j],
+                    "Ym": s["Ym"][j],
+                }
+            )
         ym15 = value_at(s["C"], s["Ym"], 15.0)
-        summ.append({"panel": p, "alpha": a, "kappa0": k0, "E": k * a,
-                     "C_c": res.get("C_c"), "direction": res.get("direction"),
-                     "onset": res.get("onset"), "Ym_final": res.get("Ym_final"),
-                     "Ym_C15": ym15})
+        summ.append(
+            {
+                "panel": p,
+                "alpha": a,
+                "kappa0": k0,
+                "E": k * a,
+                "C_c": res.get("C_c"),
+                "direction": res.get("direction"),
+                "onset": res.get("onset"),
+                "Ym_final": res.get("Ym_final"),
+                "Ym_C15": ym15,
+            }
+        )
         ax = axs[i]
         col = "C4" if k0 > 0 else "C0"
         ax.plot(s["C"], s["Ym"], color=col, label=rf"$\kappa_0$ = {k0:+g} m$^{{-1}}$")
         cm.mark_onsets(ax, res, "C", lambda d: 0.15 * d, col, ms=11, mec="k")
-        ax.set_title(rf"({p}) $\alpha$ = {a:g} rad/s$^2$, $\mathcal{{E}}$ = {k * a:.3f}",
-                     fontsize=9)
+        ax.set_title(
+            rf"({p}) $\alpha$ = {a:g} rad/s$^2$, $\mathcal{{E}}$ = {k * a:.3f}", fontsize=9
+        )
     for ax in axs:
         ax.axhline(0, color="0.85", lw=0.6)
         ax.set_xlabel(r"$\mathcal{C}$")
@@ -78,10 +102,14 @@ def write(recs, k, out: Path) -> list[dict]:
     fig.tight_layout()
     cm.save(fig, out, "fig3ab")
     plt.close(fig)
-    cm.write_csv(out / "fig3ab.csv", ["panel", "alpha", "kappa0", "E", "t", "Omega", "C", "Ym"],
-                 rows)
-    cm.write_csv(out / "fig3ab_summary.csv", ["panel", "alpha", "kappa0", "E", "C_c",
-                                              "direction", "onset", "Ym_final", "Ym_C15"], summ)
+    cm.write_csv(
+        out / "fig3ab.csv", ["panel", "alpha", "kappa0", "E", "t", "Omega", "C", "Ym"], rows
+    )
+    cm.write_csv(
+        out / "fig3ab_summary.csv",
+        ["panel", "alpha", "kappa0", "E", "C_c", "direction", "onset", "Ym_final", "Ym_C15"],
+        summ,
+    )
     return summ
 
 
@@ -91,8 +119,10 @@ def main(argv=None) -> int:
     tm = cm.Timer()
     recs, k = compute(out, args.quick, args.workers)
     for r in write(recs, k, out):
-        print(f"fig3ab: ({r['panel']}) alpha = {r['alpha']:g}, kappa0 = {r['kappa0']:+g}: "
-              f"C_c = {r['C_c']}, direction = {r['direction']}, Ym(C=15) = {r['Ym_C15']:.4f}")
+        print(
+            f"fig3ab: ({r['panel']}) alpha = {r['alpha']:g}, kappa0 = {r['kappa0']:+g}: "
+            f"C_c = {r['C_c']}, direction = {r['direction']}, Ym(C=15) = {r['Ym_C15']:.4f}"
+        )
     print(f"fig3ab: wrote {out}/fig3ab.png/.pdf/.csv in {tm}")
     return 0
 

@@ -54,8 +54,10 @@ def sets(quick: bool = False) -> list[str]:
 
 def compute(out: Path, quick: bool = False, workers: int = 2):
     khats = QUICK_KHATS if quick else KHATS
-    grid = ["geometry.natural_curvature=" + ",".join(repr(kappa0(k)) for k in khats),
-            "loading.alpha=" + ",".join(repr(a) for a in alpha_grid(quick))]
+    grid = [
+        "geometry.natural_curvature=" + ",".join(repr(kappa0(k)) for k in khats),
+        "loading.alpha=" + ",".join(repr(a) for a in alpha_grid(quick)),
+    ]
     recs = cm.sweep_points(SCENE, grid, sets(quick), out, workers)
     k = cm.groups(SCENE, sets(quick)).centrifugal_per_omega2
     rows = []
@@ -65,10 +67,19 @@ def compute(out: Path, quick: bool = False, workers: int = 2):
         s = cm.series(rec)
         res = rec.get("result") or {}
         ym = value_at(s["C"], s["Ym"], 15.0) if s else math.nan
-        rows.append({"kappa0_hat": round(k0 * cm.L_STRAIGHT, 10), "kappa0": k0, "alpha": a,
-                     "E": k * a, "Ym_C15": ym, "C_c": res.get("C_c"),
-                     "direction": res.get("direction"), "complete": res.get("complete"),
-                     "error": res.get("error") or rec.get("error")})
+        rows.append(
+            {
+                "kappa0_hat": round(k0 * cm.L_STRAIGHT, 10),
+                "kappa0": k0,
+                "alpha": a,
+                "E": k * a,
+                "Ym_C15": ym,
+                "C_c": res.get("C_c"),
+                "direction": res.get("direction"),
+                "complete": res.get("complete"),
+                "error": res.get("error") or rec.get("error"),
+            }
+        )
     return rows, k
 
 
@@ -76,8 +87,10 @@ def crossings(rows) -> list[dict]:
     """Per kappa0_hat: the E where Ym(C=15) first changes sign (from the small-E end)."""
     out = []
     for kh in sorted({r["kappa0_hat"] for r in rows}):
-        rs = sorted((r for r in rows if r["kappa0_hat"] == kh and not math.isnan(r["Ym_C15"])),
-                    key=lambda r: r["E"])
+        rs = sorted(
+            (r for r in rows if r["kappa0_hat"] == kh and not math.isnan(r["Ym_C15"])),
+            key=lambda r: r["E"],
+        )
         e_x, n = None, 0
         for r0, r1 in zip(rs, rs[1:], strict=False):
             if np.sign(r0["Ym_C15"]) != np.sign(r1["Ym_C15"]):
@@ -94,8 +107,14 @@ def write(rows, out: Path) -> list[dict]:
     fig, ax = plt.subplots(figsize=(5.2, 3.8))
     for i, kh in enumerate(sorted({r["kappa0_hat"] for r in rows})):
         rs = sorted((r for r in rows if r["kappa0_hat"] == kh), key=lambda r: r["E"])
-        ax.plot([r["E"] for r in rs], [r["Ym_C15"] for r in rs], "o-", ms=3, color=f"C{i}",
-                label=rf"$\hat\kappa_0$ = {kh:g}")
+        ax.plot(
+            [r["E"] for r in rs],
+            [r["Ym_C15"] for r in rs],
+            "o-",
+            ms=3,
+            color=f"C{i}",
+            label=rf"$\hat\kappa_0$ = {kh:g}",
+        )
     ax.axhline(0, color="0.8", lw=0.6)
     ax.set_xlabel(r"$\mathcal{E}$")
     ax.set_ylabel(r"$Y_\mathrm{m}(\mathcal{C} = 15)$")
@@ -104,8 +123,11 @@ def write(rows, out: Path) -> list[dict]:
     fig.tight_layout()
     cm.save(fig, out, "fig3c")
     plt.close(fig)
-    cm.write_csv(out / "fig3c.csv", ["kappa0_hat", "kappa0", "alpha", "E", "Ym_C15", "C_c",
-                                     "direction", "complete", "error"], rows)
+    cm.write_csv(
+        out / "fig3c.csv",
+        ["kappa0_hat", "kappa0", "alpha", "E", "Ym_C15", "C_c", "direction", "complete", "error"],
+        rows,
+    )
     cx = crossings(rows)
     cm.write_csv(out / "fig3c_crossings.csv", ["kappa0_hat", "E_cross", "sign_changes"], cx)
     return cx
@@ -117,8 +139,10 @@ def main(argv=None) -> int:
     tm = cm.Timer()
     rows, _ = compute(out, args.quick, args.workers)
     for c in write(rows, out):
-        print(f"fig3c: kappa0_hat = {c['kappa0_hat']:g}: Ym(C=15) changes sign at "
-              f"E = {c['E_cross']} ({c['sign_changes']} sign changes)")
+        print(
+            f"fig3c: kappa0_hat = {c['kappa0_hat']:g}: Ym(C=15) changes sign at "
+            f"E = {c['E_cross']} ({c['sign_changes']} sign changes)"
+        )
     bad = [r for r in rows if r["error"]]
     for r in bad:
         print(f"fig3c: kappa0_hat = {r['kappa0_hat']:g} alpha = {r['alpha']:g}: {r['error']}")

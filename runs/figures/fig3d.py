@@ -39,18 +39,24 @@ from runs.figures import fig3c
 def compute(out: Path, quick: bool = False, workers: int = 2, tol: float | None = None):
     from runs.sweep import run_sweep
 
-    rows3c, k = fig3c.compute(out, quick, workers)        # fills the scan points
+    rows3c, k = fig3c.compute(out, quick, workers)  # fills the scan points
     cross = {c["kappa0_hat"]: c["E_cross"] for c in fig3c.crossings(rows3c)}
     khats = fig3c.QUICK_KHATS if quick else fig3c.KHATS
     alphas = fig3c.alpha_grid(quick)
     tol = tol if tol is not None else (1.0 if quick else 0.05)
-    res = run_sweep(fig3c.SCENE,
-                    ["geometry.natural_curvature=" + ",".join(repr(fig3c.kappa0(x))
-                                                             for x in khats)],
-                    fig3c.sets(quick), solver="fe", workers=workers, out=cm.store_dir(out),
-                    bisect=f"loading.alpha={alphas[0]!r}:{alphas[-1]!r}:{tol!r}",
-                    criterion="direction", scan=len(alphas), evaluate=cm.EVALUATOR,
-                    quiet=True)
+    res = run_sweep(
+        fig3c.SCENE,
+        ["geometry.natural_curvature=" + ",".join(repr(fig3c.kappa0(x)) for x in khats)],
+        fig3c.sets(quick),
+        solver="fe",
+        workers=workers,
+        out=cm.store_dir(out),
+        bisect=f"loading.alpha={alphas[0]!r}:{alphas[-1]!r}:{tol!r}",
+        criterion="direction",
+        scan=len(alphas),
+        evaluate=cm.EVALUATOR,
+        quiet=True,
+    )
     g = cm.groups(fig3c.SCENE, fig3c.sets(quick))
     from fem.weakly_nonlinear import weakly_nonlinear_constants
 
@@ -62,14 +68,24 @@ def compute(out: Path, quick: bool = False, workers: int = 2, tol: float | None 
         lo, hi, est = c.get("lo"), c.get("hi"), c.get("estimate")
         ok = c.get("status") == "ok"
         e_c = k * est if ok else None
-        rows.append({"kappa0_hat": kh, "E_c": e_c, "E_lo": k * lo if ok else None,
-                     "E_hi": k * hi if ok else None, "alpha_c": est if ok else None,
-                     "status": c.get("status"), "n_runs": c.get("n_runs"),
-                     "changes": c.get("changes"), "E_cross_C15": cross.get(kh),
-                     "E_wnl_delta": kh / c1_d, "E_wnl_0": kh / c1_0,
-                     "ratio_to_wnl_delta": e_c / (kh / c1_d) if ok else None,
-                     "ratio_to_wnl_0": e_c / (kh / c1_0) if ok else None,
-                     "error": c.get("error")})
+        rows.append(
+            {
+                "kappa0_hat": kh,
+                "E_c": e_c,
+                "E_lo": k * lo if ok else None,
+                "E_hi": k * hi if ok else None,
+                "alpha_c": est if ok else None,
+                "status": c.get("status"),
+                "n_runs": c.get("n_runs"),
+                "changes": c.get("changes"),
+                "E_cross_C15": cross.get(kh),
+                "E_wnl_delta": kh / c1_d,
+                "E_wnl_0": kh / c1_0,
+                "ratio_to_wnl_delta": e_c / (kh / c1_d) if ok else None,
+                "ratio_to_wnl_0": e_c / (kh / c1_0) if ok else None,
+                "error": c.get("error"),
+            }
+        )
     rows.sort(key=lambda r: r["kappa0_hat"])
     return rows, {"delta": g.delta, "c1_delta": c1_d, "c1_0": c1_0, "k": k}
 
@@ -82,34 +98,77 @@ def write(rows, info, out: Path):
         kh = np.array([r["kappa0_hat"] for r in ok])
         ec = np.array([r["E_c"] for r in ok])
         err = np.array([[r["E_c"] - r["E_lo"] for r in ok], [r["E_hi"] - r["E_c"] for r in ok]])
-        ax.errorbar(kh, ec, yerr=err, fmt="o-", color="C0", ms=4,
-                    label="FE simulation (bisection, direction at onset)")
+        ax.errorbar(
+            kh,
+            ec,
+            yerr=err,
+            fmt="o-",
+            color="C0",
+            ms=4,
+            label="FE simulation (bisection, direction at onset)",
+        )
     cx = [(r["kappa0_hat"], r["E_cross_C15"]) for r in rows if r["E_cross_C15"] is not None]
     if cx:
-        ax.plot(*zip(*cx, strict=True), "x", color="C3",
-                label=r"sign change of $Y_\mathrm{m}(\mathcal{C}=15)$")
+        ax.plot(
+            *zip(*cx, strict=True),
+            "x",
+            color="C3",
+            label=r"sign change of $Y_\mathrm{m}(\mathcal{C}=15)$",
+        )
     x = np.linspace(0, 0.22, 50)
-    ax.plot(x, x / info["c1_delta"], "-", color="0.5", lw=1,
-            label=rf"weakly nonlinear, $\delta$ = {info['delta']:.3f}: "
-                  rf"{1 / info['c1_delta']:.2f} $\hat\kappa_0$")
-    ax.plot(x, x / info["c1_0"], "k--", lw=1,
-            label=rf"weakly nonlinear, $\delta$ = 0: {1 / info['c1_0']:.2f} $\hat\kappa_0$")
+    ax.plot(
+        x,
+        x / info["c1_delta"],
+        "-",
+        color="0.5",
+        lw=1,
+        label=rf"weakly nonlinear, $\delta$ = {info['delta']:.3f}: "
+        rf"{1 / info['c1_delta']:.2f} $\hat\kappa_0$",
+    )
+    ax.plot(
+        x,
+        x / info["c1_0"],
+        "k--",
+        lw=1,
+        label=rf"weakly nonlinear, $\delta$ = 0: {1 / info['c1_0']:.2f} $\hat\kappa_0$",
+    )
     ax.set_xlim(0, 0.22)
     ax.set_ylim(bottom=0)
     ax.set_xlabel(r"$\hat\kappa_0 = \kappa_0 L$")
     ax.set_ylabel(r"$\mathcal{E}_c$")
-    ax.text(0.03, 0.9, r"buckles towards $-\mathbf{e}_y$ (Euler force)", transform=ax.transAxes,
-            fontsize=7)
+    ax.text(
+        0.03,
+        0.9,
+        r"buckles towards $-\mathbf{e}_y$ (Euler force)",
+        transform=ax.transAxes,
+        fontsize=7,
+    )
     ax.text(0.55, 0.08, "buckles with its curvature", transform=ax.transAxes, fontsize=7)
     ax.set_title("Fig. 3(d): direction-switch boundary", fontsize=9)
     ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(0.0, 0.88))
     fig.tight_layout()
     cm.save(fig, out, "fig3d")
     plt.close(fig)
-    cm.write_csv(out / "fig3d.csv", ["kappa0_hat", "E_c", "E_lo", "E_hi", "alpha_c", "status",
-                                     "n_runs", "changes", "E_cross_C15", "E_wnl_delta",
-                                     "E_wnl_0", "ratio_to_wnl_delta", "ratio_to_wnl_0",
-                                     "error"], rows)
+    cm.write_csv(
+        out / "fig3d.csv",
+        [
+            "kappa0_hat",
+            "E_c",
+            "E_lo",
+            "E_hi",
+            "alpha_c",
+            "status",
+            "n_runs",
+            "changes",
+            "E_cross_C15",
+            "E_wnl_delta",
+            "E_wnl_0",
+            "ratio_to_wnl_delta",
+            "ratio_to_wnl_0",
+            "error",
+        ],
+        rows,
+    )
 
 
 def main(argv=None) -> int:
@@ -120,13 +179,17 @@ def main(argv=None) -> int:
     tm = cm.Timer()
     rows, info = compute(out, args.quick, args.workers, args.tol)
     write(rows, info, out)
-    print(f"fig3d: delta = {info['delta']:.4f}: 1/c1 = {1 / info['c1_delta']:.3f} "
-          f"(delta = 0: {1 / info['c1_0']:.3f})")
+    print(
+        f"fig3d: delta = {info['delta']:.4f}: 1/c1 = {1 / info['c1_delta']:.3f} "
+        f"(delta = 0: {1 / info['c1_0']:.3f})"
+    )
     for r in rows:
-        print(f"fig3d: kappa0_hat = {r['kappa0_hat']:g}: E_c = {r['E_c']} [{r['status']}, "
-              f"{r['n_runs']} runs, {r['changes']} changes]; E_c/E_wnl(delta) = "
-              f"{r['ratio_to_wnl_delta']}, E_c/(3.59 k) = {r['ratio_to_wnl_0']}; "
-              f"Ym(C=15) sign change at E = {r['E_cross_C15']}")
+        print(
+            f"fig3d: kappa0_hat = {r['kappa0_hat']:g}: E_c = {r['E_c']} [{r['status']}, "
+            f"{r['n_runs']} runs, {r['changes']} changes]; E_c/E_wnl(delta) = "
+            f"{r['ratio_to_wnl_delta']}, E_c/(3.59 k) = {r['ratio_to_wnl_0']}; "
+            f"Ym(C=15) sign change at E = {r['E_cross_C15']}"
+        )
     print(f"fig3d: wrote {out}/fig3d.png/.pdf/.csv in {tm}")
     return 0
 

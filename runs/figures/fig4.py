@@ -67,28 +67,50 @@ def compute_a(out: Path, quick: bool = False, workers: int = 2):
     chis = QUICK_CHIS if quick else CHIS
     lo, hi, n = QUICK_SCAN if quick else SCAN
     tol = QUICK_TOL if quick else TOL
-    res = run_sweep(SCENE, ["support.end_shortening=" + ",".join(repr(c) for c in chis)],
-                    sets(quick), solver="fe", workers=workers, out=cm.store_dir(out),
-                    bisect=f"loading.alpha={lo!r}:{hi!r}:{tol!r}", criterion="snapped",
-                    scan=n, evaluate=cm.EVALUATOR, quiet=True)
+    res = run_sweep(
+        SCENE,
+        ["support.end_shortening=" + ",".join(repr(c) for c in chis)],
+        sets(quick),
+        solver="fe",
+        workers=workers,
+        out=cm.store_dir(out),
+        bisect=f"loading.alpha={lo!r}:{hi!r}:{tol!r}",
+        criterion="snapped",
+        scan=n,
+        evaluate=cm.EVALUATOR,
+        quiet=True,
+    )
     k = cm.groups(SCENE, sets(quick)).centrifugal_per_omega2
     pts = []
     for r in res.rows:
-        pts.append({"chi": float(r["support.end_shortening"]), "alpha": float(r["loading.alpha"]),
-                    "E": k * float(r["loading.alpha"]), "snapped": r.get("snapped"),
-                    "snapped_first_passage": r.get("snapped_first_passage"),
-                    "outcome_resolved": r.get("outcome_resolved"),
-                    "refined": r.get("refined") or "",
-                    "Ym_final": r.get("Ym_final"), "status": r.get("status"),
-                    "error": r.get("error")})
+        pts.append(
+            {
+                "chi": float(r["support.end_shortening"]),
+                "alpha": float(r["loading.alpha"]),
+                "E": k * float(r["loading.alpha"]),
+                "snapped": r.get("snapped"),
+                "snapped_first_passage": r.get("snapped_first_passage"),
+                "outcome_resolved": r.get("outcome_resolved"),
+                "refined": r.get("refined") or "",
+                "Ym_final": r.get("Ym_final"),
+                "status": r.get("status"),
+                "error": r.get("error"),
+            }
+        )
     crit = []
     for c in res.critical:
         ok = c.get("status") == "ok"
-        crit.append({"chi": float(c["support.end_shortening"]),
-                     "E_c": k * c["estimate"] if ok else None,
-                     "E_lo": k * c["lo"] if ok else None, "E_hi": k * c["hi"] if ok else None,
-                     "status": c.get("status"), "n_runs": c.get("n_runs"),
-                     "error": c.get("error")})
+        crit.append(
+            {
+                "chi": float(c["support.end_shortening"]),
+                "E_c": k * c["estimate"] if ok else None,
+                "E_lo": k * c["lo"] if ok else None,
+                "E_hi": k * c["hi"] if ok else None,
+                "status": c.get("status"),
+                "n_runs": c.get("n_runs"),
+                "error": c.get("error"),
+            }
+        )
     good = [c for c in crit if c["E_c"] is not None]
     A = None
     if good:
@@ -107,19 +129,33 @@ def compute_c(quick: bool = False):
 
     prof = []
     for chi in PROFILE_CHIS:
-        sc = load_scene(resolve_scene_path(SCENE),
-                        sets(quick) + [f"support.end_shortening={chi}", "loading.omega_e=15.0",
-                                       f"loading.alpha={PROFILE_ALPHA}",
-                                       "output.fields=['timeseries', 'centreline']",
-                                       "output.frame_interval=0.1"])
+        sc = load_scene(
+            resolve_scene_path(SCENE),
+            sets(quick)
+            + [
+                f"support.end_shortening={chi}",
+                "loading.omega_e=15.0",
+                f"loading.alpha={PROFILE_ALPHA}",
+                "output.fields=['timeseries', 'centreline']",
+                "output.frame_interval=0.1",
+            ],
+        )
         with tempfile.TemporaryDirectory() as d:
             r = run_scene(sc, solver="fe", out_dir=Path(d) / "run", quiet=True)
             cl = read_centreline(Path(d) / "run" / "centreline.npz")
         om = r.columns["Omega"]
         for state, i in (("rest", 0), ("Omega=15", -1)):
-            prof.append({"chi": chi, "state": state, "Omega": float(om[0 if i == 0 else -1]),
-                         "S": cl["S"], "X": cl["X"][i], "Y": cl["Y"][i],
-                         "snapped": r.summary.get("snapped")})
+            prof.append(
+                {
+                    "chi": chi,
+                    "state": state,
+                    "Omega": float(om[0 if i == 0 else -1]),
+                    "S": cl["S"],
+                    "X": cl["X"][i],
+                    "Y": cl["Y"][i],
+                    "snapped": r.summary.get("snapped"),
+                }
+            )
     return prof
 
 
@@ -131,8 +167,11 @@ def final_points(pts: list[dict]) -> list[dict]:
     """
 
     def level(q):
-        tol = [float(x.split("=")[1]) for x in q.get("refined", "").split(";")
-               if "tolerance" in x or "time_step" in x or "rtol" in x]
+        tol = [
+            float(x.split("=")[1])
+            for x in q.get("refined", "").split(";")
+            if "tolerance" in x or "time_step" in x or "rtol" in x
+        ]
         return -tol[0] if tol else -np.inf
 
     best: dict = {}
@@ -145,33 +184,52 @@ def final_points(pts: list[dict]) -> list[dict]:
 
 def write(pts, crit, A, prof, out: Path):
     plt = cm.pyplot()
-    fig, axs = plt.subplots(1, 3, figsize=(11, 3.6),
-                            gridspec_kw={"width_ratios": [1.3, 1, 1]})
+    fig, axs = plt.subplots(1, 3, figsize=(11, 3.6), gridspec_kw={"width_ratios": [1.3, 1, 1]})
     ax = axs[0]
     # the settled reading decides filled/open; a snap that came back (first passage only) is
     # half filled, so both readings are on the figure
-    kinds = (("snapped (settled)", lambda q: q["snapped"] is True, "full"),
-             ("snapped, came back", lambda q: q["snapped"] is False
-              and q.get("snapped_first_passage") is True, "left"),
-             ("no snap", lambda q: q["snapped"] is False
-              and q.get("snapped_first_passage") is not True, "none"))
+    kinds = (
+        ("snapped (settled)", lambda q: q["snapped"] is True, "full"),
+        (
+            "snapped, came back",
+            lambda q: q["snapped"] is False and q.get("snapped_first_passage") is True,
+            "left",
+        ),
+        (
+            "no snap",
+            lambda q: q["snapped"] is False and q.get("snapped_first_passage") is not True,
+            "none",
+        ),
+    )
     for label, which, fill in kinds:
         p = [(q["E"], q["chi"]) for q in final_points(pts) if which(q)]
         if p:
-            ax.plot(*zip(*p, strict=True), "o", color="C3", fillstyle=fill, ms=5, ls="none",
-                    label=label)
+            ax.plot(
+                *zip(*p, strict=True), "o", color="C3", fillstyle=fill, ms=5, ls="none", label=label
+            )
     f = [(q["E"], q["chi"]) for q in pts if q["snapped"] is None]
     if f:
         ax.plot(*zip(*f, strict=True), "kx", label="run failed")
     g = [c for c in crit if c["E_c"] is not None]
     if g:
-        ax.errorbar([c["E_c"] for c in g], [c["chi"] for c in g],
-                    xerr=[[c["E_c"] - c["E_lo"] for c in g], [c["E_hi"] - c["E_c"] for c in g]],
-                    fmt="-", color="0.3", lw=1, label=r"$\mathcal{E}_c$ (bisection)")
+        ax.errorbar(
+            [c["E_c"] for c in g],
+            [c["chi"] for c in g],
+            xerr=[[c["E_c"] - c["E_lo"] for c in g], [c["E_hi"] - c["E_c"] for c in g]],
+            fmt="-",
+            color="0.3",
+            lw=1,
+            label=r"$\mathcal{E}_c$ (bisection)",
+        )
     if A is not None:
         chi = np.linspace(0.01, 0.1, 100)
-        ax.plot(A * np.sqrt(chi), chi, "k--", lw=1,
-                label=rf"$\mathcal{{E}} = {A:.0f}\,\chi^{{1/2}}$ (fit)")
+        ax.plot(
+            A * np.sqrt(chi),
+            chi,
+            "k--",
+            lw=1,
+            label=rf"$\mathcal{{E}} = {A:.0f}\,\chi^{{1/2}}$ (fit)",
+        )
     ax.set_xlabel(r"$\mathcal{E}$")
     ax.set_ylabel(r"$\chi$")
     ax.set_title(r"(a) snapping, $\mathcal{C}_e$ = 373", fontsize=9)
@@ -183,10 +241,16 @@ def write(pts, crit, A, prof, out: Path):
             if p["chi"] != chi:
                 continue
             rest = p["state"] == "rest"
-            ax.plot(p["X"], p["Y"], color="0.25" if rest else "0.65", lw=2,
-                    label="at rest" if rest else rf"$\Omega$ = {p['Omega']:.0f} rad/s"
-                    + (" (snapped)" if p["snapped"] else ""))
-        ax.set_ylim(-0.01, 0.2)         # y exaggerated ~3x against x
+            ax.plot(
+                p["X"],
+                p["Y"],
+                color="0.25" if rest else "0.65",
+                lw=2,
+                label="at rest"
+                if rest
+                else rf"$\Omega$ = {p['Omega']:.0f} rad/s" + (" (snapped)" if p["snapped"] else ""),
+            )
+        ax.set_ylim(-0.01, 0.2)  # y exaggerated ~3x against x
         ax.set_xlabel(r"$X$ = x/L (rotating frame, outer clamp at 1)")
         ax.set_title(rf"(c) $\chi$ = {chi:.3f}", fontsize=9)
         ax.legend(fontsize=7, loc="upper left")
@@ -194,14 +258,39 @@ def write(pts, crit, A, prof, out: Path):
     fig.tight_layout()
     cm.save(fig, out, "fig4")
     plt.close(fig)
-    cm.write_csv(out / "fig4a.csv", ["chi", "alpha", "E", "snapped", "snapped_first_passage",
-                                     "outcome_resolved", "refined", "Ym_final", "status",
-                                     "error"], pts)
-    cm.write_csv(out / "fig4a_critical.csv", ["chi", "E_c", "E_lo", "E_hi", "status", "n_runs",
-                                              "A_fit", "error"], crit)
-    rows = [{"chi": p["chi"], "state": p["state"], "Omega": p["Omega"], "S": float(s),
-             "X": float(x), "Y": float(y)}
-            for p in prof for s, x, y in zip(p["S"], p["X"], p["Y"], strict=True)]
+    cm.write_csv(
+        out / "fig4a.csv",
+        [
+            "chi",
+            "alpha",
+            "E",
+            "snapped",
+            "snapped_first_passage",
+            "outcome_resolved",
+            "refined",
+            "Ym_final",
+            "status",
+            "error",
+        ],
+        pts,
+    )
+    cm.write_csv(
+        out / "fig4a_critical.csv",
+        ["chi", "E_c", "E_lo", "E_hi", "status", "n_runs", "A_fit", "error"],
+        crit,
+    )
+    rows = [
+        {
+            "chi": p["chi"],
+            "state": p["state"],
+            "Omega": p["Omega"],
+            "S": float(s),
+            "X": float(x),
+            "Y": float(y),
+        }
+        for p in prof
+        for s, x, y in zip(p["S"], p["X"], p["Y"], strict=True)
+    ]
     cm.write_csv(out / "fig4c.csv", ["chi", "state", "Omega", "S", "X", "Y"], rows)
 
 
@@ -215,16 +304,20 @@ def main(argv=None) -> int:
     prof = [] if args.skip_profiles else compute_c(args.quick)
     write(pts, crit, A, prof, out)
     for c in crit:
-        print(f"fig4: chi = {c['chi']:g}: E_c = {c['E_c']} [{c['E_lo']}, {c['E_hi']}] "
-              f"({c['status']}, {c['n_runs']} runs)")
+        print(
+            f"fig4: chi = {c['chi']:g}: E_c = {c['E_c']} [{c['E_lo']}, {c['E_hi']}] "
+            f"({c['status']}, {c['n_runs']} runs)"
+        )
     print(f"fig4: E = A chi^(1/2) fit: A = {A}")
     good = [c for c in crit if c["E_c"] is not None]
     if len(good) >= 2:
         slope = np.polyfit(np.log([c["chi"] for c in good]), np.log([c["E_c"] for c in good]), 1)
         print(f"fig4: log-log slope of E_c against chi (least squares): {slope[0]:.3f}")
     for p in prof:
-        print(f"fig4: chi = {p['chi']}: {p['state']}: Omega = {p['Omega']:.2f}, "
-              f"max|Y| = {np.abs(p['Y']).max():.4f}, snapped = {p['snapped']}")
+        print(
+            f"fig4: chi = {p['chi']}: {p['state']}: Omega = {p['Omega']:.2f}, "
+            f"max|Y| = {np.abs(p['Y']).max():.4f}, snapped = {p['snapped']}"
+        )
     print(f"fig4: wrote {out}/fig4.png/.pdf/.csv in {tm}")
     return 0
 

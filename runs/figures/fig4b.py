@@ -76,8 +76,9 @@ def ramp_mean_factor(alpha: float, omega_0_: float, omega_e: float, t_j: float) 
     return inc / (alpha * (inc / alpha + t_j))
 
 
-def compute(out: Path, quick: bool = False, workers: int = 2, protocol: str = "paper",
-            chis=None, ces=None) -> list[dict]:
+def compute(
+    out: Path, quick: bool = False, workers: int = 2, protocol: str = "paper", chis=None, ces=None
+) -> list[dict]:
     from runs.sweep import run_sweep
 
     g = cm.groups(SCENE, sets(quick))
@@ -93,26 +94,42 @@ def compute(out: Path, quick: bool = False, workers: int = 2, protocol: str = "p
             lo, hi, n = SHORT_RAMP_SCAN
         else:
             lo, hi, n = QUICK_SCAN if quick else SCAN
-        res = run_sweep(SCENE, ["support.end_shortening=" + ",".join(repr(c) for c in chis)],
-                        [*sets(quick), f"loading.omega_e={w!r}", f"loading.omega_0={w0!r}"],
-                        solver="fe", workers=workers, out=cm.store_dir(out),
-                        bisect=f"loading.alpha={lo!r}:{hi!r}:{QUICK_TOL if quick else TOL!r}",
-                        criterion="snapped", scan=n, evaluate=cm.EVALUATOR, quiet=True)
+        res = run_sweep(
+            SCENE,
+            ["support.end_shortening=" + ",".join(repr(c) for c in chis)],
+            [*sets(quick), f"loading.omega_e={w!r}", f"loading.omega_0={w0!r}"],
+            solver="fe",
+            workers=workers,
+            out=cm.store_dir(out),
+            bisect=f"loading.alpha={lo!r}:{hi!r}:{QUICK_TOL if quick else TOL!r}",
+            criterion="snapped",
+            scan=n,
+            evaluate=cm.EVALUATOR,
+            quiet=True,
+        )
         for c in res.critical:
             critical.append((ce, w, w0, c))
     rows = []
     for ce, w, w0, c in critical:
         ok = c.get("status") == "ok"
-        row = {"protocol": protocol, "C_e": ce, "Omega_e": w, "Omega_0": w0,
-               "chi": float(c["support.end_shortening"]),
-               "E_c": k * c["estimate"] if ok else None,
-               "E_lo": k * c["lo"] if ok else None, "E_hi": k * c["hi"] if ok else None,
-               "status": c.get("status"), "n_runs": c.get("n_runs")}
+        row = {
+            "protocol": protocol,
+            "C_e": ce,
+            "Omega_e": w,
+            "Omega_0": w0,
+            "chi": float(c["support.end_shortening"]),
+            "E_c": k * c["estimate"] if ok else None,
+            "E_lo": k * c["lo"] if ok else None,
+            "E_hi": k * c["hi"] if ok else None,
+            "status": c.get("status"),
+            "n_runs": c.get("n_runs"),
+        }
         # the reading of E from the ramp's mean dOmega/dt instead of its plateau alpha
         for key in ("E_c", "E_lo", "E_hi"):
             a = None if row[key] is None else row[key] / k
-            row[key + "_mean"] = (None if a is None else
-                                  row[key] * ramp_mean_factor(a, w0, w, base.jerk_time))
+            row[key + "_mean"] = (
+                None if a is None else row[key] * ramp_mean_factor(a, w0, w, base.jerk_time)
+            )
         rows.append(row)
     return sorted(rows, key=lambda r: (r["chi"], r["C_e"]))
 
@@ -127,33 +144,66 @@ def write(rows: list[dict], out: Path, protocol: str = "paper") -> None:
     fig, axs = plt.subplots(1, 2, figsize=(8.4, 3.6), sharey=True)
     ces = sorted({r["C_e"] for r in rows})
     cmap = plt.get_cmap("viridis")
-    for ax, suffix, what in ((axs[0], "", r"$\mathcal{E} = k\,\alpha$ (ramp plateau)"),
-                             (axs[1], "_mean", r"$\mathcal{E} = k\,\overline{\dot\Omega}$ "
-                                               "(ramp mean)")):
+    for ax, suffix, what in (
+        (axs[0], "", r"$\mathcal{E} = k\,\alpha$ (ramp plateau)"),
+        (
+            axs[1],
+            "_mean",
+            r"$\mathcal{E} = k\,\overline{\dot\Omega}$ "
+            "(ramp mean)",
+        ),
+    ):
         for i, ce in enumerate(ces):
             # every chi of the C_e, NaN where no threshold was found: the line breaks there
             g = sorted((r for r in rows if r["C_e"] == ce), key=lambda r: r["chi"])
             if any(r["E_c" + suffix] is not None for r in g):
-                col = {k: np.array([np.nan if r[k + suffix] is None else r[k + suffix]
-                                    for r in g]) for k in ("E_c", "E_lo", "E_hi")}
+                col = {
+                    k: np.array([np.nan if r[k + suffix] is None else r[k + suffix] for r in g])
+                    for k in ("E_c", "E_lo", "E_hi")
+                }
                 ec = col["E_c"]
-                ax.errorbar([r["chi"] for r in g], ec,
-                            yerr=[ec - col["E_lo"], col["E_hi"] - ec],
-                            fmt="o-", ms=4, capsize=2, color=cmap(i / max(len(ces) - 1, 1)),
-                            label=rf"$\mathcal{{C}}_e$ = {ce:.0f}")
+                ax.errorbar(
+                    [r["chi"] for r in g],
+                    ec,
+                    yerr=[ec - col["E_lo"], col["E_hi"] - ec],
+                    fmt="o-",
+                    ms=4,
+                    capsize=2,
+                    color=cmap(i / max(len(ces) - 1, 1)),
+                    label=rf"$\mathcal{{C}}_e$ = {ce:.0f}",
+                )
         ax.set_xlabel(r"$\chi$")
         ax.set_title(what, fontsize=9)
     axs[0].set_ylabel(r"$\mathcal{E}_c$ (snapping, settled reading)")
     axs[0].legend(fontsize=6.5, ncol=2)
-    fig.suptitle(f"Fig. 4(b): critical Euler number for snapping; protocol '{protocol}' "
-                 "(a gap: no threshold in the scanned range)", fontsize=9)
+    fig.suptitle(
+        f"Fig. 4(b): critical Euler number for snapping; protocol '{protocol}' "
+        "(a gap: no threshold in the scanned range)",
+        fontsize=9,
+    )
     fig.tight_layout()
     stem = name(protocol)
     cm.save(fig, out, stem)
     plt.close(fig)
-    cm.write_csv(out / f"{stem}.csv",
-                 ["protocol", "C_e", "Omega_e", "Omega_0", "chi", "E_c", "E_lo", "E_hi",
-                  "E_c_mean", "E_lo_mean", "E_hi_mean", "status", "n_runs"], rows)
+    cm.write_csv(
+        out / f"{stem}.csv",
+        [
+            "protocol",
+            "C_e",
+            "Omega_e",
+            "Omega_0",
+            "chi",
+            "E_c",
+            "E_lo",
+            "E_hi",
+            "E_c_mean",
+            "E_lo_mean",
+            "E_hi_mean",
+            "status",
+            "n_runs",
+        ],
+        rows,
+    )
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -162,23 +212,37 @@ def _floats(text: str) -> tuple[float, ...]:
 
 def main(argv=None) -> int:
     ap = cm.parser(__doc__)
-    ap.add_argument("--protocol", choices=PROTOCOLS, default="paper",
-                    help="reading of the protocol (module docstring): the scene's Omega_0 = 5 "
-                         "rad/s, a ramp from rest, or the same increment Omega_e - Omega_0 = "
-                         "7 rad/s for every C_e")
-    ap.add_argument("--chis", type=_floats, default=None,
-                    help="comma-separated chi values (default: all of the figure's)")
-    ap.add_argument("--c-e", type=_floats, default=None,
-                    help="comma-separated C_e values (default: all of the figure's)")
+    ap.add_argument(
+        "--protocol",
+        choices=PROTOCOLS,
+        default="paper",
+        help="reading of the protocol (module docstring): the scene's Omega_0 = 5 "
+        "rad/s, a ramp from rest, or the same increment Omega_e - Omega_0 = "
+        "7 rad/s for every C_e",
+    )
+    ap.add_argument(
+        "--chis",
+        type=_floats,
+        default=None,
+        help="comma-separated chi values (default: all of the figure's)",
+    )
+    ap.add_argument(
+        "--c-e",
+        type=_floats,
+        default=None,
+        help="comma-separated C_e values (default: all of the figure's)",
+    )
     args = ap.parse_args(argv)
     out = Path(args.out)
     tm = cm.Timer()
     rows = compute(out, args.quick, args.workers, args.protocol, args.chis, args.c_e)
     write(rows, out, args.protocol)
     for r in rows:
-        print(f"fig4b[{r['protocol']}]: C_e = {r['C_e']:.0f}, chi = {r['chi']:g}: "
-              f"E_c = {r['E_c']} [{r['E_lo']}, {r['E_hi']}], from the ramp mean "
-              f"{r['E_c_mean']} ({r['status']}, {r['n_runs']} runs)")
+        print(
+            f"fig4b[{r['protocol']}]: C_e = {r['C_e']:.0f}, chi = {r['chi']:g}: "
+            f"E_c = {r['E_c']} [{r['E_lo']}, {r['E_hi']}], from the ramp mean "
+            f"{r['E_c_mean']} ({r['status']}, {r['n_runs']} runs)"
+        )
     print(f"fig4b: wrote {out}/{name(args.protocol)}.png/.pdf/.csv in {tm}")
     return 0
 

@@ -42,11 +42,21 @@ def compute(elements: int = 32, n_delta: int = 26):
         ref = weakly_nonlinear_constants(float(d))
         res = linear_buckling(float(d), system=sysm)
         fe = fe_weakly_nonlinear_constants(res)
-        rows.append({"delta": float(d), "C_star_shooting": ref["C_star"], "C_star_fe": res.C_star,
-                     "c1_shooting": ref["c1"], "c1_fe": fe["c1"], "c2_shooting": ref["c2"],
-                     "c2_fe": fe["c2"], "c3_shooting": ref["c3"], "c3_fe": fe["c3"],
-                     "C_star_rel_error": abs(res.C_star - ref["C_star"]) / ref["C_star"],
-                     "elements": elements})
+        rows.append(
+            {
+                "delta": float(d),
+                "C_star_shooting": ref["C_star"],
+                "C_star_fe": res.C_star,
+                "c1_shooting": ref["c1"],
+                "c1_fe": fe["c1"],
+                "c2_shooting": ref["c2"],
+                "c2_fe": fe["c2"],
+                "c3_shooting": ref["c3"],
+                "c3_fe": fe["c3"],
+                "C_star_rel_error": abs(res.C_star - ref["C_star"]) / ref["C_star"],
+                "elements": elements,
+            }
+        )
     return modes, rows
 
 
@@ -71,8 +81,9 @@ def plot(modes, rows, stem: Path):
     b.plot(dl, [r["C_star_shooting"] for r in rows], "k-", label=r"$C^\star$")
     b.plot(dl, [r["C_star_fe"] for r in rows], "ko", ms=3.5, mfc="none")
     for j, key in enumerate(("c1", "c2", "c3")):
-        b2.plot(dl, [r[f"{key}_shooting"] for r in rows], "-", color=f"C{j + 1}",
-                label=rf"$c_{j + 1}$")
+        b2.plot(
+            dl, [r[f"{key}_shooting"] for r in rows], "-", color=f"C{j + 1}", label=rf"$c_{j + 1}$"
+        )
         b2.plot(dl, [r[f"{key}_fe"] for r in rows], "s", color=f"C{j + 1}", ms=3, mfc="none")
     b2.axhline(0.0, color="0.7", lw=0.5)
     b.set_xlabel(r"$\delta = L/R$")
@@ -90,8 +101,11 @@ def plot(modes, rows, stem: Path):
 def write(modes, rows, out: Path):
     out.mkdir(parents=True, exist_ok=True)
     keys = [k for k in modes if not k.startswith("_")]
-    write_csv(out / "sm_fig1_modes.csv", keys,
-              [{k: modes[k][i] for k in keys} for i in range(len(modes["S"]))])
+    write_csv(
+        out / "sm_fig1_modes.csv",
+        keys,
+        [{k: modes[k][i] for k in keys} for i in range(len(modes["S"]))],
+    )
     write_csv(out / "sm_fig1_constants.csv", list(rows[0]), rows)
     plot(modes, rows, out / "sm_fig1")
 
@@ -104,8 +118,10 @@ def main(argv=None) -> int:
     modes, rows = compute(args.elements)
     write(modes, rows, Path(args.out))
     worst = max(r["C_star_rel_error"] for r in rows)
-    print(f"-> {args.out}/sm_fig1.png/.pdf, sm_fig1_modes.csv, sm_fig1_constants.csv "
-          f"(max FE rel. error of C*: {worst:.2e} at {args.elements} elements)")
+    print(
+        f"-> {args.out}/sm_fig1.png/.pdf, sm_fig1_modes.csv, sm_fig1_constants.csv "
+        f"(max FE rel. error of C*: {worst:.2e} at {args.elements} elements)"
+    )
     return 0
 
 

@@ -28,19 +28,29 @@ from runs.reference import read_reference, source_data_dir
 from runs.runner import run_scene
 from runs.scene import SCENES_DIR, load_scene
 
-SCENES = {"cantilever_straight": "straight_alpha5", "cantilever_curved_plus":
-          "curved_plus_alpha10", "cantilever_curved_minus": "curved_minus_alpha10",
-          "cantilever_tapered": None}
+SCENES = {
+    "cantilever_straight": "straight_alpha5",
+    "cantilever_curved_plus": "curved_plus_alpha10",
+    "cantilever_curved_minus": "curved_minus_alpha10",
+    "cantilever_tapered": None,
+}
 """The shipped cantilever scenes and their stored MoL reference case (None: none stored)."""
 
 
-def measure(name: str, accuracy: float, solver: str, mol_dir: Path | None,
-            integrator: str | None = None) -> dict:
+def measure(
+    name: str, accuracy: float, solver: str, mol_dir: Path | None, integrator: str | None = None
+) -> dict:
     """One scene at one target with one solver (FE: and integrator): the row of the table."""
-    scene = load_scene(SCENES_DIR / f"{name}.toml",
-                       [f"discretization.accuracy={accuracy}", "discretization.elements='auto'",
-                        "discretization.time_step='auto'", "output.fields=['timeseries']",
-                        *([f"discretization.integrator='{integrator}'"] if integrator else [])])
+    scene = load_scene(
+        SCENES_DIR / f"{name}.toml",
+        [
+            f"discretization.accuracy={accuracy}",
+            "discretization.elements='auto'",
+            "discretization.time_step='auto'",
+            "output.fields=['timeseries']",
+            *([f"discretization.integrator='{integrator}'"] if integrator else []),
+        ],
+    )
     res = run_scene(scene, solver, out_dir=None, quiet=True)
     s = res.summary
     d, acc = s["discretization"], s["accuracy"]
@@ -50,36 +60,58 @@ def measure(name: str, accuracy: float, solver: str, mol_dir: Path | None,
         ref, _ = read_reference(case, mol_dir)
         y = np.interp(ref["t"], res.columns["t"], res.columns["Ym"])
         true = float(np.max(np.abs(y - ref["Ym"])))
-    return {"scene": name, "accuracy": accuracy,
-            "solver": f"fe-{integrator}" if integrator else solver, "elements": d["elements"],
-            "time_step": d.get("time_step") if solver == "fe" else None,
-            "runs": len(acc["attempts"]), "estimated_error": acc["estimated_error"],
-            "met": acc["met"], "true_error": true, "wall_run": s["wall_time"],
-            "wall_total": s["wall_time_total"]}
+    return {
+        "scene": name,
+        "accuracy": accuracy,
+        "solver": f"fe-{integrator}" if integrator else solver,
+        "elements": d["elements"],
+        "time_step": d.get("time_step") if solver == "fe" else None,
+        "runs": len(acc["attempts"]),
+        "estimated_error": acc["estimated_error"],
+        "met": acc["met"],
+        "true_error": true,
+        "wall_run": s["wall_time"],
+        "wall_total": s["wall_time_total"],
+    }
 
 
 def readme_table(rows: list[dict]) -> str:
     """The README's table: per scene and target, FE and MoL side by side."""
     by = {(r["scene"], r["accuracy"], r["solver"]): r for r in rows}
     e = lambda v: "-" if v is None or not math.isfinite(v) else f"{v:.1e}"  # noqa: E731
-    lines = ["| scene | target | FE: N, dt [ms], runs | FE est. / true error | FE wall: run / "
-             "total [s] | MoL: N, runs | MoL est. / true error | MoL wall: run / total [s] | "
-             "MoL / FE (total) |", "|---|---|---|---|---|---|---|---|---|"]
-    for (name, accuracy) in dict.fromkeys((r["scene"], r["accuracy"]) for r in rows):
+    lines = [
+        "| scene | target | FE: N, dt [ms], runs | FE est. / true error | FE wall: run / "
+        "total [s] | MoL: N, runs | MoL est. / true error | MoL wall: run / total [s] | "
+        "MoL / FE (total) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, accuracy in dict.fromkeys((r["scene"], r["accuracy"]) for r in rows):
         f, m = by.get((name, accuracy, "fe")), by.get((name, accuracy, "mol"))
         cells = [name, f"{accuracy:g}"]
-        for r, size in ((f, lambda r: f"{r['elements']}, {1e3 * r['time_step']:.2f}, "
-                                      f"{r['runs']}"),
-                        (m, lambda r: f"{r['elements']}, {r['runs']}")):
-            cells += ([size(r), f"{e(r['estimated_error'])} / {e(r['true_error'])}",
-                       f"{r['wall_run']:.2f} / {r['wall_total']:.2f}"] if r else ["-"] * 3)
+        for r, size in (
+            (f, lambda r: f"{r['elements']}, {1e3 * r['time_step']:.2f}, {r['runs']}"),
+            (m, lambda r: f"{r['elements']}, {r['runs']}"),
+        ):
+            cells += (
+                [
+                    size(r),
+                    f"{e(r['estimated_error'])} / {e(r['true_error'])}",
+                    f"{r['wall_run']:.2f} / {r['wall_total']:.2f}",
+                ]
+                if r
+                else ["-"] * 3
+            )
         cells.append(f"{m['wall_total'] / f['wall_total']:.1f}" if f and m else "-")
         lines.append("| " + " | ".join(cells) + " |")
     for other in dict.fromkeys(r["solver"] for r in rows if r["solver"].startswith("fe-")):
-        lines += ["", f"| scene | target | FE: N, dt [ms], runs | {other[3:]}: N, dt [ms], runs | "
-                  f"FE / {other[3:]} est. / true error | FE / {other[3:]} wall: total [s] | "
-                  f"FE / {other[3:]} (total) |", "|---|---|---|---|---|---|---|"]
-        for (name, accuracy) in dict.fromkeys((r["scene"], r["accuracy"]) for r in rows):
+        lines += [
+            "",
+            f"| scene | target | FE: N, dt [ms], runs | {other[3:]}: N, dt [ms], runs | "
+            f"FE / {other[3:]} est. / true error | FE / {other[3:]} wall: total [s] | "
+            f"FE / {other[3:]} (total) |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for name, accuracy in dict.fromkeys((r["scene"], r["accuracy"]) for r in rows):
             f, o = by.get((name, accuracy, "fe")), by.get((name, accuracy, other))
             if not (f and o):
                 continue
@@ -89,24 +121,37 @@ def readme_table(rows: list[dict]) -> str:
                 f"{e(f['estimated_error'])} / {e(f['true_error'])}; "
                 f"{e(o['estimated_error'])} / {e(o['true_error'])} | "
                 f"{f['wall_total']:.2f} / {o['wall_total']:.2f} | "
-                f"{f['wall_total'] / o['wall_total']:.1f} |")
+                f"{f['wall_total'] / o['wall_total']:.1f} |"
+            )
     return "\n".join(lines)
 
 
 def main(argv=None):
     """Run the study (module docstring); returns the rows."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--accuracy", type=float, action="append",
-                    help="target max |dYm| (repeatable; default 1e-3 and 1e-4)")
-    ap.add_argument("--scene", action="append", choices=sorted(SCENES),
-                    help="a shipped cantilever scene (repeatable; default all four)")
-    ap.add_argument("--solver", action="append", choices=("fe", "mol"),
-                    help="solver (repeatable; default both)")
-    ap.add_argument("--integrator", action="append", default=[],
-                    help="FE rows with this time integrator too (repeatable, e.g. radau5)")
+    ap.add_argument(
+        "--accuracy",
+        type=float,
+        action="append",
+        help="target max |dYm| (repeatable; default 1e-3 and 1e-4)",
+    )
+    ap.add_argument(
+        "--scene",
+        action="append",
+        choices=sorted(SCENES),
+        help="a shipped cantilever scene (repeatable; default all four)",
+    )
+    ap.add_argument(
+        "--solver", action="append", choices=("fe", "mol"), help="solver (repeatable; default both)"
+    )
+    ap.add_argument(
+        "--integrator",
+        action="append",
+        default=[],
+        help="FE rows with this time integrator too (repeatable, e.g. radau5)",
+    )
     ap.add_argument("--readme", action="store_true", help="print the README's tables")
-    ap.add_argument("--out", default="results/accuracy_cost",
-                    help="directory of accuracy_cost.csv")
+    ap.add_argument("--out", default="results/accuracy_cost", help="directory of accuracy_cost.csv")
     args = ap.parse_args(argv)
     mol_dir = source_data_dir()
     rows = []
@@ -116,10 +161,13 @@ def main(argv=None):
             for solver, integ in runs + [("fe", i) for i in args.integrator]:
                 r = measure(name, acc, solver, mol_dir, integ)
                 rows.append(r)
-                print(f"{name:24s} {acc:7.0e} {r['solver']:9s} N {r['elements']:4d} "
-                      f"runs {r['runs']} "
-                      f"est {r['estimated_error']:.2e} true {r['true_error']:.2e} wall "
-                      f"{r['wall_run']:6.2f} / {r['wall_total']:6.2f} s", flush=True)
+                print(
+                    f"{name:24s} {acc:7.0e} {r['solver']:9s} N {r['elements']:4d} "
+                    f"runs {r['runs']} "
+                    f"est {r['estimated_error']:.2e} true {r['true_error']:.2e} wall "
+                    f"{r['wall_run']:6.2f} / {r['wall_total']:6.2f} s",
+                    flush=True,
+                )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "accuracy_cost.csv", list(rows[0]), rows)

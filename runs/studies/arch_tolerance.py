@@ -36,8 +36,9 @@ def errors(name: str) -> dict:
     tol = base.discretization.tolerance
 
     def run(f: float) -> dict:
-        d = replace(base.discretization, tolerance=tol * f, error_estimate=False,
-                    outcome_check=False)
+        d = replace(
+            base.discretization, tolerance=tol * f, error_estimate=False, outcome_check=False
+        )
         return solve_columns(replace(base, discretization=d), "fe")
 
     ref = run(REFERENCE_FACTOR)
@@ -50,31 +51,43 @@ def errors(name: str) -> dict:
     out = {"specimen": name, "tolerance": tol, "t_cross": t_cross}
     for f, c in runs.items():
         e = np.abs(np.interp(t, c["t"], c["Ym"]) - yr)
-        out[f] = {"before": float(np.max(e[t <= t_cross])),
-                  "to_decision": float(np.max(e[t <= t_cross + AFTER_SNAP])),
-                  "whole": float(np.max(e))}
+        out[f] = {
+            "before": float(np.max(e[t <= t_cross])),
+            "to_decision": float(np.max(e[t <= t_cross + AFTER_SNAP])),
+            "whole": float(np.max(e)),
+        }
     return out
 
 
 def main(argv=None) -> int:
     """Run the specimens and print the table."""
-    ap = argparse.ArgumentParser(prog="python -m runs.studies.arch_tolerance",
-                                 description=__doc__.split("\n\n")[0])
-    ap.add_argument("--specimen", action="append",
-                    choices=sorted(n for n in BY_NAME if n.startswith("arch")),
-                    help="estimate-check arch specimen (repeatable; default the three "
-                         "snapping ones)")
+    ap = argparse.ArgumentParser(
+        prog="python -m runs.studies.arch_tolerance", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument(
+        "--specimen",
+        action="append",
+        choices=sorted(n for n in BY_NAME if n.startswith("arch")),
+        help="estimate-check arch specimen (repeatable; default the three snapping ones)",
+    )
     args = ap.parse_args(argv)
     names = args.specimen or ["arch_snap", "archB_chi0.07_snap", "archC_chi0.05_alpha50"]
-    print("| specimen | window | err(tol/8) | err(tol) | err(8 tol) | err(8 tol) / err(tol) "
-          "| err(tol) / err(tol/8) |\n|---|---|---|---|---|---|---|")
+    print(
+        "| specimen | window | err(tol/8) | err(tol) | err(8 tol) | err(8 tol) / err(tol) "
+        "| err(tol) / err(tol/8) |\n|---|---|---|---|---|---|---|"
+    )
     for name in names:
         r = errors(name)
-        for w, label in (("before", "before the snap"), ("to_decision", "to 0.2 s after it"),
-                         ("whole", "the whole run")):
+        for w, label in (
+            ("before", "before the snap"),
+            ("to_decision", "to 0.2 s after it"),
+            ("whole", "the whole run"),
+        ):
             a, b, c = (r[f][w] for f in FACTORS)
-            print(f"| {name} | {label} | {a:.2e} | {b:.2e} | {c:.2e} | {c / b:.2f} | "
-                  f"{b / a:.2f} |", flush=True)
+            print(
+                f"| {name} | {label} | {a:.2e} | {b:.2e} | {c:.2e} | {c / b:.2f} | {b / a:.2f} |",
+                flush=True,
+            )
     return 0
 
 

@@ -46,15 +46,19 @@ from runs import runner
 from runs.reference import ARCH_RUN_OUTPUT, case_scene, read_reference, source_data_dir
 
 CASE = "archC_alpha50"
-LEAN = [*ARCH_RUN_OUTPUT, "discretization.outcome_check=false",
-        "discretization.error_estimate=false"]
+LEAN = [
+    *ARCH_RUN_OUTPUT,
+    "discretization.outcome_check=false",
+    "discretization.error_estimate=false",
+]
 
 
 class _Record:
     """Per accepted step: (t [s], h [s]) and, in the final hold, the error shares."""
 
-    def __init__(self, t_star: float, hold_start: float, positions_only: bool,
-                 lowpass: int | None = None):
+    def __init__(
+        self, t_star: float, hold_start: float, positions_only: bool, lowpass: int | None = None
+    ):
         self.t_star, self.hold_start, self.positions_only = t_star, hold_start, positions_only
         self.lowpass, self._projector = lowpass, None
         self.steps: list[tuple[float, float]] = []
@@ -96,16 +100,19 @@ class _Record:
                 d1 = ends[-1].theta - ends[-2].theta
                 d2 = d1 - (ends[-2].theta - ends[-3].theta)
                 wh = float(np.linalg.norm(d2) / max(np.linalg.norm(d1), 1e-300))
-                rec.shares.append((norm_r, norm_t, wh,
-                                   (ends[-1].t - ends[-2].t) * rec.t_star))
+                rec.shares.append((norm_r, norm_t, wh, (ends[-1].t - ends[-2].t) * rec.t_star))
             if rec.lowpass is not None:
-                return max(norm_r, integ.position_error_norm(rec.low_modes(stepper, e_t),
-                                                             saved[5], stepper.th0.x.array,
-                                                             tol))
+                return max(
+                    norm_r,
+                    integ.position_error_norm(
+                        rec.low_modes(stepper, e_t), saved[5], stepper.th0.x.array, tol
+                    ),
+                )
             return norm_r if rec.positions_only else full
 
-        monkeypatch_targets.extend([(FESolver, "_accepted", accepted),
-                                    (integ.GeneralizedAlpha, "error_norm", error_norm)])
+        monkeypatch_targets.extend(
+            [(FESolver, "_accepted", accepted), (integ.GeneralizedAlpha, "error_norm", error_norm)]
+        )
         FESolver._accepted = _accepted
         integ.GeneralizedAlpha.error_norm = _error_norm
 
@@ -114,8 +121,9 @@ def run(case: str, variant: str) -> dict:
     """One run of ``case`` in ``variant``; the outcome, the cost and the step record."""
     from fem import integrators as integ
 
-    sc = case_scene(case, [*LEAN, *(["discretization.error_modes=all"]
-                                    if variant == "every mode" else [])])
+    sc = case_scene(
+        case, [*LEAN, *(["discretization.error_modes=all"] if variant == "every mode" else [])]
+    )
     prog = sc.program()
     hold_start = prog.duration - sc.loading.final_hold
     lowpass = int(variant.split()[-1]) if variant.startswith("angles' lowest") else None
@@ -145,19 +153,31 @@ def run(case: str, variant: str) -> dict:
         for owner, name, fn in restore:
             setattr(owner, name, fn)
     s, st = res.summary, res.summary.get("solver_stats") or {}
-    return {"case": case, "variant": variant, "snapped": s["snapped"],
-            "first_passage": s["snapped_first_passage"], "t_snap": s["t_snap"],
-            "post_mean": s["Ym_post_mean"], "steps": st.get("steps"),
-            "newton": st.get("newton_iterations"), "rejected": st.get("rejected_error"),
-            "cpu": cpu, "record": rec, "hold_start": hold_start}
+    return {
+        "case": case,
+        "variant": variant,
+        "snapped": s["snapped"],
+        "first_passage": s["snapped_first_passage"],
+        "t_snap": s["t_snap"],
+        "post_mean": s["Ym_post_mean"],
+        "steps": st.get("steps"),
+        "newton": st.get("newton_iterations"),
+        "rejected": st.get("rejected_error"),
+        "cpu": cpu,
+        "record": rec,
+        "hold_start": hold_start,
+    }
 
 
 def phases(r: dict) -> list[tuple[str, int, float]]:
     """(phase, steps, median step [ms]) before the snap, to the final hold, in it."""
     a = np.array(r["record"].steps)
     t_snap = r["t_snap"] if r["t_snap"] is not None else r["hold_start"]
-    cuts = [("before the snap", 0.0, t_snap), ("snap to the final hold", t_snap, r["hold_start"]),
-            ("final hold", r["hold_start"], np.inf)]
+    cuts = [
+        ("before the snap", 0.0, t_snap),
+        ("snap to the final hold", t_snap, r["hold_start"]),
+        ("final hold", r["hold_start"], np.inf),
+    ]
     out = []
     for name, lo, hi in cuts:
         m = (a[:, 0] > lo) & (a[:, 0] <= hi)
@@ -167,30 +187,49 @@ def phases(r: dict) -> list[tuple[str, int, float]]:
 
 def lowpass_table(ks, cases, directory, yn) -> None:
     """The estimate with the angles' error cut to low modes, against the stored MoL outcome."""
-    print("| case | variant | settled snap (MoL) | final-hold mean Ym (MoL) | steps | CPU [s] |\n"
-          "|---|---|---|---|---|---|")
+    print(
+        "| case | variant | settled snap (MoL) | final-hold mean Ym (MoL) | steps | CPU [s] |\n"
+        "|---|---|---|---|---|---|"
+    )
     for case in cases:
         ref = read_reference(case, directory)[1]["outcome"] if directory is not None else {}
         for v in ["scene", "every mode", *(f"angles' lowest {k}" for k in ks)]:
             r = run(case, v)
-            print(f"| {case} | {v} | {yn[r['snapped']]} ({yn[ref.get('snapped')]}) | "
-                  f"{r['post_mean']:+.4f} ({ref.get('Ym_post_mean', float('nan')):+.4f}) | "
-                  f"{r['steps']} | {r['cpu']:.1f} |", flush=True)
+            print(
+                f"| {case} | {v} | {yn[r['snapped']]} ({yn[ref.get('snapped')]}) | "
+                f"{r['post_mean']:+.4f} ({ref.get('Ym_post_mean', float('nan')):+.4f}) | "
+                f"{r['steps']} | {r['cpu']:.1f} |",
+                flush=True,
+            )
     print()
 
 
 def main(argv=None) -> int:
     """Run the variants and print the tables."""
-    ap = argparse.ArgumentParser(prog="python -m runs.studies.arrest_steps",
-                                 description=__doc__.split("\n\n")[0])
-    ap.add_argument("--cap-cases", nargs="*", default=["archB_alpha30.5", "archA_alpha17.5",
-                                                         "archA_alpha37", "archB_alpha64"],
-                    help="verification cases also run with the 2 ms cap (and without it)")
-    ap.add_argument("--lowpass", nargs="*", type=int, default=[8, 24], metavar="K",
-                    help="also run the estimate with the angles' error cut to their K lowest "
-                         "sine modes (a study variant), on --lowpass-cases")
-    ap.add_argument("--lowpass-cases", nargs="*", default=[CASE, "archA_alpha37"],
-                    help="verification cases of the low-pass variant")
+    ap = argparse.ArgumentParser(
+        prog="python -m runs.studies.arrest_steps", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument(
+        "--cap-cases",
+        nargs="*",
+        default=["archB_alpha30.5", "archA_alpha17.5", "archA_alpha37", "archB_alpha64"],
+        help="verification cases also run with the 2 ms cap (and without it)",
+    )
+    ap.add_argument(
+        "--lowpass",
+        nargs="*",
+        type=int,
+        default=[8, 24],
+        metavar="K",
+        help="also run the estimate with the angles' error cut to their K lowest "
+        "sine modes (a study variant), on --lowpass-cases",
+    )
+    ap.add_argument(
+        "--lowpass-cases",
+        nargs="*",
+        default=[CASE, "archA_alpha37"],
+        help="verification cases of the low-pass variant",
+    )
     ap.add_argument("--lowpass-only", action="store_true", help="run only the low-pass table")
     args = ap.parse_args(argv)
     directory = source_data_dir()
@@ -200,38 +239,55 @@ def main(argv=None) -> int:
     if args.lowpass_only:
         return 0
     ref = read_reference(CASE, directory)[1]["outcome"] if directory is not None else None
-    rows = [run(CASE, v) for v in ("scene", "every mode", "full Newton", "positions only",
-                                   "largest step 2 ms")]
+    rows = [
+        run(CASE, v)
+        for v in ("scene", "every mode", "full Newton", "positions only", "largest step 2 ms")
+    ]
     if ref is not None:
-        print(f"Reference ({CASE}, stored MoL): settled snap {yn[ref['snapped']]}, final-hold "
-              f"mean Ym {ref['Ym_post_mean']:+.4f}\n")
-    print("| variant | settled snap | final-hold mean Ym | steps | Newton / step | CPU [s] |\n"
-          "|---|---|---|---|---|---|")
+        print(
+            f"Reference ({CASE}, stored MoL): settled snap {yn[ref['snapped']]}, final-hold "
+            f"mean Ym {ref['Ym_post_mean']:+.4f}\n"
+        )
+    print(
+        "| variant | settled snap | final-hold mean Ym | steps | Newton / step | CPU [s] |\n"
+        "|---|---|---|---|---|---|"
+    )
     for r in rows:
-        print(f"| {r['variant']} | {yn[r['snapped']]} | {r['post_mean']:+.4f} | {r['steps']} | "
-              f"{r['newton'] / r['steps']:.2f} | {r['cpu']:.1f} |")
-    print("\n| variant | " + " | ".join(f"{p[0]}: steps (median step, ms)"
-                                        for p in phases(rows[0])) + " |\n|---|---|---|---|")
+        print(
+            f"| {r['variant']} | {yn[r['snapped']]} | {r['post_mean']:+.4f} | {r['steps']} | "
+            f"{r['newton'] / r['steps']:.2f} | {r['cpu']:.1f} |"
+        )
+    print(
+        "\n| variant | "
+        + " | ".join(f"{p[0]}: steps (median step, ms)" for p in phases(rows[0]))
+        + " |\n|---|---|---|---|"
+    )
     for r in rows:
-        print(f"| {r['variant']} | " + " | ".join(f"{n} ({h:.4f})" for _, n, h in phases(r))
-              + " |")
+        print(f"| {r['variant']} | " + " | ".join(f"{n} ({h:.4f})" for _, n, h in phases(r)) + " |")
     sh = np.array(rows[0]["record"].shares)
     if sh.size:
         f = np.median(sh[:, 2] / sh[:, 3])  # omega [rad/s]
-        print(f"\nFinal hold, scene settings: median error norm of the positions "
-              f"{np.median(sh[:, 0]):.3g}, of the angles {np.median(sh[:, 1]):.3g} (the "
-              f"controller keeps the larger <= 1); the angles ring at omega h = "
-              f"{np.median(sh[:, 2]):.3g} per step, i.e. at {f / (2 * np.pi):.0f} Hz.")
+        print(
+            f"\nFinal hold, scene settings: median error norm of the positions "
+            f"{np.median(sh[:, 0]):.3g}, of the angles {np.median(sh[:, 1]):.3g} (the "
+            f"controller keeps the larger <= 1); the angles ring at omega h = "
+            f"{np.median(sh[:, 2]):.3g} per step, i.e. at {f / (2 * np.pi):.0f} Hz."
+        )
     if args.cap_cases:
-        print("\n| case | steps, no cap / 2 ms cap | CPU [s], no cap / 2 ms cap | settled snap "
-              "(both) |\n|---|---|---|---|")
-        cap_rows = [(rows[0], rows[3])] + [(run(c, "scene"), run(c, "largest step 2 ms"))
-                                          for c in args.cap_cases]
+        print(
+            "\n| case | steps, no cap / 2 ms cap | CPU [s], no cap / 2 ms cap | settled snap "
+            "(both) |\n|---|---|---|---|"
+        )
+        cap_rows = [(rows[0], rows[3])] + [
+            (run(c, "scene"), run(c, "largest step 2 ms")) for c in args.cap_cases
+        ]
         for a, b in cap_rows:
             same = "same" if a["snapped"] == b["snapped"] else "DIFFERS"
             change = b["steps"] / a["steps"] - 1
-            print(f"| {a['case']} | {a['steps']} / {b['steps']} ({change:+.0%}) | "
-                  f"{a['cpu']:.1f} / {b['cpu']:.1f} | {yn[a['snapped']]} ({same}) |")
+            print(
+                f"| {a['case']} | {a['steps']} / {b['steps']} ({change:+.0%}) | "
+                f"{a['cpu']:.1f} / {b['cpu']:.1f} | {yn[a['snapped']]} ({same}) |"
+            )
     return 0
 
 

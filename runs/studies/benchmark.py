@@ -86,55 +86,93 @@ def cases(quick: bool, peer: bool = False):
     """(family, label, run) of the cantilever benchmark."""
     dts = (1e-2, 4e-3, 1e-3) if quick else (1e-2, 6e-3, 4e-3, 2e-3, 1e-3, 5e-4)
     tols = (1e-3, 1e-4) if quick else (1e-3, 1e-4, 1e-5, 1e-6)
-    mol = ((25, 1e-6), (50, 1e-6)) if quick else ((25, 1e-6), (50, 1e-6), (100, 1e-6),
-                                                   (25, 1e-8), (50, 1e-8), (100, 1e-8))
+    mol = (
+        ((25, 1e-6), (50, 1e-6))
+        if quick
+        else ((25, 1e-6), (50, 1e-6), (100, 1e-6), (25, 1e-8), (50, 1e-8), (100, 1e-8))
+    )
     for dt in dts:
-        yield "fe_fixed", f"N={FE_ELEMENTS},dt={dt:g}", lambda dt=dt: run(
-            fe_sets(FE_ELEMENTS, dt), "fe")
+        yield (
+            "fe_fixed",
+            f"N={FE_ELEMENTS},dt={dt:g}",
+            lambda dt=dt: run(fe_sets(FE_ELEMENTS, dt), "fe"),
+        )
     if not quick:
         for n, dt in ((16, 6e-3), (16, 2e-3), (64, 6e-3), (64, 2e-3)):
             yield "fe_fixed", f"N={n},dt={dt:g}", lambda n=n, dt=dt: run(fe_sets(n, dt), "fe")
         for rho in (0.5, 1.0):
-            yield "fe_fixed", f"N={FE_ELEMENTS},dt=0.004,rho_inf={rho:g}", \
-                lambda rho=rho: run(fe_sets(FE_ELEMENTS, 4e-3, rho), "fe")
+            yield (
+                "fe_fixed",
+                f"N={FE_ELEMENTS},dt=0.004,rho_inf={rho:g}",
+                lambda rho=rho: run(fe_sets(FE_ELEMENTS, 4e-3, rho), "fe"),
+            )
     for tol in tols:
-        yield "fe_adaptive", f"N={FE_ELEMENTS},tol={tol:g}", lambda tol=tol: run(
-            fe_sets(FE_ELEMENTS, 1e-3, adaptive_tol=tol), "fe")
+        yield (
+            "fe_adaptive",
+            f"N={FE_ELEMENTS},tol={tol:g}",
+            lambda tol=tol: run(fe_sets(FE_ELEMENTS, 1e-3, adaptive_tol=tol), "fe"),
+        )
     # Radau IIA, 3 stages (order 4): 8 elements (the spatial error is far below the step's
     # down to 1e-4; 16 elements at 25 ms show it), steps of 80 to 15 ms; 4 elements, whose
     # spatial error (2.5e-4) is below the step's at 1e-3; radau3 at 16
     radau = (80e-3, 45e-3, 25e-3) if quick else (80e-3, 60e-3, 45e-3, 35e-3, 25e-3, 15e-3)
     for dt in radau:
-        yield "fe_radau5", f"N=8,dt={dt:g}", lambda dt=dt: run(
-            fe_sets(8, dt, integrator="radau5"), "fe")
+        yield (
+            "fe_radau5",
+            f"N=8,dt={dt:g}",
+            lambda dt=dt: run(fe_sets(8, dt, integrator="radau5"), "fe"),
+        )
     if not quick:
         for dt in (80e-3, 60e-3, 45e-3):
-            yield "fe_radau5", f"N=4,dt={dt:g}", lambda dt=dt: run(
-                fe_sets(4, dt, integrator="radau5"), "fe")
-        yield "fe_radau5", "N=16,dt=0.025", lambda: run(fe_sets(16, 25e-3, integrator="radau5"),
-                                                        "fe")
+            yield (
+                "fe_radau5",
+                f"N=4,dt={dt:g}",
+                lambda dt=dt: run(fe_sets(4, dt, integrator="radau5"), "fe"),
+            )
+        yield (
+            "fe_radau5",
+            "N=16,dt=0.025",
+            lambda: run(fe_sets(16, 25e-3, integrator="radau5"), "fe"),
+        )
         for dt in (20e-3, 12e-3, 8e-3):
-            yield "fe_radau3", f"N=16,dt={dt:g}", lambda dt=dt: run(
-                fe_sets(16, dt, integrator="radau3"), "fe")
+            yield (
+                "fe_radau3",
+                f"N=16,dt={dt:g}",
+                lambda dt=dt: run(fe_sets(16, dt, integrator="radau3"), "fe"),
+            )
     for n, rtol in mol:
         yield "mol", f"N={n},rtol={rtol:g}", lambda n=n, rtol=rtol: run(mol_sets(n, rtol), "mol")
     if not peer:
         return
     # (elements, section radius in m): the error is ~ a / n^2 (discretisation) plus
     # ~ 1.7e-3 (r / 1 mm)^2 (the extensible, shearable circular section); dt ~ r^2 at small n
-    pe = ((10, 1e-3), (20, 1e-3)) if quick else (
-        (10, 1e-3), (20, 1e-3), (40, 1e-3), (20, 7.07e-4), (40, 7.07e-4), (40, 5e-4),
-        (80, 3.54e-4))
+    pe = (
+        ((10, 1e-3), (20, 1e-3))
+        if quick
+        else (
+            (10, 1e-3),
+            (20, 1e-3),
+            (40, 1e-3),
+            (20, 7.07e-4),
+            (40, 7.07e-4),
+            (40, 5e-4),
+            (80, 3.54e-4),
+        )
+    )
     node = () if quick else ((20, 1e-3), (40, 1e-3))
     for n, r in pe:
         yield "pyelastica", _peer_label(n, r), lambda n=n, r=r: _run_pyelastica(n, r)
     for n, r in node:
-        yield "pyelastica_node_clamp", _peer_label(n, r, "node"), \
-            lambda n=n, r=r: _run_pyelastica(n, r, "node")
+        yield (
+            "pyelastica_node_clamp",
+            _peer_label(n, r, "node"),
+            lambda n=n, r=r: _run_pyelastica(n, r, "node"),
+        )
 
 
 def arch_cases(quick: bool):
     """(family, label, run) of the arch snap-through benchmark (t <= ARCH_WINDOW)."""
+
     def arch_run(sets, kind):
         return lambda: run(sets, kind, ARCH_CASE, ARCH_WINDOW)
 
@@ -144,7 +182,7 @@ def arch_cases(quick: bool):
     if not quick:
         yield "fe_fixed", "N=16,dt=0.0005", arch_run(fe_sets(16, 5e-4, 0.5), "fe")
         yield "fe_fixed", "N=32,dt=0.0005,rho_inf=0.8", arch_run(fe_sets(32, 5e-4, 0.8), "fe")
-    for tol in ((1e-3,) if quick else (1e-2, 1e-3, 1e-4)):
+    for tol in (1e-3,) if quick else (1e-2, 1e-3, 1e-4):
         yield "fe_adaptive", f"N=32,tol={tol:g}", arch_run(fe_sets(32, 5e-4, 0.5, tol), "fe")
     mol = ((30, 1e-6),) if quick else ((30, 1e-6), (60, 1e-6), (120, 1e-6), (60, 1e-8))
     for n, rtol in mol:
@@ -169,14 +207,25 @@ def _measure(scene, family_cases, t_ref, ym_ref, others=None):
             wall, err, stats = math.nan, math.nan, {}
             extra = {f"error_{k}": math.nan for k in others}
         steps = stats.get("steps", "")
-        row = dict(scene=scene, family=family, label=label, error=err, **extra,
-                   wall_time=wall, steps=steps,
-                   rejected=(stats.get("rejected_error", 0) or 0)
-                   + (stats.get("rejected_snes", 0) or 0) if family == "fe_adaptive" else "")
+        row = dict(
+            scene=scene,
+            family=family,
+            label=label,
+            error=err,
+            **extra,
+            wall_time=wall,
+            steps=steps,
+            rejected=(stats.get("rejected_error", 0) or 0) + (stats.get("rejected_snes", 0) or 0)
+            if family == "fe_adaptive"
+            else "",
+        )
         rows.append(row)
         also = "".join(f"  ({k} {v:9.3e})" for k, v in extra.items())
-        print(f"{scene:10s} {family:12s} {label:28s} error {err:10.3e}{also}  wall "
-              f"{wall:8.2f} s  steps {steps}", flush=True)
+        print(
+            f"{scene:10s} {family:12s} {label:28s} error {err:10.3e}{also}  wall "
+            f"{wall:8.2f} s  steps {steps}",
+            flush=True,
+        )
     return rows
 
 
@@ -189,9 +238,15 @@ def _plot(rows, scene, target, out, ref_label):
     except ImportError:
         return
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    for fam, mk in (("fe_fixed", "o"), ("fe_adaptive", "s-"), ("fe_radau5", "v-"),
-                    ("fe_radau3", "<"), ("mol", "^"),
-                    ("pyelastica", "D"), ("pyelastica_node_clamp", "x")):
+    for fam, mk in (
+        ("fe_fixed", "o"),
+        ("fe_adaptive", "s-"),
+        ("fe_radau5", "v-"),
+        ("fe_radau3", "<"),
+        ("mol", "^"),
+        ("pyelastica", "D"),
+        ("pyelastica_node_clamp", "x"),
+    ):
         r = [x for x in rows if x["family"] == fam and math.isfinite(x["error"])]
         if r:
             ax.loglog([x["wall_time"] for x in r], [x["error"] for x in r], mk, label=fam)
@@ -209,15 +264,23 @@ def main(argv=None):
     """Run the benchmark (see the module docstring); returns the rows of benchmark.csv."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results/benchmark")
-    ap.add_argument("--scene", choices=("cantilever", "arch", "all", "arrest"), default="all",
-                    help="arrest: the arch through the arrest, outcome and post-snap Ym against "
-                         "the MoL (runs.studies.arrest_benchmark; ~15 min, not in 'all')")
-    ap.add_argument("--reference", choices=("mol", "fe"), default="mol",
-                    help="cantilever reference: mol (the stored MoL run, N = 100, whose own "
-                         "error ~6e-5 limits the errors below 1e-4) or fe (generalized-alpha "
-                         "at 0.125 ms, 32 elements; every row is then also scored against the "
-                         "stored MoL run, error_mol). The arch's reference is always a fine FE "
-                         "run")
+    ap.add_argument(
+        "--scene",
+        choices=("cantilever", "arch", "all", "arrest"),
+        default="all",
+        help="arrest: the arch through the arrest, outcome and post-snap Ym against "
+        "the MoL (runs.studies.arrest_benchmark; ~15 min, not in 'all')",
+    )
+    ap.add_argument(
+        "--reference",
+        choices=("mol", "fe"),
+        default="mol",
+        help="cantilever reference: mol (the stored MoL run, N = 100, whose own "
+        "error ~6e-5 limits the errors below 1e-4) or fe (generalized-alpha "
+        "at 0.125 ms, 32 elements; every row is then also scored against the "
+        "stored MoL run, error_mol). The arch's reference is always a fine FE "
+        "run",
+    )
     ap.add_argument("--quick", action="store_true", help="fewer runs")
     args = ap.parse_args(argv)
     if args.scene == "arrest":
@@ -236,12 +299,13 @@ def main(argv=None):
             others = {}
             if args.reference != "mol":
                 others["mol"] = reference("mol")
-                print(f"cantilever reference {args.reference}: against the stored MoL run "
-                      f"(N = 100) {max_error(t_ref, ym_ref, *others['mol']):.2e}")
+                print(
+                    f"cantilever reference {args.reference}: against the stored MoL run "
+                    f"(N = 100) {max_error(t_ref, ym_ref, *others['mol']):.2e}"
+                )
             peer = _peer_available()
             if not peer:
-                print("pyelastica: skipped (PyElastica not installed; "
-                      "pip install 'gyrorod[peer]')")
+                print("pyelastica: skipped (PyElastica not installed; pip install 'gyrorod[peer]')")
             these = _measure(which, cases(args.quick, peer), t_ref, ym_ref, others)
             ref_label = args.reference
         else:
@@ -249,10 +313,12 @@ def main(argv=None):
             these = _measure(which, arch_cases(args.quick), t_ref, ym_ref)
             ref_label = "fe"
         target = TARGETS[which]
-        for tgt in (CANTILEVER_TARGETS if which == "cantilever" else (target,)):
+        for tgt in CANTILEVER_TARGETS if which == "cantilever" else (target,):
             for (fe, other), (t_fe, t_o, r) in ratios(these, tgt).items():
-                print(f"{which}: at error {tgt:g}: {fe} {t_fe:.2f} s, {other} {t_o:.2f} s, "
-                      f"{fe}/{other} wall-time ratio {r:.3g} ({1 / r:.3g}x)")
+                print(
+                    f"{which}: at error {tgt:g}: {fe} {t_fe:.2f} s, {other} {t_o:.2f} s, "
+                    f"{fe}/{other} wall-time ratio {r:.3g} ({1 / r:.3g}x)"
+                )
         _plot(these, which, target, out, ref_label)
         rows += these
     write_csv(out / "benchmark.csv", list(rows[0]), rows)

@@ -50,10 +50,20 @@ from postprocess.metrics import fitted_order
 def _problem(support, C, E, delta, chi=0.05, inertia=False, ramp=False, **kw):
     """A constant-load static problem; ``ramp``: C(T) = C T for continuation over T in [0, 1]."""
     Cf = (lambda T: C * T) if ramp else (lambda T: C)
-    return RodProblem(support=support, delta=delta, damping_number=0.0,
-                      centrifugal_number=Cf, euler_number=lambda T: E,
-                      omega_tstar=lambda T: 0.0, duration=1.0, end_shortening=chi,
-                      inertia=inertia, coriolis=False, damping=False, **kw)
+    return RodProblem(
+        support=support,
+        delta=delta,
+        damping_number=0.0,
+        centrifugal_number=Cf,
+        euler_number=lambda T: E,
+        omega_tstar=lambda T: 0.0,
+        duration=1.0,
+        end_shortening=chi,
+        inertia=inertia,
+        coriolis=False,
+        damping=False,
+        **kw,
+    )
 
 
 TIGHT = {"snes_rtol": 1e-13, "snes_atol": 1e-13, "snes_stol": 1e-14, "snes_max_it": 50}
@@ -129,8 +139,16 @@ def alternation(v) -> float:
     return float(np.mean(dv[1:] != dv[:-1])) if dv.size > 1 else 0.0
 
 
-PAIRS = ("P1-P1-DG0", "P2-P2-DG1", "P3-P3-DG2", "P2-P2-DG0", "P2-P1-DG0", "P2-P2-P1",
-         "P2-P2-P2", "P1-P1-P1")
+PAIRS = (
+    "P1-P1-DG0",
+    "P2-P2-DG1",
+    "P3-P3-DG2",
+    "P2-P2-DG0",
+    "P2-P1-DG0",
+    "P2-P2-P1",
+    "P2-P2-P2",
+    "P1-P1-P1",
+)
 
 
 def study(pairs=PAIRS, meshes=(8, 16, 32), out=sys.stdout):
@@ -145,8 +163,7 @@ def study(pairs=PAIRS, meshes=(8, 16, 32), out=sys.stdout):
     for name in pairs:
         pair = ElementPair.parse(name)
         row = {"pair": name}
-        row["cant"] = [static_errors(pair, n, "cantilever", C, E, delta, ref_c)[0]
-                       for n in meshes]
+        row["cant"] = [static_errors(pair, n, "cantilever", C, E, delta, ref_c)[0] for n in meshes]
         for n, e in zip(meshes, row["cant"], strict=True):
             if not e["converged"]:
                 notes.append(f"{name}, cantilever, {n} elements: {e['error']}")
@@ -175,11 +192,15 @@ def study(pairs=PAIRS, meshes=(8, 16, 32), out=sys.stdout):
         return " / ".join(f"{e[key]:.1e}" if key in e else "fail" for e in r["cant"])
 
     p = lambda *a: print(*a, file=out)  # noqa: E731
-    p(f"Static post-buckled cantilever (delta = {delta}, C = {C}, E = {E}, continuation in C); "
-      f"max errors against solve_bvp at {'/'.join(map(str, meshes))} elements and fitted order. "
-      "'nodes': at the position nodes; 'between': at 5 points inside every cell.")
-    p("| pair | SNES converged | tip | order | r at nodes | order | r between | order "
-      "| theta between | order | N (rel) | order |")
+    p(
+        f"Static post-buckled cantilever (delta = {delta}, C = {C}, E = {E}, continuation in C); "
+        f"max errors against solve_bvp at {'/'.join(map(str, meshes))} elements and fitted order. "
+        "'nodes': at the position nodes; 'between': at 5 points inside every cell."
+    )
+    p(
+        "| pair | SNES converged | tip | order | r at nodes | order | r between | order "
+        "| theta between | order | N (rel) | order |"
+    )
     p("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         conv = " / ".join("yes" if e["converged"] else "no" for e in r["cant"])
@@ -188,23 +209,29 @@ def study(pairs=PAIRS, meshes=(8, 16, 32), out=sys.stdout):
             cells += [col(k, r), order(k, r)]
         p(f"| {r['pair']} | {conv} | " + " | ".join(cells) + " |")
     p("")
-    p(f"Arch at rest (chi = 0.05, 16 elements; exact N constant) and Greenhill threshold "
-      f"(delta = 0, exact C_c = {Cg:.6f}); sigma = sigma_min/sigma_max of the static Jacobian")
-    p("| pair | arch SNES | arch r error | N_X spread | N_X sign alternation | sigma (arch) "
-      "| C_c " + " / ".join(map(str, meshes)) + " | sigma (straight, C = 0) |")
+    p(
+        f"Arch at rest (chi = 0.05, 16 elements; exact N constant) and Greenhill threshold "
+        f"(delta = 0, exact C_c = {Cg:.6f}); sigma = sigma_min/sigma_max of the static Jacobian"
+    )
+    p(
+        "| pair | arch SNES | arch r error | N_X spread | N_X sign alternation | sigma (arch) "
+        "| C_c " + " / ".join(map(str, meshes)) + " | sigma (straight, C = 0) |"
+    )
     p("|---|---|---|---|---|---|---|---|")
     for r in rows:
         a = r["arch"]
         conv = "yes" if a["converged"] else "no"
-        gh = " / ".join("fail" if not np.isfinite(g[0]) else f"{g[0]:.6f}"
-                        for g in r["greenhill"])
+        gh = " / ".join("fail" if not np.isfinite(g[0]) else f"{g[0]:.6f}" for g in r["greenhill"])
         sg = r["greenhill"][-1][1]
+
         def fmt(k, a=a):
             return f"{a[k]:.1e}" if k in a else "-"
 
-        alt = (f"{a['N_alternation']:.2f}" if a.get("N_spread", 0.0) > 1e-12 else "-")
-        p(f"| {r['pair']} | {conv} | {fmt('X')} | {fmt('N_spread')} | {alt} | "
-          f"{r['arch_smin']:.1e} | {gh} | {sg:.1e} |")
+        alt = f"{a['N_alternation']:.2f}" if a.get("N_spread", 0.0) > 1e-12 else "-"
+        p(
+            f"| {r['pair']} | {conv} | {fmt('X')} | {fmt('N_spread')} | {alt} | "
+            f"{r['arch_smin']:.1e} | {gh} | {sg:.1e} |"
+        )
     if notes:
         p("\nFailures:")
         for n in notes:

@@ -32,11 +32,24 @@ from runs.reference import read_reference, source_data_dir
 from runs.runner import run_scene, solve_columns
 from runs.scene import SCENES_DIR, load_scene
 
-LONG = ["geometry.length=0.06", "geometry.thickness=0.002", "geometry.radius=0.5",
-        "loading.omega_0=2.5", "loading.omega_e=7.5", "loading.alpha=2.0"]
-LARGE = ["geometry.length=0.08", "geometry.thickness=0.0023", "geometry.radius=0.7",
-         "geometry.natural_curvature=-2.0", "loading.omega_0=1.5", "loading.omega_e=5.0",
-         "loading.alpha=1.0", "loading.preload_alpha=2.0"]
+LONG = [
+    "geometry.length=0.06",
+    "geometry.thickness=0.002",
+    "geometry.radius=0.5",
+    "loading.omega_0=2.5",
+    "loading.omega_e=7.5",
+    "loading.alpha=2.0",
+]
+LARGE = [
+    "geometry.length=0.08",
+    "geometry.thickness=0.0023",
+    "geometry.radius=0.7",
+    "geometry.natural_curvature=-2.0",
+    "loading.omega_0=1.5",
+    "loading.omega_e=5.0",
+    "loading.alpha=1.0",
+    "loading.preload_alpha=2.0",
+]
 GEOMETRY_B = ["geometry.thickness=0.00193", "geometry.length=0.0937", "geometry.radius=0.608"]
 ARCH_SHORT = ["loading.hold_time=0.3", "loading.final_hold=0.3"]
 
@@ -56,31 +69,54 @@ SPECIMENS = [
     Specimen("curved_plus", "cantilever_curved_plus", [], "curved_plus_alpha10"),
     Specimen("curved_minus", "cantilever_curved_minus", [], "curved_minus_alpha10"),
     Specimen("tapered", "cantilever_tapered"),
-    Specimen("straight_alpha1.5", "cantilever_straight", ["loading.alpha=1.5"],
-             "straight_alpha1.5"),
+    Specimen(
+        "straight_alpha1.5", "cantilever_straight", ["loading.alpha=1.5"], "straight_alpha1.5"
+    ),
     Specimen("long_L60_h2_R500", "cantilever_straight", LONG),
-    Specimen("curved_kappa3_alpha8", "cantilever_straight",
-             ["geometry.natural_curvature=3.0", "loading.alpha=8.0"]),
+    Specimen(
+        "curved_kappa3_alpha8",
+        "cantilever_straight",
+        ["geometry.natural_curvature=3.0", "loading.alpha=8.0"],
+    ),
     Specimen("large_L80_h2.3_R700_kappa-2", "cantilever_straight", LARGE),
     Specimen("fast_alpha20_transient", "cantilever_straight", ["loading.alpha=20.0"]),
     Specimen("arch_nosnap", "arch", ["loading.alpha=5.0", *ARCH_SHORT]),
     Specimen("arch_snap", "arch", ["loading.alpha=20.0", *ARCH_SHORT]),
-    Specimen("archB_chi0.07_snap", "arch", [*GEOMETRY_B, "support.end_shortening=0.07",
-                                             "loading.alpha=30.5", *ARCH_SHORT]),
+    Specimen(
+        "archB_chi0.07_snap",
+        "arch",
+        [*GEOMETRY_B, "support.end_shortening=0.07", "loading.alpha=30.5", *ARCH_SHORT],
+    ),
     # the snap-through issue's specimen (B's beam at chi = 0.05, a violent snap at alpha = 50)
     # with the short holds; not one the estimate's decision companion was diagnosed on
-    Specimen("archC_chi0.05_alpha50", "arch", [*GEOMETRY_B, "support.end_shortening=0.05",
-                                                "loading.alpha=50.0", *ARCH_SHORT]),
+    Specimen(
+        "archC_chi0.05_alpha50",
+        "arch",
+        [*GEOMETRY_B, "support.end_shortening=0.05", "loading.alpha=50.0", *ARCH_SHORT],
+    ),
 ]
 QUICK = [
     # short protocols for the default test suite (a 0.2 s hold, a fast ramp)
-    Specimen("quick_straight", "cantilever_straight",
-             ["loading.hold_time=0.2", "loading.alpha=10.0", "loading.omega_e=12.0"]),
-    Specimen("quick_long", "cantilever_straight",
-             [*LONG, "loading.hold_time=0.2", "loading.alpha=4.0", "loading.omega_e=6.5"]),
-    Specimen("quick_curved_kappa3", "cantilever_straight",
-             ["geometry.natural_curvature=3.0", "loading.hold_time=0.2", "loading.alpha=8.0",
-              "loading.omega_e=12.0"]),
+    Specimen(
+        "quick_straight",
+        "cantilever_straight",
+        ["loading.hold_time=0.2", "loading.alpha=10.0", "loading.omega_e=12.0"],
+    ),
+    Specimen(
+        "quick_long",
+        "cantilever_straight",
+        [*LONG, "loading.hold_time=0.2", "loading.alpha=4.0", "loading.omega_e=6.5"],
+    ),
+    Specimen(
+        "quick_curved_kappa3",
+        "cantilever_straight",
+        [
+            "geometry.natural_curvature=3.0",
+            "loading.hold_time=0.2",
+            "loading.alpha=8.0",
+            "loading.omega_e=12.0",
+        ],
+    ),
 ]
 BY_NAME = {s.name: s for s in SPECIMENS + QUICK}
 
@@ -91,12 +127,22 @@ INTEGRATOR = {"integrator": None}
 
 def _scene(sp: Specimen, accuracy: float, extra=()):
     integ = INTEGRATOR["integrator"]
-    auto = ([] if sp.scene == "arch" else
-            ["discretization.elements='auto'", "discretization.time_step='auto'"])
-    return load_scene(SCENES_DIR / f"{sp.scene}.toml",
-                      [*sp.sets, f"discretization.accuracy={accuracy}", *auto,
-                       "output.fields=['timeseries']",
-                       *([f"discretization.integrator='{integ}'"] if integ else []), *extra])
+    auto = (
+        []
+        if sp.scene == "arch"
+        else ["discretization.elements='auto'", "discretization.time_step='auto'"]
+    )
+    return load_scene(
+        SCENES_DIR / f"{sp.scene}.toml",
+        [
+            *sp.sets,
+            f"discretization.accuracy={accuracy}",
+            *auto,
+            "output.fields=['timeseries']",
+            *([f"discretization.integrator='{integ}'"] if integ else []),
+            *extra,
+        ],
+    )
 
 
 def reference_columns(scene, d: dict, time_factor: float = 8.0) -> dict:
@@ -110,8 +156,7 @@ def reference_columns(scene, d: dict, time_factor: float = 8.0) -> dict:
         sets["tolerance"] = d["tolerance"] / time_factor**2
     else:
         sets["time_step"] = d["time_step"] / time_factor
-    return solve_columns(replace(scene, discretization=replace(scene.discretization, **sets)),
-                         "fe")
+    return solve_columns(replace(scene, discretization=replace(scene.discretization, **sets)), "fe")
 
 
 def _scalars(scene, cols) -> dict:
@@ -139,10 +184,16 @@ def check(sp: Specimen, accuracy: float, mol_dir: Path | None = None) -> list[di
     d = s["discretization"]
     cols = res.columns
     t = cols["t"]
-    base = {"specimen": sp.name, "accuracy": accuracy, "elements": d["elements"],
-            "time_step": d["time_step"], "tolerance": d["tolerance"] if d["adaptive"] else None,
-            "wall_run": s["wall_time"],
-            "wall_total": s["wall_time_total"], "resolved": e.get("resolved")}
+    base = {
+        "specimen": sp.name,
+        "accuracy": accuracy,
+        "elements": d["elements"],
+        "time_step": d["time_step"],
+        "tolerance": d["tolerance"] if d["adaptive"] else None,
+        "wall_run": s["wall_time"],
+        "wall_total": s["wall_time_total"],
+        "resolved": e.get("resolved"),
+    }
     # generalized-alpha at dt / 8: its error is 1/64 of the run's
     refs = {"fe": reference_columns(scene, d)}
     if sp.mol and mol_dir is not None and (mol_dir / f"{sp.mol}.csv").exists():
@@ -163,8 +214,9 @@ def check(sp: Specimen, accuracy: float, mol_dir: Path | None = None) -> list[di
         items = [("max_dYm", e.get("max_dYm"), float(np.max(dy)))]
         if arch and e.get("t_decision") is not None:
             m = tt <= e["t_decision"] + 1e-12
-            items.append(("max_dYm_to_decision", e.get("max_dYm_to_decision"),
-                          float(np.max(dy[m]))))
+            items.append(
+                ("max_dYm_to_decision", e.get("max_dYm_to_decision"), float(np.max(dy[m])))
+            )
         sr = _scalars(scene, ref) if rname == "fe" else {}
         samp = e.get("sampling") or {}
         for key, v in sr.items():
@@ -173,8 +225,16 @@ def check(sp: Specimen, accuracy: float, mol_dir: Path | None = None) -> list[di
                 continue
             items.append((key, e[key] - samp.get(key, 0.0), abs(s[key] - v)))
         for q, est, true in items:
-            rows.append({**base, "reference": rname, "quantity": q, "estimate": est,
-                         "true_error": true, "ratio": _ratio(est, true)})
+            rows.append(
+                {
+                    **base,
+                    "reference": rname,
+                    "quantity": q,
+                    "estimate": est,
+                    "true_error": true,
+                    "ratio": _ratio(est, true),
+                }
+            )
     return rows
 
 
@@ -183,37 +243,58 @@ def sampling_check(sp: Specimen, accuracy: float = 1e-3, dense: float = 1e-4) ->
     scene = _scene(sp, accuracy, ["discretization.error_estimate=false"])
     coarse = run_scene(scene, "fe", out_dir=None, quiet=True)
     d = coarse.summary["discretization"]
-    fine = _scene(sp, accuracy, [f"output.interval={dense}", f"output.frame_interval={dense}",
-                                 f"discretization.elements={d['elements']}",
-                                 f"discretization.time_step={d['time_step']}",
-                                 "discretization.error_estimate=false"])
+    fine = _scene(
+        sp,
+        accuracy,
+        [
+            f"output.interval={dense}",
+            f"output.frame_interval={dense}",
+            f"discretization.elements={d['elements']}",
+            f"discretization.time_step={d['time_step']}",
+            "discretization.error_estimate=false",
+        ],
+    )
     c_f = solve_columns(fine, "fe")
     from runs.estimate import crossing_sampling_error
 
     tc = coarse.summary["t_c"]
-    return {"estimate": crossing_sampling_error(coarse.columns["t"], coarse.columns["Ym"], tc),
-            "true_error": abs(tc - onset(c_f)["t_c"])}
+    return {
+        "estimate": crossing_sampling_error(coarse.columns["t"], coarse.columns["Ym"], tc),
+        "true_error": abs(tc - onset(c_f)["t_c"]),
+    }
 
 
 def main(argv=None):
     """Run the check (module docstring); returns the rows."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--accuracy", type=float, action="append",
-                    help="target max |dYm| of the cantilevers (repeatable; default 1e-3 and "
-                         "1e-4; arches run their scene's explicit discretization once)")
-    ap.add_argument("--specimen", action="append", choices=sorted(BY_NAME),
-                    help="a specimen (repeatable; default all but the quick ones)")
-    ap.add_argument("--integrator", default=None, help="FE integrator of every run (default: "
-                    "each scene's)")
-    ap.add_argument("--out", default="results/estimate_check",
-                    help="directory of estimate_check.csv")
+    ap.add_argument(
+        "--accuracy",
+        type=float,
+        action="append",
+        help="target max |dYm| of the cantilevers (repeatable; default 1e-3 and "
+        "1e-4; arches run their scene's explicit discretization once)",
+    )
+    ap.add_argument(
+        "--specimen",
+        action="append",
+        choices=sorted(BY_NAME),
+        help="a specimen (repeatable; default all but the quick ones)",
+    )
+    ap.add_argument(
+        "--integrator", default=None, help="FE integrator of every run (default: each scene's)"
+    )
+    ap.add_argument(
+        "--out", default="results/estimate_check", help="directory of estimate_check.csv"
+    )
     args = ap.parse_args(argv)
     INTEGRATOR["integrator"] = args.integrator
     mol_dir = source_data_dir()
     rows = []
     print(f"integrator: {args.integrator or 'the scenes'}")
-    print(f"{'specimen':30s} {'target':>7s} {'N':>4s} {'dt [ms]':>8s} {'ref':>4s} "
-          f"{'quantity':>20s} {'estimate':>10s} {'true':>10s} {'ratio':>6s}")
+    print(
+        f"{'specimen':30s} {'target':>7s} {'N':>4s} {'dt [ms]':>8s} {'ref':>4s} "
+        f"{'quantity':>20s} {'estimate':>10s} {'true':>10s} {'ratio':>6s}"
+    )
     for name in args.specimen or [s.name for s in SPECIMENS]:
         accs = args.accuracy or [1e-3, 1e-4]
         if BY_NAME[name].scene == "arch":  # (its explicit discretization: one run does)
@@ -222,9 +303,12 @@ def main(argv=None):
             for r in check(BY_NAME[name], acc, mol_dir):
                 rows.append(r)
                 f = lambda v: "-" if v is None else f"{v:10.3g}"  # noqa: E731
-                print(f"{r['specimen']:30s} {acc:7.0e} {r['elements']:4d} "
-                      f"{1e3 * r['time_step']:8.3f} {r['reference']:>4s} {r['quantity']:>20s} "
-                      f"{f(r['estimate'])} {f(r['true_error'])} {r['ratio']:6.2f}", flush=True)
+                print(
+                    f"{r['specimen']:30s} {acc:7.0e} {r['elements']:4d} "
+                    f"{1e3 * r['time_step']:8.3f} {r['reference']:>4s} {r['quantity']:>20s} "
+                    f"{f(r['estimate'])} {f(r['true_error'])} {r['ratio']:6.2f}",
+                    flush=True,
+                )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "estimate_check.csv", list(rows[0]), rows)

@@ -52,8 +52,12 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-S = ["discretization.elements=16", "discretization.time_step=0.004", "loading.hold_time=0.2",
-     "loading.omega_e=8"]
+S = [
+    "discretization.elements=16",
+    "discretization.time_step=0.004",
+    "loading.hold_time=0.2",
+    "loading.omega_e=8",
+]
 """The issue's small run (2 s simulated, ~2 s of wall time)."""
 SHORT = S + ["output.interval=0.01", "output.frame_interval=0.05"]
 
@@ -95,6 +99,7 @@ def clean_refusal(exc: BaseException) -> bool:
 
 # --- scene fuzzing (hypothesis) ------------------------------------------------------------------
 
+
 def scene_trees():
     """A hypothesis strategy of scene-like nested tables: real sections and keys, plus noise."""
     from hypothesis import strategies as st
@@ -104,22 +109,63 @@ def scene_trees():
     numbers = st.one_of(
         st.floats(allow_nan=True, allow_infinity=True),
         st.sampled_from([0.0, -0.0, 1e-308, 5e-324, 1e308, -1e308, 1e6, 1e-6, 2.0, 0.5, -1.0]),
-        st.integers(min_value=-2**63, max_value=2**63 - 1),
-        st.sampled_from([0, 1, 2, 3, 16, 100, 2000, 8000, 8001, 10**9]))
-    scalars = st.one_of(numbers, st.booleans(), st.text(max_size=12),
-                        st.sampled_from(["fe", "mol", "arch", "cantilever", "protocol",
-                                         "constant", "samples", "python", "midpoint",
-                                         "ascii:/tmp/x", "timeseries", "vtu"]))
-    values = st.recursive(scalars, lambda inner: st.one_of(
-        st.lists(inner, max_size=4),
-        st.dictionaries(st.sampled_from(["inner", "outer", "s", "values", "x"]) | st.text(
-            max_size=6), inner, max_size=3)), max_leaves=8)
-    keys = {name: [f.name for f in __import__("dataclasses").fields(cls)] + ["bogus"]
-            for name, cls in SECTIONS.items()}
-    petsc = st.dictionaries(st.sampled_from(["snes_rtol", "pc_type", "pc_python_type",
-                                             "snes_monitor", "options_file", "ksp_view",
-                                             "snes_max_it", "mat_mumps_icntl_14", "bogus"]),
-                            scalars, max_size=3)
+        st.integers(min_value=-(2**63), max_value=2**63 - 1),
+        st.sampled_from([0, 1, 2, 3, 16, 100, 2000, 8000, 8001, 10**9]),
+    )
+    scalars = st.one_of(
+        numbers,
+        st.booleans(),
+        st.text(max_size=12),
+        st.sampled_from(
+            [
+                "fe",
+                "mol",
+                "arch",
+                "cantilever",
+                "protocol",
+                "constant",
+                "samples",
+                "python",
+                "midpoint",
+                "ascii:/tmp/x",
+                "timeseries",
+                "vtu",
+            ]
+        ),
+    )
+    values = st.recursive(
+        scalars,
+        lambda inner: st.one_of(
+            st.lists(inner, max_size=4),
+            st.dictionaries(
+                st.sampled_from(["inner", "outer", "s", "values", "x"]) | st.text(max_size=6),
+                inner,
+                max_size=3,
+            ),
+        ),
+        max_leaves=8,
+    )
+    keys = {
+        name: [f.name for f in __import__("dataclasses").fields(cls)] + ["bogus"]
+        for name, cls in SECTIONS.items()
+    }
+    petsc = st.dictionaries(
+        st.sampled_from(
+            [
+                "snes_rtol",
+                "pc_type",
+                "pc_python_type",
+                "snes_monitor",
+                "options_file",
+                "ksp_view",
+                "snes_max_it",
+                "mat_mumps_icntl_14",
+                "bogus",
+            ]
+        ),
+        scalars,
+        max_size=3,
+    )
 
     def section(name):
         ks = st.sampled_from(keys[name])
@@ -135,8 +181,12 @@ def scene_trees():
 
     base = Scene().to_dict()
     paths = [(sec, k) for sec, tab in base.items() for k in tab]
-    extremes = st.one_of(numbers, st.floats(min_value=-1e3, max_value=1e3), scalars,
-                         st.floats(min_value=1e-9, max_value=1e9))
+    extremes = st.one_of(
+        numbers,
+        st.floats(min_value=-1e3, max_value=1e3),
+        scalars,
+        st.floats(min_value=1e-9, max_value=1e9),
+    )
 
     def perturb(changes):
         tree = {sec: dict(tab) for sec, tab in base.items()}
@@ -144,10 +194,16 @@ def scene_trees():
             tree[sec][k] = v
         return tree
 
-    perturbed = st.lists(st.tuples(st.sampled_from(paths), extremes), min_size=1,
-                         max_size=3).map(perturb)
-    return st.one_of(perturbed, perturbed, sections,
-                     st.dictionaries(st.text(max_size=8), values, max_size=3), values)
+    perturbed = st.lists(st.tuples(st.sampled_from(paths), extremes), min_size=1, max_size=3).map(
+        perturb
+    )
+    return st.one_of(
+        perturbed,
+        perturbed,
+        sections,
+        st.dictionaries(st.text(max_size=8), values, max_size=3),
+        values,
+    )
 
 
 def fuzz_scenes(tally: Tally, examples: int) -> None:
@@ -156,16 +212,23 @@ def fuzz_scenes(tally: Tally, examples: int) -> None:
 
     from runs.scene import Scene, scene_from_dict
 
-    @settings(max_examples=examples, derandomize=True, database=None, deadline=None,
-              suppress_health_check=list(HealthCheck))
+    @settings(
+        max_examples=examples,
+        derandomize=True,
+        database=None,
+        deadline=None,
+        suppress_health_check=list(HealthCheck),
+    )
     @given(scene_trees())
     def case(tree):
         try:
             sc = scene_from_dict(tree)
             tally.add("handled" if isinstance(sc, Scene) else "traceback", repr(tree)[:200])
         except Exception as exc:  # noqa: BLE001 - counted
-            tally.add("handled" if clean_refusal(exc) else "traceback",
-                      f"{type(exc).__name__}: {exc} <- {repr(tree)[:200]}")
+            tally.add(
+                "handled" if clean_refusal(exc) else "traceback",
+                f"{type(exc).__name__}: {exc} <- {repr(tree)[:200]}",
+            )
 
     case()
 
@@ -182,17 +245,48 @@ def fuzz_scene_files(tally: Tally, examples: int) -> None:
     contents = st.one_of(
         st.binary(max_size=300),
         st.text(max_size=300).map(lambda t: t.encode("utf-8", "surrogatepass")),
-        st.sampled_from([b"\xef\xbb\xbf" + base, base.replace(b"\n", b"\r\n"), b"\x00" * 10,
-                         base[:57], b"[material\n", b"a = " + b"[" * 2000 + b"]" * 2000,
-                         b"\xff\xfe" + base, base + b"\n[material]\n"]),
-        st.binary(max_size=40).map(lambda b: base[:200] + b + base[200:]))
-    sets = st.lists(st.one_of(st.text(max_size=30), st.sampled_from(
-        ["geometry.length=1e308", "a.b=c", "=", "x", "loading.omega_e=[[[", "solver.petsc."
-         "pc_type='python'", "geometry.thickness={inner=1,outer=2}", "output.fields=[]",
-         "material=3", "material.youngs_modulus.x=1"])), max_size=3)
+        st.sampled_from(
+            [
+                b"\xef\xbb\xbf" + base,
+                base.replace(b"\n", b"\r\n"),
+                b"\x00" * 10,
+                base[:57],
+                b"[material\n",
+                b"a = " + b"[" * 2000 + b"]" * 2000,
+                b"\xff\xfe" + base,
+                base + b"\n[material]\n",
+            ]
+        ),
+        st.binary(max_size=40).map(lambda b: base[:200] + b + base[200:]),
+    )
+    sets = st.lists(
+        st.one_of(
+            st.text(max_size=30),
+            st.sampled_from(
+                [
+                    "geometry.length=1e308",
+                    "a.b=c",
+                    "=",
+                    "x",
+                    "loading.omega_e=[[[",
+                    "solver.petsc.pc_type='python'",
+                    "geometry.thickness={inner=1,outer=2}",
+                    "output.fields=[]",
+                    "material=3",
+                    "material.youngs_modulus.x=1",
+                ]
+            ),
+        ),
+        max_size=3,
+    )
 
-    @settings(max_examples=examples, derandomize=True, database=None, deadline=None,
-              suppress_health_check=list(HealthCheck))
+    @settings(
+        max_examples=examples,
+        derandomize=True,
+        database=None,
+        deadline=None,
+        suppress_health_check=list(HealthCheck),
+    )
     @given(contents, sets)
     def case(data, overrides):
         path = tmp / "scene.toml"
@@ -202,8 +296,10 @@ def fuzz_scene_files(tally: Tally, examples: int) -> None:
             scene_from_dict(apply_overrides(raw, overrides))
             tally.add("handled")
         except Exception as exc:  # noqa: BLE001 - counted
-            tally.add("handled" if clean_refusal(exc) else "traceback",
-                      f"{type(exc).__name__}: {exc} <- {data[:80]!r} {overrides!r}")
+            tally.add(
+                "handled" if clean_refusal(exc) else "traceback",
+                f"{type(exc).__name__}: {exc} <- {data[:80]!r} {overrides!r}",
+            )
 
     try:
         case()
@@ -222,21 +318,33 @@ def fuzz_scene_files(tally: Tally, examples: int) -> None:
 
 # --- runs on the command line ------------------------------------------------------------------
 
+
 def gyrorod(*args: str, timeout: float = 300.0, **kw) -> subprocess.CompletedProcess:
     """``python -m runs.cli ARGS`` in a fresh process (exit code and output)."""
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
-           "MPLBACKEND": "Agg"}
-    return subprocess.run([sys.executable, "-m", "runs.cli", *args], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=timeout, **kw)
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    return subprocess.run(
+        [sys.executable, "-m", "runs.cli", *args],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        **kw,
+    )
 
 
 def start(*args: str) -> subprocess.Popen:
     """``python -m runs.cli ARGS`` started in the background (its own process group)."""
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
-           "MPLBACKEND": "Agg"}
-    return subprocess.Popen([sys.executable, "-m", "runs.cli", *args], cwd=ROOT, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    return subprocess.Popen(
+        [sys.executable, "-m", "runs.cli", *args],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
 
 
 def sets(values) -> list[str]:
@@ -263,8 +371,9 @@ def data_files(d: Path) -> dict:
     """The data a run produces (CSV bytes, centreline arrays), for comparisons across runs."""
     out = {"timeseries.csv": hashlib.sha256((d / "timeseries.csv").read_bytes()).hexdigest()}
     with np.load(d / "centreline.npz") as f:
-        out["centreline"] = hashlib.sha256(b"".join(np.ascontiguousarray(f[k]).tobytes()
-                                                    for k in sorted(f.files))).hexdigest()
+        out["centreline"] = hashlib.sha256(
+            b"".join(np.ascontiguousarray(f[k]).tobytes() for k in sorted(f.files))
+        ).hexdigest()
     return out
 
 
@@ -284,6 +393,7 @@ def stopping_solver(make_solver: Callable, k_stop: int) -> Callable:
                 yield item
                 if item[0] == k_stop:
                     runner.request_stop()
+
         s.solve = cut
         return s
 
@@ -339,22 +449,27 @@ CRAFTED: dict[str, Callable[[Path, Path], None]] = {
     # (partial directory, a victim directory outside the run) -> damage
     "checkpoint: empty": lambda d, v: _write(d / "checkpoint.npz", b""),
     "checkpoint: random bytes": lambda d, v: _write(d / "checkpoint.npz", os.urandom(2000)),
-    "checkpoint: truncated": lambda d, v: _write(d / "checkpoint.npz",
-                                                 (d / "checkpoint.npz").read_bytes()[:300]),
+    "checkpoint: truncated": lambda d, v: _write(
+        d / "checkpoint.npz", (d / "checkpoint.npz").read_bytes()[:300]
+    ),
     "checkpoint: object array (pickle)": lambda d, v: _npz(
-        d / "checkpoint.npz", **{"run.k": np.array([{"x": 1}], dtype=object)}),
+        d / "checkpoint.npz", **{"run.k": np.array([{"x": 1}], dtype=object)}
+    ),
     "checkpoint: keys missing": lambda d, v: _npz(d / "checkpoint.npz", x=np.zeros(3)),
     "checkpoint: k edited (digest)": lambda d, v: _edit_checkpoint(
-        d / "checkpoint.npz", lambda a: a.update({"run.k": np.asarray(3)})),
+        d / "checkpoint.npz", lambda a: a.update({"run.k": np.asarray(3)})
+    ),
     "checkpoint: state edited, digest dropped": lambda d, v: _edit_checkpoint(
-        d / "checkpoint.npz", lambda a: (a.pop("digest"), a.update(
-            {"solver.w": np.zeros(5)}))),
+        d / "checkpoint.npz", lambda a: (a.pop("digest"), a.update({"solver.w": np.zeros(5)}))
+    ),
     "checkpoint: k out of range, digest dropped": lambda d, v: _edit_checkpoint(
-        d / "checkpoint.npz", lambda a: (a.pop("digest"), a.update(
-            {"run.k": np.asarray(10**9)}))),
+        d / "checkpoint.npz", lambda a: (a.pop("digest"), a.update({"run.k": np.asarray(10**9)}))
+    ),
     "checkpoint: a symlink": lambda d, v: _link(d / "checkpoint.npz", v / "victim.npz"),
-    "checkpoint: a FIFO": lambda d, v: ((d / "checkpoint.npz").unlink(),
-                                        os.mkfifo(d / "checkpoint.npz")),
+    "checkpoint: a FIFO": lambda d, v: (
+        (d / "checkpoint.npz").unlink(),
+        os.mkfifo(d / "checkpoint.npz"),
+    ),
     "summary: not JSON": lambda d, v: _write(d / "summary.json", b"{not json"),
     "summary: a list": lambda d, v: _write(d / "summary.json", b"[1, 2]"),
     "summary: binary": lambda d, v: _write(d / "summary.json", os.urandom(500)),
@@ -362,26 +477,39 @@ CRAFTED: dict[str, Callable[[Path, Path], None]] = {
     "summary: a symlink": lambda d, v: _link(d / "summary.json", v / "victim.txt"),
     "timeseries: NUL bytes": lambda d, v: _write(d / "timeseries.csv", b"\x00" * 4000),
     "timeseries: rows removed": lambda d, v: _write(
-        d / "timeseries.csv", b"".join((d / "timeseries.csv").read_bytes().splitlines(True)[:4])),
+        d / "timeseries.csv", b"".join((d / "timeseries.csv").read_bytes().splitlines(True)[:4])
+    ),
     "timeseries: other header": lambda d, v: _write(d / "timeseries.csv", b"a,b\n1,2\n"),
     "timeseries: values garbled": lambda d, v: _write(
-        d / "timeseries.csv", (d / "timeseries.csv").read_bytes().replace(b"e-", b"x-")),
+        d / "timeseries.csv", (d / "timeseries.csv").read_bytes().replace(b"e-", b"x-")
+    ),
     "timeseries: a symlink": lambda d, v: _link(d / "timeseries.csv", v / "victim.txt"),
     "pvd: not XML": lambda d, v: _write(d / "rod.pvd", b"<VTKFile><Collection>"),
-    "pvd: ../../etc/passwd entry": lambda d, v: _write(d / "rod.pvd", (
-        b'<?xml version="1.0"?><VTKFile type="Collection"><Collection>'
-        b'<DataSet timestep="0" file="../../../../etc/passwd"/></Collection></VTKFile>')),
-    "pvd: absolute entry": lambda d, v: _write(d / "rod.pvd", (
-        b'<VTKFile><Collection><DataSet timestep="0" file="' + str(v / "victim.txt").encode()
-        + b'"/></Collection></VTKFile>')),
-    "pvd: NaN timestep": lambda d, v: _write(d / "rod.pvd", (
-        b'<VTKFile><Collection><DataSet timestep="nan" file="frames/rod_000000.vtu"/>'
-        b'</Collection></VTKFile>')),
+    "pvd: ../../etc/passwd entry": lambda d, v: _write(
+        d / "rod.pvd",
+        (
+            b'<?xml version="1.0"?><VTKFile type="Collection"><Collection>'
+            b'<DataSet timestep="0" file="../../../../etc/passwd"/></Collection></VTKFile>'
+        ),
+    ),
+    "pvd: absolute entry": lambda d, v: _write(
+        d / "rod.pvd",
+        (
+            b'<VTKFile><Collection><DataSet timestep="0" file="'
+            + str(v / "victim.txt").encode()
+            + b'"/></Collection></VTKFile>'
+        ),
+    ),
+    "pvd: NaN timestep": lambda d, v: _write(
+        d / "rod.pvd",
+        (
+            b'<VTKFile><Collection><DataSet timestep="nan" file="frames/rod_000000.vtu"/>'
+            b"</Collection></VTKFile>"
+        ),
+    ),
     "frames: a symlink to another directory": lambda d, v: _link(d / "frames", v),
-    "centreline part: random bytes": lambda d, v: _write(d / "centreline.part",
-                                                         os.urandom(1001)),
-    "centreline part: a symlink": lambda d, v: _link(d / "centreline.part",
-                                                     v / "victim.txt"),
+    "centreline part: random bytes": lambda d, v: _write(d / "centreline.part", os.urandom(1001)),
+    "centreline part: a symlink": lambda d, v: _link(d / "centreline.part", v / "victim.txt"),
     "scene.toml: a symlink": lambda d, v: _link(d / "scene.toml", v / "victim.txt"),
     "scene.toml: binary": lambda d, v: _write(d / "scene.toml", os.urandom(300)),
 }
@@ -477,8 +605,7 @@ def _check_killed(d: Path, old: dict, want: dict, rc: int, err: str, note: str):
     if "Traceback" in err:
         return "traceback", note + err[-300:]
     now = digest(d) if d.exists() else {}
-    if now != old and not (d.exists() and data_files(d) == want
-                           and read_state(d).get("complete")):
+    if now != old and not (d.exists() and data_files(d) == want and read_state(d).get("complete")):
         return "lost", note + "the finished run changed"
     if classify(part) == "run":
         s = read_state(part)
@@ -487,8 +614,9 @@ def _check_killed(d: Path, old: dict, want: dict, rc: int, err: str, note: str):
     if resumable(part):
         r = gyrorod("run", "--resume", str(d), "--quiet")
         if r.returncode != 0:
-            return ("traceback" if "Traceback" in r.stderr else "lost"), \
-                note + "resume failed: " + r.stderr[-300:]
+            return (
+                "traceback" if "Traceback" in r.stderr else "lost"
+            ), note + "resume failed: " + r.stderr[-300:]
     elif classify(part) == "run" and read_state(part).get("complete"):
         RunDirectory(d).__enter__().__exit__()  # the next writer promotes it
     else:
@@ -531,10 +659,26 @@ def _alive(pids) -> set[int]:
     return alive
 
 
-SWEEP = ["--solver", "mol", "--set", "loading.kind='constant'", "--set", "loading.duration=0.2",
-         "--set", "discretization.elements=10", "--set", "output.fields=['timeseries']",
-         "--grid", "loading.omega=5:12:8", "--workers", "2", "--keep-runs", "--quiet",
-         "--evaluator", "tests.test_sweep:marking_run_point"]
+SWEEP = [
+    "--solver",
+    "mol",
+    "--set",
+    "loading.kind='constant'",
+    "--set",
+    "loading.duration=0.2",
+    "--set",
+    "discretization.elements=10",
+    "--set",
+    "output.fields=['timeseries']",
+    "--grid",
+    "loading.omega=5:12:8",
+    "--workers",
+    "2",
+    "--keep-runs",
+    "--quiet",
+    "--evaluator",
+    "tests.test_sweep:marking_run_point",
+]
 
 
 def _marks(out: Path) -> dict:
@@ -585,8 +729,7 @@ def killed_sweeps(tally: Tally, trials: int, seed: int = 7) -> None:
                 r = gyrorod("sweep", "cantilever_straight", *SWEEP, "--out", str(out))
                 after = _marks(out)
                 again = [h for h in stored if after.get(h, 0) != before.get(h, 0)]
-                if r.returncode != 0 or again or len(list((out / "points").glob(
-                        "*.json"))) != 8:
+                if r.returncode != 0 or again or len(list((out / "points").glob("*.json"))) != 8:
                     tally.add("lost", note + f"rerun rc {r.returncode}, recomputed {again}")
                 else:
                     tally.add("handled")
@@ -601,8 +744,10 @@ def two_sweeps(tally: Tally) -> None:
         ea, eb = a.communicate(timeout=300)[1], b.communicate(timeout=300)[1]
         m = _marks(out)
         if a.returncode or b.returncode:
-            tally.add("traceback" if "Traceback" in ea + eb else "lost",
-                      f"rc {a.returncode}/{b.returncode}: {(ea + eb)[-300:]}")
+            tally.add(
+                "traceback" if "Traceback" in ea + eb else "lost",
+                f"rc {a.returncode}/{b.returncode}: {(ea + eb)[-300:]}",
+            )
         elif len(m) != 8 or any(v != 1 for v in m.values()):
             tally.add("lost", f"evaluations per point {sorted(m.values())}")
         else:
@@ -617,25 +762,42 @@ def two_writers(tally: Tally) -> None:
     """
     with tempfile.TemporaryDirectory(prefix="gyrorod-writers-") as tmp:
         d = Path(tmp) / "D"
-        first = start("run", "cantilever_straight", *sets(S), "--set", "loading.hold_time=4",
-                      "--out", str(d), "--quiet")
+        first = start(
+            "run",
+            "cantilever_straight",
+            *sets(S),
+            "--set",
+            "loading.hold_time=4",
+            "--out",
+            str(d),
+            "--quiet",
+        )
         if not _wait_for(lambda: os.path.exists(str(d) + ".lock"), 60):
             tally.add("lost", "the first run never took the lock")
             return
         second = gyrorod("run", "cantilever_straight", *sets(S), "--out", str(d), "--quiet")
-        waiting = start("run", "cantilever_straight", *sets(SHORT), "--out", str(d), "--quiet",
-                        "--wait")
+        waiting = start(
+            "run", "cantilever_straight", *sets(SHORT), "--out", str(d), "--quiet", "--wait"
+        )
         first.communicate(timeout=300)
         _, werr = waiting.communicate(timeout=300)
         lines = second.stderr.strip().splitlines()
-        ok = (second.returncode == 2 and len(lines) == 1 and "another gyrorod process" in
-              lines[0] and first.returncode == 0 and waiting.returncode == 0)
+        ok = (
+            second.returncode == 2
+            and len(lines) == 1
+            and "another gyrorod process" in lines[0]
+            and first.returncode == 0
+            and waiting.returncode == 0
+        )
         from postprocess.io import read_summary, read_timeseries
 
         ts = read_timeseries(d)
         ok = ok and bool(np.all(np.diff(ts["t"]) > 0)) and read_summary(d)["complete"]
-        tally.add("handled" if ok else "lost", f"rc {second.returncode}: {second.stderr}"
-                  f" / first {first.returncode} / waiting {waiting.returncode}: {werr[-200:]}")
+        tally.add(
+            "handled" if ok else "lost",
+            f"rc {second.returncode}: {second.stderr}"
+            f" / first {first.returncode} / waiting {waiting.returncode}: {werr[-200:]}",
+        )
 
 
 @contextlib.contextmanager
@@ -644,8 +806,12 @@ def tiny_tmpfs(size: str = "256k"):
     d = Path(tempfile.mkdtemp(prefix="gyrorod-tiny-"))
     ok = False
     if hasattr(os, "geteuid") and os.geteuid() == 0 and shutil.which("mount"):
-        ok = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(d)],
-                            capture_output=True).returncode == 0
+        ok = (
+            subprocess.run(
+                ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(d)], capture_output=True
+            ).returncode
+            == 0
+        )
     try:
         yield d if ok else None
     finally:
@@ -666,11 +832,16 @@ def tiny_disk(tally: Tally) -> None:
         if mnt is None:
             tally.add("handled" if _simulated_enospc() else "lost", "simulated ENOSPC")
             return
-        r = gyrorod("run", "cantilever_straight", *sets(SHORT), "--out", str(mnt / "D"),
-                    "--quiet")
-        tally.add("handled" if r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
-                  and "GB free" in r.stderr and not os.listdir(mnt) else "lost",
-                  f"too small: rc {r.returncode}: {r.stderr[-300:]}")
+        r = gyrorod("run", "cantilever_straight", *sets(SHORT), "--out", str(mnt / "D"), "--quiet")
+        tally.add(
+            "handled"
+            if r.returncode == 2
+            and len(r.stderr.strip().splitlines()) == 1
+            and "GB free" in r.stderr
+            and not os.listdir(mnt)
+            else "lost",
+            f"too small: rc {r.returncode}: {r.stderr[-300:]}",
+        )
     with tiny_tmpfs("8m") as mnt:
         d = mnt / "D"
         part = Path(str(d) + ".partial")
@@ -688,18 +859,26 @@ def tiny_disk(tally: Tally) -> None:
         summ = {}
         with contextlib.suppress(OSError, ValueError):
             summ = json.loads((part / "summary.json").read_text())
-        ok = (p.returncode == 4 and "No space left" in err and "Traceback" not in err
-              and not temps and bool(summ.get("error")) and len(lines) == 2
-              and not d.exists())
+        ok = (
+            p.returncode == 4
+            and "No space left" in err
+            and "Traceback" not in err
+            and not temps
+            and bool(summ.get("error"))
+            and len(lines) == 2
+            and not d.exists()
+        )
         filler.unlink()
         if ok:
             r2 = gyrorod("run", "--resume", str(d), "--quiet")
             ref = mnt / "ref"
-            r3 = gyrorod("run", "cantilever_straight", *sets(long), "--out", str(ref),
-                         "--quiet")
+            r3 = gyrorod("run", "cantilever_straight", *sets(long), "--out", str(ref), "--quiet")
             ok = r2.returncode == 0 and r3.returncode == 0 and data_files(d) == data_files(ref)
-        tally.add("handled" if ok else "lost", f"filled: rc {p.returncode}: {err[-300:]} "
-                  f"temps {temps} summary error {summ.get('error')!r}")
+        tally.add(
+            "handled" if ok else "lost",
+            f"filled: rc {p.returncode}: {err[-300:]} "
+            f"temps {temps} summary error {summ.get('error')!r}",
+        )
 
 
 def full_after(rows: int) -> Callable:
@@ -740,8 +919,16 @@ def _simulated_enospc() -> bool:
         io.TimeseriesWriter.write = real
 
 
-FAMILIES = ("scene fuzz", "scene files", "damaged run files", "killed runs", "killed sweeps",
-            "two sweeps on one store", "two writers", "tiny disk")
+FAMILIES = (
+    "scene fuzz",
+    "scene files",
+    "damaged run files",
+    "killed runs",
+    "killed sweeps",
+    "two sweeps on one store",
+    "two writers",
+    "tiny disk",
+)
 
 
 def campaign(quick: bool = False) -> list[Tally]:
@@ -761,12 +948,14 @@ def campaign(quick: bool = False) -> list[Tally]:
 
 def table(tallies: list[Tally]) -> str:
     """The README's table of counts."""
-    rows = ["| family | cases tried | handled (valid, refused in one line, resumable) | "
-            "tracebacks | data lost |", "|---|---|---|---|---|"]
+    rows = [
+        "| family | cases tried | handled (valid, refused in one line, resumable) | "
+        "tracebacks | data lost |",
+        "|---|---|---|---|---|",
+    ]
     for t in tallies:
         rows.append(f"| {t.family} | {t.tried} | {t.handled} | {t.tracebacks} | {t.lost} |")
-    tot = [sum(getattr(t, k) for t in tallies) for k in ("tried", "handled", "tracebacks",
-                                                          "lost")]
+    tot = [sum(getattr(t, k) for t in tallies) for k in ("tried", "handled", "tracebacks", "lost")]
     rows.append(f"| **all** | **{tot[0]}** | **{tot[1]}** | **{tot[2]}** | **{tot[3]}** |")
     return "\n".join(rows)
 
@@ -801,6 +990,19 @@ if __name__ == "__main__":
     sys.exit(main())
 
 
-__all__ = ["CRAFTED", "FAMILIES", "Tally", "campaign", "clean_refusal", "crafted_files",
-           "fuzz_scene_files", "fuzz_scenes", "killed_runs", "killed_sweeps", "table",
-           "tiny_disk", "two_sweeps", "two_writers"]
+__all__ = [
+    "CRAFTED",
+    "FAMILIES",
+    "Tally",
+    "campaign",
+    "clean_refusal",
+    "crafted_files",
+    "fuzz_scene_files",
+    "fuzz_scenes",
+    "killed_runs",
+    "killed_sweeps",
+    "table",
+    "tiny_disk",
+    "two_sweeps",
+    "two_writers",
+]

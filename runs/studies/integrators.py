@@ -67,14 +67,21 @@ from runs.scene import SCENES_DIR, load_scene
 ARCH = SCENES_DIR / "arch.toml"
 SNAP = ["loading.hold_time=0.3", "loading.final_hold=1.0", "loading.alpha=20"]
 SMOOTH = ["loading.alpha=10", "loading.hold_time=0.3", "loading.final_hold=0.3"]
-SPECIMEN = ["geometry.thickness=0.00193", "geometry.length=0.0937", "geometry.radius=0.608",
-            "support.end_shortening=0.05", "loading.alpha=50", "loading.hold_time=2.0",
-            "loading.final_hold=0.5"]
+SPECIMEN = [
+    "geometry.thickness=0.00193",
+    "geometry.length=0.0937",
+    "geometry.radius=0.608",
+    "support.end_shortening=0.05",
+    "loading.alpha=50",
+    "loading.hold_time=2.0",
+    "loading.final_hold=0.5",
+]
 RHOS = (0.0, 0.5, 0.8, 0.9, 1.0)
 WINDOW = (1.75, 2.2)  # s: the ringing after the arrest (shipped arch, alpha = 20)
 
 
 # --- the two study-only schemes -----------------------------------------------------------
+
 
 class OneLegDiscreteGradient(GeneralizedAlpha):
     """The one-leg form with a discrete-gradient contact moment.
@@ -94,10 +101,10 @@ class OneLegDiscreteGradient(GeneralizedAlpha):
         sinc = ufl.conditional(small, 1 - half**2 / 6 + half**4 / 120, ufl.sin(half) / half)
         mid = 0.5 * (th + self.th0)
         n_d = sinc * ufl.as_vector([-ufl.sin(mid), ufl.cos(mid)])
-        moment = (self.forms.terms["bending"]
-                  - ufl.inner(Nt / self.s, n_d) * tests[1] * d.dx)
-        super()._build(self.s * (self.forms.force + moment)
-                       + inextensibility(r, th, tests[2], d.dx))
+        moment = self.forms.terms["bending"] - ufl.inner(Nt / self.s, n_d) * tests[1] * d.dx
+        super()._build(
+            self.s * (self.forms.force + moment) + inextensibility(r, th, tests[2], d.dx)
+        )
 
 
 class GGLEndpoint:
@@ -131,13 +138,23 @@ class GGLEndpoint:
         u, psi, mu, ut, pt, eta = ufl.TestFunctions(W)
         v = self.hr.velocity(r - D)
         om = self.ht.velocity(th - Dt)
-        forms = rod_residual((r, th, Nt / self.s), (u, psi, mu), d.coeffs,
-                             Physics.of(problem), r_t=v, r_tt=self.hr.acceleration(r - D),
-                             dx=d.dx)
+        forms = rod_residual(
+            (r, th, Nt / self.s),
+            (u, psi, mu),
+            d.coeffs,
+            Physics.of(problem),
+            r_t=v,
+            r_tt=self.hr.acceleration(r - D),
+            dx=d.dx,
+        )
         n = ufl.as_vector([-ufl.sin(th), ufl.cos(th)])
         vel = ufl.inner(v.dx(0) - n * om, eta) * d.dx
-        proj = (ufl.inner(D, ut) + Dt * pt - ufl.inner(nu, ut.dx(0))
-                - (nu[0] * ufl.sin(th) - nu[1] * ufl.cos(th)) * pt) * d.dx
+        proj = (
+            ufl.inner(D, ut)
+            + Dt * pt
+            - ufl.inner(nu, ut.dx(0))
+            - (nu[0] * ufl.sin(th) - nu[1] * ufl.cos(th)) * pt
+        ) * d.dx
         F = self.s * (forms.force + forms.moment) + forms.constraint + self.sv * vel + proj
         clamp = dmesh.locate_entities_boundary(d.mesh, 0, lambda x: np.isclose(x[0], 1.0))
         inner = dmesh.locate_entities_boundary(d.mesh, 0, lambda x: np.isclose(x[0], 0.0))
@@ -146,13 +163,18 @@ class GGLEndpoint:
             sets.append((inner, (problem.end_shortening, 0.0, 0.0)))
         bcs = []
         for facets, vals in sets:
-            for sub, val in zip((W.sub(0).sub(0), W.sub(0).sub(1), W.sub(1)), vals,
-                                strict=True):
-                bcs.append(fem.dirichletbc(PETSc.ScalarType(val),
-                                           fem.locate_dofs_topological(sub, 0, facets), sub))
+            for sub, val in zip((W.sub(0).sub(0), W.sub(0).sub(1), W.sub(1)), vals, strict=True):
+                bcs.append(
+                    fem.dirichletbc(
+                        PETSc.ScalarType(val), fem.locate_dofs_topological(sub, 0, facets), sub
+                    )
+                )
             for sub in (W.sub(3).sub(0), W.sub(3).sub(1), W.sub(4)):
-                bcs.append(fem.dirichletbc(PETSc.ScalarType(0.0),
-                                           fem.locate_dofs_topological(sub, 0, facets), sub))
+                bcs.append(
+                    fem.dirichletbc(
+                        PETSc.ScalarType(0.0), fem.locate_dofs_topological(sub, 0, facets), sub
+                    )
+                )
         J = ufl.derivative(F, self.q, ufl.TrialFunction(W))
         self.prob = NonlinearProblem(F, self.q, bcs=bcs, J=J, petsc_options_prefix="ggl_")
         configure_snes(self.prob.solver, None)
@@ -177,18 +199,23 @@ class GGLEndpoint:
         rdd0 = fe._consistent_start()
         a = self.q.x.array
         a[:] = 0.0
-        for (Vb, ib), (Vo, io) in (((d.V_r, d.idx_r), (self.V_r, self.idx_r)),
-                                   ((d.V_t, d.idx_t), (self.V_t, self.idx_t)),
-                                   ((d.V_N, d.idx_N), (self.V_N, self.idx_N))):
+        for (Vb, ib), (Vo, io) in (
+            ((d.V_r, d.idx_r), (self.V_r, self.idx_r)),
+            ((d.V_t, d.idx_t), (self.V_t, self.idx_t)),
+            ((d.V_N, d.idx_N), (self.V_N, self.idx_N)),
+        ):
             a[io] = self._copy(Vb, d.w.x.array[ib], Vo)
         self.hr.initialize(a[self.idx_r], None, self._copy(d.V_r, rdd0, self.V_r))
         self.ht.initialize(a[self.idx_t], None, None)
         self.n_scale = 1.0
 
     def _save(self):
-        return (self.q.x.array.copy(), self.n_scale,
-                [x.copy() for x in (self.hr.r, self.hr.v, self.hr.a, self.hr.rdd)],
-                [x.copy() for x in (self.ht.r, self.ht.v, self.ht.a, self.ht.rdd)])
+        return (
+            self.q.x.array.copy(),
+            self.n_scale,
+            [x.copy() for x in (self.hr.r, self.hr.v, self.hr.a, self.hr.rdd)],
+            [x.copy() for x in (self.ht.r, self.ht.v, self.ht.a, self.ht.rdd)],
+        )
 
     def _restore(self, st):
         self.q.x.array[:] = st[0]
@@ -215,8 +242,10 @@ class GGLEndpoint:
         if snes.getConvergedReason() <= 0:
             raise SolverError("GGL step", T=T_new, reason=str(snes.getConvergedReason()))
         self.newton += snes.getIterationNumber()
-        for x, dx, hist in ((self.idx_r, self.idx_D[0], self.hr),
-                            (self.idx_t, self.idx_D[1], self.ht)):
+        for x, dx, hist in (
+            (self.idx_r, self.idx_D[0], self.hr),
+            (self.idx_t, self.idx_D[1], self.ht),
+        ):
             new = a[x].copy()
             hist.commit(new - a[dx])
             hist.r = new
@@ -238,16 +267,27 @@ class GGLEndpoint:
         """(Ym, N_X at the clamp, theta(0.25)) now."""
         a = self.q.x.array
         o = np.argsort(self.xt)
-        return (a[self.idx_r].reshape(-1, 2)[self._mid, 1],
-                a[self.idx_N].reshape(-1, 2)[self._clamp, 0] / self.n_scale,
-                float(np.interp(0.25, self.xt[o], a[self.idx_t][o])))
+        return (
+            a[self.idx_r].reshape(-1, 2)[self._mid, 1],
+            a[self.idx_N].reshape(-1, 2)[self._clamp, 0] / self.n_scale,
+            float(np.interp(0.25, self.xt[o], a[self.idx_t][o])),
+        )
 
 
 # --- one run of a scheme, sampled every step -----------------------------------------------
 
-def run_scheme(scheme: str, sets: list, rho: float, dt: float, elements: int,
-               t_end: float | None = None, every: int = 1, adaptive_tol: float | None = None,
-               scene_path: Path = ARCH) -> dict:
+
+def run_scheme(
+    scheme: str,
+    sets: list,
+    rho: float,
+    dt: float,
+    elements: int,
+    t_end: float | None = None,
+    every: int = 1,
+    adaptive_tol: float | None = None,
+    scene_path: Path = ARCH,
+) -> dict:
     """Run ``scheme`` on the arch scene + ``sets`` with fixed steps dt [s] (or adaptive).
 
     Returns:
@@ -269,32 +309,56 @@ def run_scheme(scheme: str, sets: list, rho: float, dt: float, elements: int,
                 g.step(h, i * h)
                 if i % every == 0:
                     y, N, th = g.sample()
-                    for k, val in zip(("t", "Ym", "N", "theta"), (i * h * ts, y, N, th),
-                                      strict=True):
+                    for k, val in zip(
+                        ("t", "Ym", "N", "theta"), (i * h * ts, y, N, th), strict=True
+                    ):
                         out[k].append(float(val))
         except SolverError as exc:
             out["error"] = str(exc)
-        out.update(wall=time.perf_counter() - t0, steps=n, newton=g.newton,
-                   halvings=g.halvings)
+        out.update(wall=time.perf_counter() - t0, steps=n, newton=g.newton, halvings=g.halvings)
         return out
-    integrator = {"one-leg": "generalized-alpha", "endpoint": "generalized-alpha-endpoint",
-                  "one-leg-dg": "generalized-alpha"}[scheme]
-    s = FESolver(p, elements=elements, time_step=h, rho_inf=rho, integrator=integrator,
-                 adaptive=adaptive_tol is not None, tolerance=adaptive_tol or 1e-4)
+    integrator = {
+        "one-leg": "generalized-alpha",
+        "endpoint": "generalized-alpha-endpoint",
+        "one-leg-dg": "generalized-alpha",
+    }[scheme]
+    s = FESolver(
+        p,
+        elements=elements,
+        time_step=h,
+        rho_inf=rho,
+        integrator=integrator,
+        adaptive=adaptive_tol is not None,
+        tolerance=adaptive_tol or 1e-4,
+    )
     if scheme == "one-leg-dg":
         s.stepper = OneLegDiscreteGradient(s.disc, s.physics, Scheme(rho), s.petsc_options)
-    times = (np.arange(0, int(round(end / h)) + 1, every) * h if adaptive_tol is None
-             else np.arange(0.0, end + 1e-12, 0.002 / ts))
+    times = (
+        np.arange(0, int(round(end / h)) + 1, every) * h
+        if adaptive_tol is None
+        else np.arange(0.0, end + 1e-12, 0.002 / ts)
+    )
     try:
         for _, T, st in s.solve(times):
-            for k, val in zip(("t", "Ym", "N", "theta"),
-                              (T * ts, st.midpoint_deflection(), st.NX[-1],
-                               float(np.interp(0.25, st.S, st.theta))), strict=True):
+            for k, val in zip(
+                ("t", "Ym", "N", "theta"),
+                (
+                    T * ts,
+                    st.midpoint_deflection(),
+                    st.NX[-1],
+                    float(np.interp(0.25, st.S, st.theta)),
+                ),
+                strict=True,
+            ):
                 out[k].append(float(val))
     except SolverError as exc:
         out["error"] = str(exc)
-    out.update(wall=time.perf_counter() - t0, steps=s.stats["steps"],
-               newton=s.stats["newton_iterations"], halvings=s.stats["step_halvings"])
+    out.update(
+        wall=time.perf_counter() - t0,
+        steps=s.stats["steps"],
+        newton=s.stats["newton_iterations"],
+        halvings=s.stats["step_halvings"],
+    )
     return out
 
 
@@ -310,6 +374,7 @@ def cached(store: Path, name: str, fn):
 
 
 # --- measures ------------------------------------------------------------------------------
+
 
 def _psd(t, x, window):
     t, x = np.asarray(t), np.asarray(x)
@@ -354,36 +419,56 @@ SCHEMES = ("one-leg", "endpoint", "ggl")
 
 def table_a(store: Path, quick: bool) -> list[str]:
     """A: through the snap and a 1 s hold at 0.5 ms, every rho_inf."""
-    ref = cached(store, "A_ref", lambda: run_scheme("endpoint", SNAP, 0.5, 6.25e-5, 32,
-                                                    t_end=WINDOW[1] + 0.01))
-    rows = ["| scheme | rho_inf | completes | halvings | Newton / step | wall [s] | "
-            "N near Nyquist / resolved | std N / resolved |", "|---|---|---|---|---|---|---|---|"]
+    ref = cached(
+        store,
+        "A_ref",
+        lambda: run_scheme("endpoint", SNAP, 0.5, 6.25e-5, 32, t_end=WINDOW[1] + 0.01),
+    )
+    rows = [
+        "| scheme | rho_inf | completes | halvings | Newton / step | wall [s] | "
+        "N near Nyquist / resolved | std N / resolved |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for sch in SCHEMES:
-        for rho in (RHOS if not quick else (0.5, 1.0)):
-            r = cached(store, f"A_{sch}_{rho}", lambda sch=sch, rho=rho: run_scheme(
-                sch, SNAP, rho, 5e-4, 32))
+        for rho in RHOS if not quick else (0.5, 1.0):
+            r = cached(
+                store,
+                f"A_{sch}_{rho}",
+                lambda sch=sch, rho=rho: run_scheme(sch, SNAP, rho, 5e-4, 32),
+            )
             done = r["error"] is None
             ex = nyquist_excess(r, ref) if (done or r["t"][-1] > WINDOW[1]) else (None, None)
-            fmt = (lambda v: "-" if v is None else f"{v:.2f}")  # noqa: E731
-            rows.append(f"| {sch} | {rho:g} | {'yes' if done else 'no, t = %.3f s' % r['t'][-1]}"
-                        f" | {r['halvings']} | {r['newton'] / max(r['steps'], 1):.2f} | "
-                        f"{r['wall']:.1f} | {fmt(ex[0])} | {fmt(ex[1])} |")
+            fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+            rows.append(
+                f"| {sch} | {rho:g} | {'yes' if done else 'no, t = %.3f s' % r['t'][-1]}"
+                f" | {r['halvings']} | {r['newton'] / max(r['steps'], 1):.2f} | "
+                f"{r['wall']:.1f} | {fmt(ex[0])} | {fmt(ex[1])} |"
+            )
     return rows
 
 
 def table_b(store: Path, quick: bool) -> list[str]:
     """B: temporal orders on a smooth arch run."""
     dts = (2e-3, 1e-3, 5e-4, 2.5e-4) if not quick else (2e-3, 1e-3, 5e-4)
-    ref = cached(store, "B_ref", lambda: run_scheme("endpoint", SMOOTH, 0.5, 3.125e-5, 16,
-                                                    every=64))
-    rows = ["| scheme | rho_inf | Ym errors (order) | theta(1/4) errors (order) | "
-            "N_X at the clamp errors (order) |", "|---|---|---|---|---|"]
+    ref = cached(
+        store, "B_ref", lambda: run_scheme("endpoint", SMOOTH, 0.5, 3.125e-5, 16, every=64)
+    )
+    rows = [
+        "| scheme | rho_inf | Ym errors (order) | theta(1/4) errors (order) | "
+        "N_X at the clamp errors (order) |",
+        "|---|---|---|---|---|",
+    ]
     for sch in (*SCHEMES, "one-leg-dg"):
         for rho in (0.5, 0.8, 1.0):
             errs = {k: [] for k in ("Ym", "theta", "N")}
             for dt in dts:
-                r = cached(store, f"B_{sch}_{rho}_{dt:g}", lambda sch=sch, rho=rho, dt=dt:
-                           run_scheme(sch, SMOOTH, rho, dt, 16, every=int(round(2e-3 / dt))))
+                r = cached(
+                    store,
+                    f"B_{sch}_{rho}_{dt:g}",
+                    lambda sch=sch, rho=rho, dt=dt: run_scheme(
+                        sch, SMOOTH, rho, dt, 16, every=int(round(2e-3 / dt))
+                    ),
+                )
                 t = np.round(np.asarray(r["t"]) / 2e-3).astype(int)
                 tr = np.round(np.asarray(ref["t"]) / 2e-3).astype(int)
                 common, ia, ib = np.intersect1d(t, tr, return_indices=True)
@@ -393,38 +478,61 @@ def table_b(store: Path, quick: bool) -> list[str]:
             cells = []
             for k in ("Ym", "theta", "N"):
                 e = errs[k]
-                cells.append(" / ".join(f"{x:.1e}" for x in e)
-                             + f" ({fitted_order(np.array(dts), np.array(e)):.2f})")
+                cells.append(
+                    " / ".join(f"{x:.1e}" for x in e)
+                    + f" ({fitted_order(np.array(dts), np.array(e)):.2f})"
+                )
             rows.append(f"| {sch} | {rho:g} | " + " | ".join(cells) + " |")
     return rows
 
 
 def table_c(store: Path, quick: bool) -> list[str]:
     """C: the snap-through issue's specimen, outcome and post-snap mean."""
-    ref = cached(store, "C_ref", lambda: run_scheme("one-leg", SPECIMEN, 0.8, 3.125e-5, 64,
-                                                    t_end=3.5, every=8))
-    rows = ["| scheme | rho_inf | steps | settled outcome | mean Ym, last 0.2 s | parts from "
-            "the resolved run at [s] | wall [s] |", "|---|---|---|---|---|---|---|"]
-    cases = [(s, rho, dt, None) for s in ("one-leg", "endpoint") for rho in (0.5, 0.8, 1.0)
-             for dt in ((5e-4, 2.5e-4, 1.25e-4) if not quick else (5e-4,))]
+    ref = cached(
+        store,
+        "C_ref",
+        lambda: run_scheme("one-leg", SPECIMEN, 0.8, 3.125e-5, 64, t_end=3.5, every=8),
+    )
+    rows = [
+        "| scheme | rho_inf | steps | settled outcome | mean Ym, last 0.2 s | parts from "
+        "the resolved run at [s] | wall [s] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    cases = [
+        (s, rho, dt, None)
+        for s in ("one-leg", "endpoint")
+        for rho in (0.5, 0.8, 1.0)
+        for dt in ((5e-4, 2.5e-4, 1.25e-4) if not quick else (5e-4,))
+    ]
     cases += [("one-leg", 0.8, 1e-3, tol) for tol in (1e-5, 1e-6)]
     for sch, rho, dt, tol in cases:
         name = f"C_{sch}_{rho}_{dt:g}" + (f"_tol{tol:g}" if tol else "")
-        r = cached(store, name, lambda sch=sch, rho=rho, dt=dt, tol=tol: run_scheme(
-            sch, SPECIMEN, rho, dt, 32, every=4 if tol is None else 1, adaptive_tol=tol))
+        r = cached(
+            store,
+            name,
+            lambda sch=sch, rho=rho, dt=dt, tol=tol: run_scheme(
+                sch, SPECIMEN, rho, dt, 32, every=4 if tol is None else 1, adaptive_tol=tol
+            ),
+        )
         if r["error"] is not None:
-            rows.append(f"| {sch} | {rho:g} | {dt * 1e3:g} ms | failed: {r['error'][:40]} |"
-                        " | | |")
+            rows.append(f"| {sch} | {rho:g} | {dt * 1e3:g} ms | failed: {r['error'][:40]} | | | |")
             continue
         o = snap_outcome(r["t"], r["Ym"], 0.5)
         t = np.asarray(r["t"])
         mean = float(np.mean(np.asarray(r["Ym"])[t >= t[-1] - 0.2]))
-        label = ("snaps and stays" if o["snapped"] else
-                 "snaps, comes back" if o["first_passage"] else "no snap")
+        label = (
+            "snaps and stays"
+            if o["snapped"]
+            else "snaps, comes back"
+            if o["first_passage"]
+            else "no snap"
+        )
         part = parting_time(r, ref, 3.15)
         steps = f"{dt * 1e3:g} ms" if tol is None else f"adaptive, tol {tol:g} ({r['steps']})"
-        rows.append(f"| {sch} | {rho:g} | {steps} | {label} | {mean:+.3f} | "
-                    f"{'-' if part is None else f'{part:.3f}'} | {r['wall']:.1f} |")
+        rows.append(
+            f"| {sch} | {rho:g} | {steps} | {label} | {mean:+.3f} | "
+            f"{'-' if part is None else f'{part:.3f}'} | {r['wall']:.1f} |"
+        )
     return rows
 
 
@@ -452,15 +560,21 @@ def table_d(store: Path, quick: bool) -> list[str]:
     rows = ["| scheme | drift at 0.04 / 0.02 / 0.01 t* | ratios |", "|---|---|---|"]
     p = free_vibration().rod_problem()
     for integ in ("generalized-alpha", "generalized-alpha-endpoint"):
+
         def go(integ=integ):
             drift = []
             for dt in (0.04, 0.02, 0.01):
-                s = FESolver(p, elements=8, time_step=dt, rho_inf=1.0, integrator=integ,
-                             energy=True)
+                s = FESolver(
+                    p, elements=8, time_step=dt, rho_inf=1.0, integrator=integ, energy=True
+                )
                 T = np.arange(0.0, 11.0 + 1e-9, 0.25)
                 try:
-                    H = np.array([st.extra["energy"]["E_kinetic"]
-                                  + st.extra["energy"]["E_bending"] for _, _, st in s.solve(T)])
+                    H = np.array(
+                        [
+                            st.extra["energy"]["E_kinetic"] + st.extra["energy"]["E_bending"]
+                            for _, _, st in s.solve(T)
+                        ]
+                    )
                 except SolverError as exc:
                     return {"drift": drift, "error": str(exc)}
                 i0 = int(np.searchsorted(T, 1.0 - 1e-9))
@@ -472,21 +586,37 @@ def table_d(store: Path, quick: bool) -> list[str]:
             rows.append(f"| {integ} | fails: {r['error'][:50]} | |")
         else:
             d = r["drift"]
-            rows.append(f"| {integ} | " + " / ".join(f"{x:.1e}" for x in d) + " | "
-                        + ", ".join(f"{d[i] / d[i + 1]:.1f}" for i in range(2)) + " |")
+            rows.append(
+                f"| {integ} | "
+                + " / ".join(f"{x:.1e}" for x in d)
+                + " | "
+                + ", ".join(f"{d[i] / d[i + 1]:.1f}" for i in range(2))
+                + " |"
+            )
     return rows
 
 
 def table_e(store: Path, quick: bool) -> list[str]:
     """E: what the arrest excites, from resolved runs (1/16 ms) of the shipped arch."""
-    rows = ["| elements | N power above 500 Hz / 1 kHz / 2 kHz | Ym power above 100 / 500 Hz | "
-            "N sampled at 0.5 ms: steps where it turns |", "|---|---|---|---|"]
+    rows = [
+        "| elements | N power above 500 Hz / 1 kHz / 2 kHz | Ym power above 100 / 500 Hz | "
+        "N sampled at 0.5 ms: steps where it turns |",
+        "|---|---|---|---|",
+    ]
     for el in (32, 64) if not quick else (32,):
-        ref = (cached(store, "A_ref", lambda: run_scheme("endpoint", SNAP, 0.5, 6.25e-5, 32,
-                                                         t_end=WINDOW[1] + 0.01))
-               if el == 32 else
-               cached(store, "E_ref64", lambda: run_scheme("endpoint", SNAP, 0.5, 6.25e-5, 64,
-                                                           t_end=WINDOW[1] + 0.01)))
+        ref = (
+            cached(
+                store,
+                "A_ref",
+                lambda: run_scheme("endpoint", SNAP, 0.5, 6.25e-5, 32, t_end=WINDOW[1] + 0.01),
+            )
+            if el == 32
+            else cached(
+                store,
+                "E_ref64",
+                lambda: run_scheme("endpoint", SNAP, 0.5, 6.25e-5, 64, t_end=WINDOW[1] + 0.01),
+            )
+        )
         out = []
         for key, cuts in (("N", (500, 1000, 2000)), ("Ym", (100, 500))):
             f, P = _psd(ref["t"], ref[key], WINDOW)
@@ -507,26 +637,39 @@ def table_f(store: Path, quick: bool) -> list[str]:
     """
     import fem.integrators as integrators
 
-    rows = ["| error per | tolerance | steps to 3.30 s | smallest step [t*] | wall [s] |",
-            "|---|---|---|---|---|"]
+    rows = [
+        "| error per | tolerance | steps to 3.30 s | smallest step [t*] | wall [s] |",
+        "|---|---|---|---|---|",
+    ]
     per_step = integrators.position_error_norm
     for mode, tol in (("unit time", 1e-4), ("step", 1e-5), ("step", 1e-6)):
+
         def go(mode=mode, tol=tol):
             if mode == "unit time":  # the old norm: e / (h tol (1 + |q|))
+
                 def norm(e, q_old, q_new, tolerance, h=None):
                     return per_step(e, q_old, q_new, tolerance) / norm.h
+
                 integrators.position_error_norm = norm
                 orig = integrators.GeneralizedAlpha.error_norm
 
                 def error_norm(self, h, saved, tolerance):
                     norm.h = h
                     return orig(self, h, saved, tolerance)
+
                 integrators.GeneralizedAlpha.error_norm = error_norm
             try:
                 sc = load_scene(ARCH, SPECIMEN)
                 p, ts = sc.rod_problem(), sc.groups().t_star
-                s = FESolver(p, elements=32, time_step=1e-3 / ts, rho_inf=0.8, adaptive=True,
-                             tolerance=tol, max_steps=400000)
+                s = FESolver(
+                    p,
+                    elements=32,
+                    time_step=1e-3 / ts,
+                    rho_inf=0.8,
+                    adaptive=True,
+                    tolerance=tol,
+                    max_steps=400000,
+                )
                 t0 = time.perf_counter()
                 try:
                     for _ in s.solve(np.arange(0.0, 3.30 + 1e-9, 0.01) / ts):
@@ -534,8 +677,12 @@ def table_f(store: Path, quick: bool) -> list[str]:
                     err = None
                 except SolverError as exc:
                     err = str(exc)
-                return {"steps": s.stats["steps"], "min_step": s.stats["min_step"],
-                        "wall": time.perf_counter() - t0, "error": err}
+                return {
+                    "steps": s.stats["steps"],
+                    "min_step": s.stats["min_step"],
+                    "wall": time.perf_counter() - t0,
+                    "error": err,
+                }
             finally:
                 integrators.position_error_norm = per_step
                 if mode == "unit time":
@@ -543,8 +690,9 @@ def table_f(store: Path, quick: bool) -> list[str]:
 
         r = cached(store, f"F_{mode.replace(' ', '')}_{tol:g}", go)
         note = "" if r["error"] is None else " (stopped: " + r["error"][:50] + ")"
-        rows.append(f"| {mode} | {tol:g} | {r['steps']}{note} | {r['min_step']:.2g} | "
-                    f"{r['wall']:.1f} |")
+        rows.append(
+            f"| {mode} | {tol:g} | {r['steps']}{note} | {r['min_step']:.2g} | {r['wall']:.1f} |"
+        )
     return rows
 
 
@@ -553,10 +701,14 @@ TABLES = {"A": table_a, "B": table_b, "C": table_c, "D": table_d, "E": table_e, 
 
 def main(argv=None) -> int:
     """Print the study's tables (markdown), computing the runs missing from ``--out``."""
-    ap = argparse.ArgumentParser(prog="python -m runs.studies.integrators",
-                                 description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", default="results/integrators",
-                    help="directory of the stored runs (default results/integrators)")
+    ap = argparse.ArgumentParser(
+        prog="python -m runs.studies.integrators", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument(
+        "--out",
+        default="results/integrators",
+        help="directory of the stored runs (default results/integrators)",
+    )
     ap.add_argument("--only", default="A,B,C,D,E,F", help="tables to print, e.g. A,C")
     ap.add_argument("--quick", action="store_true", help="fewer rho_inf and steps (a smoke run)")
     args = ap.parse_args(argv)

@@ -45,8 +45,9 @@ LU = {"petsc": {}, "mumps": {"pc_factor_mat_solver_type": "mumps"}}
 
 
 def _solver(elements: int, steps: int, lu: str):
-    scene = case_scene("straight_alpha10", [f"discretization.elements={elements}",
-                                            "discretization.time_step=1e-3"])
+    scene = case_scene(
+        "straight_alpha10", [f"discretization.elements={elements}", "discretization.time_step=1e-3"]
+    )
     solver = runner.make_solver(scene, "fe", petsc_options=LU[lu])
     T_end = steps * 1e-3 / scene.groups().t_star
     return solver, [T_end * k / 10 for k in range(11)]
@@ -96,8 +97,14 @@ def _events(names) -> dict[str, float]:
 FACTOR_EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatSolve")
 
 
-EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatSolve", "SNESSolve", "SNESFunctionEval",
-          "SNESJacobianEval")
+EVENTS = (
+    "MatLUFactorSym",
+    "MatLUFactorNum",
+    "MatSolve",
+    "SNESSolve",
+    "SNESFunctionEval",
+    "SNESJacobianEval",
+)
 
 
 def _log() -> dict[str, tuple[float, int]]:
@@ -132,15 +139,22 @@ def profile(elements: int, steps: int) -> list[dict]:
         snes_other = max(0.0, d["SNESSolve"] - callbacks - lu_time)
         stepping = max(0.0, wall - d["SNESSolve"])
         python = glue + stepping
-        rows.append({"lu": lu, "steps": solver.stats["steps"], "iterations": its,
-                     "per_iteration_ms": 1e3 * wall / its, "assembly_ms": 1e3 * assembly / its,
-                     "factorisation_ms": 1e3 * lu_time / its,
-                     "callback_python_ms": 1e3 * glue / its,
-                     "snes_other_ms": 1e3 * snes_other / its,
-                     "stepping_python_ms": 1e3 * stepping / its,
-                     "python_share": python / wall,
-                     "residuals_per_iteration": cnt["SNESFunctionEval"] / its,
-                     "jacobians_per_iteration": cnt["SNESJacobianEval"] / its})
+        rows.append(
+            {
+                "lu": lu,
+                "steps": solver.stats["steps"],
+                "iterations": its,
+                "per_iteration_ms": 1e3 * wall / its,
+                "assembly_ms": 1e3 * assembly / its,
+                "factorisation_ms": 1e3 * lu_time / its,
+                "callback_python_ms": 1e3 * glue / its,
+                "snes_other_ms": 1e3 * snes_other / its,
+                "stepping_python_ms": 1e3 * stepping / its,
+                "python_share": python / wall,
+                "residuals_per_iteration": cnt["SNESFunctionEval"] / its,
+                "jacobians_per_iteration": cnt["SNESJacobianEval"] / its,
+            }
+        )
     return rows
 
 
@@ -154,11 +168,19 @@ def rss_mb() -> float:
 
 def memory(elements: int, steps: int) -> dict:
     """RSS along a long run that writes everything (see the module docstring)."""
-    scene = load_scene(SCENES_DIR / "cantilever_straight.toml",
-                       ["loading.kind='constant'", "loading.omega=11.0",
-                        "geometry.natural_curvature=1.5", f"discretization.elements={elements}",
-                        "discretization.time_step=1e-3", f"loading.duration={steps * 1e-3}",
-                        "output.interval=0.002", "output.frame_interval=0.02"])
+    scene = load_scene(
+        SCENES_DIR / "cantilever_straight.toml",
+        [
+            "loading.kind='constant'",
+            "loading.omega=11.0",
+            "geometry.natural_curvature=1.5",
+            f"discretization.elements={elements}",
+            "discretization.time_step=1e-3",
+            f"loading.duration={steps * 1e-3}",
+            "output.interval=0.002",
+            "output.frame_interval=0.02",
+        ],
+    )
     marks: dict[float, float] = {}
     real = runner.make_solver
     n_out = runner.output_schedule(scene)[0].size
@@ -186,8 +208,13 @@ def memory(elements: int, steps: int) -> dict:
         runner.make_solver = real
     steps_done = res.summary["solver_stats"]["steps"]
     growth = (marks[1.0] - marks[0.1]) / (0.9 * steps_done / 1000.0)
-    return {"steps": steps_done, "rss_10": marks[0.1], "rss_50": marks[0.5],
-            "rss_100": marks[1.0], "growth_mb_per_1000_steps": growth}
+    return {
+        "steps": steps_done,
+        "rss_10": marks[0.1],
+        "rss_50": marks[0.5],
+        "rss_100": marks[1.0],
+        "growth_mb_per_1000_steps": growth,
+    }
 
 
 def main(argv=None):
@@ -197,29 +224,46 @@ def main(argv=None):
     ap.add_argument("--memory-steps", type=int, default=20000)
     args = ap.parse_args(argv)
     rows = profile(args.elements, args.steps)
-    print(f"FE step profile, {args.elements} P2 elements, straight_alpha10, "
-          f"{rows[0]['steps']} steps of 1 ms, per Newton iteration "
-          f"({rows[0]['residuals_per_iteration']:.2f} residuals, "
-          f"{rows[0]['jacobians_per_iteration']:.2f} Jacobians):")
-    cols = ("per_iteration_ms", "assembly_ms", "factorisation_ms", "callback_python_ms",
-            "snes_other_ms", "stepping_python_ms")
+    print(
+        f"FE step profile, {args.elements} P2 elements, straight_alpha10, "
+        f"{rows[0]['steps']} steps of 1 ms, per Newton iteration "
+        f"({rows[0]['residuals_per_iteration']:.2f} residuals, "
+        f"{rows[0]['jacobians_per_iteration']:.2f} Jacobians):"
+    )
+    cols = (
+        "per_iteration_ms",
+        "assembly_ms",
+        "factorisation_ms",
+        "callback_python_ms",
+        "snes_other_ms",
+        "stepping_python_ms",
+    )
     heads = ("total", "assembly", "LU", "callbacks", "SNES rest", "stepping")
-    print(f"{'LU':6s} {'iterations':>10s} " + " ".join(f"{h:>10s}" for h in heads)
-          + "  Python share")
+    print(
+        f"{'LU':6s} {'iterations':>10s} " + " ".join(f"{h:>10s}" for h in heads) + "  Python share"
+    )
     for r in rows:
-        print(f"{r['lu']:6s} {r['iterations']:10d} "
-              + " ".join(f"{r[c]:7.3f} ms" for c in cols) + f"  {r['python_share']:.2f}")
-    print("(assembly: DOLFINx's assemble calls; callbacks: the rest of the SNES residual and "
-          "Jacobian callbacks, Python; SNES rest: PETSc's Newton loop and line search; "
-          "stepping: gyrorod outside SNES, Python. Python share = (callbacks + stepping) / total)")
+        print(
+            f"{r['lu']:6s} {r['iterations']:10d} "
+            + " ".join(f"{r[c]:7.3f} ms" for c in cols)
+            + f"  {r['python_share']:.2f}"
+        )
+    print(
+        "(assembly: DOLFINx's assemble calls; callbacks: the rest of the SNES residual and "
+        "Jacobian callbacks, Python; SNES rest: PETSc's Newton loop and line search; "
+        "stepping: gyrorod outside SNES, Python. Python share = (callbacks + stepping) / total)"
+    )
     a, b = rows[0], rows[1]
-    print(f"MUMPS / PETSc LU time per iteration: "
-          f"{b['per_iteration_ms'] / a['per_iteration_ms']:.2f}")
+    print(
+        f"MUMPS / PETSc LU time per iteration: {b['per_iteration_ms'] / a['per_iteration_ms']:.2f}"
+    )
     if args.memory_steps:
         m = memory(min(args.elements, 32), args.memory_steps)
-        print(f"memory, {m['steps']} steps writing all outputs: RSS {m['rss_10']:.1f} / "
-              f"{m['rss_50']:.1f} / {m['rss_100']:.1f} MB at 10 / 50 / 100 %; growth "
-              f"{m['growth_mb_per_1000_steps']:.3f} MB per 1000 steps")
+        print(
+            f"memory, {m['steps']} steps writing all outputs: RSS {m['rss_10']:.1f} / "
+            f"{m['rss_50']:.1f} / {m['rss_100']:.1f} MB at 10 / 50 / 100 %; growth "
+            f"{m['growth_mb_per_1000_steps']:.3f} MB per 1000 steps"
+        )
     return rows
 
 

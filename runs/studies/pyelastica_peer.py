@@ -145,8 +145,9 @@ if ea is not None:
         forces, so the table lookup is exact and costs nothing per step.
         """
 
-        def __init__(self, omega, domega, dt, damping_per_mass, centrifugal=True, euler=True,
-                     coriolis=True):
+        def __init__(
+            self, omega, domega, dt, damping_per_mass, centrifugal=True, euler=True, coriolis=True
+        ):
             super().__init__()
             self.omega = np.asarray(omega, float)
             self.domega = np.asarray(domega, float)
@@ -156,9 +157,16 @@ if ea is not None:
 
         def apply_forces(self, system, time=0.0):
             k = min(int(time / self.dt), self.omega.size - 1)
-            _rotating_frame_forces(system.position_collection, system.velocity_collection,
-                                   system.mass, self.damp, self.omega[k], self.domega[k],
-                                   *self.switches, system.external_forces)
+            _rotating_frame_forces(
+                system.position_collection,
+                system.velocity_collection,
+                system.mass,
+                self.damp,
+                self.omega[k],
+                self.domega[k],
+                *self.switches,
+                system.external_forces,
+            )
 
     class _Simulator(ea.BaseSystemCollection, ea.Constraints, ea.Forcing):
         pass
@@ -171,9 +179,14 @@ def section_parameters(EI: float, rhoA: float, section_radius: float) -> dict:
     return {"density": rhoA / area, "youngs_modulus": EI / second_moment}
 
 
-def stable_time_step(scene, n_elements: int, section_radius: float,
-                     shear_modulus_ratio: float = 1.0, safety: float = 1.0,
-                     clamp: str = "staggered") -> float:
+def stable_time_step(
+    scene,
+    n_elements: int,
+    section_radius: float,
+    shear_modulus_ratio: float = 1.0,
+    safety: float = 1.0,
+    clamp: str = "staggered",
+) -> float:
     """Estimated PositionVerlet stability limit in s (see the module docstring), times ``safety``.
 
     The highest mode of the straight discrete rod is the element zigzag in which alternate
@@ -198,15 +211,20 @@ def stable_time_step(scene, n_elements: int, section_radius: float,
     return safety / math.sqrt(dt_s**-2 + dt_b**-2 + dt_t**-2)
 
 
-def default_time_step(scene, n_elements: int, section_radius: float,
-                      shear_modulus_ratio: float = 1.0, safety: float = SAFETY,
-                      clamp: str = "staggered", interval: float | None = None) -> float:
+def default_time_step(
+    scene,
+    n_elements: int,
+    section_radius: float,
+    shear_modulus_ratio: float = 1.0,
+    safety: float = SAFETY,
+    clamp: str = "staggered",
+    interval: float | None = None,
+) -> float:
     """The time step [s]: ``safety`` times the stability limit, shortened to divide ``interval``.
 
     ``interval`` (default: the scene's output interval) becomes a whole number of steps.
     """
-    dt_max = stable_time_step(scene, n_elements, section_radius, shear_modulus_ratio, safety,
-                              clamp)
+    dt_max = stable_time_step(scene, n_elements, section_radius, shear_modulus_ratio, safety, clamp)
     interval = scene.output.interval if interval is None else interval
     return interval / math.ceil(interval / dt_max - 1e-9)
 
@@ -251,9 +269,15 @@ def node_arclength(n_elements: int, L: float, clamp: str = "staggered") -> np.nd
     raise ValueError(f"clamp: {clamp!r} is not 'staggered' or 'node'")
 
 
-def build(scene, n_elements: int, dt: float, section_radius: float = 2.5e-4,
-          shear_modulus_ratio: float = 1.0, n_steps: int | None = None,
-          clamp: str = "staggered"):
+def build(
+    scene,
+    n_elements: int,
+    dt: float,
+    section_radius: float = 2.5e-4,
+    shear_modulus_ratio: float = 1.0,
+    n_steps: int | None = None,
+    clamp: str = "staggered",
+):
     """Build the PyElastica simulator for ``scene``; returns (simulator, rod, stepper).
 
     n_steps: number of steps the load tables cover (default: the scene's duration / dt).
@@ -289,20 +313,35 @@ def build(scene, n_elements: int, dt: float, section_radius: float = 2.5e-4,
     directors[2] = tang
     with _quiet_library_log():
         rod = ea.CosseratRod.straight_rod(
-            n_elements, start=position[:, 0].copy(), direction=np.array([-1.0, 0.0, 0.0]),
-            normal=normal, base_length=float(np.sum(rest_lengths)), base_radius=section_radius,
-            density=sec["density"], youngs_modulus=sec["youngs_modulus"],
-            shear_modulus=shear_modulus_ratio * sec["youngs_modulus"], position=position,
-            directors=directors)
+            n_elements,
+            start=position[:, 0].copy(),
+            direction=np.array([-1.0, 0.0, 0.0]),
+            normal=normal,
+            base_length=float(np.sum(rest_lengths)),
+            base_radius=section_radius,
+            density=sec["density"],
+            youngs_modulus=sec["youngs_modulus"],
+            shear_modulus=shear_modulus_ratio * sec["youngs_modulus"],
+            position=position,
+            directors=directors,
+        )
     rod.rest_kappa[:] = rod.kappa  # stress-free natural shape (zero when straight)
     sim = _Simulator()
     sim.append(rod)
-    sim.constrain(rod).using(ea.OneEndFixedBC, constrained_position_idx=(0,),
-                             constrained_director_idx=(0,))
+    sim.constrain(rod).using(
+        ea.OneEndFixedBC, constrained_position_idx=(0,), constrained_director_idx=(0,)
+    )
     damping = mat.damping if ph.damping else 0.0
-    sim.add_forcing_to(rod).using(RotatingFrameForces, omega, domega, dt, damping / g.rhoA,
-                                  centrifugal=ph.centrifugal, euler=ph.euler,
-                                  coriolis=ph.coriolis)
+    sim.add_forcing_to(rod).using(
+        RotatingFrameForces,
+        omega,
+        domega,
+        dt,
+        damping / g.rhoA,
+        centrifugal=ph.centrifugal,
+        euler=ph.euler,
+        coriolis=ph.coriolis,
+    )
     sim.finalize()
     return sim, rod, ea.PositionVerlet()
 
@@ -312,9 +351,16 @@ def _midpoint_deflection(rod, s_nodes, L):
     return float(np.interp(0.5 * L, s_nodes, rod.position_collection[1]) / L)
 
 
-def run(scene, n_elements: int = 40, dt: float | None = None, section_radius: float = 5e-4,
-        shear_modulus_ratio: float = 1.0, t_out=None, safety: float = SAFETY,
-        clamp: str = "staggered"):
+def run(
+    scene,
+    n_elements: int = 40,
+    dt: float | None = None,
+    section_radius: float = 5e-4,
+    shear_modulus_ratio: float = 1.0,
+    t_out=None,
+    safety: float = SAFETY,
+    clamp: str = "staggered",
+):
     """Run ``scene`` in PyElastica; returns (t [s], Ym, wall_time [s], stats).
 
     t_out: output times in s (default ``runs.runner.output_schedule(scene)``); they must be
@@ -334,13 +380,21 @@ def run(scene, n_elements: int = 40, dt: float | None = None, section_radius: fl
     t_out = np.asarray(t_out, float)
     if dt is None:
         interval = float(np.min(np.diff(t_out))) if t_out.size > 1 else float(t_out[-1])
-        dt = default_time_step(scene, n_elements, section_radius, shear_modulus_ratio, safety,
-                               clamp, interval)
+        dt = default_time_step(
+            scene, n_elements, section_radius, shear_modulus_ratio, safety, clamp, interval
+        )
     steps_at = np.rint(t_out / dt).astype(np.int64)
     if np.max(np.abs(steps_at * dt - t_out)) > 1e-9 * max(1.0, t_out[-1]):
         raise ValueError(f"dt = {dt:g} s does not divide the output times")
-    sim, rod, stepper = build(scene, n_elements, dt, section_radius, shear_modulus_ratio,
-                              n_steps=int(steps_at[-1]), clamp=clamp)
+    sim, rod, stepper = build(
+        scene,
+        n_elements,
+        dt,
+        section_radius,
+        shear_modulus_ratio,
+        n_steps=int(steps_at[-1]),
+        clamp=clamp,
+    )
     L = scene.geometry.length
     s_nodes = node_arclength(n_elements, L, clamp)
     ym = np.empty(t_out.size)
@@ -356,19 +410,27 @@ def run(scene, n_elements: int = 40, dt: float | None = None, section_radius: fl
         # |Ym| <= 1/2 for any shape of an (almost) inextensible rod, and the axial strain is
         # O((r_c/L)^2): beyond either, the explicit scheme has blown up
         if not np.isfinite(ym[j]) or abs(ym[j]) > 0.51 or not strain_max < 0.05:
-            raise FloatingPointError(f"PyElastica diverged at t = {t_out[j]:.4g} s "
-                                     f"(dt = {dt:.3g} s, n = {n_elements}, r_c = "
-                                     f"{section_radius:g} m)")
+            raise FloatingPointError(
+                f"PyElastica diverged at t = {t_out[j]:.4g} s "
+                f"(dt = {dt:.3g} s, n = {n_elements}, r_c = "
+                f"{section_radius:g} m)"
+            )
     if z_max > 1e-12 * L:
         raise RuntimeError(f"the rod left the plane z = 0 (max |z| = {z_max:.3g} m)")
     wall = time.perf_counter() - wall0
-    stats = {"steps": int(k), "dt": float(dt), "n_elements": int(n_elements),
-             "section_radius": float(section_radius),
-             "shear_modulus_ratio": float(shear_modulus_ratio), "clamp": clamp,
-             "axial_strain_max": strain_max, "z_max": z_max,
-             "tip_x": float(rod.position_collection[0, -1]),
-             "tip_y": float(rod.position_collection[1, -1]),
-             "clamp_axial_force": float(rod.internal_stress[2, 0])}
+    stats = {
+        "steps": int(k),
+        "dt": float(dt),
+        "n_elements": int(n_elements),
+        "section_radius": float(section_radius),
+        "shear_modulus_ratio": float(shear_modulus_ratio),
+        "clamp": clamp,
+        "axial_strain_max": strain_max,
+        "z_max": z_max,
+        "tip_x": float(rod.position_collection[0, -1]),
+        "tip_y": float(rod.position_collection[1, -1]),
+        "clamp_axial_force": float(rod.internal_stress[2, 0]),
+    }
     return t_out, ym, wall, stats
 
 
@@ -390,8 +452,10 @@ def main(argv=None) -> int:
     python -m runs.studies.pyelastica_peer [--elements 40] [--radius 5e-4 ...] [--safety 0.8]
         [--shear-ratio 1] [--clamp staggered|node]
     """
-    ap = argparse.ArgumentParser(prog="python -m runs.studies.pyelastica_peer",
-                                 description="PyElastica on the benchmark cantilever")
+    ap = argparse.ArgumentParser(
+        prog="python -m runs.studies.pyelastica_peer",
+        description="PyElastica on the benchmark cantilever",
+    )
     ap.add_argument("--elements", type=int, action="append")
     ap.add_argument("--radius", type=float, action="append", help="section radius r_c in m")
     ap.add_argument("--safety", type=float, default=SAFETY)
@@ -407,11 +471,20 @@ def main(argv=None) -> int:
     scene = case([])
     for n in args.elements or [40]:
         for r in args.radius or [5e-4]:
-            t, ym, wall, st = run(scene, n, section_radius=r, safety=args.safety,
-                                  shear_modulus_ratio=args.shear_ratio, clamp=args.clamp)
-            print(f"n={n} r_c={r:g} m dt={st['dt']:.3g} s steps={st['steps']} "
-                  f"error={max_error(t, ym, t_ref, ym_ref):.3e} wall={wall:.1f} s "
-                  f"max strain={st['axial_strain_max']:.2e}", flush=True)
+            t, ym, wall, st = run(
+                scene,
+                n,
+                section_radius=r,
+                safety=args.safety,
+                shear_modulus_ratio=args.shear_ratio,
+                clamp=args.clamp,
+            )
+            print(
+                f"n={n} r_c={r:g} m dt={st['dt']:.3g} s steps={st['steps']} "
+                f"error={max_error(t, ym, t_ref, ym_ref):.3e} wall={wall:.1f} s "
+                f"max strain={st['axial_strain_max']:.2e}",
+                flush=True,
+            )
     return 0
 
 

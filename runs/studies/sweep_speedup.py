@@ -22,9 +22,14 @@ from pathlib import Path
 from runs.scene import Scene
 from runs.sweep import run_sweep
 
-BENCH_SETS = ["loading.kind='constant'", "loading.duration=0.2", "discretization.elements=10",
-              "output.interval=0.01", "output.frame_interval=0.05",
-              "output.fields=['timeseries']"]
+BENCH_SETS = [
+    "loading.kind='constant'",
+    "loading.duration=0.2",
+    "discretization.elements=10",
+    "output.interval=0.01",
+    "output.frame_interval=0.05",
+    "output.fields=['timeseries']",
+]
 
 
 def sleep_point(scene: Scene, solver: str, run_dir: Path | None) -> dict:
@@ -33,9 +38,14 @@ def sleep_point(scene: Scene, solver: str, run_dir: Path | None) -> dict:
     return {"Ym_final": 0.0}
 
 
-def benchmark(workers_list: Sequence[int] = (1, 2), points: int = 4, solver: str = "mol",
-              with_mpi: bool = True, scene: str = "cantilever_straight",
-              evaluate: str | None = None) -> list[dict]:
+def benchmark(
+    workers_list: Sequence[int] = (1, 2),
+    points: int = 4,
+    solver: str = "mol",
+    with_mpi: bool = True,
+    scene: str = "cantilever_straight",
+    evaluate: str | None = None,
+) -> list[dict]:
     """Time the same fresh sweep at each worker count and under ``mpiexec -n 2`` (static).
 
     The grid is ``points`` values of ``geometry.natural_curvature`` in [0.2, 0.5] 1/m on a
@@ -54,30 +64,48 @@ def benchmark(workers_list: Sequence[int] = (1, 2), points: int = 4, solver: str
 
     def summarise(mode, wall, d, load):  # noqa: ANN001
         recs = [json.loads(p.read_text()) for p in (Path(d) / "points").glob("*.json")]
-        return {"mode": mode, "wall": wall, "points": len(recs),
-                "failed": sum(r["status"] != "ok" for r in recs),
-                "work": sum(r["wall_time"] for r in recs),
-                "cpu": sum(r.get("cpu_time") or 0.0 for r in recs), "load": load}
+        return {
+            "mode": mode,
+            "wall": wall,
+            "points": len(recs),
+            "failed": sum(r["status"] != "ok" for r in recs),
+            "work": sum(r["wall_time"] for r in recs),
+            "cpu": sum(r.get("cpu_time") or 0.0 for r in recs),
+            "load": load,
+        }
 
     for w in workers_list:
         with tempfile.TemporaryDirectory() as d:
             load = os.getloadavg()[0]
             t0 = time.perf_counter()
-            run_sweep(scene, grid, sets, solver, workers=w, out=d, mpi="off",
-                      evaluate=evaluate)
+            run_sweep(scene, grid, sets, solver, workers=w, out=d, mpi="off", evaluate=evaluate)
             rows.append(summarise(f"local x{w}", time.perf_counter() - t0, d, load))
     mpiexec = Path(sys.executable).parent / "mpiexec"
     if with_mpi and mpiexec.exists():
         with tempfile.TemporaryDirectory() as d:
-            cmdline = [str(mpiexec), "-n", "2", sys.executable, "-m", "runs.cli", "sweep", scene,
-                       "--out", d, "--solver", solver, "--quiet",
-                       *(["--evaluator", evaluate] if evaluate else []),
-                       *sum((["--grid", g] for g in grid), []),
-                       *sum((["--set", s] for s in sets), [])]
+            cmdline = [
+                str(mpiexec),
+                "-n",
+                "2",
+                sys.executable,
+                "-m",
+                "runs.cli",
+                "sweep",
+                scene,
+                "--out",
+                d,
+                "--solver",
+                solver,
+                "--quiet",
+                *(["--evaluator", evaluate] if evaluate else []),
+                *sum((["--grid", g] for g in grid), []),
+                *sum((["--set", s] for s in sets), []),
+            ]
             load = os.getloadavg()[0]
             t0 = time.perf_counter()
-            subprocess.run(cmdline, capture_output=True, text=True,
-                           cwd=Path(__file__).resolve().parents[2])
+            subprocess.run(
+                cmdline, capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2]
+            )
             rows.append(summarise("mpiexec -n 2", time.perf_counter() - t0, d, load))
     base = rows[0]["wall"]
     for r in rows:
@@ -87,22 +115,32 @@ def benchmark(workers_list: Sequence[int] = (1, 2), points: int = 4, solver: str
 
 def main(argv: list[str] | None = None) -> int:
     """Print the speed-up table (see the module docstring)."""
-    ap = argparse.ArgumentParser(prog="python -m runs.studies.sweep_speedup",
-                                 description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m runs.studies.sweep_speedup", description=__doc__.split("\n\n")[0]
+    )
     ap.add_argument("--scene", default="cantilever_straight")
     ap.add_argument("--solver", choices=("mol", "fe"), default="mol")
     ap.add_argument("--points", type=int, default=4, help="grid points")
-    ap.add_argument("--evaluator", default=None, metavar="MODULE:FUNCTION",
-                    help="e.g. runs.studies.sweep_speedup:sleep_point (the engine alone)")
+    ap.add_argument(
+        "--evaluator",
+        default=None,
+        metavar="MODULE:FUNCTION",
+        help="e.g. runs.studies.sweep_speedup:sleep_point (the engine alone)",
+    )
     args = ap.parse_args(argv)
-    rows = benchmark(points=args.points, solver=args.solver, scene=args.scene,
-                     evaluate=args.evaluator)
-    print(f"{'mode':14s} {'points':>6s} {'failed':>6s} {'wall [s]':>9s} "
-          f"{'points wall [s]':>15s} {'points cpu [s]':>14s} {'speed-up':>9s} "
-          f"{'load avg':>9s}")
+    rows = benchmark(
+        points=args.points, solver=args.solver, scene=args.scene, evaluate=args.evaluator
+    )
+    print(
+        f"{'mode':14s} {'points':>6s} {'failed':>6s} {'wall [s]':>9s} "
+        f"{'points wall [s]':>15s} {'points cpu [s]':>14s} {'speed-up':>9s} "
+        f"{'load avg':>9s}"
+    )
     for r in rows:
-        print(f"{r['mode']:14s} {r['points']:6d} {r['failed']:6d} {r['wall']:9.2f} "
-              f"{r['work']:15.2f} {r['cpu']:14.2f} {r['speedup']:9.2f} {r['load']:9.2f}")
+        print(
+            f"{r['mode']:14s} {r['points']:6d} {r['failed']:6d} {r['wall']:9.2f} "
+            f"{r['work']:15.2f} {r['cpu']:14.2f} {r['speedup']:9.2f} {r['load']:9.2f}"
+        )
     return 0
 
 

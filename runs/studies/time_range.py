@@ -30,41 +30,63 @@ halved three times."""
 
 def errors(name: str, integrator: str, elements: int, steps, reference_step: float) -> list:
     """[(step [s], max |dYm| against the reference)] for one specimen."""
-    base = _scene(BY_NAME[name], 1e-3, [f"discretization.integrator='{integrator}'",
-                                         f"discretization.elements={elements}",
-                                         "discretization.error_estimate=false"])
+    base = _scene(
+        BY_NAME[name],
+        1e-3,
+        [
+            f"discretization.integrator='{integrator}'",
+            f"discretization.elements={elements}",
+            "discretization.error_estimate=false",
+        ],
+    )
 
     def run(dt: float) -> dict:
-        return solve_columns(replace(base, discretization=replace(base.discretization,
-                                                                  time_step=dt)), "fe")
+        return solve_columns(
+            replace(base, discretization=replace(base.discretization, time_step=dt)), "fe"
+        )
 
     ref = run(reference_step)
     out = []
     for dt in steps:
         c = run(dt)
-        out.append((dt, float(np.max(np.abs(c["Ym"] - np.interp(c["t"], ref["t"],
-                                                                  ref["Ym"]))))))
+        out.append((dt, float(np.max(np.abs(c["Ym"] - np.interp(c["t"], ref["t"], ref["Ym"]))))))
     return out
 
 
 def main(argv=None) -> int:
     """Run one specimen and print the table."""
-    ap = argparse.ArgumentParser(prog="python -m runs.studies.time_range",
-                                 description=__doc__.split("\n\n")[0])
-    ap.add_argument("--specimen", default="large_L80_h2.3_R700_kappa-2", choices=sorted(BY_NAME),
-                    help="estimate-check specimen (default the large curved beam)")
+    ap = argparse.ArgumentParser(
+        prog="python -m runs.studies.time_range", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument(
+        "--specimen",
+        default="large_L80_h2.3_R700_kappa-2",
+        choices=sorted(BY_NAME),
+        help="estimate-check specimen (default the large curved beam)",
+    )
     ap.add_argument("--integrator", default="radau5", help="FE integrator (default radau5)")
     ap.add_argument("--elements", type=int, default=12, help="elements (default 12)")
-    ap.add_argument("--step", type=float, action="append",
-                    help="time step [s] (repeatable; default 82, 41, 21 and 10 ms)")
-    ap.add_argument("--reference-step", type=float, default=0.0025738,
-                    help="the reference's time step [s] (default 2.6 ms, 1/32 of 82 ms)")
+    ap.add_argument(
+        "--step",
+        type=float,
+        action="append",
+        help="time step [s] (repeatable; default 82, 41, 21 and 10 ms)",
+    )
+    ap.add_argument(
+        "--reference-step",
+        type=float,
+        default=0.0025738,
+        help="the reference's time step [s] (default 2.6 ms, 1/32 of 82 ms)",
+    )
     args = ap.parse_args(argv)
-    rows = errors(args.specimen, args.integrator, args.elements, args.step or STEPS,
-                  args.reference_step)
-    print(f"{args.specimen}, {args.integrator}, {args.elements} elements, against "
-          f"{1e3 * args.reference_step:.2f} ms\n\n| dt [ms] | max \\|dYm\\| | error ratio to "
-          "the next step | observed order |\n|---|---|---|---|")
+    rows = errors(
+        args.specimen, args.integrator, args.elements, args.step or STEPS, args.reference_step
+    )
+    print(
+        f"{args.specimen}, {args.integrator}, {args.elements} elements, against "
+        f"{1e3 * args.reference_step:.2f} ms\n\n| dt [ms] | max \\|dYm\\| | error ratio to "
+        "the next step | observed order |\n|---|---|---|---|"
+    )
     for i, (dt, e) in enumerate(rows):
         if i + 1 < len(rows):
             dt2, e2 = rows[i + 1]

@@ -63,18 +63,29 @@ def reference(kind: str, which: str = "cantilever"):
         which: "cantilever" or "arch" (always FE, 64 elements, dt = 2.5e-5 s, rho_inf 0.5).
     """
     if which == "arch":
-        t, ym, _, _ = run(["discretization.elements=64", "discretization.time_step=2.5e-5",
-                            "discretization.rho_inf=0.5"], "fe", ARCH_CASE, ARCH_WINDOW)
+        t, ym, _, _ = run(
+            [
+                "discretization.elements=64",
+                "discretization.time_step=2.5e-5",
+                "discretization.rho_inf=0.5",
+            ],
+            "fe",
+            ARCH_CASE,
+            ARCH_WINDOW,
+        )
         return t, ym
     if kind == "mol":
         d = source_data_dir()
         if d is None:
-            raise FileNotFoundError("the stored MoL reference is in tests/data/reference of a "
-                                    "source checkout; use kind='fe' elsewhere")
+            raise FileNotFoundError(
+                "the stored MoL reference is in tests/data/reference of a "
+                "source checkout; use kind='fe' elsewhere"
+            )
         data = np.genfromtxt(d / f"{CASE}.csv", delimiter=",", names=True)
         return data["t"], data["Ym"]
-    t, ym, _, _ = run([f"discretization.elements={FE_ELEMENTS}",
-                        "discretization.time_step=1.25e-4"], "fe")
+    t, ym, _, _ = run(
+        [f"discretization.elements={FE_ELEMENTS}", "discretization.time_step=1.25e-4"], "fe"
+    )
     return t, ym
 
 
@@ -97,21 +108,30 @@ def fe_sets(elements, dt, rho_inf=None, adaptive_tol=None, integrator=None):
     if rho_inf is not None:
         sets.append(f"discretization.rho_inf={rho_inf}")
     # fixed steps unless a tolerance is given: the arch scene itself steps adaptively
-    sets += (["discretization.adaptive=true", f"discretization.tolerance={adaptive_tol}"]
-             if adaptive_tol is not None else ["discretization.adaptive=false"])
+    sets += (
+        ["discretization.adaptive=true", f"discretization.tolerance={adaptive_tol}"]
+        if adaptive_tol is not None
+        else ["discretization.adaptive=false"]
+    )
     return sets
 
 
 def mol_sets(n, rtol):
     """The overrides of a MoL run: N and rtol (atol = rtol / 100)."""
-    return [f"discretization.elements={n}", f"discretization.rtol={rtol}",
-            f"discretization.atol={rtol * 1e-2}"]
+    return [
+        f"discretization.elements={n}",
+        f"discretization.rtol={rtol}",
+        f"discretization.atol={rtol * 1e-2}",
+    ]
 
 
 def time_at_error(rows, family, target):
     """Wall time at error ``target`` by log-log interpolation along the family's Pareto front."""
-    pts = sorted((r["wall_time"], r["error"]) for r in rows if r["family"] == family
-                 and math.isfinite(r["error"]) and r["error"] > 0)
+    pts = sorted(
+        (r["wall_time"], r["error"])
+        for r in rows
+        if r["family"] == family and math.isfinite(r["error"]) and r["error"] > 0
+    )
     front = []
     for w, e in pts:  # increasing time, keep strictly decreasing error
         if not front or e < front[-1][1]:
@@ -131,8 +151,7 @@ def ratios(rows, target, base="fe_fixed"):
     """{(fe family, other family): wall-time ratio fe / other at equal error target}."""
     out = {}
     fams = sorted({r["family"] for r in rows})
-    fe_fams = dict.fromkeys(["fe_fixed", "fe_adaptive", *(f for f in fams
-                                                        if f.startswith("fe_"))])
+    fe_fams = dict.fromkeys(["fe_fixed", "fe_adaptive", *(f for f in fams if f.startswith("fe_"))])
     for fe in fe_fams:
         t_fe = time_at_error(rows, fe, target)
         for other in fams:
@@ -141,5 +160,3 @@ def ratios(rows, target, base="fe_fixed"):
             t_o = time_at_error(rows, other, target)
             out[(fe, other)] = (t_fe, t_o, t_fe / t_o if t_o else math.nan)
     return out
-
-

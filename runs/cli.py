@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from importlib.metadata import version as _version
 from pathlib import Path
 
 from runs.scene import SCENES_DIR, SceneError, resolve_scene_path
@@ -73,6 +74,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="gyrorod",
         description="Slender elastic rods on unsteadily rotating frames (FE and MoL solvers).",
     )
+    ap.add_argument("--version", action="version", version=f"gyrorod {_version('gyrorod')}")
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scene and write its results")
     run.add_argument("scene", nargs="?", help="scene TOML file or shipped scene name")

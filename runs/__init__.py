@@ -34,6 +34,7 @@ _PUBLIC = {
     "make_solver": "runs.runner",
     "run_sweep": "runs.sweep",
     "convergence_study": "runs.convergence",
+    "scene_buckling": "runs.buckling",
 }
 """Each public name and the module that defines it (the one place a move of it is recorded)."""
 

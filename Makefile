@@ -9,7 +9,7 @@ export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 export PYVISTA_OFF_SCREEN ?= true
 
-.PHONY: venv demo lint test test-slow clean
+.PHONY: venv demo docs lint test test-slow clean
 
 venv: $(STAMP)
 
@@ -26,6 +26,12 @@ $(STAMP): requirements.lock pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/gyrorod run runs/scenes/cantilever_straight.toml --out results/demo
 
+# The documentation site (docs/_build/html/index.html), rebuilt from scratch so that every
+# docstring is read again; a warning is an error. It runs no simulation.
+docs: $(STAMP)
+	$(PY) -m sphinx -E -W --keep-going -q -b html docs docs/_build/html
+	@echo "docs: open docs/_build/html/index.html"
+
 lint: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
@@ -37,4 +43,4 @@ test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow $(PYTEST_ARGS)
 
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) results .pytest_cache docs/_build docs/api/generated docs/demos/generated

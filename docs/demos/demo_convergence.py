@@ -55,7 +55,8 @@ steps = [4e-3, 2e-3, 1e-3] if QUICK else [4e-3, 2e-3, 1e-3, 5e-4]
 # %%
 space = runs.convergence_study(scene, elements=elements, time_steps=[1e-3])
 for lv in space.levels[:-1]:
-    print(f"  {lv.elements:3d} elements: max |dYm| = {lv.error:.3e}, order {lv.order:.2f}")
+    order = "" if np.isnan(lv.order) else f", order {lv.order:.2f}"
+    print(f"  {lv.elements:3d} elements: max |dYm| = {lv.error:.3e}{order}")
 print(f"  {space.levels[-1].elements:3d} elements: the reference")
 print(f"fitted order in space: {space.fitted_order:.2f}")
 
@@ -65,7 +66,8 @@ print(f"fitted order in space: {space.fitted_order:.2f}")
 # %%
 time_ = runs.convergence_study(scene, elements=[16], time_steps=steps)
 for lv in time_.levels[:-1]:
-    print(f"  dt = {1e3 * lv.time_step:5.2f} ms: max |dYm| = {lv.error:.3e}, order {lv.order:.2f}")
+    order = "" if np.isnan(lv.order) else f", order {lv.order:.2f}"
+    print(f"  dt = {1e3 * lv.time_step:5.2f} ms: max |dYm| = {lv.error:.3e}{order}")
 print(f"  dt = {1e3 * time_.levels[-1].time_step:5.2f} ms: the reference")
 print(f"fitted order in time: {time_.fitted_order:.2f}")
 

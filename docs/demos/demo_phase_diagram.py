@@ -19,7 +19,9 @@
 # A sweep stores every finished point in `OUT/points/<hash>.json` as it completes: a rerun (or
 # an interrupted sweep run again) recomputes nothing, and the bisection below reads the grid's
 # runs back from the same store. `gyrorod sweep` is the same engine on the command line, with
-# worker processes or MPI ranks.
+# worker processes (`--workers`) or MPI ranks; from Python, `run_sweep(..., workers=2)` needs
+# the script's code under an `if __name__ == "__main__":` guard, since the workers re-import it,
+# so this demo runs its points one after the other.
 
 # %%
 import csv
@@ -49,7 +51,6 @@ hold = "loading.hold_time=0.2" if QUICK else "loading.hold_time=0.5"
 sets = ["discretization.error_estimate=false", hold]
 kappas = [1.5] if QUICK else [1.5, 2.5, 5.0]
 alphas = [float(a) for a in (np.linspace(1, 8, 3) if QUICK else np.linspace(1, 15, 8))]
-workers = 1 if QUICK else 2
 
 grid = runs.run_sweep(
     SCENE,
@@ -58,7 +59,6 @@ grid = runs.run_sweep(
         "loading.alpha=" + ",".join(map(str, alphas)),
     ],
     sets=sets,
-    workers=workers,
     out=OUT,
 )
 print(
@@ -86,7 +86,6 @@ critical = runs.run_sweep(
     bisect=f"loading.alpha={alphas[0]}:{alphas[-1]}:{tol}",
     criterion="direction",
     scan=len(alphas),
-    workers=workers,
     out=OUT,
 )
 

@@ -6,7 +6,8 @@ In the rotating frame the relative motion obeys (S.M., eq. "elasticasystem")
 
 with K = 1/2 int m |v|^2 (kinetic, relative velocity v = dr/dT), U = 1/2 int b (theta' -
 kappa0)^2 (bending), P_x = int m f_x . v the power of each fictitious force and D = int Upsilon
-|v|^2 >= 0 the damping's dissipation. The contact force does no work: the rod is inextensible
+|v|^2 >= 0 the damping's dissipation: the forms of ``forms.rod``, beside the residual terms
+they belong to. The contact force does no work: the rod is inextensible
 and the clamps do not move (and the free end carries no load). P_Coriolis = 2 w int m (Y_t X_t -
 X_t Y_t) vanishes identically (the Coriolis force is normal to v); it is accumulated anyway, as a
 check. The works W_x = int P_x dT and the dissipation are accumulated step by step with the
@@ -28,8 +29,15 @@ import ufl
 from dolfinx import fem
 
 from fem.discretization import RodDiscretization
-from fem.problem import Physics
-from forms.rod import centrifugal, coriolis, damping, euler
+from forms.physics import Physics
+from forms.rod import (
+    bending_energy,
+    centrifugal_power,
+    coriolis_power,
+    dissipation,
+    euler_power,
+    kinetic_energy,
+)
 
 COLUMNS = (
     "E_kinetic",
@@ -60,26 +68,26 @@ class EnergyMeter:
         r, th, _ = ufl.split(disc.w)
         v, dx = self.v, disc.dx
         forms = {
-            "E_kinetic": 0.5 * k.m * ufl.inner(v, v) * dx,
-            "E_bending": 0.5 * k.b * (th.dx(0) - k.kappa0) ** 2 * dx,
+            "E_kinetic": kinetic_energy(k.m, v, dx),
+            "E_bending": bending_energy(k.b, th, k.kappa0, dx),
         }
-        # the load terms of forms.rod are "- int m f . u": tested with u = v they are -P
         powers = {}
         if physics.centrifugal:
-            powers["W_centrifugal"] = -centrifugal(k.m, self.C, k.delta, r, v, dx)
+            powers["W_centrifugal"] = centrifugal_power(k.m, self.C, k.delta, r, v, dx)
         if physics.euler:
-            powers["W_euler"] = -euler(k.m, self.E, k.delta, r, v, dx)
+            powers["W_euler"] = euler_power(k.m, self.E, k.delta, r, v, dx)
         if physics.coriolis:
-            powers["W_coriolis"] = -coriolis(k.m, self.w, v, v, dx)
+            powers["W_coriolis"] = coriolis_power(k.m, self.w, v, dx)
         if physics.damping:
-            powers["W_damping"] = damping(k.Upsilon, v, v, dx)
+            powers["W_damping"] = dissipation(k.Upsilon, v, dx)
         self._energy = {n: fem.form(f) for n, f in forms.items()}
         self._power = {n: fem.form(f) for n, f in powers.items()}
         self.work = {n: 0.0 for n in COLUMNS[2:6]}
-        self._P = None
-        self._E0 = None
-        self._T = None
-        self._prev = None  # (T, works, powers) at the step end before the latest
+        self._P: dict[str, float] = {}  # the powers at the latest step end
+        self._E0 = 0.0  # K + U at the start
+        self._T = 0.0  # the latest step end
+        self._last: dict[str, float] = {}  # K and U there
+        self._prev: tuple[float, dict, dict] | None = None  # (T, works, powers) the end before
 
     def _evaluate(self, T: float, v: np.ndarray) -> tuple[dict, dict]:
         C, E, w = self.disc.problem.loads(T)
@@ -119,6 +127,7 @@ class EnergyMeter:
         step's two ends (the powers are the works' derivatives), O(h^4) like the positions'.
         """
         energy, _ = self._evaluate(T, v)
+        assert self._prev is not None  # (a step was taken: T lies inside it)
         T0, W0, P0 = self._prev
         h = self._T - T0
         s = (T - T0) / h

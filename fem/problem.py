@@ -26,48 +26,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fem.profile import Profile
+from forms.physics import Physics
 
 SUPPORTS = ("cantilever", "arch")
 
 
-@dataclass(frozen=True)
-class Physics:
-    """Which effects enter the equations; a term switched off is not assembled at all.
-
-    The one place of the rule "no inertia, no damping and no Coriolis force": both act on the
-    velocity, which a quasi-static problem does not have, so ``inertia=False`` switches them off
-    whatever was asked (``Physics(inertia=False).damping`` is False).
-
-    Attributes:
-        centrifugal, euler, coriolis, damping, inertia: the switches (the scene's [physics]).
-    """
-
-    centrifugal: bool = True
-    euler: bool = True
-    coriolis: bool = True
-    damping: bool = True
-    inertia: bool = True
-
-    def __post_init__(self):
-        if not self.inertia:
-            object.__setattr__(self, "coriolis", False)
-            object.__setattr__(self, "damping", False)
-
-    @staticmethod
-    def of(problem) -> Physics:
-        """The switches of a :class:`RodProblem` (or anything with the five attributes)."""
-        return Physics(
-            centrifugal=problem.centrifugal,
-            euler=problem.euler,
-            coriolis=problem.coriolis,
-            damping=problem.damping,
-            inertia=problem.inertia,
-        )
-
-
-@dataclass(frozen=True)
-class RodProblem:
+@dataclass(frozen=True, kw_only=True)
+class RodProblem(Physics):
     """A dimensionless rod problem (see module docstring for the equations).
+
+    It carries the physics switches (:class:`forms.physics.Physics`, whose rule it keeps:
+    inertia off means no Coriolis force and no damping) beside the geometry and the loads.
 
     Attributes:
         support: ``"cantilever"`` (free inner end) or ``"arch"`` (both ends clamped).
@@ -81,9 +50,8 @@ class RodProblem:
         omega_tstar: Omega(T) t*, signed (the Coriolis coefficient is 2 Omega t*).
         duration: dimensionless end time T_end.
         breakpoints: dimensionless times where the loading program changes piece (for steppers).
-        centrifugal, euler, coriolis, damping, inertia: physics switches; a term switched off is
-            not assembled. Inertia off means quasi-static, and then ``coriolis`` and
-            ``damping`` read False (:class:`Physics`'s rule).
+        centrifugal, euler, coriolis, damping, inertia: the physics switches (inherited); a
+            term switched off is not assembled.
     """
 
     support: str
@@ -97,18 +65,16 @@ class RodProblem:
     kappa0: Profile = field(default_factory=lambda: Profile.constant(0.0))
     thickness_ratio: Profile = field(default_factory=lambda: Profile.constant(1.0))
     breakpoints: tuple[float, ...] = ()
-    centrifugal: bool = True
-    euler: bool = True
-    coriolis: bool = True
-    damping: bool = True
-    inertia: bool = True
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
+        super().__post_init__()
         if self.support not in SUPPORTS:
             raise ValueError(f"support: {self.support!r} is not one of {SUPPORTS}")
-        ph = Physics.of(self)
-        object.__setattr__(self, "coriolis", ph.coriolis)
-        object.__setattr__(self, "damping", ph.damping)
+
+    @property
+    def physics(self) -> Physics:
+        """The switches alone."""
+        return Physics.of(self)
 
     @property
     def stiffness(self) -> Profile:

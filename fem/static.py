@@ -27,9 +27,10 @@ import ufl
 from dolfinx import fem
 
 from fem.discretization import RodDiscretization
-from fem.problem import Physics, RodProblem, SolverError
+from fem.problem import RodProblem, SolverError
 from fem.profile import Profile
 from fem.spaces import ElementPair, recommended_pair
+from forms.physics import Physics
 
 __all__ = ["StaticSystem", "straight_cantilever"]
 

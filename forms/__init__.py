@@ -1,42 +1,6 @@
-"""The physics of gyrorod in UFL: semi-discrete forms of the rotating planar Kirchhoff rod.
+"""The physics of gyrorod: the switches and the semi-discrete UFL forms of the rotating rod.
 
-See :mod:`forms.rod`. Nothing in this package creates Functions, meshes, files or solvers.
+:mod:`forms.physics` holds the physics switches (plain Python), :mod:`forms.rod` the residual
+terms and the energies beside them (UFL). Nothing in this package creates Functions, meshes,
+files or solvers. The package imports neither module, so that the switches load without UFL.
 """
-
-from forms.rod import (
-    FORCE_TERMS,
-    MOMENT_TERMS,
-    RodCoefficients,
-    RodForms,
-    bending,
-    centrifugal,
-    contact_force,
-    contact_moment,
-    coriolis,
-    damping,
-    euler,
-    inertia,
-    inextensibility,
-    inextensibility_acceleration,
-    initial_acceleration_residual,
-    rod_residual,
-)
-
-__all__ = [
-    "FORCE_TERMS",
-    "MOMENT_TERMS",
-    "RodCoefficients",
-    "RodForms",
-    "bending",
-    "centrifugal",
-    "contact_force",
-    "contact_moment",
-    "coriolis",
-    "damping",
-    "euler",
-    "inertia",
-    "inextensibility",
-    "inextensibility_acceleration",
-    "initial_acceleration_residual",
-    "rod_residual",
-]

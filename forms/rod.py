@@ -35,14 +35,50 @@ load terms carry a minus sign: ``centrifugal`` returns  - int m f_centrifugal . 
 
 A term that a scene switches off is not added to the form at all (``rod_residual`` omits it);
 it is never assembled as a zero.
+
+Energies. Beside each term whose work is an energy sits that energy, so that an energy balance
+reads the same physics as the residual: the kinetic energy K = 1/2 int m |r_t|^2 (inertia),
+the bending energy U = 1/2 int b (theta' - kappa0)^2 (its derivative is ``bending``), the
+centrifugal potential V (its derivative is ``centrifugal``), and the power of every other load
+(``euler_power``, ``coriolis_power``, the damping's ``dissipation``). Without damping and Euler
+force H = K + U + V is conserved (``rotating_frame_energy``; Coriolis does no work).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from types import SimpleNamespace
+from typing import Any
 
 import ufl
+
+from forms.physics import Physics
+
+__all__ = [
+    "FORCE_TERMS",
+    "MOMENT_TERMS",
+    "RodCoefficients",
+    "RodForms",
+    "bending",
+    "bending_energy",
+    "centrifugal",
+    "centrifugal_potential",
+    "centrifugal_power",
+    "contact_force",
+    "contact_moment",
+    "coriolis",
+    "coriolis_power",
+    "damping",
+    "dissipation",
+    "euler",
+    "euler_power",
+    "inertia",
+    "inextensibility",
+    "inextensibility_acceleration",
+    "initial_acceleration_residual",
+    "kinetic_energy",
+    "rod_residual",
+    "rotating_frame_energy",
+]
 
 
 def _d(expr):
@@ -63,9 +99,19 @@ def inertia(m, r_tt, u, dx=ufl.dx):
     return m * ufl.inner(r_tt, u) * dx
 
 
+def kinetic_energy(m, r_t, dx=ufl.dx):
+    """K = 1/2 int m |r_t|^2, the relative motion's kinetic energy (``inertia``'s energy)."""
+    return 0.5 * m * ufl.inner(r_t, r_t) * dx
+
+
 def damping(Upsilon, r_t, u, dx=ufl.dx):
     """Viscous damping, int Upsilon r_t . u (uniform, per unit length: carries no m)."""
     return Upsilon * ufl.inner(r_t, u) * dx
+
+
+def dissipation(Upsilon, r_t, dx=ufl.dx):
+    """D = int Upsilon |r_t|^2 >= 0, the power the damping takes out (``damping`` at u = r_t)."""
+    return damping(Upsilon, r_t, r_t, dx)
 
 
 def centrifugal(m, C, delta, r, u, dx=ufl.dx):
@@ -73,14 +119,39 @@ def centrifugal(m, C, delta, r, u, dx=ufl.dx):
     return -m * C * (_radial(r, delta) * u[0] + delta * r[1] * u[1]) * dx
 
 
+def centrifugal_potential(m, C, delta, r, dx=ufl.dx):
+    """V = - int m C [(1 - delta) X + delta (X^2 + Y^2) / 2], the centrifugal potential.
+
+    Dimensionless -1/2 int rhoA Omega^2 |x|^2 ds, x the position from the rotation axis, less
+    its constant (which is infinite at delta = 0): its derivative in a direction u is
+    ``centrifugal(m, C, delta, r, u)``.
+    """
+    return -m * C * ((1.0 - delta) * r[0] + 0.5 * delta * ufl.inner(r, r)) * dx
+
+
+def centrifugal_power(m, C, delta, r, r_t, dx=ufl.dx):
+    """P = int m f_centrifugal . r_t, the centrifugal force's power (``centrifugal`` at -r_t)."""
+    return -centrifugal(m, C, delta, r, r_t, dx)
+
+
 def euler(m, E, delta, r, u, dx=ufl.dx):
     """- int m E [delta Y u_X - (1 - delta + delta X) u_Y]  (Euler load, moved to the residual)."""
     return -m * E * (delta * r[1] * u[0] - _radial(r, delta) * u[1]) * dx
 
 
+def euler_power(m, E, delta, r, r_t, dx=ufl.dx):
+    """P = int m f_Euler . r_t, the Euler force's power (``euler`` at -r_t)."""
+    return -euler(m, E, delta, r, r_t, dx)
+
+
 def coriolis(m, w, r_t, u, dx=ufl.dx):
     """- int m 2 w (Y_t u_X - X_t u_Y)  (Coriolis load, w = Omega t*; moved to the residual)."""
     return -m * 2.0 * w * (r_t[1] * u[0] - r_t[0] * u[1]) * dx
+
+
+def coriolis_power(m, w, r_t, dx=ufl.dx):
+    """P = int m f_Coriolis . r_t, identically zero (the force is normal to r_t): a check."""
+    return -coriolis(m, w, r_t, r_t, dx)
 
 
 def contact_force(N, u, dx=ufl.dx):
@@ -94,6 +165,11 @@ def contact_force(N, u, dx=ufl.dx):
 def bending(b, theta, kappa0, psi, dx=ufl.dx):
     """Bending, int b (theta' - kappa0) psi' (moment with natural curvature kappa0)."""
     return b * (_d(theta) - kappa0) * _d(psi) * dx
+
+
+def bending_energy(b, theta, kappa0, dx=ufl.dx):
+    """U = 1/2 int b (theta' - kappa0)^2; its derivative in a direction psi is ``bending``."""
+    return 0.5 * b * (theta.dx(0) - kappa0) ** 2 * dx
 
 
 def contact_moment(N, theta, psi, dx=ufl.dx):
@@ -135,23 +211,23 @@ class RodCoefficients:
     b, m, kappa0: UFL expressions of the coordinate (or Constants / floats for uniform sections).
     """
 
-    C: object
-    E: object
-    w: object
-    delta: object
-    Upsilon: object
-    b: object = 1.0
-    m: object = 1.0
-    kappa0: object = 0.0
+    C: Any
+    E: Any
+    w: Any
+    delta: Any
+    Upsilon: Any
+    b: Any = 1.0
+    m: Any = 1.0
+    kappa0: Any = 0.0
 
 
 @dataclass
 class RodForms:
     """The three residual blocks, each the sum of its named terms (``terms`` keeps them apart)."""
 
-    force: object
-    moment: object
-    constraint: object
+    force: Any
+    moment: Any
+    constraint: Any
     terms: dict = field(default_factory=dict)
 
     def residual(self, row_scale=None):
@@ -162,7 +238,13 @@ class RodForms:
 
 
 def rod_residual(
-    q, tests, coeffs: RodCoefficients, physics=None, r_t=None, r_tt=None, dx=ufl.dx
+    q,
+    tests,
+    coeffs: RodCoefficients,
+    physics: Physics | None = None,
+    r_t=None,
+    r_tt=None,
+    dx=ufl.dx,
 ) -> RodForms:
     """The rod residual: force, moment and constraint blocks built from the named terms.
 
@@ -170,8 +252,7 @@ def rod_residual(
         q: (r, theta, N), UFL expressions of the unknowns (r and N vectors of length 2).
         tests: (u, psi, mu), test functions of the three blocks.
         coeffs: the named coefficients.
-        physics: which effects enter (``fem.problem.Physics`` or any object with its boolean
-            attributes centrifugal, euler, coriolis, damping, inertia); a term switched off is
+        physics: which effects enter (:class:`forms.physics.Physics`); a term switched off is
             not in the form. None: every term.
         r_t: UFL expression of the velocity of r (needed with inertia: damping, Coriolis).
         r_tt: UFL expression of the acceleration of r (needed with inertia).
@@ -180,8 +261,8 @@ def rod_residual(
     r, theta, N = q
     u, psi, mu = tests
     k = coeffs
-    physics = physics if physics is not None else _ALL_ON
-    terms: dict[str, object] = {}
+    physics = physics if physics is not None else Physics()
+    terms: dict[str, ufl.Form] = {}
     if physics.inertia:
         if r_tt is None or r_t is None:
             raise ValueError("inertia needs r_t and r_tt")
@@ -207,9 +288,6 @@ def rod_residual(
     )
 
 
-# the switches when none are given: every term (``fem.problem.Physics`` is the switch class)
-_ALL_ON = SimpleNamespace(centrifugal=True, euler=True, coriolis=True, damping=True, inertia=True)
-
 FORCE_TERMS = ("inertia", "damping", "coriolis", "centrifugal", "euler", "contact_force")
 MOMENT_TERMS = ("bending", "contact_moment")
 
@@ -222,7 +300,14 @@ def _sum(terms, names):
 
 
 def initial_acceleration_residual(
-    q0, r_t0, theta_t0, unknowns, tests, coeffs: RodCoefficients, physics=None, dx=ufl.dx
+    q0,
+    r_t0,
+    theta_t0,
+    unknowns,
+    tests,
+    coeffs: RodCoefficients,
+    physics: Physics | None = None,
+    dx=ufl.dx,
 ):
     """Residual for consistent accelerations at a known state q0 = (r0, theta0, .).
 
@@ -240,3 +325,22 @@ def initial_acceleration_residual(
         + forms.moment
         + inextensibility_acceleration(r_tt, theta0, theta_t0, theta_tt, mu, dx)
     )
+
+
+def rotating_frame_energy(coeffs: RodCoefficients, r, theta, r_t, dx=ufl.dx):
+    """H = K + U + V, the rod's energy in the rotating frame at (r, theta) moving with r_t.
+
+    Conserved where the frame spins steadily and nothing damps (no Euler force, no damping):
+    the Coriolis force does no work and the contact force none on an inextensible rod.
+    """
+    k = coeffs
+    integrals = [
+        itg
+        for f in (
+            kinetic_energy(k.m, r_t, dx),
+            bending_energy(k.b, theta, k.kappa0, dx),
+            centrifugal_potential(k.m, k.C, k.delta, r, dx),
+        )
+        for itg in f.integrals()
+    ]
+    return ufl.Form(integrals)

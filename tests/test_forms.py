@@ -6,6 +6,7 @@ a solution) is put into ``forms.rod`` and into the strong equations of the S.M. 
 minus the strong residual tested with the same functions, plus the boundary terms [N.u] and
 [b (theta' - kappa0) psi]. A sign error in any force term makes the two differ. Each load term
 is also checked on its own, by zeroing the other coefficients (Constants: no recompilation).
+The energies beside the terms are checked against them: each term is its energy's derivative.
 """
 
 import dolfinx_solver  # noqa: F401  (before dolfinx)
@@ -16,9 +17,9 @@ import pytest
 import ufl
 from dolfinx import fem
 
-import forms
-from fem.problem import Physics
+import forms.rod as rod
 from fem.spaces import interval_mesh
+from forms.physics import Physics
 from forms.rod import RodCoefficients, rod_residual
 
 VALUES = dict(C=3.7, E=-1.3, w=0.8, delta=0.25, Upsilon=0.45)
@@ -203,6 +204,56 @@ def test_switched_off_terms_are_absent():
         rod_residual(q, tests, co, Physics(inertia=True))  # needs r_t, r_tt
 
 
-def test_package_exports():
-    for name in forms.__all__:
-        assert hasattr(forms, name)
+def test_module_exports():
+    for name in rod.__all__:
+        assert hasattr(rod, name)
+
+
+def test_each_energy_is_the_integral_of_its_residual_term():
+    """dV/dr [u] = centrifugal, dU/dtheta [psi] = bending, dK/dv [u] = inertia at r_tt = v; the
+    powers are the load terms at u = -v; the Coriolis power vanishes; H = K + U + V."""
+    msh = interval_mesh(5, MPI.COMM_SELF)
+    V = fem.functionspace(msh, ("Lagrange", 2, (2,)))
+    Vs = fem.functionspace(msh, ("Lagrange", 2))
+    r, v, th = fem.Function(V), fem.Function(V), fem.Function(Vs)
+    r.interpolate(lambda x: np.vstack([x[0] + 0.1 * np.sin(2 * x[0]), 0.3 * x[0] ** 2]))
+    v.interpolate(lambda x: np.vstack([np.cos(x[0]), 0.5 - x[0]]))
+    th.interpolate(lambda x: 0.4 * np.sin(3 * x[0]))
+    u, psi = ufl.TestFunction(V), ufl.TestFunction(Vs)
+    S = ufl.SpatialCoordinate(msh)[0]
+    m, b, k0 = 0.7 + 0.3 * S, 1.0 + 0.5 * S, 0.4 - 0.3 * S
+    C, E, w, d = (fem.Constant(msh, x) for x in (3.7, -1.3, 0.8, 0.25))
+
+    def vec(form):
+        return fem.assemble_vector(fem.form(form)).array
+
+    def num(form):
+        return fem.assemble_scalar(fem.form(form))
+
+    pairs = [
+        (
+            ufl.derivative(rod.centrifugal_potential(m, C, d, r), r, u),
+            rod.centrifugal(m, C, d, r, u),
+        ),
+        (ufl.derivative(rod.bending_energy(b, th, k0), th, psi), rod.bending(b, th, k0, psi)),
+        (ufl.derivative(rod.kinetic_energy(m, v), v, u), rod.inertia(m, v, u)),
+    ]
+    for energy_form, term in pairs:
+        got, want = vec(energy_form), vec(term)
+        assert np.max(np.abs(want)) > 0.1
+        np.testing.assert_allclose(got, want, atol=1e-13)
+    assert num(rod.centrifugal_power(m, C, d, r, v)) == pytest.approx(
+        -num(rod.centrifugal(m, C, d, r, v))
+    )
+    assert num(rod.euler_power(m, E, d, r, v)) == pytest.approx(-num(rod.euler(m, E, d, r, v)))
+    assert abs(num(rod.coriolis_power(m, w, v))) < 1e-14
+    Ups = fem.Constant(msh, 0.45)
+    assert num(rod.dissipation(Ups, v)) == pytest.approx(0.45 * num(ufl.inner(v, v) * ufl.dx))
+    co = RodCoefficients(C=C, E=E, w=w, delta=d, Upsilon=Ups, b=b, m=m, kappa0=k0)
+    H = num(rod.rotating_frame_energy(co, r, th, v))
+    parts = (
+        rod.kinetic_energy(m, v),
+        rod.bending_energy(b, th, k0),
+        rod.centrifugal_potential(m, C, d, r),
+    )
+    assert H == pytest.approx(sum(num(f) for f in parts), rel=1e-14)

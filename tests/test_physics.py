@@ -1,7 +1,10 @@
-"""The physics switches: one class (``fem.problem.Physics``), one place for the static rule."""
+"""The physics switches: one definition (``forms.physics``), one place for the static rule."""
 
-from fem.problem import Physics, RodProblem
-from runs.scene import load_scene
+from dataclasses import fields
+
+from fem.problem import RodProblem
+from forms.physics import SWITCHES, Physics
+from runs.scene import key_table, load_scene
 
 
 def test_no_inertia_means_no_damping_and_no_coriolis():
@@ -19,7 +22,14 @@ def test_no_inertia_means_no_damping_and_no_coriolis():
     )
     assert (p.coriolis, p.damping) == (False, False)
     assert p.loads(0.5) == (2.0, 1.0, 0.0)  # no Coriolis coefficient without inertia
-    assert Physics.of(p) == Physics(inertia=False)
+    assert Physics.of(p) == p.physics == Physics(inertia=False)
+
+
+def test_the_switches_are_listed_once_and_the_scene_has_one_key_each():
+    assert [s.name for s in SWITCHES] == [f.name for f in fields(Physics)]
+    assert Physics().as_dict() == {s.name: True for s in SWITCHES}
+    scene_keys = {k: meaning for k, _, _, _, meaning in key_table() if k.startswith("physics.")}
+    assert scene_keys == {f"physics.{s.name}": s.meaning for s in SWITCHES}
 
 
 def test_scene_keeps_what_it_says_and_the_problem_applies_the_rule():

@@ -4,18 +4,12 @@
 positions x theta x N (``fem.spaces``), the named coefficients of ``forms.rod`` (C, E, Omega t*
 as ``fem.Constant``; the section profiles b(S), m(S), kappa0(S) as UFL expressions of the
 coordinate), the Dirichlet conditions (clamp at S = 1; the arch's inner clamp at S = 0) and the
-nodal sampling of the unknown into a :class:`fem.problem.RodState`. The dynamic integrators
-(``fem.integrators``), the FE solver (``fem.fe``) and the static system (``fem.static``) build
-their forms on it.
-
-PETSc options: prefix ``rod_``. Defaults (:data:`DEFAULT_PETSC_OPTIONS`) < the options dict
-given (keys without the prefix, the scene's ``[solver.petsc]``) < anything already in the PETSc
-options database, e.g. ``-rod_snes_monitor`` on the command line through ``petsc4py.init``.
+nodal sampling of the unknown into a :class:`fem.problem.RodState`. The time steppers
+(``fem.steppers``), the FE solver (``fem.fe``) and the static system (``fem.static``) build
+their forms on it; their SNES are set up by ``fem.newton``.
 """
 
 from __future__ import annotations
-
-import time
 
 import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
 from petsc4py import PETSc
@@ -25,69 +19,12 @@ import ufl
 from dolfinx import fem
 from dolfinx.fem.petsc import NonlinearProblem
 
-from fem.problem import Physics, RodProblem, RodState, rest_guess
+from fem.newton import OPTIONS_PREFIX, configure_snes, lean_callbacks
+from fem.problem import RodProblem, RodState, rest_guess
 from fem.profile import Profile
 from fem.spaces import ElementPair, interval_mesh, mixed_space, subspace_map
+from forms.physics import Physics
 from forms.rod import RodCoefficients, rod_residual
-
-OPTIONS_PREFIX = "rod_"
-
-DEFAULT_PETSC_OPTIONS = {
-    "snes_type": "newtonls",
-    "snes_linesearch_type": "bt",
-    "snes_rtol": 1e-8,
-    "snes_atol": 1e-13,
-    "snes_stol": 1e-10,
-    "snes_max_it": 25,
-    "ksp_type": "preonly",
-    "pc_type": "lu",
-    # PETSc's own sparse LU: ~2x less time per Newton iteration than MUMPS on these small
-    # banded systems (python -m runs.studies.profile_step). It does not pivot and the
-    # multiplier block has zeros on the diagonal: in DOLFINx's own (natural) dof order it
-    # factors every pair and start tried; RCM or ND orderings hit a zero pivot on the straight
-    # start, and pc_factor_nonzeros_along_diagonal crashed PETSc (SEGV) on P3-P3-DG2. Should a
-    # factorization fail, the solver switches that SNES to MUMPS (pivoting) and repeats.
-    "pc_factor_mat_solver_type": "petsc",
-    "pc_factor_mat_ordering_type": "natural",
-}
-FALLBACK_LU = "mumps"
-
-_REASONS = {
-    getattr(PETSc.SNES.ConvergedReason, k): k
-    for k in dir(PETSc.SNES.ConvergedReason)
-    if not k.startswith("_")
-}
-
-
-def reason_name(code: int) -> str:
-    """The name of a PETSc SNES converged reason (e.g. ``DIVERGED_LINEAR_SOLVE``)."""
-    return _REASONS.get(int(code), str(code))
-
-
-def _option_value(v):
-    if v is True:
-        return ""
-    if v is False:
-        return "false"
-    return str(v)
-
-
-def configure_snes(snes, options: dict | None) -> None:
-    """Apply defaults and ``options`` under the SNES prefix; existing database entries win."""
-    opts = PETSc.Options()
-    prefix = snes.getOptionsPrefix() or ""
-    merged = dict(DEFAULT_PETSC_OPTIONS)
-    merged.update(options or {})
-    mine = []
-    for k, v in merged.items():
-        name = prefix + str(k).lstrip("-")
-        if opts.hasName(name):
-            continue
-        opts[name] = _option_value(v)
-        mine.append(name)
-    snes.setFromOptions()
-    for name in mine:
-        opts.delValue(name)
 
 
 def _profile_coefficient(profile: Profile, S, msh, power: int = 1):
@@ -107,124 +44,28 @@ def _profile_coefficient(profile: Profile, S, msh, power: int = 1):
     return f
 
 
-class Timed:
-    """Wraps the SNES residual/Jacobian callbacks to accumulate assembly time."""
-
-    def __init__(self, snes):
-        self.time = 0.0
-        b, (f, fargs, fkargs) = snes.getFunction()
-        A, P, (j, jargs, jkargs) = snes.getJacobian()
-
-        def timed_f(*args, **kw):
-            t = time.perf_counter()
-            f(*args, **kw)
-            self.time += time.perf_counter() - t
-
-        def timed_j(*args, **kw):
-            t = time.perf_counter()
-            j(*args, **kw)
-            self.time += time.perf_counter() - t
-
-        snes.setFunction(timed_f, b, args=fargs, kargs=fkargs)
-        snes.setJacobian(timed_j, A, P, args=jargs, kargs=jkargs)
-
-
-class JacobianPolicy:
-    """When the lean Jacobian callback assembles (see :func:`lean_callbacks`).
-
-    Attributes:
-        reuse: assemble at the first Newton iteration of a solve only (the chord method
-            within a step).
-        fresh: assemble at every iteration (a retry after a failure with a reused matrix).
-        max_age: if > 0, one matrix serves this many Newton iterations counted across solves
-            (a modified Newton iteration over several steps; the stepper calls :meth:`stale`
-            when the matrix's step changes). 0: off.
-        age: iterations the current matrix has served (None: none assembled yet).
-        on_assemble: called just before each assembly, with the unknown already set (a
-            stepper records what the matrix is assembled at, so that a resumed run can
-            rebuild it).
-    """
-
-    def __init__(self):
-        self.reuse = False
-        self.fresh = False
-        self.max_age = 0
-        self.age = None
-        self.on_assemble = None
-
-    def stale(self) -> None:
-        """Assemble at the next iteration."""
-        self.age = None
-
-    def keep(self, iteration: int) -> bool:
-        """Whether the callback keeps the current matrix at this Newton iteration."""
-        if self.fresh:
-            self.age = 1 if self.max_age else None
-            return False
-        if self.max_age:
-            if self.age is not None and self.age < self.max_age:
-                self.age += 1
-                return True
-            self.age = 1
-            return False
-        return self.reuse and iteration > 0
-
-
-def lean_callbacks(prob, w, bcs) -> None:
-    """Replace DOLFINx's generic SNES residual/Jacobian callbacks by lean serial ones.
-
-    DOLFINx's residual callback lifts the Dirichlet values into the residual (apply_lifting,
-    which packs the Jacobian form's coefficients at every residual evaluation). Every iterate
-    here satisfies the Dirichlet conditions already (the rest state, the predictor and the
-    Newton updates, whose Dirichlet rows are identity rows with zero right-hand side, keep the
-    clamp's values), so the lifting term J (g - x) is zero and the residual is the assembled
-    form with the Dirichlet rows set to x - g. At 16 elements this halves the callbacks' time
-    (python -m runs.studies.profile_step --elements 16); results agree with the generic
-    callbacks to round-off (tests/test_fe.py).
-    """
-    from dolfinx.fem.petsc import assemble_matrix, assemble_vector, set_bc
-
-    F, J, A, b = prob.F, prob.J, prob.A, prob.b
-    arr = w.x.array
-
-    def residual(snes, x, b_):
-        arr[:] = x.getArray(readonly=True)
-        with b_.localForm() as loc:
-            loc.set(0.0)
-        assemble_vector(b_, F)
-        set_bc(b_, bcs, x, -1.0)
-
-    # prob.jacobian_policy.reuse: assemble at the first Newton iteration of a solve only and
-    # reuse that matrix after it (an unassembled matrix keeps its PETSc state, so its LU
-    # factors are reused as they are); .fresh forces assembly at every iteration. (The
-    # callbacks hold the policy, not prob: the SNES holds the callbacks.)
-    policy = prob.jacobian_policy = JacobianPolicy()
-
-    def assemble_jacobian_now():
-        """Assemble the Jacobian at the unknown's current value (also a resumed run's)."""
-        A.zeroEntries()
-        assemble_matrix(A, J, bcs=bcs, diag=1.0)
-        A.assemble()
-
-    def jacobian(snes, x, A_, P_):
-        arr[:] = x.getArray(readonly=True)
-        if policy.keep(snes.getIterationNumber()):
-            return
-        if policy.on_assemble is not None:
-            policy.on_assemble()
-        assemble_jacobian_now()  # (A_ is A: the SNES was given A for both)
-
-    prob.solver.setFunction(residual, b)
-    prob.solver.setJacobian(jacobian, A, A)
-    prob.assemble_jacobian_now = assemble_jacobian_now
-
-
 class RodDiscretization:
-    """Mesh, mixed space, coefficients and boundary conditions shared by every solve."""
+    """Mesh, mixed space, coefficients and boundary conditions shared by every solve.
 
-    def __init__(self, problem: RodProblem, elements: int, pair: ElementPair, comm=None):
+    Args:
+        problem: the dimensionless problem.
+        elements: uniform cells on S in [0, 1].
+        pair: the element pair.
+        comm: the MPI communicator (default: serial).
+        lean_callbacks: the SNES problems get :func:`fem.newton.lean_callbacks`.
+    """
+
+    def __init__(
+        self,
+        problem: RodProblem,
+        elements: int,
+        pair: ElementPair,
+        comm=None,
+        lean_callbacks: bool = True,
+    ):
         self.problem = problem
         self.pair = pair
+        self.use_lean_callbacks = lean_callbacks
         self.mesh = msh = interval_mesh(elements, comm)
         self.W = W = mixed_space(msh, pair)
         self.w = fem.Function(W, name="q")
@@ -256,11 +97,10 @@ class RodDiscretization:
         xs = self.V_X.tabulate_dof_coordinates()[:, 0]
         self.order = np.argsort(xs, kind="stable")
         self.S = xs[self.order]
+        self.order_t: np.ndarray | None = None  # (theta on other nodes: interpolated)
         if pair.theta_degree == pair.position_degree:
             xt = self.V_t.tabulate_dof_coordinates()[:, 0]
             self.order_t = np.argsort(xt, kind="stable")
-        else:
-            self.order_t = None
         xr = self.V_r.tabulate_dof_coordinates()[:, 0]
         self.order_r = np.argsort(xr, kind="stable")
 
@@ -326,7 +166,8 @@ class RodDiscretization:
         J = ufl.derivative(F, w, ufl.TrialFunction(w.function_space))
         prob = NonlinearProblem(F, w, bcs=bcs, J=J, petsc_options_prefix=OPTIONS_PREFIX)
         configure_snes(prob.solver, petsc_options)
-        lean_callbacks(prob, w, bcs)
+        if self.use_lean_callbacks:
+            lean_callbacks(prob, w, bcs)
         return prob
 
     def rest_guess(self) -> np.ndarray:

@@ -11,8 +11,13 @@ import dolfinx_solver  # noqa: F401
 import numpy as np
 import pytest
 
+from fem.callbacks import SolverCallback
 from fem.fe import FESolver
 from fem.problem import RodProblem, SolverError
+from fem.steppers.control import StepController
+from fem.steppers.generalized_alpha import GeneralizedAlpha
+from fem.steppers.registry import Integrator
+from fem.steppers.scheme import Scheme
 from tests.test_fe import dsmooth, problem, ramp_problem, smooth
 
 
@@ -106,15 +111,15 @@ def test_adaptive_needs_fewer_steps_than_fixed_steps_of_equal_accuracy():
 
 def test_breakpoints_are_hit_exactly_and_outputs_cut_no_step():
     p = problem(C=2.0, E=0.5, breakpoints=(0.6,))
-    s = FESolver(p, elements=4, time_step=0.1, adaptive=True, tolerance=1e-4)
     seen = []
-    commit = s.stepper.commit
 
-    def spy(h, T):
-        seen.append(T)
-        commit(h, T)
+    class StepEnds(SolverCallback):
+        def on_step(self, info):
+            seen.append(info.T)
 
-    s.stepper.commit = spy
+    s = FESolver(
+        p, elements=4, time_step=0.1, adaptive=True, tolerance=1e-4, callbacks=[StepEnds()]
+    )
     outs = [0.0, 0.25, 0.7, 1.0]
     out = list(s.solve(outs))
     assert [T for _, T, _ in out] == outs
@@ -169,9 +174,32 @@ def test_snes_failure_cuts_the_step_then_raises():
     assert got == [0.0]
     e = err.value
     assert e.reason == "DIVERGED_MAX_IT" and e.step == 1
-    assert e.T == pytest.approx(0.1 * FESolver.SNES_CUT**2)
+    assert e.T == pytest.approx(0.1 * StepController().snes_cut ** 2)
     assert e.residual is not None and e.residual > 0
     assert s.stats["rejected_snes"] == 3 and s.stats["snes_failures"] == 3
+
+
+class _FlakyAlpha(GeneralizedAlpha):
+    """generalized-alpha whose steps above 0.03 fail after their solve and commit."""
+
+    def commit(self, h, T_new):
+        super().commit(h, T_new)
+        if h > 0.03:
+            raise SolverError("forced failure", T=T_new, reason="FORCED")
+
+
+def _flaky() -> Integrator:
+    """The flaky stepper as an integrator of a study's own (the registry's interface)."""
+    return Integrator(
+        "flaky",
+        2,
+        False,
+        "one-leg-1",
+        False,
+        lambda disc, physics, rho, opts, newton: _FlakyAlpha(
+            disc, physics, Scheme(rho), opts, newton
+        ),
+    )
 
 
 def test_snes_failure_is_recovered_by_a_shorter_step():
@@ -180,15 +208,7 @@ def test_snes_failure_is_recovered_by_a_shorter_step():
     with the same step limit."""
     p = ramp_problem(Cmax=12.0, Tr=0.5, duration=0.6)
     ts = [0.0, 0.3, 0.6]
-    s = FESolver(p, elements=4, time_step=0.1, adaptive=True, tolerance=1e-3)
-    attempt = s._attempt
-
-    def flaky(h, T_new, step):
-        attempt(h, T_new, step)
-        if h > 0.03:
-            raise SolverError("forced failure", step=step, T=T_new, reason="FORCED")
-
-    s._attempt = flaky
+    s = FESolver(p, elements=4, time_step=0.1, adaptive=True, tolerance=1e-3, integrator=_flaky())
     y = _ym(s, ts)
     assert s.stats["rejected_snes"] >= 1
     assert s.stats["max_step"] <= 0.03
@@ -232,7 +252,7 @@ def test_the_acoustic_branch_is_the_resolved_half_of_the_angles_spectrum():
     off by 8 % (7.98) or more; the filter's eigenvalues are the hand-assembled ones."""
     import scipy.linalg as sla
 
-    from fem.integrators import AcousticFilter
+    from fem.steppers.control import AcousticFilter
 
     n_el = 32
     K, M = _p2_laplacian(n_el)

@@ -1,6 +1,6 @@
 """Dense output: outputs between step ends are interpolated at the scheme's order.
 
-``fem.integrators.dense_output`` on exact data (the interpolants' own orders), then the FE
+``fem.steppers.base.dense_output`` on exact data (the interpolants' own orders), then the FE
 solver with outputs in the middle of its steps: their error converges at the scheme's second
 order and is no larger than at the step ends, so the output cadence no longer limits the step.
 """
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from fem.fe import FESolver
-from fem.integrators import StepEnd, dense_output
+from fem.steppers.base import StepEnd, dense_output
 from postprocess.metrics import observed_orders
 from tests.test_fe import ramp_problem
 

@@ -16,11 +16,14 @@ import pytest
 import ufl
 from dolfinx import fem
 
+from fem.callbacks import SolverCallback
 from fem.fe import DEFAULT_PETSC_OPTIONS, FESolver
+from fem.newton import NewtonPolicy
 from fem.problem import RodProblem, SolverError, natural_shape
 from fem.profile import Profile
 from fem.references import static_reference, static_reference_path
 from fem.spaces import ElementPair
+from forms.rod import rotating_frame_energy
 
 
 def smooth(u):
@@ -231,21 +234,14 @@ def test_petsc_options_precedence():
 # --- conservation: the Jacobi integral of the rotating frame --------------------------------------
 
 
-def _jacobi_integral(s, delta, C):
-    """H = int m|v|^2/2 + b (theta' - kappa0)^2 / 2 - m C [(1 - delta + delta X)^2 + (delta Y)^2]
-    / (2 delta): conserved without damping and Euler force (Coriolis does no work)."""
+def _jacobi_integral(s):
+    """H = K + U + V of ``forms.rod`` (the rotating frame's energy) and int |v|^2: H is
+    conserved without damping and Euler force (Coriolis does no work)."""
     d = s.disc
     v = fem.Function(d.V_r)
     r, th, _ = ufl.split(d.w)
-    co = d.coeffs
-    dx = d.dx
-    H = (
-        0.5 * co.m * ufl.inner(v, v)
-        + 0.5 * co.b * (th.dx(0) - co.kappa0) ** 2
-        - co.m * C / (2 * delta) * ((1 - delta + delta * r[0]) ** 2 + (delta * r[1]) ** 2)
-    ) * dx
-    Hf = fem.form(H)
-    D = fem.form(ufl.inner(v, v) * dx)
+    Hf = fem.form(rotating_frame_energy(d.coeffs, r, th, v, d.dx))
+    D = fem.form(ufl.inner(v, v) * d.dx)
 
     def value():
         v.x.array[:] = s.stepper.velocity()
@@ -271,7 +267,7 @@ def test_energy_balance_rho_one(ups):
         Hs, Ds = [], []
         for _, _, _ in s.solve(np.arange(0.0, T_end + 1e-12, dt)):
             if val is None:
-                val = _jacobi_integral(s, delta, C)
+                val = _jacobi_integral(s)
             H, Dv = val()
             Hs.append(H)
             Ds.append(Dv)
@@ -367,7 +363,7 @@ def test_arch_preload_matches_mol():
 def test_arch_snaps_through_with_rho_half():
     """The whole shortened arch protocol at the scene's step (2 ms = 3.35e-3 t*): with
     rho_inf = 0.5 the FE passes the snap (at T = 2.62, as the MoL) without a failed solve.
-    (rho_inf >= 0.6 fails shortly after the snap, see fem.fe.)"""
+    (Every rho_inf does with the one-leg form: tests/test_snap_through.py.)"""
     p = _arch_problem()
     ts = np.linspace(0.0, p.duration, 200)
     s = FESolver(p, elements=32, time_step=3.35e-3, rho_inf=0.5)
@@ -462,42 +458,46 @@ def test_zero_pivot_in_the_default_lu_falls_back_to_mumps():
 
 
 @pytest.mark.parametrize("case", ["curved_plus_alpha10", "arch_snap"])
-def test_lean_snes_callbacks_agree_with_dolfinx_generic_ones(case, monkeypatch):
-    """fem.discretization replaces DOLFINx's SNES callbacks by lean ones without the Dirichlet
+def test_lean_snes_callbacks_agree_with_dolfinx_generic_ones(case):
+    """fem.newton replaces DOLFINx's SNES callbacks by lean ones without the Dirichlet
     lifting (every iterate satisfies the clamp values); the states must agree to round-off, for the
     cantilever and for the arch, whose inner clamp sits at X = chi."""
-    import fem.discretization as disc_module
-    import fem.integrators as integrators_module
     from runs.reference import case_scene
 
-    # full Newton in both: DOLFINx's callbacks assemble the matrix at every iteration
-    monkeypatch.setattr(integrators_module, "JACOBIAN_REUSE", False)
     sc = case_scene(case, [])
     g = sc.groups()
     times = np.linspace(0.0, 0.6, 7) / g.t_star
 
-    def run():
-        s = FESolver(sc.rod_problem(), elements=8, time_step=2e-3 / g.t_star, rho_inf=0.5)
+    def run(lean):
+        # full Newton in both: DOLFINx's callbacks assemble the matrix at every iteration
+        s = FESolver(
+            sc.rod_problem(),
+            elements=8,
+            time_step=2e-3 / g.t_star,
+            rho_inf=0.5,
+            newton=NewtonPolicy(chord=False, lean_callbacks=lean),
+        )
         return np.array([np.concatenate([st.X, st.Y, st.NX]) for _, _, st in s.solve(times)])
 
-    lean = run()
-    monkeypatch.setattr(disc_module, "lean_callbacks", lambda *a, **k: None)
-    generic = run()
+    lean, generic = run(True), run(False)
     assert np.abs(lean).max() > 0.1
     # (the arch's first rest-state Newton step differs; both converge to the SNES tolerance)
     assert np.abs(lean - generic).max() < 1e-10 * np.abs(generic).max()
 
 
-def _arch_start(monkeypatch, reuse: bool, step_max_it: int | None = None):
+def _arch_start(reuse: bool, step_max_it: int | None = None):
     """The arch through the first 0.4 s of its protocol, with or without the chord Newton."""
-    import fem.integrators as integrators_module
     from runs.reference import case_scene
 
-    monkeypatch.setattr(integrators_module, "JACOBIAN_REUSE", reuse)
     sc = case_scene("arch_snap", [])
     g = sc.groups()
     s = FESolver(
-        sc.rod_problem(), elements=8, time_step=1e-2 / g.t_star, rho_inf=0.8, max_step_halvings=0
+        sc.rod_problem(),
+        elements=8,
+        time_step=1e-2 / g.t_star,
+        rho_inf=0.8,
+        max_step_halvings=0,
+        newton=NewtonPolicy(chord=reuse),
     )
     if step_max_it is not None:  # the dynamic steps only (the rest state needs three)
         s.stepper.problem.solver.setTolerances(max_it=step_max_it)
@@ -505,25 +505,97 @@ def _arch_start(monkeypatch, reuse: bool, step_max_it: int | None = None):
     return s, np.array([np.concatenate([st.X, st.Y, st.NX]) for _, _, st in s.solve(times)])
 
 
-def test_chord_newton_within_a_step_converges_to_the_full_newton_answer(monkeypatch):
-    """fem.integrators.JACOBIAN_REUSE: the step's Newton matrix is assembled at its first
-    iteration only. It changes the path to the SNES tolerance, not the answer: the states agree
-    with full Newton to the tolerance (rtol 1e-8); it takes more, cheaper iterations."""
-    chord, a = _arch_start(monkeypatch, True)
-    full, b = _arch_start(monkeypatch, False)
+def test_chord_newton_within_a_step_converges_to_the_full_newton_answer():
+    """NewtonPolicy.chord: the step's Newton matrix is assembled at its first iteration only.
+    It changes the path to the SNES tolerance, not the answer: the states agree with full
+    Newton to the tolerance (rtol 1e-8); it takes more, cheaper iterations."""
+    chord, a = _arch_start(True)
+    full, b = _arch_start(False)
     assert np.abs(a - b).max() < 1e-7 * np.abs(b).max()
     assert chord.stats["newton_iterations"] > full.stats["newton_iterations"]
     assert chord.stats["jacobian_refreshes"] == 0
 
 
-def test_a_step_that_fails_with_the_reused_matrix_is_repeated_with_a_fresh_one(monkeypatch):
+def test_a_step_that_fails_with_the_reused_matrix_is_repeated_with_a_fresh_one():
     """With the steps' SNES limited to two iterations the chord iteration cannot converge where
     full Newton does: each such step is repeated with a fresh matrix at every iteration,
     counted in the stats, and the run is the full-Newton run, without a failure or a cut."""
-    chord, a = _arch_start(monkeypatch, True, step_max_it=2)
-    full, b = _arch_start(monkeypatch, False, step_max_it=2)
+    chord, a = _arch_start(True, step_max_it=2)
+    full, b = _arch_start(False, step_max_it=2)
     assert chord.stats["jacobian_refreshes"] > 0
     assert full.stats["jacobian_refreshes"] == 0
     assert chord.stats["snes_failures"] == full.stats["snes_failures"] == 0
     assert chord.stats["step_halvings"] == full.stats["step_halvings"] == 0
     assert np.abs(a - b).max() < 1e-7 * np.abs(b).max()
+
+
+# --- callbacks, typed state and checkpoints ----------------------------------------------------
+
+
+class _Recorder(SolverCallback):
+    def __init__(self):
+        self.steps, self.outputs = [], []
+
+    def on_step(self, info):
+        self.steps.append((info.step, info.T, info.h, info.solver.stepper.velocity().copy()))
+
+    def on_output(self, k, T, state):
+        self.outputs.append((k, T, state.Y.copy()))
+
+
+@pytest.mark.parametrize("kw", [{}, {"adaptive": True}, {"integrator": "radau5"}])
+def test_callbacks_see_every_accepted_step_and_every_output(kw):
+    rec = _Recorder()
+    p = ramp_problem(Cmax=12.0, Tr=0.5, duration=0.6)
+    s = FESolver(p, elements=4, time_step=0.05, callbacks=[rec], **kw)
+    times = [0.0, 0.13, 0.4, 0.6]
+    out = list(s.solve(times))
+    assert [st[0] for st in rec.steps] == list(range(1, s.stats["steps"] + 1))
+    assert rec.steps[-1][1] == pytest.approx(0.6)
+    assert sum(h for _, _, h, _ in rec.steps) == pytest.approx(0.6)
+    assert [(k, T) for k, T, _ in rec.outputs] == [(k, T) for k, T, _ in out]
+    assert all(
+        np.array_equal(y, st.Y) for (_, _, y), (_, _, st) in zip(rec.outputs, out, strict=True)
+    )
+    plain = [st.Y for _, _, st in FESolver(p, elements=4, time_step=0.05, **kw).solve(times)]
+    assert all(np.array_equal(a, st.Y) for a, (_, _, st) in zip(plain, out, strict=True))
+
+
+def test_a_callback_must_be_a_solver_callback():
+    with pytest.raises(TypeError, match="callbacks: .* is not a fem.callbacks.SolverCallback"):
+        FESolver(problem(C=1.0), elements=2, callbacks=[print])
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{}, {"adaptive": True}, {"integrator": "radau5"}, {"integrator": "midpoint"}],
+)
+def test_save_is_frozen_and_a_resumed_run_is_bit_for_bit_the_uninterrupted_one(kw):
+    from dataclasses import FrozenInstanceError
+
+    p = ramp_problem(Cmax=12.0, Tr=0.5, duration=0.6)
+    times = np.linspace(0.0, 0.6, 9)
+    s = FESolver(p, elements=4, time_step=0.03, **kw)
+    full, ck = [], None
+    for k, _, st in s.solve(times):
+        full.append(np.concatenate([st.X, st.Y, st.NX]))
+        if k == 3:
+            ck = s.checkpoint()
+            saved = s.stepper.save()
+            with pytest.raises(FrozenInstanceError):
+                saved.n_scale = 2.0
+    s2 = FESolver(p, elements=4, time_step=0.03, **kw)
+    resumed = [np.concatenate([st.X, st.Y, st.NX]) for _, _, st in s2.solve(times, resume=ck)]
+    assert all(np.array_equal(a, b) for a, b in zip(full[4:], resumed, strict=True))
+
+
+def test_a_checkpoint_without_a_scheme_tag_is_refused():
+    p = ramp_problem(Cmax=12.0, Tr=0.5, duration=0.6)
+    s = FESolver(p, elements=4, time_step=0.05)
+    times = [0.0, 0.3, 0.6]
+    for k, _, _ in s.solve(times):
+        if k == 1:
+            ck = s.checkpoint()
+    del ck["scheme"]
+    with pytest.raises(ValueError, match="is from scheme None, this solver's is 'one-leg-1'"):
+        list(FESolver(p, elements=4, time_step=0.05).solve(times, resume=ck))

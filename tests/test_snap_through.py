@@ -1,9 +1,11 @@
-"""The arch through the snap and the arrest at every rho_inf (issue: snap-through you can trust).
+"""The arch through the snap and the arrest at every rho_inf.
 
 Fixed 0.5 ms steps: every rho_inf in [0, 1] runs through the snap and a 1 s hold, and the
-contact force does not grow (gyrorod 0.1's placement failed here at rho_inf >= 0.6). The arch
-scene's own (adaptive) settings: the contact force after the arrest is resolved step by step,
-no alternation at any rho_inf. The study behind it: ``python -m runs.studies.integrators``.
+contact force does not grow (the endpoint placement, ``generalized-alpha-endpoint``, fails here
+at rho_inf >= 0.6). The arch scene's own (adaptive) settings: the contact force after the
+arrest is resolved step by step, no alternation at any rho_inf. The study behind it:
+``python -m runs.studies.integrators``. N at the clamp is read after every accepted step by a
+solver callback.
 """
 
 import dolfinx_solver  # noqa: F401
@@ -11,6 +13,7 @@ import dolfinx_solver  # noqa: F401
 import numpy as np
 import pytest
 
+from fem.callbacks import SolverCallback
 from fem.fe import FESolver
 from runs.scene import SCENES_DIR, load_scene
 
@@ -27,21 +30,26 @@ def _run(rho, sets, fixed_step=None):
         if fixed_step is not None
         else dict(time_step=d.time_step / ts, adaptive=True, tolerance=d.tolerance)
     )
-    s = FESolver(p, elements=d.elements, rho_inf=rho, **kw)
-    xs = s.disc.V_N.tabulate_dof_coordinates()[:, 0]
-    clamp = 2 * int(np.argmax(xs))  # the N_X dof of the clamp's cell end (DG1, blocked)
-    t, N = [], []
-    accepted = s._accepted  # (called once per accepted step; rejected attempts never reach it)
-
-    def spy(h, T):
-        accepted(h, T)
-        t.append(T * ts)
-        N.append(float(s.stepper.multiplier_end()[clamp]))
-
-    s._accepted = spy
+    clamp = _ClampForce(ts)
+    s = FESolver(p, elements=d.elements, rho_inf=rho, callbacks=[clamp], **kw)
     for _ in s.solve(np.arange(0.0, p.duration + 1e-12, 0.01 / ts)):
         pass
-    return np.array(t), np.array(N), s.stats
+    return np.array(clamp.t), np.array(clamp.N), s.stats
+
+
+class _ClampForce(SolverCallback):
+    """N_X at the clamp after every accepted step (rejected attempts never reach on_step)."""
+
+    def __init__(self, t_star):
+        self.t_star, self.dof = t_star, None
+        self.t, self.N = [], []
+
+    def on_step(self, info):
+        if self.dof is None:  # the N_X dof of the clamp's cell end (DG1, blocked)
+            xs = info.solver.disc.V_N.tabulate_dof_coordinates()[:, 0]
+            self.dof = 2 * int(np.argmax(xs))
+        self.t.append(info.T * self.t_star)
+        self.N.append(float(info.solver.stepper.multiplier_end()[self.dof]))
 
 
 def _turning(t, N, window):

@@ -12,11 +12,12 @@ outcome check's and the error estimate's companion runs, so that each row is one
 - variants, each against the reference's outcome (the stored MoL run, N = 100, rtol 1e-7):
 
   ``scene``  the arch scene's settings (chord Newton within a step, the angles' estimate in
-      their acoustic branch: ``fem.integrators``);
+      their acoustic branch: ``fem.steppers.control``);
   ``every mode``  the angles' estimate in every mode of their space
       (``discretization.error_modes = "all"``, the arch scene's before the acoustic
       filter);
-  ``full Newton``  the Newton matrix assembled at every iteration (``JACOBIAN_REUSE = False``);
+  ``full Newton``  the Newton matrix assembled at every iteration
+      (``NewtonPolicy(chord=False)``);
   ``positions only``  the error estimate of the positions alone, without the angles' (a
       study-only variant: the shipped estimate keeps both);
   ``largest step 2 ms``  the steps capped at 2 ms (``FESolver(max_step=...)``, no scene key),
@@ -33,6 +34,11 @@ outcome check's and the error estimate's companion runs, so that each row is one
 
 prints the tables (README, "Time integration and snap-through"). About 5 minutes, plus one
 minute per cap case.
+
+Each variant is a run of the scene through ``runs.runner.run_scene`` with a solver factory that
+gives the FE solver its seams: a step callback records the steps, an error norm of the study's
+own (built from ``fem.steppers.control.ErrorNorm``'s parts) measures and, in the study-only
+variants, replaces the shipped one, ``NewtonPolicy`` and ``max_step`` are keywords.
 """
 
 from __future__ import annotations
@@ -42,6 +48,9 @@ import time
 
 import numpy as np
 
+from fem.callbacks import SolverCallback
+from fem.newton import NewtonPolicy
+from fem.steppers.control import ErrorNorm
 from runs import runner
 from runs.reference import ARCH_RUN_OUTPUT, case_scene, read_reference, source_data_dir
 
@@ -53,17 +62,25 @@ LEAN = [
 ]
 
 
-class _Record:
-    """Per accepted step: (t [s], h [s]) and, in the final hold, the error shares."""
+class _Record(SolverCallback):
+    """Per accepted step: (t [s], h [s]); the error norm of each attempt, and its shares.
+
+    The norm of a run (``FESolver(error_norm=...)``): the shipped one, or the positions' alone,
+    or the angles' cut to their ``lowpass`` lowest sine modes. In the final hold it records
+    (e_r norm, e_theta norm, omega h, h [s]) of each attempted step.
+    """
 
     def __init__(
         self, t_star: float, hold_start: float, positions_only: bool, lowpass: int | None = None
     ):
         self.t_star, self.hold_start, self.positions_only = t_star, hold_start, positions_only
         self.lowpass, self._projector = lowpass, None
+        self.shipped = ErrorNorm()
         self.steps: list[tuple[float, float]] = []
-        # (e_r norm, e_theta norm, omega h, h [s]) of each attempted step in the final hold
         self.shares: list[tuple[float, float, float, float]] = []
+
+    def on_step(self, info):
+        self.steps.append((info.T * self.t_star, info.h * self.t_star))
 
     def low_modes(self, stepper, e_theta):
         """e_theta projected (least squares) onto sin(k pi S), k = 1 ... lowpass (arches)."""
@@ -73,54 +90,25 @@ class _Record:
             self._projector = B @ np.linalg.pinv(B)
         return self._projector @ e_theta
 
-    def install(self, monkeypatch_targets):
-        from fem import integrators as integ
-        from fem.fe import FESolver
-
-        rec = self
-        accepted, error_norm = FESolver._accepted, integ.GeneralizedAlpha.error_norm
-
-        def _accepted(solver, h, T):
-            rec.steps.append((T * rec.t_star, h * rec.t_star))
-            return accepted(solver, h, T)
-
-        def _error_norm(stepper, h, saved, tol):
-            full = error_norm(stepper, h, saved, tol)
-            ends = stepper._ends
-            if len(ends) < 4:
-                return full
-            c = abs(stepper.scheme.beta - 1.0 / 6.0)
-            t = [p.t for p in ends[-4:]]
-            e_r = c * h**3 * integ._third_difference(t, [p.r for p in ends[-4:]])
-            norm_r = integ.position_error_norm(e_r, saved[2], stepper.r0.x.array, tol)
-            e_t = c * h**3 * integ._third_difference(t, [p.theta for p in ends[-4:]])
-            e_ctl = e_t if stepper.angle_filter is None else stepper.angle_filter(e_t)
-            if ends[-1].t * rec.t_star > rec.hold_start:
-                norm_t = integ.position_error_norm(e_ctl, saved[5], stepper.th0.x.array, tol)
-                d1 = ends[-1].theta - ends[-2].theta
-                d2 = d1 - (ends[-2].theta - ends[-3].theta)
-                wh = float(np.linalg.norm(d2) / max(np.linalg.norm(d1), 1e-300))
-                rec.shares.append((norm_r, norm_t, wh, (ends[-1].t - ends[-2].t) * rec.t_star))
-            if rec.lowpass is not None:
-                return max(
-                    norm_r,
-                    integ.position_error_norm(
-                        rec.low_modes(stepper, e_t), saved[5], stepper.th0.x.array, tol
-                    ),
-                )
-            return norm_r if rec.positions_only else full
-
-        monkeypatch_targets.extend(
-            [(FESolver, "_accepted", accepted), (integ.GeneralizedAlpha, "error_norm", error_norm)]
-        )
-        FESolver._accepted = _accepted
-        integ.GeneralizedAlpha.error_norm = _error_norm
+    def __call__(self, stepper, err, tol) -> float:
+        full = self.shipped(stepper, err, tol)
+        if err.theta is None:  # (the first steps: the positions' estimate only)
+            return full
+        ends = stepper.ends
+        norm_r = self.shipped.positions(err, tol)
+        if ends[-1].t * self.t_star > self.hold_start:
+            norm_t = self.shipped.angles(err, tol, stepper.angle_filter)
+            d1 = ends[-1].theta - ends[-2].theta
+            d2 = d1 - (ends[-2].theta - ends[-3].theta)
+            wh = float(np.linalg.norm(d2) / max(np.linalg.norm(d1), 1e-300))
+            self.shares.append((norm_r, norm_t, wh, err.h * self.t_star))
+        if self.lowpass is not None:
+            return max(norm_r, self.shipped.angles(err, tol, lambda e: self.low_modes(stepper, e)))
+        return norm_r if self.positions_only else full
 
 
 def run(case: str, variant: str) -> dict:
     """One run of ``case`` in ``variant``; the outcome, the cost and the step record."""
-    from fem import integrators as integ
-
     sc = case_scene(
         case, [*LEAN, *(["discretization.error_modes=all"] if variant == "every mode" else [])]
     )
@@ -128,30 +116,18 @@ def run(case: str, variant: str) -> dict:
     hold_start = prog.duration - sc.loading.final_hold
     lowpass = int(variant.split()[-1]) if variant.startswith("angles' lowest") else None
     rec = _Record(sc.groups().t_star, hold_start, variant == "positions only", lowpass)
-    restore: list = []
-    reuse = integ.JACOBIAN_REUSE
-    try:
-        rec.install(restore)
-        if variant == "full Newton":
-            integ.JACOBIAN_REUSE = False
-        if variant == "largest step 2 ms":
-            make = runner.make_solver
-            cap = 2e-3 / sc.groups().t_star
+    seams = {"callbacks": [rec], "error_norm": rec}
+    if variant == "full Newton":
+        seams["newton"] = NewtonPolicy(chord=False)
+    if variant == "largest step 2 ms":
+        seams["max_step"] = 2e-3 / sc.groups().t_star
 
-            def capped(*a, **k):
-                solver = make(*a, **k)
-                solver.max_step = cap
-                return solver
+    def factory(scene, kind, petsc_options=None):
+        return runner.make_solver(scene, kind, petsc_options, **seams)
 
-            restore.append((runner, "make_solver", make))
-            runner.make_solver = capped
-        cpu = time.process_time()
-        res = runner.run_scene(sc, solver="fe", out_dir=None, quiet=True)
-        cpu = time.process_time() - cpu
-    finally:
-        integ.JACOBIAN_REUSE = reuse
-        for owner, name, fn in restore:
-            setattr(owner, name, fn)
+    cpu = time.process_time()
+    res = runner.run_scene(sc, solver="fe", out_dir=None, quiet=True, solver_factory=factory)
+    cpu = time.process_time() - cpu
     s, st = res.summary, res.summary.get("solver_stats") or {}
     return {
         "case": case,
@@ -204,8 +180,7 @@ def lowpass_table(ks, cases, directory, yn) -> None:
     print()
 
 
-def main(argv=None) -> int:
-    """Run the variants and print the tables."""
+def _arguments(argv):
     ap = argparse.ArgumentParser(
         prog="python -m runs.studies.arrest_steps", description=__doc__.split("\n\n")[0]
     )
@@ -231,18 +206,11 @@ def main(argv=None) -> int:
         help="verification cases of the low-pass variant",
     )
     ap.add_argument("--lowpass-only", action="store_true", help="run only the low-pass table")
-    args = ap.parse_args(argv)
-    directory = source_data_dir()
-    yn = {True: "yes", False: "no", None: "-"}
-    if args.lowpass:
-        lowpass_table(args.lowpass, args.lowpass_cases, directory, yn)
-    if args.lowpass_only:
-        return 0
-    ref = read_reference(CASE, directory)[1]["outcome"] if directory is not None else None
-    rows = [
-        run(CASE, v)
-        for v in ("scene", "every mode", "full Newton", "positions only", "largest step 2 ms")
-    ]
+    return ap.parse_args(argv)
+
+
+def variants_table(rows, ref, yn) -> None:
+    """The variants of the case: outcome and cost, then where the steps go, then the shares."""
     if ref is not None:
         print(
             f"Reference ({CASE}, stored MoL): settled snap {yn[ref['snapped']]}, final-hold "
@@ -273,21 +241,43 @@ def main(argv=None) -> int:
             f"controller keeps the larger <= 1); the angles ring at omega h = "
             f"{np.median(sh[:, 2]):.3g} per step, i.e. at {f / (2 * np.pi):.0f} Hz."
         )
-    if args.cap_cases:
+
+
+def cap_table(rows, cases, yn) -> None:
+    """Steps and CPU with and without the 2 ms cap: this case's rows, then ``cases``."""
+    print(
+        "\n| case | steps, no cap / 2 ms cap | CPU [s], no cap / 2 ms cap | settled snap "
+        "(both) |\n|---|---|---|---|"
+    )
+    cap_rows = [(rows[0], rows[4])] + [  # (rows[4]: the case's largest step 2 ms)
+        (run(c, "scene"), run(c, "largest step 2 ms")) for c in cases
+    ]
+    for a, b in cap_rows:
+        same = "same" if a["snapped"] == b["snapped"] else "DIFFERS"
+        change = b["steps"] / a["steps"] - 1
         print(
-            "\n| case | steps, no cap / 2 ms cap | CPU [s], no cap / 2 ms cap | settled snap "
-            "(both) |\n|---|---|---|---|"
+            f"| {a['case']} | {a['steps']} / {b['steps']} ({change:+.0%}) | "
+            f"{a['cpu']:.1f} / {b['cpu']:.1f} | {yn[a['snapped']]} ({same}) |"
         )
-        cap_rows = [(rows[0], rows[3])] + [
-            (run(c, "scene"), run(c, "largest step 2 ms")) for c in args.cap_cases
-        ]
-        for a, b in cap_rows:
-            same = "same" if a["snapped"] == b["snapped"] else "DIFFERS"
-            change = b["steps"] / a["steps"] - 1
-            print(
-                f"| {a['case']} | {a['steps']} / {b['steps']} ({change:+.0%}) | "
-                f"{a['cpu']:.1f} / {b['cpu']:.1f} | {yn[a['snapped']]} ({same}) |"
-            )
+
+
+def main(argv=None) -> int:
+    """Run the variants and print the tables."""
+    args = _arguments(argv)
+    directory = source_data_dir()
+    yn = {True: "yes", False: "no", None: "-"}
+    if args.lowpass:
+        lowpass_table(args.lowpass, args.lowpass_cases, directory, yn)
+    if args.lowpass_only:
+        return 0
+    ref = read_reference(CASE, directory)[1]["outcome"] if directory is not None else None
+    rows = [
+        run(CASE, v)
+        for v in ("scene", "every mode", "full Newton", "positions only", "largest step 2 ms")
+    ]
+    variants_table(rows, ref, yn)
+    if args.cap_cases:
+        cap_table(rows, args.cap_cases, yn)
     return 0
 
 

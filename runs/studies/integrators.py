@@ -10,10 +10,11 @@ model, not of the mesh). Candidates, each on the same mesh, forms and SNES:
 
 ``one-leg``
     generalized-alpha, Chung-Hulbert's one-leg form: force and moment balance at the
-    alpha_f-weighted state, the constraint at t_{n+1} (``fem.integrators.GeneralizedAlpha``).
+    alpha_f-weighted state, the constraint at t_{n+1}
+    (``fem.steppers.generalized_alpha.GeneralizedAlpha``).
 ``endpoint``
     generalized-alpha with every equation at t_{n+1} (Arnold-Bruls; gyrorod 0.1's,
-    ``fem.integrators.GeneralizedAlphaEndpoint``).
+    ``fem.steppers.endpoint.GeneralizedAlphaEndpoint``, registered as study-only).
 ``ggl``
     the endpoint placement stabilized to index 2 (Gear-Gupta-Leimkuhler, in the
     Arnold-Brüls-Cardona line): the velocity constraint v' = n(theta) omega at t_{n+1} as well,
@@ -21,7 +22,8 @@ model, not of the mesh). Candidates, each on the same mesh, forms and SNES:
     the position constraint; twice the unknowns. Defined here (:class:`GGLEndpoint`), a study.
 ``one-leg-dg``
     the one-leg form with the contact moment by the discrete gradient about the midpoint
-    (exactly energy-consistent at rho_inf = 1); defined here (:class:`OneLegDiscreteGradient`).
+    (exactly energy-consistent at rho_inf = 1); defined here (:class:`OneLegDiscreteGradient`,
+    given to the solver as an integrator of the study's own, :data:`ONE_LEG_DG`).
 
 Tables (each from runs stored as JSON in ``--out``, so a rerun only computes what is missing):
 
@@ -54,12 +56,16 @@ from dolfinx import fem
 from dolfinx import mesh as dmesh
 from dolfinx.fem.petsc import NonlinearProblem
 
-from fem.discretization import configure_snes, lean_callbacks
 from fem.fe import FESolver
-from fem.generalized_alpha import FEHistory, Scheme
-from fem.integrators import GeneralizedAlpha
-from fem.problem import Physics, SolverError
+from fem.newton import configure_snes, lean_callbacks
+from fem.problem import SolverError
 from fem.spaces import subspace_map
+from fem.steppers.control import ErrorNorm
+from fem.steppers.endpoint import FEHistory
+from fem.steppers.generalized_alpha import GeneralizedAlpha
+from fem.steppers.registry import Integrator
+from fem.steppers.scheme import EndpointScheme, Scheme
+from forms.physics import Physics
 from forms.rod import inextensibility, rod_residual
 from postprocess.metrics import fitted_order, snap_outcome
 from runs.scene import SCENES_DIR, load_scene
@@ -96,15 +102,28 @@ class OneLegDiscreteGradient(GeneralizedAlpha):
         d = self.disc
         r, th, Nt = ufl.split(d.w)
         tests = ufl.TestFunctions(d.W)
-        half = 0.5 * (th - self.th0)
+        half = 0.5 * (th - self.theta_n)
         small = ufl.lt(abs(half), 1e-3)
         sinc = ufl.conditional(small, 1 - half**2 / 6 + half**4 / 120, ufl.sin(half) / half)
-        mid = 0.5 * (th + self.th0)
+        mid = 0.5 * (th + self.theta_n)
         n_d = sinc * ufl.as_vector([-ufl.sin(mid), ufl.cos(mid)])
         moment = self.forms.terms["bending"] - ufl.inner(Nt / self.s, n_d) * tests[1] * d.dx
         super()._build(
             self.s * (self.forms.force + moment) + inextensibility(r, th, tests[2], d.dx)
         )
+
+
+ONE_LEG_DG = Integrator(
+    "one-leg-dg",
+    2,
+    False,
+    "one-leg-dg-study",
+    False,
+    lambda disc, physics, rho, opts, newton: OneLegDiscreteGradient(
+        disc, physics, Scheme(rho), opts, newton
+    ),
+)
+"""The discrete-gradient variant as an integrator of the study's own (not in the registry)."""
 
 
 class GGLEndpoint:
@@ -119,7 +138,7 @@ class GGLEndpoint:
 
     def __init__(self, problem, elements, time_step, rho_inf):
         self.problem, self.h = problem, time_step
-        self.scheme = sc = Scheme(rho_inf)
+        self.scheme = sc = EndpointScheme(rho_inf)
         self.fe = FESolver(problem, elements=elements, time_step=time_step, rho_inf=rho_inf)
         d = self.d = self.fe.disc
         cell = d.mesh.basix_cell()
@@ -156,8 +175,23 @@ class GGLEndpoint:
             - (nu[0] * ufl.sin(th) - nu[1] * ufl.cos(th)) * pt
         ) * d.dx
         F = self.s * (forms.force + forms.moment) + forms.constraint + self.sv * vel + proj
-        clamp = dmesh.locate_entities_boundary(d.mesh, 0, lambda x: np.isclose(x[0], 1.0))
-        inner = dmesh.locate_entities_boundary(d.mesh, 0, lambda x: np.isclose(x[0], 0.0))
+        bcs = self._clamps(W)
+        J = ufl.derivative(F, self.q, ufl.TrialFunction(W))
+        self.prob = NonlinearProblem(F, self.q, bcs=bcs, J=J, petsc_options_prefix="ggl_")
+        configure_snes(self.prob.solver, None)
+        lean_callbacks(self.prob, self.q, bcs)
+        xs = self.V_r.tabulate_dof_coordinates()[:, 0]
+        self._mid = int(np.argmin(np.abs(xs - 0.5)))
+        self._clamp = int(np.argmax(self.V_N.tabulate_dof_coordinates()[:, 0]))
+        self.xt = self.V_t.tabulate_dof_coordinates()[:, 0]
+        self.newton = 0
+        self.halvings = 0
+
+    def _clamps(self, W):
+        """The clamps of (r, theta) and zero corrections (D, D_theta) there."""
+        msh, problem = self.d.mesh, self.problem
+        clamp = dmesh.locate_entities_boundary(msh, 0, lambda x: np.isclose(x[0], 1.0))
+        inner = dmesh.locate_entities_boundary(msh, 0, lambda x: np.isclose(x[0], 0.0))
         sets = [(clamp, (1.0, 0.0, 0.0))]
         if problem.support == "arch":
             sets.append((inner, (problem.end_shortening, 0.0, 0.0)))
@@ -175,16 +209,7 @@ class GGLEndpoint:
                         PETSc.ScalarType(0.0), fem.locate_dofs_topological(sub, 0, facets), sub
                     )
                 )
-        J = ufl.derivative(F, self.q, ufl.TrialFunction(W))
-        self.prob = NonlinearProblem(F, self.q, bcs=bcs, J=J, petsc_options_prefix="ggl_")
-        configure_snes(self.prob.solver, None)
-        lean_callbacks(self.prob, self.q, bcs)
-        xs = self.V_r.tabulate_dof_coordinates()[:, 0]
-        self._mid = int(np.argmin(np.abs(xs - 0.5)))
-        self._clamp = int(np.argmax(self.V_N.tabulate_dof_coordinates()[:, 0]))
-        self.xt = self.V_t.tabulate_dof_coordinates()[:, 0]
-        self.newton = 0
-        self.halvings = 0
+        return bcs
 
     def _copy(self, Vb, arr, Vo):
         f, g = fem.Function(Vb), fem.Function(Vo)
@@ -196,7 +221,7 @@ class GGLEndpoint:
         """Rest state and consistent accelerations from the library's FE solver."""
         fe, d = self.fe, self.d
         fe.rest_state()
-        rdd0 = fe._consistent_start()
+        rdd0 = fe.initial_accelerations()
         a = self.q.x.array
         a[:] = 0.0
         for (Vb, ib), (Vo, io) in (
@@ -301,26 +326,11 @@ def run_scheme(
     out = {"t": [], "Ym": [], "N": [], "theta": [], "error": None}
     t0 = time.perf_counter()
     if scheme == "ggl":
-        g = GGLEndpoint(p, elements, h, rho)
-        g.start()
-        n = int(round(end / h))
-        try:
-            for i in range(1, n + 1):
-                g.step(h, i * h)
-                if i % every == 0:
-                    y, N, th = g.sample()
-                    for k, val in zip(
-                        ("t", "Ym", "N", "theta"), (i * h * ts, y, N, th), strict=True
-                    ):
-                        out[k].append(float(val))
-        except SolverError as exc:
-            out["error"] = str(exc)
-        out.update(wall=time.perf_counter() - t0, steps=n, newton=g.newton, halvings=g.halvings)
-        return out
+        return _run_ggl(GGLEndpoint(p, elements, h, rho), h, ts, end, every, out, t0)
     integrator = {
         "one-leg": "generalized-alpha",
         "endpoint": "generalized-alpha-endpoint",
-        "one-leg-dg": "generalized-alpha",
+        "one-leg-dg": ONE_LEG_DG,
     }[scheme]
     s = FESolver(
         p,
@@ -331,8 +341,6 @@ def run_scheme(
         adaptive=adaptive_tol is not None,
         tolerance=adaptive_tol or 1e-4,
     )
-    if scheme == "one-leg-dg":
-        s.stepper = OneLegDiscreteGradient(s.disc, s.physics, Scheme(rho), s.petsc_options)
     times = (
         np.arange(0, int(round(end / h)) + 1, every) * h
         if adaptive_tol is None
@@ -340,16 +348,8 @@ def run_scheme(
     )
     try:
         for _, T, st in s.solve(times):
-            for k, val in zip(
-                ("t", "Ym", "N", "theta"),
-                (
-                    T * ts,
-                    st.midpoint_deflection(),
-                    st.NX[-1],
-                    float(np.interp(0.25, st.S, st.theta)),
-                ),
-                strict=True,
-            ):
+            sample = (st.midpoint_deflection(), st.NX[-1], np.interp(0.25, st.S, st.theta))
+            for k, val in zip(("t", "Ym", "N", "theta"), (T * ts, *sample), strict=True):
                 out[k].append(float(val))
     except SolverError as exc:
         out["error"] = str(exc)
@@ -359,6 +359,23 @@ def run_scheme(
         newton=s.stats["newton_iterations"],
         halvings=s.stats["step_halvings"],
     )
+    return out
+
+
+def _run_ggl(g: GGLEndpoint, h: float, ts: float, end: float, every: int, out: dict, t0: float):
+    """run_scheme's record of the GGL study scheme (fixed steps h to ``end``)."""
+    g.start()
+    n = int(round(end / h))
+    try:
+        for i in range(1, n + 1):
+            g.step(h, i * h)
+            if i % every == 0:
+                y, N, th = g.sample()
+                for k, val in zip(("t", "Ym", "N", "theta"), (i * h * ts, y, N, th), strict=True):
+                    out[k].append(float(val))
+    except SolverError as exc:
+        out["error"] = str(exc)
+    out.update(wall=time.perf_counter() - t0, steps=n, newton=g.newton, halvings=g.halvings)
     return out
 
 
@@ -630,63 +647,48 @@ def table_e(store: Path, quick: bool) -> list[str]:
     return rows
 
 
+def per_unit_time(stepper, err, tolerance) -> float:
+    """The old error norm, per unit time: the shipped norm (per step) divided by the step."""
+    return ErrorNorm()(stepper, err, tolerance) / err.h
+
+
 def table_f(store: Path, quick: bool) -> list[str]:
     """F: adaptive steps, error per unit time (the old norm) and per step, to t = 3.30 s.
 
     The issue's specimen up to 0.1 s after the snap, 32 elements, rho_inf = 0.8.
     """
-    import fem.integrators as integrators
-
     rows = [
         "| error per | tolerance | steps to 3.30 s | smallest step [t*] | wall [s] |",
         "|---|---|---|---|---|",
     ]
-    per_step = integrators.position_error_norm
     for mode, tol in (("unit time", 1e-4), ("step", 1e-5), ("step", 1e-6)):
 
         def go(mode=mode, tol=tol):
-            if mode == "unit time":  # the old norm: e / (h tol (1 + |q|))
-
-                def norm(e, q_old, q_new, tolerance, h=None):
-                    return per_step(e, q_old, q_new, tolerance) / norm.h
-
-                integrators.position_error_norm = norm
-                orig = integrators.GeneralizedAlpha.error_norm
-
-                def error_norm(self, h, saved, tolerance):
-                    norm.h = h
-                    return orig(self, h, saved, tolerance)
-
-                integrators.GeneralizedAlpha.error_norm = error_norm
+            sc = load_scene(ARCH, SPECIMEN)
+            p, ts = sc.rod_problem(), sc.groups().t_star
+            s = FESolver(
+                p,
+                elements=32,
+                time_step=1e-3 / ts,
+                rho_inf=0.8,
+                adaptive=True,
+                tolerance=tol,
+                max_steps=400000,
+                error_norm=per_unit_time if mode == "unit time" else None,
+            )
+            t0 = time.perf_counter()
             try:
-                sc = load_scene(ARCH, SPECIMEN)
-                p, ts = sc.rod_problem(), sc.groups().t_star
-                s = FESolver(
-                    p,
-                    elements=32,
-                    time_step=1e-3 / ts,
-                    rho_inf=0.8,
-                    adaptive=True,
-                    tolerance=tol,
-                    max_steps=400000,
-                )
-                t0 = time.perf_counter()
-                try:
-                    for _ in s.solve(np.arange(0.0, 3.30 + 1e-9, 0.01) / ts):
-                        pass
-                    err = None
-                except SolverError as exc:
-                    err = str(exc)
-                return {
-                    "steps": s.stats["steps"],
-                    "min_step": s.stats["min_step"],
-                    "wall": time.perf_counter() - t0,
-                    "error": err,
-                }
-            finally:
-                integrators.position_error_norm = per_step
-                if mode == "unit time":
-                    integrators.GeneralizedAlpha.error_norm = orig
+                for _ in s.solve(np.arange(0.0, 3.30 + 1e-9, 0.01) / ts):
+                    pass
+                err = None
+            except SolverError as exc:
+                err = str(exc)
+            return {
+                "steps": s.stats["steps"],
+                "min_step": s.stats["min_step"],
+                "wall": time.perf_counter() - t0,
+                "error": err,
+            }
 
         r = cached(store, f"F_{mode.replace(' ', '')}_{tol:g}", go)
         note = "" if r["error"] is None else " (stopped: " + r["error"][:50] + ")"

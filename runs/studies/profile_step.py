@@ -7,9 +7,9 @@ the beam goes through the buckling onset), per Newton iteration, for PETSc's LU 
 and MUMPS side by side:
 
 - LU: PETSc's own log (events MatLUFactorSym, MatLUFactorNum, MatSolve) of the run;
-- assembly: DOLFINx's assemble calls as the SNES callbacks make them (Jacobian: zero,
-  assemble_matrix, finalise; residual: assemble_vector, apply_lifting, ghost update, set_bc),
-  timed on their own, repeated at the final state (the compiled kernels and their thin Python
+- assembly: DOLFINx's assemble calls as the lean SNES callbacks make them (``fem.newton``;
+  Jacobian: zero, assemble_matrix, finalise; residual: zero, assemble_vector, set_bc), timed
+  on their own, repeated at the final state (the compiled kernels and their thin Python
   wrappers), times the number of Jacobian and residual evaluations;
 - callbacks (Python): the time PETSc logs for the residual and Jacobian callbacks
   (SNESFunctionEval, SNESJacobianEval) minus the assembly: DOLFINx's callback glue (copying
@@ -22,7 +22,8 @@ Target of the performance issue: Python below half of the iteration's time at N 
 
 Memory: a long constant-Omega run writing every output (timeseries, centreline, VTU, checkpoint)
 to a temporary directory; the resident set size is read from /proc at 10 %, 50 % and 100 % of
-the outputs; the growth per 1000 steps after the first 10 % is printed (flat: well below 1 MB).
+the outputs (by an output callback of the solver, ``fem.callbacks``); the growth per 1000 steps
+after the first 10 % is printed (flat: well below 1 MB).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from pathlib import Path
 import dolfinx_solver  # noqa: F401  (before petsc4py)
 from petsc4py import PETSc
 
+from fem.callbacks import SolverCallback
 from runs import runner
 from runs.reference import case_scene
 from runs.scene import SCENES_DIR, load_scene
@@ -61,23 +63,21 @@ def _run(solver, times) -> float:
 
 
 def _kernel_times(solver, repeat: int = 200) -> tuple[float, float]:
-    """(Jacobian, residual) assembly time per call, as the SNES callbacks assemble them."""
-    from dolfinx.fem.petsc import apply_lifting, assemble_matrix, assemble_vector, set_bc
+    """(Jacobian, residual) assembly time per call, as the lean SNES callbacks assemble them."""
+    from dolfinx.fem.petsc import assemble_matrix, assemble_vector, set_bc
 
-    prob, bcs = solver._dynamic, solver.disc.bcs
+    prob, bcs = solver.stepper.problem, solver.disc.bcs
     A, b, x = prob.A, prob.b, prob.x
 
     def jacobian():
         A.zeroEntries()
-        assemble_matrix(A, prob.J, bcs=bcs)
+        assemble_matrix(A, prob.J, bcs=bcs, diag=1.0)
         A.assemble()
 
     def residual():
         with b.localForm() as loc:
             loc.set(0.0)
         assemble_vector(b, prob.F)
-        apply_lifting(b, [prob.J], bcs=[bcs], x0=[x], alpha=-1.0)
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         set_bc(b, bcs, x, -1.0)
 
     out = []
@@ -90,11 +90,7 @@ def _kernel_times(solver, repeat: int = 200) -> tuple[float, float]:
     return out[0], out[1]
 
 
-def _events(names) -> dict[str, float]:
-    return {n: PETSc.Log.Event(n).getPerfInfo()["time"] for n in names}
-
-
-FACTOR_EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatSolve")
+EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatSolve")
 
 
 EVENTS = (
@@ -166,6 +162,20 @@ def rss_mb() -> float:
     return float("nan")
 
 
+class _Memory(SolverCallback):
+    """The resident set size when 10 %, 50 % and 100 % of the outputs are done."""
+
+    def __init__(self, n_out: int):
+        self.n_out = n_out
+        self.marks: dict[float, float] = {}
+
+    def on_output(self, k, T, state):
+        frac = (k + 1) / self.n_out
+        for m in (0.1, 0.5, 1.0):
+            if m not in self.marks and frac >= m:
+                self.marks[m] = rss_mb()
+
+
 def memory(elements: int, steps: int) -> dict:
     """RSS along a long run that writes everything (see the module docstring)."""
     scene = load_scene(
@@ -181,31 +191,14 @@ def memory(elements: int, steps: int) -> dict:
             "output.frame_interval=0.02",
         ],
     )
-    marks: dict[float, float] = {}
-    real = runner.make_solver
-    n_out = runner.output_schedule(scene)[0].size
+    watch = _Memory(runner.output_schedule(scene)[0].size)
 
-    def make(*a, **kw):
-        s = real(*a, **kw)
-        solve = s.solve
+    def factory(sc, kind, petsc_options=None):
+        return runner.make_solver(sc, kind, petsc_options, callbacks=[watch])
 
-        def watched(times, resume=None):
-            for item in solve(times, resume=resume):
-                yield item
-                frac = (item[0] + 1) / n_out
-                for m in (0.1, 0.5, 1.0):
-                    if m not in marks and frac >= m:
-                        marks[m] = rss_mb()
-
-        s.solve = watched
-        return s
-
-    runner.make_solver = make
-    try:
-        with tempfile.TemporaryDirectory() as d:
-            res = runner.run_scene(scene, "fe", Path(d) / "run", quiet=True)
-    finally:
-        runner.make_solver = real
+    with tempfile.TemporaryDirectory() as d:
+        res = runner.run_scene(scene, "fe", Path(d) / "run", quiet=True, solver_factory=factory)
+    marks = watch.marks
     steps_done = res.summary["solver_stats"]["steps"]
     growth = (marks[1.0] - marks[0.1]) / (0.9 * steps_done / 1000.0)
     return {

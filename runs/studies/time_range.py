@@ -20,6 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from fem.steppers.registry import SCENE_INTEGRATORS
 from runs.runner import solve_columns
 from runs.studies.estimate_check import BY_NAME, _scene
 
@@ -64,7 +65,12 @@ def main(argv=None) -> int:
         choices=sorted(BY_NAME),
         help="estimate-check specimen (default the large curved beam)",
     )
-    ap.add_argument("--integrator", default="radau5", help="FE integrator (default radau5)")
+    ap.add_argument(
+        "--integrator",
+        default="radau5",
+        choices=SCENE_INTEGRATORS,
+        help="FE integrator (default radau5)",
+    )
     ap.add_argument("--elements", type=int, default=12, help="elements (default 12)")
     ap.add_argument(
         "--step",

@@ -467,3 +467,36 @@ def test_generalised_equation_reduces_to_the_papers():
         errs.append(np.abs(phi + ref).max() / np.abs(ref).max())
     # O(h^2) agreement (a Coriolis of the wrong sign leaves a 6 % difference at N = 40).
     assert errs[1] < 5e-3 and np.log2(errs[0] / errs[1]) >= 1.8
+
+
+@pytest.mark.parametrize("inertia", [True, False])
+def test_callbacks_see_every_step_and_every_output(inertia):
+    from fem.callbacks import SolverCallback
+
+    class Record(SolverCallback):
+        def __init__(self):
+            self.steps, self.outputs = [], []
+
+        def on_step(self, info):
+            self.steps.append((info.step, info.T, info.h))
+
+        def on_output(self, k, T, state):
+            self.outputs.append((k, T, state.Y.copy()))
+
+    rec = Record()
+    p = cantilever(C=lambda T: 12.0 * s2(T, 0.0, 1.0, 0.0, 1.0), inertia=inertia, duration=1.0)
+    times = [0.0, 0.3, 1.0]
+    m = MoLSolver(p, elements=12, callbacks=[rec])
+    out = list(m.solve(times))
+    assert [(k, T) for k, T, _ in rec.outputs] == [(k, T) for k, T, _ in out]
+    assert all(
+        np.array_equal(y, st.Y) for (_, _, y), (_, _, st) in zip(rec.outputs, out, strict=True)
+    )
+    plain = [st.Y for _, _, st in MoLSolver(p, elements=12).solve(times)]
+    assert all(np.array_equal(a, st.Y) for a, (_, _, st) in zip(plain, out, strict=True))
+    if inertia:  # every Radau step, in order, to the end
+        assert [s for s, _, _ in rec.steps] == list(range(1, m.stats["steps"] + 1))
+        assert sum(h for _, _, h in rec.steps) == pytest.approx(1.0)
+    else:  # after each output's load steps
+        assert [T for _, T, _ in rec.steps] == times
+        assert rec.steps[-1][0] == m.stats["steps"]

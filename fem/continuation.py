@@ -36,12 +36,13 @@ J v = lambda M v, M the position mass). Between two points
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from fem.arclength import Tracer
+from fem.branches import Branch, BranchPoint, Event, LoadPath
 from fem.problem import SolverError
 from fem.stability import critical_mode, stability
 from fem.static import StaticSystem
@@ -56,136 +57,6 @@ __all__ = [
     "locate_bifurcation",
     "switch_branch",
 ]
-
-
-@dataclass(frozen=True)
-class LoadPath:
-    """p -> (C, E). kind 'C' (E = E0), 'E' (C = C0) or 'Omega' (C = k p^2, E = E0)."""
-
-    kind: str
-    C0: float = 0.0
-    E0: float = 0.0
-    k: float = 1.0
-
-    def __post_init__(self):
-        if self.kind not in ("C", "E", "Omega"):
-            raise ValueError(f"kind: {self.kind!r} is not one of ('C', 'E', 'Omega')")
-
-    def loads(self, p: float) -> tuple[float, float]:
-        """The loads (C, E) at parameter value p."""
-        if self.kind == "C":
-            return float(p), self.E0
-        if self.kind == "E":
-            return self.C0, float(p)
-        return self.k * p * p, self.E0
-
-    def dloads(self, p: float) -> tuple[float, float]:
-        """(dC/dp, dE/dp) at parameter value p."""
-        if self.kind == "C":
-            return 1.0, 0.0
-        if self.kind == "E":
-            return 0.0, 1.0
-        return 2.0 * self.k * p, 0.0
-
-
-@dataclass
-class BranchPoint:
-    """One converged point of a branch (loads dimensionless; Ym, theta0, tip_Y of the state).
-
-    Attributes:
-        p: the parameter; C, E: the loads there.
-        Ym: midpoint deflection y(L/2)/L; theta0: tangent angle at S = 0; tip_Y: Y(0).
-        newton_its: corrector iterations; ds: the step that reached it; tangent_p: dp/ds.
-        lam_min, lam_imag: real and imaginary part of the smallest finite eigenvalue of
-            J v = lambda M v (nan if stability was not computed); stable: its verdict.
-        q: the state vector (kept only when asked, e.g. for branch switching).
-    """
-
-    p: float
-    C: float
-    E: float
-    Ym: float
-    theta0: float
-    tip_Y: float
-    newton_its: int
-    ds: float
-    tangent_p: float
-    lam_min: float = math.nan
-    lam_imag: float = 0.0
-    stable: bool | None = None
-    q: np.ndarray | None = field(default=None, repr=False)
-
-
-@dataclass
-class Event:
-    """A fold or a bifurcation found between two points of a branch.
-
-    Attributes:
-        kind: "fold" or "bifurcation"; p: its parameter value; Ym: the midpoint deflection there.
-        index: the event lies between points index - 1 and index.
-        refined: p (and q) were refined beyond the points' interpolation.
-    """
-
-    kind: str  # "fold" or "bifurcation"
-    p: float
-    index: int  # between points index-1 and index
-    Ym: float
-    refined: bool = False
-    q: np.ndarray | None = field(default=None, repr=False)  # state at the event, if refined
-    _before: tuple | None = field(default=None, repr=False)  # (q, p, tangent, ds) of the step
-
-    def as_dict(self):
-        """The event's plain fields (kind, p, index, Ym, refined) as a dict."""
-        return {
-            "kind": self.kind,
-            "p": self.p,
-            "index": self.index,
-            "Ym": self.Ym,
-            "refined": self.refined,
-        }
-
-
-@dataclass
-class Branch:
-    """A traced branch: its points in order, the events found on it and why it stopped."""
-
-    path: LoadPath
-    points: list[BranchPoint] = field(default_factory=list)
-    events: list[Event] = field(default_factory=list)
-    stop_reason: str = ""
-    failed_steps: int = 0
-
-    def column(self, name):
-        """One BranchPoint attribute over the branch, as a float array."""
-        return np.array([getattr(pt, name) for pt in self.points], dtype=float)
-
-    @property
-    def folds(self):
-        """The fold events."""
-        return [e for e in self.events if e.kind == "fold"]
-
-    @property
-    def bifurcations(self):
-        """The bifurcation events."""
-        return [e for e in self.events if e.kind == "bifurcation"]
-
-    def rows(self) -> list[dict]:
-        """One dict per point with the columns of ``branch.csv`` (no state vectors)."""
-        keys = (
-            "p",
-            "C",
-            "E",
-            "Ym",
-            "theta0",
-            "tip_Y",
-            "stable",
-            "lam_min",
-            "lam_imag",
-            "tangent_p",
-            "newton_its",
-            "ds",
-        )
-        return [{k: getattr(pt, k) for k in keys} for pt in self.points]
 
 
 def equilibrium(sysm: StaticSystem, path: LoadPath, p: float, q0=None, substeps: int = 1):
@@ -208,114 +79,6 @@ def equilibrium(sysm: StaticSystem, path: LoadPath, p: float, q0=None, substeps:
     C, E = path.loads(p)
     q, _ = sysm.newton(q, C, E)
     return q
-
-
-class _Tracer:
-    def __init__(self, sysm: StaticSystem, path: LoadPath, p_scale: float, tol: float, max_it: int):
-        self.s, self.path = sysm, path
-        self.geo = sysm.geometric.astype(float)
-        self.ngeo = max(1.0, self.geo.sum())
-        self.ps2 = p_scale**2
-        self.tol = tol
-        self.max_it = max_it
-        self.corr_rel, self.corr_abs = 0.5, 2e-3
-
-    def F(self, q, p):
-        C, E = self.path.loads(p)
-        return self.s.residual(q, C, E)
-
-    def Fp(self, q, p):
-        C, E = self.path.loads(p)
-        dC, dE = self.path.dloads(p)
-        FC, FE = self.s.load_derivatives(q, C, E)
-        return dC * FC + dE * FE
-
-    def J(self, q, p):
-        C, E = self.path.loads(p)
-        return self.s.jacobian(q, C, E)
-
-    def ftol(self, p):
-        C, E = self.path.loads(p)
-        return self.tol * (1.0 + abs(C) + abs(E))
-
-    def dot(self, a, alpha, b, beta):
-        return float(np.sum(self.geo * a * b) / self.ngeo + alpha * beta / self.ps2)
-
-    def normalize(self, tq, tp):
-        n = math.sqrt(self.dot(tq, tp, tq, tp))
-        return tq / n, tp / n
-
-    def bordered(self, J, Fp, tq, tp):
-        row = (self.geo * tq / self.ngeo)[None, :]
-        A = sp.bmat(
-            [
-                [J, sp.csr_matrix(Fp[:, None])],
-                [sp.csr_matrix(row), sp.csr_matrix([[tp / self.ps2]])],
-            ],
-            format="csc",
-        )
-        return spla.splu(A)
-
-    def tangent(self, q, p, prev=None, direction=1.0):
-        J, Fp = self.J(q, p), self.Fp(q, p)
-        if prev is None:
-            dq = spla.spsolve(J.tocsc(), -Fp)
-            tq, tp = self.normalize(dq, 1.0)
-            return tq * direction, tp * direction
-        lu = self.bordered(J, Fp, *prev)
-        rhs = np.zeros(q.size + 1)
-        rhs[-1] = 1.0
-        z = lu.solve(rhs)
-        tq, tp = self.normalize(z[:-1], z[-1])
-        if self.dot(tq, tp, *prev) < 0:
-            tq, tp = -tq, -tp
-        return tq, tp
-
-    def corrector_arclength(self, q0, p0, t, ds):
-        tq, tp = t
-        q = q0 + ds * tq
-        p = p0 + ds * tp
-        q = self.s.apply_bc(q)
-        for it in range(1, self.max_it + 1):
-            J, Fp = self.J(q, p), self.Fp(q, p)
-            F = self.F(q, p)
-            g = self.dot(tq, tp, q - q0, p - p0) - ds
-            lu = self.bordered(J, Fp, tq, tp)
-            z = lu.solve(-np.append(F, g))
-            if not np.all(np.isfinite(z)):
-                raise SolverError("bordered solve failed")
-            q = q + z[:-1]
-            p = p + z[-1]
-            Fn = self.F(q, p)
-            if not np.all(np.isfinite(Fn)):
-                raise SolverError("residual not finite")
-            if np.abs(Fn).max() <= self.ftol(p) and abs(
-                self.dot(tq, tp, q - q0, p - p0) - ds
-            ) <= 1e-10 * max(1.0, ds):
-                self._check_distance(q - q0 - ds * tq, ds * tq)
-                return q, p, it
-        raise SolverError("arclength corrector did not converge", reason=f"{self.max_it} its")
-
-    def _check_distance(self, corr, pred):
-        # the corrector must stay close to the predictor (else it may have jumped branches)
-        g = self.s.geometric
-        c = float(np.abs(corr[g]).max())
-        if c > self.corr_rel * float(np.abs(pred[g]).max()) + self.corr_abs:
-            raise SolverError("corrector moved too far from the predictor", reason=f"{c:.3g}")
-
-    def corrector_natural(self, q0, p0, dqdp, dp):
-        p = p0 + dp
-        q = self.s.apply_bc(q0 + dp * dqdp)
-        for it in range(1, self.max_it + 1):
-            F = self.F(q, p)
-            dq = spla.spsolve(self.J(q, p).tocsc(), -F)
-            if not np.all(np.isfinite(dq)):
-                raise SolverError("singular Jacobian")
-            q = q + dq
-            if np.abs(self.F(q, p)).max() <= self.ftol(p):
-                self._check_distance(q - q0 - dp * dqdp, dp * dqdp)
-                return q, p, it
-        raise SolverError("Newton did not converge", reason=f"{self.max_it} its")
 
 
 def _point(sysm, path, q, p, its, ds, tp, with_stability, keep_states):
@@ -396,103 +159,160 @@ def trace(
     min_cos: float = 0.9,
     refine: bool = True,
 ) -> Branch:
-    """Trace the branch through the equilibrium q0 at p0 towards p_end.
+    """Trace the branch through the equilibrium q0 at p0 (polished by Newton) towards p_end.
 
-    q0 must be an equilibrium at p0 (it is polished by Newton). ds is the (scaled) arclength
-    step for "arclength" and the parameter step for "natural" (both adapted). direction (+1/-1)
-    is the initial sign of dp/ds (default towards p_end). The trace stops when p leaves the
-    interval between p0 and p_end (the last point is then placed on p_end by a natural step),
-    after max_points, or when ds falls below ds_min (``stop_reason``). A step after which the
-    unit tangent turned by more than arccos(min_cos) is rejected and retried with ds / 2 (it
-    may have jumped between the close branches of an imperfect pitchfork), and so is a step
-    whose converged point lies farther from the predictor (max over X, Y, theta) than half the
-    predictor's own increment plus 2e-3.
-    With ``refine`` every event is located precisely (``Event.refined``): a fold by maximising
-    (minimising) p over the arclength step that contains it (bounded Brent on the corrector from
-    the point before it), a bifurcation by secant iterations on lambda_min(p).
+    ds is the (scaled) arclength step for "arclength" and the parameter step for "natural"
+    (both adapted); direction (+1/-1) the initial sign of dp/ds (default towards p_end). The
+    trace stops when p leaves the interval between p0 and p_end (the last point is then placed
+    on p_end by a natural step), after max_points, or when ds falls below ds_min
+    (``stop_reason``). Steps that may have jumped branches are retried shorter
+    (:meth:`_Walk.step`); with ``refine`` every event is located precisely (:func:`_refine`).
     """
     if method not in ("arclength", "natural"):
         raise ValueError(f"method: {method!r} is not one of ('arclength', 'natural')")
     p_scale = p_scale or max(abs(p_end - p0), 1e-3)
-    tr = _Tracer(sysm, path, p_scale, tol, max_it)
-    C, E = path.loads(p0)
-    q, its0 = sysm.newton(q0, C, E)
     sgn = direction if direction is not None else (1.0 if p_end >= p0 else -1.0)
-    lo, hi = min(p0, p_end), max(p0, p_end)
-    branch = Branch(path)
-    t = tr.tangent(q, p0, None, sgn)
-    branch.points.append(_point(sysm, path, q, p0, its0, 0.0, t[1], with_stability, keep_states))
-    s_hist = [0.0]
-    p = p0
-    h = ds
+    tr = Tracer(sysm, path, p_scale, tol, max_it)
+    walk = _Walk(tr, method, sgn, (p0, p_end, p_scale), (with_stability, keep_states))
+    walk.stop_at_return, walk.refine, walk.min_cos = stop_at_return, refine, min_cos
+    walk.start(*sysm.newton(q0, *path.loads(p0)))
+    h, branch = ds, walk.branch
     while len(branch.points) < max_points:
-        try:
-            if method == "arclength":
-                qn, pn, its = tr.corrector_arclength(q, p, t, h)
-            else:
-                dqdp = spla.spsolve(tr.J(q, p).tocsc(), -tr.Fp(q, p))
-                step = sgn * h
-                if (p + step - p_end) * sgn > 0:
-                    step = p_end - p
-                qn, pn, its = tr.corrector_natural(q, p, dqdp, step)
-        except (SolverError, RuntimeError):
+        step = walk.step(h)  # (None: the corrector failed)
+        if step is None or (step.rejected and h > ds_min and not step.done):
             branch.failed_steps += 1
             h *= 0.5
-            if h < ds_min:
-                branch.stop_reason = f"step size below ds_min = {ds_min:g} at p = {p:.6g}"
+            if step is None and h < ds_min:
+                branch.stop_reason = f"step size below ds_min = {ds_min:g} at p = {walk.p:.6g}"
                 break
             continue
-        done = False
-        if pn < lo - 1e-12 * p_scale or pn > hi + 1e-12 * p_scale:
-            # left the interval: land on p_end (or p0 when returning) with a natural step
-            land = p_end if abs(pn - p_end) < abs(pn - p0) else p0
-            if land == p0 and not stop_at_return:
-                land = None
-            if land is not None:
-                try:
-                    qn, _ = sysm.newton(q + (land - p) / (pn - p) * (qn - q), *path.loads(land))
-                    pn = land
-                except SolverError:
-                    pass
-                done = True
-        if method == "arclength":
-            tn = tr.tangent(qn, pn, t)
-        else:
-            dq = spla.spsolve(tr.J(qn, pn).tocsc(), -tr.Fp(qn, pn))
-            tn = tr.normalize(dq * sgn, sgn)
-        if tr.dot(*tn, *t) < min_cos and h > ds_min and not done:
-            # the tangent turned too much: the step may have jumped to another branch
-            branch.failed_steps += 1
-            h *= 0.5
-            continue
-        s_hist.append(s_hist[-1] + (h if method == "arclength" else abs(pn - p)))
-        before = (q, p, t, h)
-        q, p, t = qn, pn, tn
-        branch.points.append(_point(sysm, path, q, p, its, h, t[1], with_stability, keep_states))
-        n_ev = len(branch.events)
-        _detect(branch, s_hist)
-        if len(branch.events) > n_ev:
-            ev = branch.events[-1]
-            ev._before = before
-            if refine:
-                try:
-                    _refine(tr, sysm, path, branch, ev, method)
-                except (SolverError, RuntimeError, ValueError):
-                    pass  # keep the interpolated location (refined stays False)
-        if done or (method == "natural" and abs(p - p_end) <= 1e-14 * p_scale):
-            branch.stop_reason = f"reached p = {p:.6g}"
+        walk.accept(step, h)
+        if step.done or (method == "natural" and abs(walk.p - p_end) <= 1e-14 * p_scale):
+            branch.stop_reason = f"reached p = {walk.p:.6g}"
             break
         h = float(
-            np.clip(h * np.clip(math.sqrt(target_its / max(its, 1)), 0.5, 2.0), ds_min, ds_max)
+            np.clip(h * np.clip(math.sqrt(target_its / max(step.its, 1)), 0.5, 2.0), ds_min, ds_max)
         )
     else:
         branch.stop_reason = f"max_points = {max_points}"
-    if keep_states is False:
-        branch.last_state = q
+    branch.last_state = walk.q
     return branch
 
 
+@dataclass(frozen=True)
+class _Step:
+    """A converged continuation step: the new point, its tangent and how it was reached.
+
+    Attributes:
+        q, p, t: the point and its unit tangent; its: corrector iterations.
+        done: the step left the interval and was placed on its end (the trace ends).
+        rejected: the tangent turned by more than arccos(min_cos) (the step may have jumped).
+    """
+
+    q: np.ndarray
+    p: float
+    t: tuple
+    its: int
+    done: bool
+    rejected: bool
+
+
+class _Walk:
+    """The state of one trace: the latest point, its tangent, the arclength, the branch."""
+
+    def __init__(self, tr: Tracer, method: str, sgn: float, interval, recorded):
+        self.tr, self.method, self.sgn = tr, method, sgn
+        self.p0, self.p_end, self.p_scale = interval  # (p0, p_end, p_scale)
+        self.with_stability, self.keep_states = recorded  # (stability per point, states kept)
+        self.stop_at_return, self.refine, self.min_cos = True, True, 0.9
+        self.lo, self.hi = min(self.p0, self.p_end), max(self.p0, self.p_end)
+        self.branch = Branch(tr.path)
+
+    def start(self, q, its0) -> None:
+        """The first point: the polished equilibrium at p0."""
+        tr = self.tr
+        self.q, self.p = q, self.p0
+        self.t = tr.tangent(q, self.p0, None, self.sgn)
+        self.branch.points.append(self._point(q, self.p0, its0, 0.0, self.t[1]))
+        self.s_hist = [0.0]
+
+    def _point(self, q, p, its, h, tp):
+        return _point(
+            self.tr.s, self.tr.path, q, p, its, h, tp, self.with_stability, self.keep_states
+        )
+
+    def step(self, h: float) -> _Step | None:
+        """One corrector step of length h from the latest point (None: it failed).
+
+        A step after which the unit tangent turned by more than arccos(min_cos) is marked
+        rejected (it may have jumped between the close branches of an imperfect pitchfork);
+        the corrector itself fails a step whose point lies farther from the predictor (max over
+        X, Y, theta) than half the predictor's own increment plus 2e-3.
+        """
+        tr, q, p, t = self.tr, self.q, self.p, self.t
+        try:
+            if self.method == "arclength":
+                qn, pn, its = tr.corrector_arclength(q, p, t, h)
+            else:
+                dqdp = spla.spsolve(tr.J(q, p).tocsc(), -tr.Fp(q, p))
+                dp = self.sgn * h
+                if (p + dp - self.p_end) * self.sgn > 0:
+                    dp = self.p_end - p
+                qn, pn, its = tr.corrector_natural(q, p, dqdp, dp)
+        except (SolverError, RuntimeError):
+            return None
+        qn, pn, done = self._land(qn, pn)
+        if self.method == "arclength":
+            tn = tr.tangent(qn, pn, t)
+        else:
+            dq = spla.spsolve(tr.J(qn, pn).tocsc(), -tr.Fp(qn, pn))
+            tn = tr.normalize(dq * self.sgn, self.sgn)
+        return _Step(qn, pn, tn, its, done, tr.dot(*tn, *t) < self.min_cos)
+
+    def _land(self, qn, pn):
+        """A point beyond the interval is placed on p_end (or on p0, returning) by Newton."""
+        s, q, p = self.tr.s, self.q, self.p
+        tol = 1e-12 * self.p_scale
+        if not (pn < self.lo - tol or pn > self.hi + tol):
+            return qn, pn, False
+        land = self.p_end if abs(pn - self.p_end) < abs(pn - self.p0) else self.p0
+        if land == self.p0 and not self.stop_at_return:
+            return qn, pn, True
+        try:
+            qn, _ = s.newton(q + (land - p) / (pn - p) * (qn - q), *self.tr.path.loads(land))
+            pn = land
+        except SolverError:
+            pass
+        return qn, pn, True
+
+    def accept(self, step: _Step, h: float) -> None:
+        """Append the step's point, look for an event between it and the one before."""
+        branch = self.branch
+        self.s_hist.append(
+            self.s_hist[-1] + (h if self.method == "arclength" else abs(step.p - self.p))
+        )
+        before = (self.q, self.p, self.t, h)
+        self.q, self.p, self.t = step.q, step.p, step.t
+        branch.points.append(self._point(step.q, step.p, step.its, h, step.t[1]))
+        n_ev = len(branch.events)
+        _detect(branch, self.s_hist)
+        if len(branch.events) > n_ev:
+            ev = branch.events[-1]
+            ev._before = before
+            if self.refine:
+                try:
+                    _refine(self.tr, self.tr.s, self.tr.path, branch, ev, self.method)
+                except (SolverError, RuntimeError, ValueError):
+                    pass  # keep the interpolated location (refined stays False)
+
+
 def _refine(tr, sysm, path, branch, ev, method):
+    """Locate an event precisely (``Event.refined``).
+
+    A fold by maximising (minimising) p over the arclength step that contains it (bounded Brent
+    on the corrector from the point before it), a bifurcation by secant iterations on
+    lambda_min(p).
+    """
     from scipy.optimize import minimize_scalar
 
     qa, pa, ta, h = ev._before
@@ -576,7 +396,7 @@ def switch_branch(
     One pseudo-arclength corrector step of length ds along the critical mode (tangent (v, 0),
     v the null vector of J: Keller's switching), then ``trace`` from the new point.
     """
-    tr = _Tracer(
+    tr = Tracer(
         sysm, path, trace_kw.get("p_scale") or max(abs(p_end - p_b), 1e-3), tol=1e-9, max_it=12
     )
     _, v = critical_mode(sysm, q_b, *path.loads(p_b))

@@ -85,6 +85,20 @@ def static_reference(
     Raises:
         RuntimeError: if solve_bvp fails.
     """
+    rhs, bc = _elastica(support, C, E, delta, chi, kappa0, b, m)
+    S = np.linspace(0.0, 1.0, nodes)
+    y0 = np.asarray(guess(S), dtype=float) if guess is not None else _guess(support, C, E, chi, S)
+    # Coarse then tight: the tight tolerance from a rough guess can exhaust the node budget.
+    for t in (1e-6, tol):
+        sol = solve_bvp(rhs, bc, S, y0, tol=t, max_nodes=200000)
+        if not sol.success:
+            raise RuntimeError(f"solve_bvp: {sol.message}")
+        S, y0 = sol.x, sol.y
+    return sol.sol
+
+
+def _elastica(support, C, E, delta, chi, kappa0, b, m):
+    """The right-hand side and the boundary conditions of :func:`static_reference`."""
     k0, bf, mf = _as_profile_fn(kappa0), _as_profile_fn(b), _as_profile_fn(m)
 
     def rhs(S, y):
@@ -108,31 +122,25 @@ def static_reference(
             left = [ya[0] - chi, ya[1], ya[2]]
         return np.array(left + [yb[0] - 1.0, yb[1], yb[2]])
 
-    S = np.linspace(0.0, 1.0, nodes)
-    if guess is not None:
-        y0 = np.asarray(guess(S), dtype=float)
-    elif support == "cantilever":
-        y0 = np.vstack([S, 0 * S, 0 * S, 0 * S, -C * S, E * S])
-    else:
-        sq = math.sqrt(chi)
-        th = 2 * sq * np.sin(2 * np.pi * S)
-        y0 = np.vstack(
-            [
-                S,
-                sq * (1 - np.cos(2 * np.pi * S)) / np.pi,
-                th,
-                4 * np.pi * sq * np.cos(2 * np.pi * S),
-                -4 * np.pi**2 + 0 * S,
-                0 * S,
-            ]
-        )
-    # Coarse then tight: the tight tolerance from a rough guess can exhaust the node budget.
-    for t in (1e-6, tol):
-        sol = solve_bvp(rhs, bc, S, y0, tol=t, max_nodes=200000)
-        if not sol.success:
-            raise RuntimeError(f"solve_bvp: {sol.message}")
-        S, y0 = sol.x, sol.y
-    return sol.sol
+    return rhs, bc
+
+
+def _guess(support, C, E, chi, S):
+    """The built-in guess: a straight rod, or the S.M.'s mode-1 arch."""
+    if support == "cantilever":
+        return np.vstack([S, 0 * S, 0 * S, 0 * S, -C * S, E * S])
+    sq = math.sqrt(chi)
+    th = 2 * sq * np.sin(2 * np.pi * S)
+    return np.vstack(
+        [
+            S,
+            sq * (1 - np.cos(2 * np.pi * S)) / np.pi,
+            th,
+            4 * np.pi * sq * np.cos(2 * np.pi * S),
+            -4 * np.pi**2 + 0 * S,
+            0 * S,
+        ]
+    )
 
 
 def static_reference_path(
@@ -185,8 +193,22 @@ def cantilever_threshold(
     Raises:
         RuntimeError: no threshold below C_max, or an integration failure.
     """
-    bf, mf = _as_profile_fn(b), _as_profile_fn(m)
-    delta = float(delta)
+    det = _buckling_determinant(float(delta), _as_profile_fn(b), _as_profile_fn(m))
+    c_prev, d_prev = 0.0, 1.0
+    c = dC
+    while c <= C_max:
+        d = det(c)
+        if d == 0.0:
+            return c
+        if np.sign(d) != np.sign(d_prev):
+            return float(brentq(det, c_prev, c, xtol=1e-13, rtol=1e-14))
+        c_prev, d_prev = c, d
+        c += dC
+    raise RuntimeError(f"no buckling threshold below C = {C_max} (delta = {float(delta)})")
+
+
+def _buckling_determinant(delta, bf, mf):
+    """C -> the 2x2 determinant of the two shots' end values (theta(1), Y(1))."""
 
     def rhs(S, y, C):
         # (theta, mu, Y, P) for the two shots, then G
@@ -206,17 +228,7 @@ def cantilever_threshold(
         e = sol.y[:, -1]
         return e[0] * e[6] - e[4] * e[2]
 
-    c_prev, d_prev = 0.0, 1.0
-    c = dC
-    while c <= C_max:
-        d = det(c)
-        if d == 0.0:
-            return c
-        if np.sign(d) != np.sign(d_prev):
-            return float(brentq(det, c_prev, c, xtol=1e-13, rtol=1e-14))
-        c_prev, d_prev = c, d
-        c += dC
-    raise RuntimeError(f"no buckling threshold below C = {C_max} (delta = {delta})")
+    return det
 
 
 def tapered_threshold(thickness_inner: float, delta: float = 0.0) -> float:

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from fem import weakly_nonlinear as wn
+from fem import weakly_nonlinear_checks as checks
 from postprocess.metrics import observed_orders
 
 DELTAS = np.linspace(0.0, 5.0, 21)
@@ -58,7 +59,7 @@ def test_normalization_and_end_conditions(delta):
 
 @pytest.mark.parametrize("delta", [0.0, 1.0, 4.0])
 def test_reformulation_matches_original_double_integral(delta):
-    v = wn.verify_reformulation(delta)
+    v = checks.verify_reformulation(delta)
     assert v["J_error"] < 1e-9
     assert v["residual"] < 1e-7
 
@@ -97,7 +98,7 @@ def test_c1_sign_change_bracketed():
 
 @pytest.mark.parametrize("delta", [0.0, 1.0])
 def test_fd_converges_to_shooting_at_second_order(delta):
-    r = wn.fd_convergence(delta, Ns=(20, 40, 80, 160))
+    r = checks.fd_convergence(delta, Ns=(20, 40, 80, 160))
     orders = observed_orders(r["h"], r["error"])
     assert np.all(orders >= 1.8), orders
     assert r["error"][-1] / r["C_ref"] < 1e-4
@@ -109,7 +110,7 @@ def test_fd_mode_gives_same_eigenpair_and_c1(delta, consts):
     c = consts[delta]
     errs = []
     for n in (40, 80, 160):
-        C, S, phi = wn.c_star_fd(delta, n, return_mode=True)
+        C, S, phi = checks.c_star_fd(delta, n, return_mode=True)
         a = (1 - delta) * S + 0.5 * delta * S**2
         errs.append(abs(np.trapezoid(a * phi, S) - c["c1"]))
         assert abs(C - c["C_star"]) / c["C_star"] < 1e-2

@@ -69,12 +69,14 @@ class Profile:
             return a + (b - a) * S
         if self.kind == "table":
             return np.interp(S, self.nodes, self.values)
+        assert self.func is not None
         return np.asarray(self.func(S), dtype=float) * np.ones_like(S)
 
     def scaled(self, factor: float) -> Profile:
         """The profile multiplied by a constant."""
         if self.kind == "callable":
             f = self.func
+            assert f is not None
             return Profile.from_callable(lambda S: factor * f(S))
         return Profile(self.kind, tuple(factor * v for v in self.values), self.nodes)
 
@@ -96,9 +98,9 @@ class Profile:
             return cum[i] + y[i] * ds + 0.5 * slope * ds**2
         from scipy.integrate import quad
 
-        flat = [
-            quad(lambda s: float(self.func(np.asarray(s))), 0.0, s, limit=200)[0] for s in S.ravel()
-        ]
+        f = self.func
+        assert f is not None
+        flat = [quad(lambda s: float(f(np.asarray(s))), 0.0, s, limit=200)[0] for s in S.ravel()]
         return np.asarray(flat).reshape(S.shape)
 
     def ufl(self, S):

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
 from petsc4py import PETSc
@@ -150,7 +151,7 @@ class BucklingResult:
     S: np.ndarray
     phi: np.ndarray
     eigenvalues: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    system: object = field(default=None, repr=False)
+    system: Any = field(default=None, repr=False)
     vector: np.ndarray | None = field(default=None, repr=False)
 
 
@@ -249,6 +250,7 @@ def fe_weakly_nonlinear_constants(res: BucklingResult, n_fine: int = 4001) -> di
     from scipy.integrate import cumulative_simpson, simpson
 
     d = res.system.disc
+    assert res.vector is not None
     delta, C = res.delta, res.C_star
     S = np.linspace(0.0, 1.0, n_fine)
     fphi = fem.Function(d.V_t)

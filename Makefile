@@ -27,8 +27,10 @@ demo: $(STAMP)
 	$(VENV)/bin/gyrorod run runs/scenes/cantilever_straight.toml --out results/demo
 
 # The documentation site (docs/_build/html/index.html), rebuilt from scratch so that every
-# docstring is read again; a warning is an error. It runs no simulation.
+# docstring is read again (and no page of a moved module lingers); a warning is an error.
+# It runs no simulation.
 docs: $(STAMP)
+	rm -rf docs/api/generated docs/demos/generated
 	$(PY) -m sphinx -E -W --keep-going -q -b html docs docs/_build/html
 	@echo "docs: open docs/_build/html/index.html"
 

@@ -104,31 +104,14 @@ def up_crossings(value, threshold: float = ONSET_THRESHOLD) -> list[tuple[int, f
 def classify_onset(columns: dict, threshold: float = ONSET_THRESHOLD) -> dict:
     """Whether the |Ym| = threshold crossing the paper's rule reports is a buckling onset.
 
-    The rule (``onset``) takes the *first* time |Ym| reaches 0.15. It is meant to mark the rod
-    leaving its near-straight equilibrium, but it also fires when a free oscillation about that
-    equilibrium swings through 0.15 while the equilibrium itself is still below it: a fast ramp
-    starts with a jerk in the Euler force, which sets the underdamped rod ringing about its
-    (already imperfect) quasi-static state; at a large E that state is near 0.15 early in the
-    ramp, and the first swing crosses it at a C far below the linear threshold C* (the shipped
-    cantilever at alpha = 20 rad/s^2: first crossing at C = 3.5, C* = 7.96, back below 0.15 at
-    C = 4.8, for good above it at C = 7.3; its quasi-static equilibrium reaches 0.15 at
-    C = 5.3).
-
-    The test is whether the crossing *lasts*: a crossing is a ``"buckling"`` onset if |Ym| does
-    not fall back below the threshold afterwards while the load is still at or above its value
-    at the crossing (C >= C_c); otherwise it is ``"transient"``: the rod came back, so the
-    deflection was carried by an oscillation, not by the equilibrium. The load condition keeps
-    a buckled rod that straightens again because the program *lowers* Omega from counting as
-    transient. The buckling onset of a run whose first crossing is transient is its first
-    lasting crossing (None if it has none within the run).
-
-    Why not a cut in C_c / C*: the Euler force is an imperfection that lowers the quasi-static
-    onset itself well below C* (to C = 5.3 = 0.67 C* at E = 1.58 here, the paper's mechanism
-    (II)), so no ratio separates an early onset caused by the imperfection, which is real
-    buckling, from one caused by an oscillation; C* is reported beside the label instead
-    (``runs.onset``). A lasting crossing reached on a swing (an oscillation carrying the rod
-    over into buckling a little early) is labelled buckling: it did buckle, and the
-    quasi-static C_c beside it says how early.
+    The rule (:func:`onset`) takes the *first* crossing, which also fires when a free
+    oscillation about a still sub-threshold equilibrium swings through 0.15 (a fast ramp's jerk
+    in the Euler force sets the rod ringing). A crossing is a ``"buckling"`` onset if it
+    *lasts*: |Ym| does not fall back below the threshold while the load is at or above its
+    value there (C >= C_c; a rod that straightens because Omega is lowered stays buckled);
+    otherwise it is ``"transient"``. No cut in C_c / C* could tell the two apart, since the
+    Euler force, an imperfection, lowers the quasi-static onset itself well below C* (see the
+    docs: what an onset is).
 
     Args:
         columns: time-series columns (``t``, ``Ym``, ``C``, ``Omega``) as arrays.
@@ -137,12 +120,11 @@ def classify_onset(columns: dict, threshold: float = ONSET_THRESHOLD) -> dict:
     Returns:
         {"onset": None (no crossing), "buckling" or "transient" (the first crossing's kind),
         "C_c_buckling", "Omega_c_buckling" [rad/s], "t_c_buckling" [s], "direction_buckling":
-        the first lasting crossing (the first crossing itself when it is a buckling onset; None
-        without one)}.
+        the first lasting crossing (None without one)}.
     """
     a = np.abs(np.asarray(columns["Ym"], dtype=float))
-    C = np.asarray(columns["C"], dtype=float)
-    none = {
+    out = {
+        "onset": None,
         "C_c_buckling": None,
         "Omega_c_buckling": None,
         "t_c_buckling": None,
@@ -150,14 +132,9 @@ def classify_onset(columns: dict, threshold: float = ONSET_THRESHOLD) -> dict:
     }
     crossings = up_crossings(a, threshold)
     if not crossings:
-        return {"onset": None, **none}
-    kinds = []
-    for i, w in crossings:
-        c_cross = interpolate_at(C, (i, w))
-        later = np.arange(i + 1, a.size)
-        back = later[(a[later] < threshold) & (C[later] >= c_cross)]
-        kinds.append("buckling" if back.size == 0 else "transient")
-    out = {"onset": kinds[0], **none}
+        return out
+    kinds = _crossing_kinds(a, np.asarray(columns["C"], dtype=float), crossings, threshold)
+    out["onset"] = kinds[0]
     lasting = [cr for cr, k in zip(crossings, kinds, strict=True) if k == "buckling"]
     if lasting:
         cr = lasting[0]
@@ -168,6 +145,21 @@ def classify_onset(columns: dict, threshold: float = ONSET_THRESHOLD) -> dict:
             direction_buckling=int(np.sign(np.asarray(columns["Ym"])[min(cr[0] + 1, a.size - 1)])),
         )
     return out
+
+
+def _crossing_kinds(a: np.ndarray, C: np.ndarray, crossings, threshold: float) -> list[str]:
+    """The kind of each crossing of |Ym| (``a``): "buckling" or "transient".
+
+    A crossing is a buckling onset if |Ym| stays at or above the threshold for as long as C
+    stays at or above its value at the crossing.
+    """
+    kinds = []
+    for i, w in crossings:
+        c_cross = interpolate_at(C, (i, w))
+        later = np.arange(i + 1, a.size)
+        back = later[(a[later] < threshold) & (C[later] >= c_cross)]
+        kinds.append("buckling" if back.size == 0 else "transient")
+    return kinds
 
 
 # --- the snap test (arches) ---------------------------------------------------------------------

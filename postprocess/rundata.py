@@ -102,6 +102,52 @@ def load_run(directory, need_phi: bool = False) -> RunData:
         RunDataError: not a run directory, no frames, or (``need_phi``) no way to get phi.
     """
     d = Path(directory)
+    scene, summary = _read_scene_and_summary(d)
+    geo = scene.get("geometry", {})
+    L, R, b = (
+        float(geo.get("length", 0.04)),
+        float(geo.get("radius", 0.35)),
+        float(geo.get("width", 0.01)),
+    )
+    series = None
+    if (d / "timeseries.csv").exists():
+        from postprocess.io import read_timeseries
+
+        series = read_timeseries(d)
+        if series["t"].size == 0:
+            series = None
+    t, xy, theta, s, fields, h, loads = _frames_of(d, L, R)
+    if h is None:
+        h = thickness_profile(geo.get("thickness", 0.00185), s, L)
+    run = RunData(
+        directory=d,
+        name=summary.get("scene", d.name),
+        solver=summary.get("solver", "?"),
+        complete=bool(summary.get("complete", False)),
+        length=L,
+        radius=R,
+        width=b,
+        support=scene.get("support", {}).get("kind", "cantilever"),
+        t=t,
+        xy=xy,
+        theta=theta,
+        arclength=s,
+        thickness=h,
+        fields=fields,
+        series=series,
+    )
+    _attach_loading(run, loads)
+    if need_phi and run.phi is None:
+        raise RunDataError(
+            f"RUN_DIR {str(d)!r}: the lab frame needs the arm angle phi, and this "
+            "run has neither phi in its frames nor a timeseries.csv to integrate "
+            "Omega from"
+        )
+    return run
+
+
+def _read_scene_and_summary(d: Path) -> tuple[dict, dict]:
+    """The run's scene.toml tables and its summary ({} if unreadable), or a RunDataError."""
     if not d.is_dir():
         raise RunDataError(f"RUN_DIR {str(d)!r}: no such directory")
     if not (d / "scene.toml").exists():
@@ -120,20 +166,11 @@ def load_run(directory, need_phi: bool = False) -> RunData:
             summary = json.loads((d / "summary.json").read_text())
         except json.JSONDecodeError:
             summary = {}
-    geo = scene.get("geometry", {})
-    L, R, b = (
-        float(geo.get("length", 0.04)),
-        float(geo.get("radius", 0.35)),
-        float(geo.get("width", 0.01)),
-    )
-    support = scene.get("support", {}).get("kind", "cantilever")
-    series = None
-    if (d / "timeseries.csv").exists():
-        from postprocess.io import read_timeseries
+    return scene, summary
 
-        series = read_timeseries(d)
-        if series["t"].size == 0:
-            series = None
+
+def _frames_of(d: Path, L: float, R: float):
+    """The run's frames (:func:`_read_frames`), or a RunDataError saying why there are none."""
     try:
         frames = _read_frames(d, L, R)
     except (OSError, ValueError, KeyError, EOFError) as exc:  # (PVDError, DamagedFileError, ...)
@@ -144,34 +181,7 @@ def load_run(directory, need_phi: bool = False) -> RunData:
             "frames nor centreline.npz (the run wrote neither 'vtu' nor "
             "'centreline', or stopped before its first frame)"
         )
-    t, xy, theta, s, fields, h, loads = frames
-    if h is None:
-        h = thickness_profile(geo.get("thickness", 0.00185), s, L)
-    run = RunData(
-        directory=d,
-        name=summary.get("scene", d.name),
-        solver=summary.get("solver", "?"),
-        complete=bool(summary.get("complete", False)),
-        length=L,
-        radius=R,
-        width=b,
-        support=support,
-        t=t,
-        xy=xy,
-        theta=theta,
-        arclength=s,
-        thickness=h,
-        fields=fields,
-        series=series,
-    )
-    _attach_loading(run, loads)
-    if need_phi and run.phi is None:
-        raise RunDataError(
-            f"RUN_DIR {str(d)!r}: the lab frame needs the arm angle phi, and this "
-            "run has neither phi in its frames nor a timeseries.csv to integrate "
-            "Omega from"
-        )
-    return run
+    return frames
 
 
 def _read_frames(d: Path, L: float, R: float):

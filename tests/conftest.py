@@ -29,7 +29,7 @@ SHORT_CANTILEVER = [
 
 @pytest.fixture(scope="session")
 def reference_dir() -> Path:
-    """The stored MoL references of ``runs.reference`` (read-only)."""
+    """The stored MoL references of ``runs.verification.reference`` (read-only)."""
     assert REFERENCE_DIR.is_dir(), REFERENCE_DIR
     return REFERENCE_DIR
 
@@ -59,7 +59,7 @@ def short_mol_run(tmp_path_factory):
     Returns:
         (run directory, the RunResult).
     """
-    from runs.runner import run_scene
+    from runs.run import run_scene
 
     out = tmp_path_factory.mktemp("short_mol_run")
     scene = load_scene(SCENES_DIR / "cantilever_straight.toml", SHORT_CANTILEVER)

@@ -13,7 +13,7 @@ import pytest
 
 from fem.fe import FESolver
 from fem.problem import RodProblem, SolverError
-from tests.test_fe import dsmooth, problem, ramp_problem, smooth
+from tests.support.problems import dsmooth, problem, ramp_problem, smooth
 
 
 def _ym(solver, times):
@@ -292,7 +292,7 @@ def test_an_unknown_error_modes_value_is_refused():
 
 @pytest.mark.parametrize("modes, expected", [("acoustic", 32), ("all", "all")])
 def test_the_scene_key_error_modes_reaches_the_solver(modes, expected):
-    from runs.runner import make_solver
+    from runs.run import make_solver
     from runs.scene import SCENES_DIR, load_scene
 
     scene = load_scene(SCENES_DIR / "arch.toml", [f"discretization.error_modes='{modes}'"])

@@ -1,10 +1,12 @@
-"""The work-precision bookkeeping of the benchmark (``runs.studies.work_precision``)."""
+"""The work-precision bookkeeping of the benchmark (``postprocess.work_precision``), and the
+tables of the accuracy-cost study read back from its CSV."""
 
 import math
 
 import pytest
 
-from runs.studies.work_precision import max_error, ratios, time_at_error
+from postprocess.work_precision import max_error, ratios, time_at_error
+from tests.support.processes import python_module
 
 
 def _rows(family, pts):
@@ -39,8 +41,9 @@ def test_max_error_on_common_times_or_by_interpolation():
     assert max_error(t, 2 * t, fine, 2 * fine) == pytest.approx(0.0, abs=1e-12)
 
 
-def test_accuracy_cost_tables_put_another_integrator_beside_the_default():
-    from runs.studies.accuracy_cost import readme_table
+def test_accuracy_cost_tables_put_another_integrator_beside_the_default(tmp_path):
+    """``python -m runs.studies.accuracy_cost --table CSV``: the tables of an earlier run."""
+    from postprocess.io import write_csv
 
     def row(solver, wall, dt=4.75e-3):
         return {
@@ -57,8 +60,11 @@ def test_accuracy_cost_tables_put_another_integrator_beside_the_default():
             "wall_total": wall,
         }
 
-    text = readme_table([row("fe", 3.0), row("mol", 18.0), row("fe-radau5", 1.5, 0.05)])
-    lines = text.splitlines()
+    rows = [row("fe", 3.0), row("mol", 18.0), row("fe-radau5", 1.5, 0.05)]
+    write_csv(tmp_path / "accuracy_cost.csv", list(rows[0]), rows)
+    r = python_module("runs.studies.accuracy_cost", "--table", str(tmp_path / "accuracy_cost.csv"))
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
     assert lines[2].endswith("| 6.0 |")  # MoL / FE, in total
     assert "radau5: N, dt [ms], runs" in lines[4]
     assert lines[6] == (

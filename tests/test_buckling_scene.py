@@ -8,8 +8,8 @@ import pytest
 
 from fem.references import cantilever_threshold, tapered_threshold
 from fem.weakly_nonlinear import weakly_nonlinear_constants
-from runs.buckling import scene_buckling, threshold
 from runs.cli import main
+from runs.equilibrium.buckling import scene_buckling, threshold
 from runs.scene import SCENES_DIR, load_scene
 
 

@@ -217,7 +217,7 @@ def test_bifurcation_of_perfect_beam_and_switching(wnl):
 def test_branch_cli(tmp_path):
     import csv
 
-    from runs.branch import main
+    from runs.cli import main
 
     out = tmp_path / "br"
     rc = main(
@@ -280,7 +280,7 @@ def test_branch_cli_mirror_curved(tmp_path):
     the disconnected branch (mirror) has one fold, stable beyond it, unstable before."""
     import csv
 
-    from runs.branch import main
+    from runs.cli import main
 
     out = tmp_path / "br"
     rc = main(
@@ -313,7 +313,7 @@ def test_branch_cli_mirror_curved(tmp_path):
 
 
 def test_fe_buckling_table_wrapper():
-    from runs.branch import fe_buckling_table
+    from runs.equilibrium.branch import fe_buckling_table
 
     rows = fe_buckling_table([0.0], elements=8)
     assert rows[0]["C_star_rel_error"] < 1e-3

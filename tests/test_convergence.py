@@ -8,8 +8,8 @@ import sys
 import pytest
 
 from runs.cli import main
-from runs.convergence import convergence_study, write_report
 from runs.scene import SCENES_DIR, load_scene
+from runs.verification.convergence import convergence_study, write_report
 
 SHORT = [
     "loading.kind='constant'",

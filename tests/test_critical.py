@@ -1,4 +1,4 @@
-"""Critical-value finders (``runs.critical``): bracketing + bisection, the criteria,
+"""Critical-value finders (``runs.sweep.critical``): bracketing + bisection, the criteria,
 and sharing runs with grid sweeps through the point store."""
 
 from __future__ import annotations
@@ -9,7 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from runs.critical import (
+from runs.scene import SceneError
+from runs.sweep import run_sweep
+from runs.sweep.critical import (
     CriterionError,
     bracket_and_bisect,
     find_threshold,
@@ -17,9 +19,7 @@ from runs.critical import (
     label_onset,
     label_snapped,
 )
-from runs.grid import parse_bisect
-from runs.scene import SceneError
-from runs.sweep import run_sweep
+from runs.sweep.grid import parse_bisect
 
 CHEAP = [
     "loading.kind='constant'",
@@ -313,7 +313,7 @@ def test_real_bisection_through_run_scene(tmp_path):
     assert r.n_runs == len(r.history) == r.n_new == 2 + math.ceil(math.log2(2.2 / 0.1))
     assert r.hi - r.lo <= 0.1 and (r.label_lo, r.label_hi) == (False, True)
     # below the bracket no onset, above it onset: check the two ends with direct runs
-    from runs.runner import run_scene
+    from runs.run import run_scene
     from runs.scene import load_scene
 
     scene_path = Path(__file__).resolve().parents[1] / "runs/scenes/cantilever_straight.toml"
@@ -325,8 +325,8 @@ def test_real_bisection_through_run_scene(tmp_path):
 
 
 def test_default_evaluation_reports_snapping_for_arches_only():
-    from runs.points import run_point
     from runs.scene import load_scene
+    from runs.sweep.points import run_point
 
     root = Path(__file__).resolve().parents[1] / "runs/scenes"
     sets = CHEAP + ["physics.inertia=false", "loading.omega=5"]

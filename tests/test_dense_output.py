@@ -13,7 +13,7 @@ import pytest
 from fem.fe import FESolver
 from fem.integrators import StepEnd, dense_output
 from postprocess.metrics import observed_orders
-from tests.test_fe import ramp_problem
+from tests.support.problems import ramp_problem
 
 
 def _exact(t):

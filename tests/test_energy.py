@@ -9,7 +9,7 @@ import dolfinx_solver  # noqa: F401
 import numpy as np
 import pytest
 
-from runs.runner import run_scene
+from runs.run import run_scene
 from runs.scene import SCENES_DIR, SceneError, load_scene
 
 SNAP = [

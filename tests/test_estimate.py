@@ -1,4 +1,4 @@
-"""The error estimate and accuracy on demand (runs.estimate, issue 14 items 1 and 2).
+"""The error estimate and accuracy on demand (runs.run.estimate, runs.run.accuracy).
 
 The estimate is checked against true errors: the shipped cantilever scenes against their
 stored MoL references, and specimens of other h, L, R, kappa0 and alpha against a fine FE
@@ -9,18 +9,26 @@ arches and both targets, is ``python -m runs.studies.estimate_check`` (``-m slow
 
 from __future__ import annotations
 
+import csv
 import math
 
 import numpy as np
 import pytest
 
-from runs import estimate as est
-from runs.reference import read_reference
-from runs.runner import run_scene
-from runs.scene import SCENES_DIR, SceneError, load_scene
-from runs.studies import estimate_check
+from runs.cli.report import plus_minus
+from runs.run import accuracy, run_scene
+from runs.run import companions as comp
+from runs.run.estimate import CompanionRun, Estimate, _parts, estimate
+from runs.scene import SCENES_DIR, SceneError, choice, load_scene
+from runs.verification.reference import read_reference
+from tests.support.processes import python_module
 
 FACTOR = 3.0
+
+
+def _estimate(*args, **kw) -> dict:
+    """The estimate as the summary holds it."""
+    return estimate(*args, **kw).to_dict()
 
 
 def _scene(name="cantilever_straight", *sets):
@@ -34,7 +42,7 @@ def test_the_coarser_pair_separates_time_and_space_errors_of_the_assumed_orders(
     sc = _scene(
         "cantilever_straight", "discretization.elements=16", "discretization.time_step=0.004"
     )
-    comps = est.companions(sc, "fe")
+    comps = comp.companions(sc, "fe")
     assert [c.sets for c in comps] == [
         {"discretization.time_step": pytest.approx(0.008)},
         {"discretization.time_step": pytest.approx(0.008), "discretization.elements": 8},
@@ -44,7 +52,7 @@ def test_the_coarser_pair_separates_time_and_space_errors_of_the_assumed_orders(
     e_t, e_s = 1e-3 * np.cos(5 * t), -2e-5 * t  # the run's own errors
     y = exact + e_t + e_s
     ys = [exact + c.a_time * e_t + c.a_space * e_s for c in comps]
-    g_t, g_s = est._parts(y, ys, comps)
+    g_t, g_s = _parts(y, ys, comps)
     np.testing.assert_allclose(g_t, e_t, atol=1e-15)
     np.testing.assert_allclose(g_s, e_s, atol=1e-15)
 
@@ -53,7 +61,7 @@ def test_odd_meshes_keep_their_node_kind_and_lower_order():
     sc = _scene(
         "cantilever_straight", "discretization.elements=15", "discretization.time_step=0.004"
     )
-    space = est.companions(sc, "fe")[1]
+    space = comp.companions(sc, "fe")[1]
     assert space.sets["discretization.elements"] % 2 == 1  # Ym on a P2 midpoint node too
     assert space.a_space == pytest.approx((15 / space.sets["discretization.elements"]) ** 3)
 
@@ -65,7 +73,7 @@ def test_adaptive_companions_scale_the_tolerance_and_respect_its_cap():
         "discretization.tolerance=1e-4",
         "discretization.elements=16",
     )
-    c = est.companions(sc, "fe")[0]
+    c = comp.companions(sc, "fe")[0]
     assert c.sets == {"discretization.tolerance": pytest.approx(8e-4)}
     assert c.a_time == pytest.approx(4.0)
     loose = _scene(
@@ -74,7 +82,7 @@ def test_adaptive_companions_scale_the_tolerance_and_respect_its_cap():
         "discretization.tolerance=5e-3",
         "discretization.elements=16",
     )
-    c = est.companions(loose, "fe")[0]
+    c = comp.companions(loose, "fe")[0]
     assert c.sets == {"discretization.tolerance": pytest.approx(1e-2)}
     assert c.a_time == pytest.approx(2.0 ** (2 / 3))  # what the capped tolerance gives
 
@@ -84,42 +92,42 @@ def test_an_adaptive_arch_takes_its_error_to_the_decision_from_a_finer_companion
     error 2 times the run's, not the assumed 4): the coarser pair underestimates the error
     to the decision by about 3, the companion at tol / 8 (error a quarter of the run's) gets it."""
     arch = _scene("arch")
-    assert est.decision_companion(_scene("cantilever_straight"), "fe") is None
-    assert est.decision_companion(arch, "mol") is None
+    assert comp.decision_companion(_scene("cantilever_straight"), "fe") is None
+    assert comp.decision_companion(arch, "mol") is None
     assert (
-        est.decision_companion(
+        comp.decision_companion(
             _scene("arch", "discretization.adaptive=false", "discretization.time_step=5e-4"), "fe"
         )
         is None
     )
-    fine = est.decision_companion(arch, "fe")
+    fine = comp.decision_companion(arch, "fe")
     tol = arch.discretization.tolerance
     assert fine.sets == {"discretization.tolerance": pytest.approx(tol / 8)}
     assert fine.a_time == pytest.approx(0.25)
-    comps = est.companions(arch, "fe")
+    comps = comp.companions(arch, "fe")
     t = np.linspace(0.0, 2.0, 401)
     exact = 0.1 * np.cos(2 * t)
     e_t, e_s = 1e-3 * np.sin(7 * t), 3e-5 * np.ones_like(t)
     y = exact + e_t + e_s
     runs = [
-        {"columns": {"t": t, "Ym": exact + 2.0 * e_t + c.a_space * e_s}, "summary": {}}
+        CompanionRun(columns={"t": t, "Ym": exact + 2.0 * e_t + c.a_space * e_s}, scalars={})
         for c in comps
     ]
     window = 1.5
     upto = t <= window + 0.01  # the companion stops at the first output past the decision
-    fine_run = {"columns": {"t": t[upto], "Ym": (exact + 0.25 * e_t + e_s)[upto]}}
+    fine_run = CompanionRun(columns={"t": t[upto], "Ym": (exact + 0.25 * e_t + e_s)[upto]})
     true = float(np.max(np.abs(e_t + e_s)[t <= window]))
-    coarse = est.estimate(arch, "fe", {"t": t, "Ym": y}, {}, comps, runs, window=window)
+    coarse = _estimate(arch, "fe", {"t": t, "Ym": y}, {}, comps, runs, window=window)
     assert coarse["max_dYm_to_decision"] == pytest.approx(
         float(np.max(np.abs(e_t / 3 + e_s)[t <= window])), rel=1e-6
     )  # optimistic by ~3
-    got = est.estimate(
+    got = _estimate(
         arch, "fe", {"t": t, "Ym": y}, {}, comps, runs, window=window, decision=(fine, fine_run)
     )
     assert got["max_dYm_to_decision"] == pytest.approx(true, rel=1e-6)
     assert got["max_dYm_to_decision_coarse"] == coarse["max_dYm_to_decision"]
     assert got["decision_companion"] == fine.what
-    failed = est.estimate(
+    failed = _estimate(
         arch,
         "fe",
         {"t": t, "Ym": y},
@@ -127,7 +135,7 @@ def test_an_adaptive_arch_takes_its_error_to_the_decision_from_a_finer_companion
         comps,
         runs,
         window=window,
-        decision=(fine, {"error": "boom"}),
+        decision=(fine, CompanionRun(error="boom")),
     )
     assert failed["max_dYm_to_decision"] is None and failed["resolved"] is False
 
@@ -137,17 +145,17 @@ def test_past_the_decision_the_finer_companion_gives_the_error_unscaled():
     the run (here its error is the run's with the opposite sign), and the difference itself,
     not 4/3 of it, is the estimate; the coarser pair's value is kept beside it."""
     arch = _scene("arch")
-    fine = est.decision_companion(arch, "fe")
-    comps = est.companions(arch, "fe")
+    fine = comp.decision_companion(arch, "fe")
+    comps = comp.companions(arch, "fe")
     t = np.linspace(0.0, 2.0, 401)
     exact = 0.1 * np.cos(2 * t)
     window = 1.5
     before = t <= window + 1e-12
     e_t = np.where(before, 1e-4 * np.sin(7 * t), 4e-3 * np.sin(40 * t))
     y = exact + e_t
-    runs = [{"columns": {"t": t, "Ym": exact + 2.0 * e_t}, "summary": {}} for c in comps]
+    runs = [CompanionRun(columns={"t": t, "Ym": exact + 2.0 * e_t}, scalars={}) for c in comps]
     y_fine = exact + np.where(before, 0.25 * e_t, -e_t)
-    got = est.estimate(
+    got = _estimate(
         arch,
         "fe",
         {"t": t, "Ym": y},
@@ -155,7 +163,7 @@ def test_past_the_decision_the_finer_companion_gives_the_error_unscaled():
         comps,
         runs,
         window=window,
-        decision=(fine, {"columns": {"t": t, "Ym": y_fine}}),
+        decision=(fine, CompanionRun(columns={"t": t, "Ym": y_fine})),
     )
     assert got["max_dYm_to_decision"] == pytest.approx(float(np.max(np.abs(e_t[before]))), rel=1e-6)
     after = float(np.max(np.abs(y - y_fine)[~before]))
@@ -168,12 +176,11 @@ def test_past_the_decision_the_finer_companion_gives_the_error_unscaled():
     ts, dts, dss = 1.2, 4e-4, 1e-5  # the run's snap time, its time and mesh errors [s]
     snap = {"t_snap": ts, "snapped_first_passage": True}
     for r, c in zip(runs, comps, strict=True):
-        r["summary"] = {**snap, "t_snap": ts + dts * c.a_time + dss * c.a_space}
-    fine_snap = {
-        "columns": {"t": t, "Ym": y_fine},
-        "summary": {**snap, "t_snap": ts + 0.25 * dts + dss},
-    }
-    got = est.estimate(
+        r.scalars = {**snap, "t_snap": ts + dts * c.a_time + dss * c.a_space}
+    fine_snap = CompanionRun(
+        columns={"t": t, "Ym": y_fine}, scalars={**snap, "t_snap": ts + 0.25 * dts + dss}
+    )
+    got = _estimate(
         arch,
         "fe",
         {"t": t, "Ym": y},
@@ -185,8 +192,8 @@ def test_past_the_decision_the_finer_companion_gives_the_error_unscaled():
     )
     assert got["t_snap"] - got["sampling"]["t_snap"] == pytest.approx(dts + dss, rel=1e-6)
     assert got["resolved"]
-    fine_snap["summary"]["snapped_first_passage"] = False  # the finer run did not snap
-    assert not est.estimate(
+    fine_snap.scalars["snapped_first_passage"] = False  # the finer run did not snap
+    assert not _estimate(
         arch,
         "fe",
         {"t": t, "Ym": y},
@@ -208,8 +215,8 @@ def test_radau_takes_a_finer_time_companion_and_the_mesh_at_the_runs_step():
         "discretization.time_step=0.04",
         "discretization.integrator='radau5'",
     )
-    assert est.finer_in_time(sc, "fe") and not est.finer_in_time(sc, "mol")
-    comps = est.companions(sc, "fe")
+    assert comp.finer_in_time(sc, "fe") and not comp.finer_in_time(sc, "mol")
+    comps = comp.companions(sc, "fe")
     assert [c.sets for c in comps] == [
         {"discretization.time_step": pytest.approx(0.02)},
         {"discretization.elements": 8},
@@ -222,13 +229,13 @@ def test_radau_takes_a_finer_time_companion_and_the_mesh_at_the_runs_step():
     e_t, e_s = 1e-3 * np.cos(5 * t), -2e-5 * t
     y = np.sin(3 * t) + e_t + e_s
     ys = [np.sin(3 * t) + c.a_time * e_t + c.a_space * e_s for c in comps]
-    g_t, g_s = est._parts(y, ys[:2], comps[:2])
+    g_t, g_s = _parts(y, ys[:2], comps[:2])
     np.testing.assert_allclose(g_t, e_t, atol=1e-15)
     np.testing.assert_allclose(g_s, e_s, atol=1e-15)
     ga = _scene(
         "cantilever_straight", "discretization.elements=16", "discretization.time_step=0.004"
     )
-    assert not est.finer_in_time(ga, "fe")
+    assert not comp.finer_in_time(ga, "fe")
 
 
 def test_a_run_outside_the_asymptotic_range_in_time_misses_its_target_and_halves_its_step():
@@ -243,36 +250,38 @@ def test_a_run_outside_the_asymptotic_range_in_time_misses_its_target_and_halves
         "discretization.integrator='radau5'",
         "discretization.accuracy=1e-3",
     )
-    comps = est.companions(sc, "fe")
+    comps = comp.companions(sc, "fe")
     t = np.linspace(0.0, 4.0, 400)
     exact, e = np.sin(3 * t), 2e-4 * np.cos(9 * t)
 
     def check(a_fine, a_coarse):
         cols = {"t": t, "Ym": exact + e, "C": t, "Omega": t}
         runs = [
-            {"columns": {"t": t, "Ym": exact + a * e}, "summary": {}}
+            CompanionRun(columns={"t": t, "Ym": exact + a * e}, scalars={})
             for a in (a_fine, 1.0, a_coarse)
         ]
-        return est.estimate(sc, "fe", cols, {}, comps, runs, finer=True)
+        return estimate(sc, "fe", cols, {}, comps, runs, finer=True)
 
     inside = check(1 / 16, 16.0)
-    assert inside["time_order_observed"] == pytest.approx(4.0)
-    assert inside["time_in_range"] and est.target_met(inside, sc, 1e-3)
-    assert inside["max_dYm"] == pytest.approx(2e-4, rel=1e-9)
+    s = inside.to_dict()
+    assert s["time_order_observed"] == pytest.approx(4.0)
+    assert s["time_in_range"] and accuracy.target_met(inside, sc, 1e-3)
+    assert s["max_dYm"] == pytest.approx(2e-4, rel=1e-9)
     # on the way in (order 2 observed where 4 is assumed) the observed order scales it
-    coming = check(1 / 4, 4.0)
+    coming = check(1 / 4, 4.0).to_dict()
     assert coming["time_order_observed"] == pytest.approx(2.0) and coming["time_in_range"]
     assert coming["max_dYm"] == pytest.approx(2e-4, rel=1e-9)  # the assumed 4: 1.6e-4
     outside = check(0.75, 1.3)
-    assert outside["time_order_observed"] == pytest.approx(math.log2(0.3 / 0.25))
-    assert outside["time_in_range"] is False
-    assert outside["max_dYm"] < 1e-3 and est.target_met(outside, sc, 1e-3) is False
-    nxt = est.refine_choice(sc, "fe", outside, ("elements", "time_step"))
+    s = outside.to_dict()
+    assert s["time_order_observed"] == pytest.approx(math.log2(0.3 / 0.25))
+    assert s["time_in_range"] is False
+    assert s["max_dYm"] < 1e-3 and accuracy.target_met(outside, sc, 1e-3) is False
+    nxt = accuracy.refine_choice(sc, "fe", outside, ("elements", "time_step"))
     assert nxt.discretization.time_step <= 0.5 * sc.discretization.time_step + 1e-15
 
 
 def test_a_companion_run_stops_at_its_end_time():
-    from runs.runner import solve_columns
+    from runs.run import solve_columns
 
     sc = _scene(
         "cantilever_straight",
@@ -296,7 +305,7 @@ def test_a_companion_run_stops_at_its_end_time():
     ],
 )
 def test_numbers_are_printed_with_their_error_bars(value, error, text):
-    assert est.plus_minus(value, error) == text
+    assert plus_minus(value, error) == text
 
 
 # --- accuracy on demand: what is chosen, and what is not touched -------------------------------
@@ -306,26 +315,26 @@ def test_explicit_keys_win_and_auto_keys_are_chosen_for_the_target():
     explicit = _scene(
         "cantilever_straight", "discretization.elements=40", "discretization.time_step=0.0007"
     )
-    assert est.auto_keys(explicit, "fe") == ()
+    assert choice.auto_keys(explicit, "fe") == ()
     auto = _scene("cantilever_straight", "discretization.accuracy=1e-3")
-    assert est.auto_keys(auto, "fe") == ("elements", "time_step")
-    a3 = est.initial_choice(auto, "fe").discretization
-    a4 = est.initial_choice(
+    assert choice.auto_keys(auto, "fe") == ("elements", "time_step")
+    a3 = choice.initial_choice(auto, "fe").discretization
+    a4 = choice.initial_choice(
         _scene("cantilever_straight", "discretization.accuracy=1e-4"), "fe"
     ).discretization
     assert a4.time_step == pytest.approx(a3.time_step / math.sqrt(10))  # second order in time
     assert a4.elements > a3.elements and a4.elements % 4 == 0
     half = _scene("cantilever_straight", "discretization.elements=24")
-    assert est.auto_keys(half, "fe") == ("time_step",)
-    assert est.initial_choice(half, "fe").discretization.elements == 24
+    assert choice.auto_keys(half, "fe") == ("time_step",)
+    assert choice.initial_choice(half, "fe").discretization.elements == 24
 
 
 def test_the_shipped_arch_keeps_its_explicit_discretization():
     arch = _scene("arch")
     d = arch.discretization
     assert None not in (d.elements, d.time_step, d.tolerance)
-    assert est.auto_keys(arch, "fe") == ()
-    assert est.initial_choice(arch, "fe") is arch
+    assert choice.auto_keys(arch, "fe") == ()
+    assert choice.initial_choice(arch, "fe") is arch
 
 
 def test_shipped_cantilevers_leave_their_discretization_to_the_accuracy():
@@ -357,22 +366,13 @@ def test_bad_accuracy_settings_are_refused_with_the_allowed_range(value, words):
 
 
 def test_a_missed_target_refines_the_part_that_is_too_large():
-    sc = est.initial_choice(_scene("cantilever_straight", "discretization.accuracy=1e-3"), "fe")
+    sc = choice.initial_choice(_scene("cantilever_straight", "discretization.accuracy=1e-3"), "fe")
     d = sc.discretization
-    nxt = est.refine_choice(
-        sc,
-        "fe",
-        {"max_dYm": 2e-3, "max_dYm_time": 1.9e-3, "max_dYm_space": 1e-4},
-        ("elements", "time_step"),
-    )
+    missed = Estimate([], max_dYm=2e-3, solved=True, max_dYm_time=1.9e-3, max_dYm_space=1e-4)
+    nxt = accuracy.refine_choice(sc, "fe", missed, ("elements", "time_step"))
     assert nxt.discretization.elements == d.elements  # the mesh is within its share
     assert nxt.discretization.time_step < 0.7 * d.time_step
-    assert (
-        est.refine_choice(
-            sc, "fe", {"max_dYm": 2e-3, "max_dYm_time": 1.9e-3, "max_dYm_space": 1e-4}, ()
-        )
-        is None
-    )
+    assert accuracy.refine_choice(sc, "fe", missed, ()) is None
 
 
 # --- the estimate against true errors --------------------------------------------------------
@@ -401,12 +401,29 @@ def test_shipped_scene_estimate_is_within_a_factor_3_of_the_mol_error(name, refe
     assert s["estimate"]["C_c"] is not None and s["estimate"]["C_c"] > 0
 
 
+def _number(text: str):
+    if text == "":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _estimate_check(out, *args) -> list[dict]:
+    """``python -m runs.studies.estimate_check --out OUT ARGS``, its rows read back."""
+    r = python_module("runs.studies.estimate_check", "--out", str(out), *args, timeout=3600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    with open(out / "estimate_check.csv", newline="") as f:
+        return [{k: _number(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
 @pytest.mark.parametrize("name", ["quick_straight", "quick_long", "quick_curved_kappa3"])
-def test_specimen_estimate_is_within_a_factor_3_of_a_fine_reference(name):
+def test_specimen_estimate_is_within_a_factor_3_of_a_fine_reference(name, tmp_path):
     """Short protocols (defaults: the slow study has the full ones): the straight beam at a
     fast ramp, a longer thinner beam at a larger radius (L 60 mm, h 2 mm, R 0.5 m, alpha 4),
     and a curved one (kappa0 = 3 /m, alpha 8)."""
-    rows = estimate_check.check(estimate_check.BY_NAME[name], 1e-3)
+    rows = _estimate_check(tmp_path, "--specimen", name, "--accuracy", "1e-3")
     by = {r["quantity"]: r for r in rows if r["reference"] == "fe"}
     r = by["max_dYm"]
     assert r["estimate"] <= 1e-3
@@ -414,10 +431,11 @@ def test_specimen_estimate_is_within_a_factor_3_of_a_fine_reference(name):
 
 
 @pytest.mark.parametrize("name", ["quick_straight", "quick_long"])
-def test_radau5_estimate_is_within_a_factor_3_of_a_fine_reference(name, monkeypatch):
+def test_radau5_estimate_is_within_a_factor_3_of_a_fine_reference(name, tmp_path):
     """The same with radau5 (its finer time companion and the order check): max |dYm| and C_c."""
-    monkeypatch.setitem(estimate_check.INTEGRATOR, "integrator", "radau5")
-    rows = estimate_check.check(estimate_check.BY_NAME[name], 1e-3)
+    rows = _estimate_check(
+        tmp_path, "--specimen", name, "--accuracy", "1e-3", "--integrator", "radau5"
+    )
     for r in rows:
         if r["reference"] == "fe" and r["quantity"] in ("max_dYm", "C_c"):
             assert 1 / FACTOR <= r["ratio"] <= FACTOR, r
@@ -439,7 +457,7 @@ def test_estimate_check_study_every_specimen_and_both_targets(tmp_path):
     arches below and above the snap), targets 1e-3 and 1e-4: max |dYm| over the whole run
     (arches: also up to the snap decision), C_c, Omega_c, t_c and t_snap within a factor of 3
     of the fine FE reference."""
-    assert not _outside(estimate_check.main(["--out", str(tmp_path)]))
+    assert not _outside(_estimate_check(tmp_path))
 
 
 @pytest.mark.slow
@@ -456,17 +474,14 @@ def test_estimate_check_study_with_radau5(tmp_path):
         "large_L80_h2.3_R700_kappa-2",
         "fast_alpha20_transient",
     ]
-    argv = ["--out", str(tmp_path), "--integrator", "radau5"]
+    argv = ["--integrator", "radau5"]
     for n in names:
         argv += ["--specimen", n]
-    try:
-        assert not _outside(estimate_check.main(argv))
-    finally:
-        estimate_check.INTEGRATOR["integrator"] = None
+    assert not _outside(_estimate_check(tmp_path, *argv))
 
 
 def test_the_one_line_report_carries_the_error_bars_and_the_target():
-    from runs.cli import report_line
+    from runs.cli.report import report_line
 
     s = {
         "C_c": 7.91353,
@@ -491,11 +506,12 @@ def test_the_one_line_report_carries_the_error_bars_and_the_target():
 
 def test_the_large_specimen_is_outside_radau5s_asymptotic_range_at_its_first_steps():
     """Why the order check exists (README, Error bars: "With radau5"): from 82 to 41 ms the
-    large specimen's error only halves, where order 4 says 16; from 41 to 21 ms it falls by 12."""
-    from runs.studies import time_range
-
-    (_, e82), (_, e41), (_, e21) = time_range.errors(
-        "large_L80_h2.3_R700_kappa-2", "radau5", 12, time_range.STEPS[:3], 0.0025738
-    )
+    large specimen's error only halves, where order 4 says 16; from 41 to 21 ms it falls by 12
+    (``python -m runs.studies.time_range``, its table read back)."""
+    steps = ("0.0823603", "0.0411802", "0.0205901")
+    r = python_module("runs.studies.time_range", *(a for s in steps for a in ("--step", s)))
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = [ln.split("|") for ln in r.stdout.splitlines() if ln.startswith("| ") and "e-" in ln]
+    e82, e41, e21 = (float(cells[2]) for cells in rows)
     assert e82 / e41 < 4.0
     assert e41 / e21 > 8.0

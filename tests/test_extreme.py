@@ -5,7 +5,7 @@ Each case either converges (to an analytic value, to the other solver, or under 
 stated rate) or stops with a clear error (SolverError naming the step or time and the residual or
 reason; SceneError naming the field, value and range), and every row a run writes is finite.
 Scenes are shipped scenes plus overrides; the target dimensionless groups are reached through
-``Scene.groups()`` (``tests/extreme_cases.py``). Numbers in comments were measured on the
+``Scene.groups()`` (``tests/support/extreme_cases.py``). Numbers in comments were measured on the
 2-core development machine; the asserted bounds leave a margin.
 
 Violent cases (sudden C = 1e4, the E = 100 whip, the arch after a snap at E = 1036) are chaotic
@@ -26,9 +26,9 @@ import pytest
 from fem.mol import MAX_ELEMENTS, MoLSolver, arch_thrust_exact
 from fem.problem import SolverError
 from postprocess.metrics import snap_time
-from runs.runner import make_solver, run_scene
+from runs.run import make_solver, run_scene
 from runs.scene import SceneError
-from tests.extreme_cases import (
+from tests.support.extreme_cases import (
     assert_all_finite,
     assert_state_finite,
     base_scene,
@@ -305,17 +305,30 @@ def test_the_endpoint_placement_fails_undamped_at_rho_1():
         energy_history(scene, 0.25)
 
 
-def test_midpoint_rule_matches_the_mol_reference_on_the_protocol():
+def test_midpoint_rule_matches_the_mol_reference_on_the_protocol(reference_dir):
     """Damped, rotating, buckling: the midpoint rule (generalized-alpha at rho_inf = 1) against
     the stored MoL reference of the alpha = 10 protocol (16 elements): 9.4e-4 at 6 ms, 2.5e-4
     at 3 ms (second order)."""
-    from runs.studies.work_precision import fe_sets, max_error, reference, run
+    from postprocess.work_precision import max_error
+    from runs.run import solve_columns
+    from runs.verification.reference import case_scene, read_reference
 
-    t_ref, y_ref = reference("mol")
+    ref, _ = read_reference("straight_alpha10", reference_dir)
     err = []
     for dt in (6e-3, 3e-3):
-        t, ym, _, _ = run(fe_sets(16, dt) + ["discretization.integrator='midpoint'"], "fe")
-        err.append(max_error(t, ym, t_ref, y_ref))
+        sc = case_scene(
+            "straight_alpha10",
+            [
+                "output.interval=0.01",
+                "output.frame_interval=0.01",
+                "discretization.elements=16",
+                f"discretization.time_step={dt}",
+                "discretization.adaptive=false",
+                "discretization.integrator='midpoint'",
+            ],
+        )
+        c = solve_columns(sc, "fe")
+        err.append(max_error(c["t"], c["Ym"], ref["t"], ref["Ym"]))
     assert err[0] < 1.5e-3 and err[0] / err[1] > 3.0, err
 
 

@@ -1,7 +1,7 @@
-"""The fault and fuzz suite (runs.studies.faults): fuzzed scenes and scene files, damaged run
+"""The fault and fuzz suite (tests.support.faults): fuzzed scenes and scene files, damaged run
 files, kills of runs and sweeps at random moments, two writers, a tiny disk. Each family must
 have no traceback and lose no data; the default suite runs a few cases of each, the slow one
-the README's campaign (issue 12)."""
+the README's campaign."""
 
 from __future__ import annotations
 
@@ -9,26 +9,27 @@ from pathlib import Path
 
 import pytest
 
-from runs.studies import faults
+from tests.support import damage, disk, faults, fuzz, kills
+from tests.support.tally import Tally, clean_refusal
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def check(t: faults.Tally, at_least: int = 1) -> None:
+def check(t: Tally, at_least: int = 1) -> None:
     assert t.tried >= at_least
     assert t.tracebacks == 0 and t.lost == 0, "\n".join(t.notes[:5])
     assert t.handled == t.tried
 
 
 def test_fuzzed_scenes_are_valid_or_refused_in_one_line():
-    t = faults.Tally("scene fuzz")
-    faults.fuzz_scenes(t, 300)
+    t = Tally("scene fuzz")
+    fuzz.fuzz_scenes(t, 300)
     check(t, 300)
 
 
 def test_fuzzed_scene_files_and_overrides_are_valid_or_refused_in_one_line():
-    t = faults.Tally("scene files")
-    faults.fuzz_scene_files(t, 150)
+    t = Tally("scene files")
+    fuzz.fuzz_scene_files(t, 150)
     check(t, 150)
 
 
@@ -36,11 +37,9 @@ def test_the_fuzz_finds_what_it_is_meant_to_find():
     """The checker itself: a traceback or a multi-line error is not a clean refusal."""
     from runs.scene import SceneError
 
-    assert faults.clean_refusal(
-        SceneError("geometry.length: -1 is out of range; allowed (0, inf) m")
-    )
-    assert not faults.clean_refusal(SceneError("two\nlines: x"))
-    assert not faults.clean_refusal(ZeroDivisionError("float division by zero"))
+    assert clean_refusal(SceneError("geometry.length: -1 is out of range; allowed (0, inf) m"))
+    assert not clean_refusal(SceneError("two\nlines: x"))
+    assert not clean_refusal(ZeroDivisionError("float division by zero"))
 
 
 @pytest.mark.parametrize(
@@ -56,45 +55,45 @@ def test_the_fuzz_finds_what_it_is_meant_to_find():
     ],
 )
 def test_damaged_run_files_are_refused_on_resume(names):
-    t = faults.Tally("damaged run files")
-    faults.crafted_files(t, names)
+    t = Tally("damaged run files")
+    damage.crafted_files(t, names)
     check(t, len(names))
 
 
 @pytest.mark.slow
 def test_every_damaged_run_file_is_refused_on_resume():
-    t = faults.Tally("damaged run files")
-    faults.crafted_files(t)
-    check(t, len(faults.CRAFTED))
+    t = Tally("damaged run files")
+    damage.crafted_files(t)
+    check(t, len(damage.CRAFTED))
 
 
 def test_runs_killed_at_random_moments_are_complete_or_resumable():
-    t = faults.Tally("killed runs")
-    faults.killed_runs(t, 1, seed=3)  # (the campaign: 16, with -m slow)
+    t = Tally("killed runs")
+    kills.killed_runs(t, 1, seed=3)  # (the campaign: 16, with -m slow)
     check(t, 1)
 
 
 def test_a_sweep_killed_leaves_no_process_and_reruns_only_what_is_missing():
-    t = faults.Tally("killed sweeps")
-    faults.killed_sweeps(t, 1, seed=5)
+    t = Tally("killed sweeps")
+    kills.killed_sweeps(t, 1, seed=5)
     check(t, 1)
 
 
 def test_two_sweeps_on_one_store_compute_every_point_once():
-    t = faults.Tally("two sweeps")
-    faults.two_sweeps(t)
+    t = Tally("two sweeps")
+    kills.two_sweeps(t)
     check(t)
 
 
 def test_a_second_writer_is_refused_and_a_waiting_one_runs_after():
-    t = faults.Tally("two writers")
-    faults.two_writers(t)
+    t = Tally("two writers")
+    kills.two_writers(t)
     check(t)
 
 
 def test_a_full_disk_ends_the_run_cleanly_and_resume_completes_it():
-    t = faults.Tally("tiny disk")
-    faults.tiny_disk(t)
+    t = Tally("tiny disk")
+    disk.tiny_disk(t)
     check(t)
 
 
@@ -110,7 +109,7 @@ def test_the_readme_table_is_the_campaigns_output_format():
 
 @pytest.mark.slow
 def test_the_campaign_reproduces_the_readme_table():
-    """``python -m runs.studies.faults --readme`` wrote the README's table; rerun it."""
+    """``python -m tests.support.faults --readme`` wrote the README's table; rerun it."""
     text = (ROOT / "README.md").read_text()
     table = text.split("<!-- faults:start -->\n")[1].split("<!-- faults:end -->")[0].strip()
     assert faults.table(faults.campaign()) == table

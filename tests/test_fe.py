@@ -21,49 +21,7 @@ from fem.problem import RodProblem, SolverError, natural_shape
 from fem.profile import Profile
 from fem.references import static_reference, static_reference_path
 from fem.spaces import ElementPair
-
-
-def smooth(u):
-    u = np.clip(u, 0.0, 1.0)
-    return u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
-
-
-def dsmooth(u):
-    u = np.asarray(u, dtype=float)
-    return np.where((u > 0) & (u < 1), 30.0 * u**2 * (1.0 - u) ** 2, 0.0)
-
-
-def problem(support="cantilever", C=0.0, E=0.0, delta=0.1, ups=0.5, w=None, duration=2.0, **kw):
-    """Constant loads (as callables); w defaults to the consistent sqrt(delta C)."""
-    wv = math.sqrt(delta * C) if w is None else w
-    return RodProblem(
-        support=support,
-        delta=delta,
-        damping_number=ups,
-        centrifugal_number=lambda T: C,
-        euler_number=lambda T: E,
-        omega_tstar=lambda T: wv,
-        duration=duration,
-        **kw,
-    )
-
-
-def ramp_problem(
-    Cmax=12.0, Tr=1.0, delta=0.1, ups=0.5, Ek=0.3, duration=2.0, support="cantilever", **kw
-):
-    """C ramps smoothly (smootherstep) from 0 to Cmax over [0, Tr], E = Ek Cmax S2'(T/Tr)."""
-    return RodProblem(
-        support=support,
-        delta=delta,
-        damping_number=ups,
-        centrifugal_number=lambda T: Cmax * float(smooth(T / Tr)),
-        euler_number=lambda T: Ek * Cmax * float(dsmooth(T / Tr)),
-        omega_tstar=lambda T: math.sqrt(delta * Cmax * float(smooth(T / Tr))),
-        duration=duration,
-        breakpoints=(Tr,),
-        **kw,
-    )
-
+from tests.support.problems import problem, ramp_problem
 
 # --- rest states -------------------------------------------------------------------------------
 
@@ -434,7 +392,7 @@ def test_arch_snap_matches_mol():
 
 def _protocol_start(petsc_options):
     """The first 0.05 s of the straight protocol (a straight start at zero load)."""
-    from runs.reference import case_scene
+    from runs.verification.reference import case_scene
 
     sc = case_scene("straight_alpha10", [])
     g = sc.groups()
@@ -468,7 +426,7 @@ def test_lean_snes_callbacks_agree_with_dolfinx_generic_ones(case, monkeypatch):
     cantilever and for the arch, whose inner clamp sits at X = chi."""
     import fem.discretization as disc_module
     import fem.integrators as integrators_module
-    from runs.reference import case_scene
+    from runs.verification.reference import case_scene
 
     # full Newton in both: DOLFINx's callbacks assemble the matrix at every iteration
     monkeypatch.setattr(integrators_module, "JACOBIAN_REUSE", False)
@@ -491,7 +449,7 @@ def test_lean_snes_callbacks_agree_with_dolfinx_generic_ones(case, monkeypatch):
 def _arch_start(monkeypatch, reuse: bool, step_max_it: int | None = None):
     """The arch through the first 0.4 s of its protocol, with or without the chord Newton."""
     import fem.integrators as integrators_module
-    from runs.reference import case_scene
+    from runs.verification.reference import case_scene
 
     monkeypatch.setattr(integrators_module, "JACOBIAN_REUSE", reuse)
     sc = case_scene("arch_snap", [])

@@ -16,13 +16,13 @@ import math
 
 import numpy as np
 import pytest
-from test_fe import problem, ramp_problem
 
 from fem.fe import FESolver
 from fem.problem import RodProblem
 from fem.references import between_nodes_error, static_reference_path
 from fem.spaces import ElementPair
 from postprocess.metrics import fitted_order
+from tests.support.problems import problem, ramp_problem
 
 PTS = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
 

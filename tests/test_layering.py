@@ -2,8 +2,14 @@
 
 Layers, bottom up: ``forms`` (UFL only) < ``fem`` < ``runs`` (the library); ``postprocess``
 needs neither DOLFINx nor ``runs``; the studies (``runs.studies``) and the figure scripts
-(``runs.figures``) sit on top, and no library module imports them. Imports inside functions
-count: the two cycles this replaced were hidden in them.
+(``runs.figures``) sit on top, and no library module imports them. Inside ``runs`` the
+subsystems are layered too (:data:`RUNS_LAYERS`): the scene model, the equilibrium analyses,
+one run, then sweeps and verification (which run scenes), then the command line. Imports inside
+functions count: the two cycles this replaced were hidden in them.
+
+A package's ``__init__`` may import its own modules (its public names); a module inside the
+package importing a sibling does not count as importing the package again (Python has already
+started it), but importing the package's ``__init__`` explicitly does: that would be a cycle.
 """
 
 import ast
@@ -64,7 +70,9 @@ def _graph(top_only: bool) -> dict[str, set[str]]:
         for d in list(deps):
             parts = d.split(".")
             deps.update(
-                ".".join(parts[:i]) for i in range(1, len(parts)) if ".".join(parts[:i]) in g
+                p
+                for p in (".".join(parts[:i]) for i in range(1, len(parts)))
+                if p in g and not m.startswith(p + ".")  # (m's own packages: already started)
             )
         deps.discard(m)
     return g
@@ -136,6 +144,44 @@ def test_postprocess_needs_neither_dolfinx_nor_runs(graph):
     assert not bad, bad
 
 
+RUNS_LAYERS = (
+    ("runs", "runs.errors"),
+    ("runs.scene",),
+    ("runs.equilibrium",),
+    ("runs.run",),
+    ("runs.sweep", "runs.verification"),
+    ("runs.cli",),
+    ("runs.studies", "runs.figures"),
+)
+"""The subsystems of ``runs``, bottom up; a module imports its own subsystem or lower ones."""
+
+
+def _subsystem(module: str) -> tuple[int, str] | None:
+    """(layer, subsystem) of a ``runs`` module (the longest subsystem name it starts with)."""
+    found = [
+        (len(name), i, name)
+        for i, names in enumerate(RUNS_LAYERS)
+        for name in names
+        if module == name or module.startswith(name + ".")
+    ]
+    return max(found)[1:] if found else None
+
+
+def test_every_runs_module_belongs_to_a_subsystem(graph):
+    assert not [m for m in graph if m.startswith("runs.") and _subsystem(m) is None]
+
+
+def test_runs_subsystems_import_only_their_own_or_lower_ones(graph):
+    bad = set()
+    for m, d in _deps(graph, "runs"):
+        if d.split(".")[0] != "runs" or d == "runs":
+            continue
+        (lm, sm), (ld, sd) = _subsystem(m), _subsystem(d)
+        if ld > lm or (ld == lm and sd != sm and sm not in ("runs.studies", "runs.figures")):
+            bad.add((m, d))
+    assert not bad, sorted(bad)
+
+
 def test_the_library_never_imports_studies_or_figures(graph):
     scripts = ("runs.studies", "runs.figures")
     bad = {
@@ -158,9 +204,12 @@ def test_the_library_never_imports_studies_or_figures(graph):
         "postprocess.io",
         "postprocess.metrics",
         "runs.scene",
-        "runs.runner",
+        "runs.run",
+        "runs.run.runner",
         "runs.cli",
         "runs.sweep",
+        "runs.verification.convergence",
+        "runs.equilibrium.buckling",
     ],
 )
 def test_importing_the_mol_side_needs_no_dolfinx(import_time_graph, module):

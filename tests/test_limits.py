@@ -1,5 +1,6 @@
 """Values inside the key ranges that blow up: refused before the run with one line, or the run
-ends as a failure with its reason (runs.limits, the runner's absurd-state check, issue 12)."""
+ends as a failure with its reason (runs.scene.limits; the run's absurd-state check,
+runs.run.sanity)."""
 
 from __future__ import annotations
 
@@ -9,11 +10,12 @@ import numpy as np
 import pytest
 
 from fem.problem import RodState, SolverError
-from runs import limits, runner
-from runs.branch import main as branch_main
+from postprocess.io import read_summary
 from runs.cli import main
-from runs.runner import output_schedule, run_scene
-from runs.scene import SCENES_DIR, SceneError, load_scene
+from runs.run import output_schedule, partial_dir, run_scene
+from runs.run.sanity import FORCE_FACTOR
+from runs.scene import SCENES_DIR, SceneError, limits, load_scene
+from tests.support.runs import StandIn, stand_in
 
 S = [
     "discretization.elements=16",
@@ -90,52 +92,39 @@ def test_the_estimate_counts_rows_frames_and_steps_exactly(extra):
     assert est.steps == pytest.approx(plan, rel=0.01)
 
 
-def test_memory_and_disk_estimates_refuse_what_the_machine_cannot_hold(monkeypatch, tmp_path):
-    monkeypatch.setattr(limits, "memory_limit", lambda: 1e6)
+def test_memory_and_disk_estimates_refuse_what_the_machine_cannot_hold(tmp_path):
+    sc = scene()
     with pytest.raises(SceneError, match="GB of memory estimated"):
-        scene()
-    monkeypatch.undo()
-    import shutil
-    from collections import namedtuple
-
-    usage = namedtuple("usage", "total used free")
-    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(1e6, 1e6 - 1e3, 1e3))
+        limits.check_run_size(sc, "fe", memory=1e6)
     with pytest.raises(SceneError, match="GB of result files estimated.*free"):
-        run_scene(scene(), "fe", tmp_path / "D", quiet=True)
-    assert not (tmp_path / "D").exists()
+        limits.check_disk(sc, "fe", tmp_path, free=1e3)
+    limits.check_run_size(sc, "fe")  # (this machine holds it)
+    limits.check_disk(sc, "fe", tmp_path)
 
 
-class Absurd:
+class Absurd(StandIn):
     """A stand-in solver whose third state is absurd (``what``)."""
-
-    stats: dict = {}
 
     def __init__(self, what):
         self.what = what
 
-    def solve(self, times, resume=None):
-        S = np.linspace(0.0, 1.0, 5)
-        for k, T in enumerate(times):
-            X, Y, N = S.copy(), np.zeros(5), np.zeros(5)
-            if k == 2 and self.what == "force":
-                N = np.full(5, 1e149)  # the issue's MoL at atol = 1e308: 3.5e146 N
-            if k == 2 and self.what == "reach":
-                X = 3.0 * S
-            yield k, T, RodState(T=T, S=S, X=X, Y=Y, theta=np.zeros(5), NX=N, NY=N.copy())
-
-    def checkpoint(self):
-        return {"solver": "fe", "k": 0}
+    def state(self, k, T, S):
+        X, Y, N = S.copy(), np.zeros(5), np.zeros(5)
+        if k == 2 and self.what == "force":
+            N = np.full(5, 1e149)  # the issue's MoL at atol = 1e308: 3.5e146 N
+        if k == 2 and self.what == "reach":
+            X = 3.0 * S
+        return RodState(T=T, S=S, X=X, Y=Y, theta=np.zeros(5), NX=N, NY=N.copy())
 
 
 @pytest.mark.parametrize(
     "what, words",
     [("force", "internal force 1.41e\\+149"), ("reach", "rod lengths from the clamp")],
 )
-def test_an_absurd_state_ends_the_run_as_a_failure(what, words, monkeypatch, tmp_path):
-    monkeypatch.setattr(runner, "make_solver", lambda *a, **k: Absurd(what))
+def test_an_absurd_state_ends_the_run_as_a_failure(what, words, tmp_path):
     with pytest.raises(SolverError, match=f"absurd state.*{words}"):
-        run_scene(scene(), "fe", tmp_path / "D", quiet=True)
-    s = runner.read_summary(runner.partial_dir(tmp_path / "D"))
+        run_scene(scene(), "fe", tmp_path / "D", quiet=True, solver_factory=stand_in(Absurd(what)))
+    s = read_summary(partial_dir(tmp_path / "D"))
     assert s["complete"] is False and "absurd state" in s["error"]
 
 
@@ -161,7 +150,7 @@ def test_the_absurd_force_bound_leaves_real_runs_alone():
         * g.EI**-1
         * scene(name="arch").geometry.length ** 2
     )
-    bound = runner.FORCE_FACTOR * (10.0 + (np.abs(c["C"]) + np.abs(c["E"])) * (1.0 + g.delta))
+    bound = FORCE_FACTOR * (10.0 + (np.abs(c["C"]) + np.abs(c["E"])) * (1.0 + g.delta))
     assert res.summary["complete"] and force.max() > 300.0  # the arrest is in the run
     assert np.all(force < 1e-2 * bound)
 
@@ -179,7 +168,7 @@ def test_the_absurd_force_bound_leaves_real_runs_alone():
     ],
 )
 def test_branch_arguments_are_checked(args, words, capsys):
-    assert branch_main(["branch", "cantilever_straight", "--param", "C", *args]) == 2
+    assert main(["branch", "cantilever_straight", "--param", "C", *args]) == 2
     assert words in capsys.readouterr().err
 
 

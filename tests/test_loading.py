@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from runs.loading import Ramp, paper_protocol, smootherstep
+from runs.scene.loading import Ramp, paper_protocol, smootherstep
 
 
 def test_smootherstep_end_values_and_flat_ends():
@@ -118,7 +118,7 @@ def test_phi_of_a_constant_program():
 
 
 def test_hermite_table_is_consistent_and_reproduces_the_callables():
-    from runs.loading import tabulate
+    from runs.scene.tabulated import tabulate
 
     W = 12.0
     tab = tabulate(lambda t: W * (1 - np.exp(-t)), lambda t: W * np.exp(-t), 6.0)
@@ -139,7 +139,7 @@ def test_hermite_table_is_consistent_and_reproduces_the_callables():
 
 
 def test_tabulate_keeps_a_declared_jump_of_domega():
-    from runs.loading import tabulate
+    from runs.scene.tabulated import tabulate
 
     tab = tabulate(
         lambda t: np.where(t < 1.0, 5.0 * t, 5.0),
@@ -168,7 +168,7 @@ def test_tabulate_keeps_a_declared_jump_of_domega():
     ],
 )
 def test_check_derivative_names_the_largest_mismatch_and_where(omega, domega, where):
-    from runs.loading import ProgramError, check_derivative
+    from runs.scene.tabulated import ProgramError, check_derivative
 
     with pytest.raises(ProgramError) as exc:
         check_derivative(omega, domega, 3.0)
@@ -179,7 +179,7 @@ def test_check_derivative_names_the_largest_mismatch_and_where(omega, domega, wh
 
 def test_check_derivative_accepts_a_kink_of_domega():
     """sin^2 bump then 0: dOmega continuous, its derivative jumps (the extreme suite's program)."""
-    from runs.loading import check_derivative
+    from runs.scene.tabulated import check_derivative
 
     tau = 0.19
     check_derivative(

@@ -11,7 +11,7 @@ crossing is the buckling onset the README reports (C_c = 7.91).
 import numpy as np
 import pytest
 
-from runs.runner import run_scene
+from runs.run import run_scene
 from runs.scene import SCENES_DIR, load_scene
 
 SETS = [

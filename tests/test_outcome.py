@@ -1,7 +1,8 @@
 """Whether an arch's snap outcome is resolved, and bisection that refines where it is not.
 
-``runs.runner.outcome_resolved`` judges a run against its refined rerun; ``runs.critical``
-reruns a point finer while its outcome is unresolved (snap criteria only).
+``runs.run.outcome.outcome_resolved`` judges a run against its refined rerun;
+``runs.sweep.critical`` reruns a point finer while its outcome is unresolved (snap criteria
+only).
 """
 
 import math
@@ -9,9 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from runs.critical import MAX_REFINEMENTS, find_threshold
-from runs.runner import outcome_resolved, refinement
+from runs.run.companions import refinement
+from runs.run.outcome import outcome_resolved
 from runs.scene import SCENES_DIR, load_scene
+from runs.sweep.critical import MAX_REFINEMENTS, find_threshold
 
 T = np.linspace(0.0, 3.0, 1501)
 
@@ -91,19 +93,6 @@ def test_refinement_is_one_level_finer_in_time():
     assert refinement(auto, "fe") == {"discretization.accuracy": pytest.approx(2.5e-4)}
 
 
-def resolving_evaluator(scene, solver, run_dir):
-    """A stand-in for a run: snaps for alpha >= 20, but below a step of 1e-4 s the outcome
-    of alpha in [20, 24) is unresolved (it flips to 'no snap' when refined)."""
-    a, dt = scene.loading.alpha, scene.discretization.time_step
-    fine = dt < 1e-4
-    snapped = a >= 24 or (a >= 20 and not fine) or (a >= 22 and fine)
-    return {
-        "snapped": bool(snapped),
-        "snapped_first_passage": bool(a >= 20),
-        "outcome_resolved": bool(fine or a < 20 or a >= 24),
-    }
-
-
 def test_bisection_refines_unresolved_points(tmp_path):
     """The coarse outcome puts the threshold at 20, the resolved one at 22: bisecting
     ``snapped`` reruns the unresolved points at half the step until resolved (dt 5e-4 -> 6.25e-5,
@@ -122,7 +111,7 @@ def test_bisection_refines_unresolved_points(tmp_path):
         criterion="snapped",
         sets=sets,
         out=tmp_path / "s",
-        evaluate="tests.test_outcome:resolving_evaluator",
+        evaluate="tests.support.sweeps:resolving_evaluator",
     )
     assert r.status == "ok" and r.estimate == pytest.approx(22.0, abs=0.25)
     assert r.unresolved == 0
@@ -135,7 +124,7 @@ def test_bisection_refines_unresolved_points(tmp_path):
         criterion="first-passage",
         sets=sets,
         out=tmp_path / "f",
-        evaluate="tests.test_outcome:resolving_evaluator",
+        evaluate="tests.support.sweeps:resolving_evaluator",
     )
     assert f.estimate == pytest.approx(20.0, abs=0.25)
     assert math.ceil(math.log2(5e-4 / 1e-4)) == MAX_REFINEMENTS  # it takes all three levels

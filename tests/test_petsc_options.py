@@ -1,13 +1,18 @@
 """PETSc options: scene files through the allow-list (a test per refused family), the command
-line free but tried before the run (runs.petsc_options, issue 12)."""
+line free but tried before the run (runs.scene.petsc_options)."""
 
 from __future__ import annotations
 
 import pytest
 
 from runs.cli import main
-from runs.petsc_options import ALLOWED, REFUSED, check_command_line_options, check_scene_options
 from runs.scene import SceneError, scene_from_dict
+from runs.scene.petsc_options import (
+    ALLOWED,
+    REFUSED,
+    check_command_line_options,
+    check_scene_options,
+)
 
 
 def scene_with(options: dict):

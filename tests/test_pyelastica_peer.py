@@ -1,4 +1,4 @@
-"""The PyElastica peer (``runs.studies.pyelastica_peer``) solves gyrorod's equations.
+"""The PyElastica peer (``python -m runs.studies.pyelastica_peer``) solves gyrorod's equations.
 
 Skipped unless the optional extra is installed (``pip install 'gyrorod[peer]'``). Two short runs
 of the straight benchmark cantilever under a smooth 0.5 s spin-up to Omega_1 = 6 rad/s (C = 2.8,
@@ -14,18 +14,26 @@ below the Greenhill threshold C* = 7.84) and a 0.2 s hold, n = 20 elements, r_c 
   n = 20, first order in dl). The Coriolis force is too weak in this run to be checked by it
   (left out: 0.18 % instead of 0.16 %).
 
-The first run on a machine compiles PyElastica's numba kernels (~20 s, cached afterwards).
+The first run on a machine compiles PyElastica's numba kernels (~20 s, cached afterwards). The
+peer runs as a user runs it, on a scene file (``--scene FILE --json``).
 """
 
 from __future__ import annotations
 
+import importlib.util
+import json
+
 import numpy as np
 import pytest
+import tomli_w
 
 from runs.scene import load_scene
-from runs.studies import pyelastica_peer as peer
+from tests.support.processes import python_module
 
-pytest.importorskip("elastica")
+if importlib.util.find_spec("elastica") is None:
+    pytest.skip(
+        "PyElastica is not installed (pip install 'gyrorod[peer]')", allow_module_level=True
+    )
 
 OMEGA_1, T_RAMP, T_HOLD = 6.0, 0.5, 0.2
 
@@ -49,9 +57,22 @@ def _spin_up(extra=()):
     return scene.with_program(omega, domega, T_RAMP + T_HOLD)
 
 
-def test_centrifugal_compression_of_a_straight_rod():
+def _peer(scene, tmp_path, n=20, r=1e-3):
+    """(t, Ym, stats) of the peer on ``scene`` (written to a scene file)."""
+    path = tmp_path / "scene.toml"
+    path.write_text(tomli_w.dumps(scene.to_dict()))
+    p = python_module(
+        "runs.studies.pyelastica_peer",
+        *("--scene", str(path), "--elements", str(n), "--radius", str(r), "--json"),
+    )
+    assert p.returncode == 0, p.stderr[-2000:]
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    return np.asarray(out["t"]), np.asarray(out["Ym"]), out["stats"]
+
+
+def test_centrifugal_compression_of_a_straight_rod(tmp_path):
     scene = _spin_up(["physics.euler=false"])
-    _, ym, _, st = peer.run(scene, 20, section_radius=1e-3)
+    _, ym, st = _peer(scene, tmp_path)
     g, geo = scene.groups(), scene.geometry
     L, R = geo.length, geo.radius
     N_clamp = g.rhoA * OMEGA_1**2 * L * (R - L / 2)  # compression at the clamp, N
@@ -70,13 +91,13 @@ def test_centrifugal_compression_of_a_straight_rod():
     assert st["tip_x"] - (R - L) == pytest.approx(shortening, rel=0.01)
 
 
-def test_spin_up_agrees_with_mol():
-    from runs.runner import run_scene
+def test_spin_up_agrees_with_mol(tmp_path):
+    from runs.run import run_scene
 
     scene = _spin_up(
         ["discretization.elements=40", "discretization.rtol=1e-6", "discretization.atol=1e-8"]
     )  # the MoL's keys; the peer ignores them
-    t, ym, _, _ = peer.run(scene, 20, section_radius=1e-3)
+    t, ym, _ = _peer(scene, tmp_path)
     ref = run_scene(scene, solver="mol", out_dir=None, quiet=True)
     assert np.allclose(ref.columns["t"], t)
     ym_ref = ref.columns["Ym"]

@@ -17,9 +17,9 @@ import fem.integrators as integrators_module
 from fem.fe import FESolver
 from fem.integrators import INTEGRATORS, radau_tableau
 from postprocess.metrics import observed_orders
-from runs.accuracy import TIME_ORDER
 from runs.scene import SceneError, load_scene
-from tests.test_fe import ramp_problem
+from runs.scene.choice import TIME_ORDER
+from tests.support.problems import ramp_problem
 
 
 def test_tableau():

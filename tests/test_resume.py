@@ -18,13 +18,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fem.problem import RodState, SolverError
 from postprocess.io import read_centreline, read_summary, read_timeseries
 from postprocess.vtu import read_pvd
-from runs import runner
 from runs.cli import main
-from runs.runner import resume_run, run_scene
+from runs.run import StopState, partial_dir, resume_run, run_scene
 from runs.scene import SceneError, load_scene
-from runs.studies.faults import stopping_solver
+from tests.support.runs import StandIn, stand_in, stopping_solver
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = [
@@ -64,25 +64,26 @@ def _scene(case):
     return load_scene(ROOT / "runs" / "scenes" / "cantilever_straight.toml", CASES[case][0])
 
 
-def _interrupt_after(monkeypatch, k_stop):
-    """Make the runner's solver request a stop (as the CLI's signal handler does) while it
+def _interrupted(scene, kind, out, k_stop):
+    """Run, with the run's solver requesting a stop (as the CLI's signal handler does) while it
     computes output k_stop + 1: the run ends after writing that output."""
-    monkeypatch.setattr(runner, "make_solver", stopping_solver(runner.make_solver, k_stop))
+    stop = StopState()
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(
+            scene, kind, out, quiet=True, solver_factory=stopping_solver(stop, k_stop), stop=stop
+        )
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_resumed_run_matches_the_uninterrupted_run(case, tmp_path, monkeypatch):
+def test_resumed_run_matches_the_uninterrupted_run(case, tmp_path):
     kind = "mol" if case == "mol" else "fe"
     full = run_scene(_scene(case), kind, tmp_path / "full", quiet=True)
     assert full.summary["complete"]
 
     out = tmp_path / "cut"
-    with monkeypatch.context() as m:
-        _interrupt_after(m, 12)  # stops at t = 0.13 s, between the frames at 0.10 and 0.15 s
-        with pytest.raises(KeyboardInterrupt):
-            run_scene(_scene(case), kind, out, quiet=True)
+    _interrupted(_scene(case), kind, out, 12)  # stops at t = 0.13 s, between frames 0.10, 0.15
     # the interrupted run lives beside the run directory, which it never created
-    part = runner.partial_dir(out)
+    part = partial_dir(out)
     assert not out.exists() and part == out.with_name("cut.partial")
     s = read_summary(part)
     assert s["complete"] is False and "KeyboardInterrupt" in s["error"]
@@ -118,14 +119,11 @@ def test_resumed_run_matches_the_uninterrupted_run(case, tmp_path, monkeypatch):
         assert st_b["newton_iterations"] == st_a["newton_iterations"]
 
 
-def test_resume_refuses_what_it_cannot_continue(tmp_path, monkeypatch):
+def test_resume_refuses_what_it_cannot_continue(tmp_path):
     out = tmp_path / "run"
-    with monkeypatch.context() as m:
-        _interrupt_after(m, 7)
-        with pytest.raises(KeyboardInterrupt):
-            run_scene(_scene("fe"), "fe", out, quiet=True)
+    _interrupted(_scene("fe"), "fe", out, 7)
     # a scene edited after the interruption
-    part = runner.partial_dir(out)
+    part = partial_dir(out)
     text = (part / "scene.toml").read_text()
     (part / "scene.toml").write_text(text.replace("duration = 0.3", "duration = 0.4"))
     with pytest.raises(SceneError, match="scene differs"):
@@ -143,10 +141,7 @@ def test_resume_refuses_what_it_cannot_continue(tmp_path, monkeypatch):
         ROOT / "runs" / "scenes" / "cantilever_straight.toml",
         [*SHORT, "output.fields=['timeseries']"],
     )
-    with monkeypatch.context() as m:
-        _interrupt_after(m, 7)
-        with pytest.raises(KeyboardInterrupt):
-            run_scene(sc, "fe", tmp_path / "nock", quiet=True)
+    _interrupted(sc, "fe", tmp_path / "nock", 7)
     with pytest.raises(SceneError, match="no checkpoint.npz"):
         resume_run(tmp_path / "nock", quiet=True)
 
@@ -179,14 +174,14 @@ def test_sigterm_then_resume_on_the_command_line(tmp_path):
         cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     t0 = time.time()
-    while not (runner.partial_dir(out) / "checkpoint.npz").exists() and time.time() - t0 < 120:
+    while not (partial_dir(out) / "checkpoint.npz").exists() and time.time() - t0 < 120:
         time.sleep(0.1)
     time.sleep(0.5)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "--resume" in err
-    part = runner.partial_dir(out)
+    part = partial_dir(out)
     s = json.loads((part / "summary.json").read_text())
     assert s["complete"] is False
     t_cut = read_timeseries(part)["t"][-1]
@@ -212,28 +207,19 @@ def test_sigterm_then_resume_on_the_command_line(tmp_path):
     assert np.array_equal(a["Ym"], b["Ym"])
 
 
-def test_a_non_finite_state_never_reaches_the_files(tmp_path, monkeypatch):
+def test_a_non_finite_state_never_reaches_the_files(tmp_path):
     """A solver that returns NaN (here a stand-in) ends the run as a solver failure: the rows
     before it are kept, no NaN row is written, the summary is incomplete."""
-    from fem.problem import RodState, SolverError
 
-    class NaNAfterThree:
-        stats: dict = {}
+    class NaNAfterThree(StandIn):
+        def state(self, k, T, S):
+            Y = np.full(5, np.nan) if k == 3 else np.zeros(5)
+            return RodState(T=T, S=S, X=S.copy(), Y=Y, theta=np.zeros(5))
 
-        def solve(self, times, resume=None):
-            S = np.linspace(0.0, 1.0, 5)
-            for k, T in enumerate(times):
-                Y = np.full(5, np.nan) if k == 3 else np.zeros(5)
-                yield k, T, RodState(T=T, S=S, X=S.copy(), Y=Y, theta=np.zeros(5))
-
-        def checkpoint(self):
-            return {"solver": "fe"}
-
-    monkeypatch.setattr(runner, "make_solver", lambda *a, **k: NaNAfterThree())
     out = tmp_path / "run"
     with pytest.raises(SolverError, match="non-finite state.*NaN/Inf in Y"):
-        run_scene(_scene("fe"), "fe", out, quiet=True)
-    ts = read_timeseries(runner.partial_dir(out))
+        run_scene(_scene("fe"), "fe", out, quiet=True, solver_factory=stand_in(NaNAfterThree()))
+    ts = read_timeseries(partial_dir(out))
     assert ts["t"].size == 3 and np.all(np.isfinite(ts["Ym"]))
-    s = read_summary(runner.partial_dir(out))
+    s = read_summary(partial_dir(out))
     assert s["complete"] is False and "NaN/Inf in Y" in s["error"]

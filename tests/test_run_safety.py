@@ -12,15 +12,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fem.problem import RodState, SolverError
+from fem.problem import SolverError
 from postprocess import io
 from postprocess.io import read_summary, read_timeseries
-from runs import runner
 from runs.cli import EXIT_CODES, main
-from runs.rundir import RunDirBusy, RunDirectory
-from runs.runner import UNFINISHED, partial_dir, resume_run, run_scene
+from runs.run import UNFINISHED, StopState, partial_dir, resume_run, run_scene
+from runs.run.checkpoint import read_checkpoint, write_checkpoint
+from runs.run.rundir import RunDirBusy, RunDirectory
 from runs.scene import SCENES_DIR, SceneError, load_scene
-from runs.studies.faults import SHORT, data_files, digest, full_after, stopping_solver
+from tests.support.inject import Killed, disk_full, killed_at, name_is, replaced
+from tests.support.processes import start
+from tests.support.runs import SHORT, FailsAt, data_files, digest, stand_in, stopping_solver
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI_SHORT = [a for s in SHORT for a in ("--set", s)]
@@ -46,27 +48,14 @@ def copy_of(finished, tmp_path) -> Path:
     return d
 
 
-def stop_after(monkeypatch, k_stop):
-    monkeypatch.setattr(runner, "make_solver", stopping_solver(runner.make_solver, k_stop))
-
-
-class FailsAt:
-    """A stand-in solver: rest states, then a SolverError at output ``k``."""
-
-    stats: dict = {}
-
-    def __init__(self, k):
-        self.k = k
-
-    def solve(self, times, resume=None):
-        S = np.linspace(0.0, 1.0, 5)
-        for k, T in enumerate(times):
-            if k == self.k:
-                raise SolverError("synthetic failure", step=k, T=T, reason="TEST")
-            yield k, T, RodState(T=T, S=S, X=S.copy(), Y=np.zeros(5), theta=np.zeros(5))
-
-    def checkpoint(self):
-        return {"solver": "fe", "k": 0}
+def interrupted(d, k_stop=12, **kw):
+    """Run into ``d`` and have the run's own stop request end it after output ``k_stop + 1``
+    (as the CLI's signal handler does)."""
+    stop = StopState()
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(
+            scene(), "fe", d, quiet=True, solver_factory=stopping_solver(stop, k_stop), stop=stop
+        )
 
 
 # --- one writer ------------------------------------------------------------------------------
@@ -97,7 +86,7 @@ def test_wait_waits_for_the_other_writer(tmp_path):
 # --- staging and the refusal policy ----------------------------------------------------------
 
 
-def test_a_failing_run_leaves_the_finished_result_intact(finished, tmp_path, monkeypatch, capsys):
+def test_a_failing_run_leaves_the_finished_result_intact(finished, tmp_path, capsys):
     d = copy_of(finished, tmp_path)
     # refused before anything is written: a bad PETSc option (the issue's reproduction)
     rc = main(
@@ -114,11 +103,18 @@ def test_a_failing_run_leaves_the_finished_result_intact(finished, tmp_path, mon
     )
     assert rc == 2 and "Unable to find requested PC type" in capsys.readouterr().err
     assert digest(d) == finished[1] and not partial_dir(d).exists()
-    # a solver failure during the run: D as it was, the failed run's files in D.partial
-    monkeypatch.setattr(runner, "make_solver", lambda *a, **k: FailsAt(30))
-    rc = main(["run", "cantilever_straight", *CLI_SHORT, "--out", str(d), "--quiet"])
+    # a solver that fails (Newton allowed one iteration, no tolerance met): exit 3, D unchanged
+    no_newton = [
+        *("-rod_snes_max_it", "1", "-rod_snes_rtol", "1e-14"),
+        *("-rod_snes_atol", "1e-300", "-rod_snes_stol", "0"),
+    ]
+    rc = main(["run", "cantilever_straight", *CLI_SHORT, "--out", str(d), "--quiet", *no_newton])
     err = capsys.readouterr().err
-    assert rc == 3 and "D.partial" in err and "unchanged" in err
+    assert rc == 3 and "D.partial" in err and "unchanged" in err and "DIVERGED" in err
+    assert digest(d) == finished[1]
+    # a solver failure during the run: D as it was, the failed run's files in D.partial
+    with pytest.raises(SolverError, match="synthetic failure"):
+        run_scene(scene(), "fe", d, quiet=True, solver_factory=stand_in(FailsAt(30)))
     assert digest(d) == finished[1]
     s = read_summary(partial_dir(d))
     assert s["complete"] is False and "synthetic failure" in s["error"]
@@ -150,12 +146,9 @@ def test_a_foreign_directory_is_refused_without_overwrite(tmp_path):
         run_scene(scene(), "fe", f, quiet=True, overwrite=True)
 
 
-def test_an_interrupted_run_is_kept_until_resumed_or_overwritten(finished, tmp_path, monkeypatch):
+def test_an_interrupted_run_is_kept_until_resumed_or_overwritten(finished, tmp_path):
     d = copy_of(finished, tmp_path)
-    with monkeypatch.context() as m:
-        stop_after(m, 12)
-        with pytest.raises(KeyboardInterrupt):
-            run_scene(scene(), "fe", d, quiet=True)
+    interrupted(d)
     assert digest(d) == finished[1]
     with pytest.raises(
         SceneError,
@@ -167,21 +160,16 @@ def test_an_interrupted_run_is_kept_until_resumed_or_overwritten(finished, tmp_p
     assert main(["run", "--resume", str(partial_dir(d)), "--quiet"]) == 0
     assert data_files(d) == data_files(finished[0]) and not partial_dir(d).exists()
     # a new interrupted run, discarded by --overwrite
-    with monkeypatch.context() as m:
-        stop_after(m, 12)
-        with pytest.raises(KeyboardInterrupt):
-            run_scene(scene(), "fe", d, quiet=True)
+    interrupted(d)
     run_scene(scene(), "fe", d, quiet=True, overwrite=True)
     assert not partial_dir(d).exists()
 
 
-def test_a_solver_failure_is_not_kept_for_resuming(tmp_path, monkeypatch):
+def test_a_solver_failure_is_not_kept_for_resuming(tmp_path):
     d = tmp_path / "D"
-    monkeypatch.setattr(runner, "make_solver", lambda *a, **k: FailsAt(30))
     with pytest.raises(SolverError):
-        run_scene(scene(), "fe", d, quiet=True)
+        run_scene(scene(), "fe", d, quiet=True, solver_factory=stand_in(FailsAt(30)))
     assert partial_dir(d).exists()
-    monkeypatch.undo()
     run_scene(scene(), "fe", d, quiet=True)  # (a rerun discards it without --overwrite)
     assert read_summary(d)["complete"]
 
@@ -208,55 +196,35 @@ def test_an_out_link_runs_into_its_target(tmp_path):
     assert link.is_symlink() and (target / "summary.json").exists()
 
 
-def test_the_summary_names_an_error_from_the_first_write(tmp_path, monkeypatch):
+def test_the_summary_names_an_error_from_the_first_write(tmp_path):
     """A run killed at any moment leaves a summary that says it did not finish."""
-    seen = []
-    real = io.write_summary
-
-    def spy(path, summary):
-        seen.append(dict(summary))
-        real(path, summary)
-
-    monkeypatch.setattr(runner, "write_summary", spy)
-    run_scene(scene("output.fields=['timeseries']"), "fe", tmp_path / "D", quiet=True)
+    with replaced("summary.json") as written:
+        run_scene(scene("output.fields=['timeseries']"), "fe", tmp_path / "D", quiet=True)
+    seen = [json.loads(text) for text in written]
+    assert len(seen) == 2
     assert seen[0]["error"] == UNFINISHED and seen[0]["complete"] is False
     assert seen[-1]["error"] is None and seen[-1]["complete"] is True
 
 
-# --- kills in the finishing window (simulated: a process that vanishes at that point) --------
+# --- kills in the finishing window (a process that vanishes at that point: tests.support.inject)
 
 
-class Killed(BaseException):
-    """Stands for SIGKILL: nothing after the point where it is raised runs."""
-
-
-def test_killed_while_plotting_the_run_stays_resumable(tmp_path, monkeypatch):
+def test_killed_while_plotting_the_run_stays_resumable(tmp_path):
     """Before: the checkpoint was removed before plotting, so a SIGKILL there left complete
     data marked incomplete and a resume that was refused."""
     d = tmp_path / "D"
-    import postprocess.plots
-
-    def killed(*a, **k):
-        raise Killed
-
-    with monkeypatch.context() as m:
-        m.setattr(postprocess.plots, "plot_midpoint_deflection", killed)
-        with pytest.raises(Killed):
-            run_scene(scene(), "fe", d, quiet=True)
+    with killed_at("open", name_is("Ym.png")), pytest.raises(Killed):
+        run_scene(scene(), "fe", d, quiet=True)
     part = partial_dir(d)
     assert (part / "checkpoint.npz").exists() and read_summary(part)["error"] == UNFINISHED
     res = resume_run(d, quiet=True)
     assert res.summary["complete"] and (d / "Ym.png").exists()
 
 
-def test_killed_after_the_complete_summary_the_next_writer_promotes_it(
-    finished, tmp_path, monkeypatch
-):
+def test_killed_after_the_complete_summary_the_next_writer_promotes_it(finished, tmp_path):
     d = tmp_path / "D"
-    with monkeypatch.context() as m:
-        m.setattr(RunDirectory, "promote", lambda self: (_ for _ in ()).throw(Killed()))
-        with pytest.raises(Killed):
-            run_scene(scene(), "fe", d, quiet=True)
+    with killed_at("os.rename", lambda p: p == str(d)), pytest.raises(Killed):
+        run_scene(scene(), "fe", d, quiet=True)
     assert not d.exists() and read_summary(partial_dir(d))["complete"]
     with pytest.raises(SceneError, match="complete; nothing to resume"):
         resume_run(d, quiet=True)
@@ -287,12 +255,9 @@ def test_a_promotion_cut_short_is_finished_by_the_next_writer(finished, tmp_path
 @pytest.mark.parametrize(
     "name", ["frames", "checkpoint.npz", "timeseries.csv", "rod.pvd", "centreline.part"]
 )
-def test_links_planted_in_an_interrupted_run_are_refused(name, tmp_path, monkeypatch):
+def test_links_planted_in_an_interrupted_run_are_refused(name, tmp_path):
     d = tmp_path / "D"
-    with monkeypatch.context() as m:
-        stop_after(m, 12)
-        with pytest.raises(KeyboardInterrupt):
-            run_scene(scene(), "fe", d, quiet=True)
+    interrupted(d)
     victim = tmp_path / "victim"
     victim.mkdir()
     (victim / "rod_000005.vtu").write_text("someone else's file")
@@ -312,12 +277,9 @@ def test_links_planted_in_an_interrupted_run_are_refused(name, tmp_path, monkeyp
     assert (victim / "f").read_text() == "someone else's file"
 
 
-def test_a_pvd_entry_outside_the_run_directory_is_refused(tmp_path, monkeypatch):
+def test_a_pvd_entry_outside_the_run_directory_is_refused(tmp_path):
     d = tmp_path / "D"
-    with monkeypatch.context() as m:
-        stop_after(m, 12)
-        with pytest.raises(KeyboardInterrupt):
-            run_scene(scene(), "fe", d, quiet=True)
+    interrupted(d)
     pvd = partial_dir(d) / "rod.pvd"
     pvd.write_text(pvd.read_text().replace("frames/rod_000001.vtu", "../../../../etc/passwd"))
     with pytest.raises(SceneError, match="not a frame of this run directory"):
@@ -336,9 +298,9 @@ def test_atomic_writes_never_follow_a_planted_temporary_name(tmp_path):
     victim = tmp_path / "victim"
     victim.write_text("keep")
     (tmp_path / "checkpoint.tmp.npz").symlink_to(victim)
-    runner._write_checkpoint(tmp_path / "checkpoint.npz", {"x": np.arange(3)}, {"k": 1})
+    write_checkpoint(tmp_path / "checkpoint.npz", {"x": np.arange(3)}, {"k": 1})
     assert victim.read_text() == "keep"
-    solver, meta = runner.read_checkpoint(tmp_path / "checkpoint.npz")
+    solver, meta = read_checkpoint(tmp_path / "checkpoint.npz")
     assert meta["k"] == 1 and list(solver["x"]) == [0, 1, 2]
     link = tmp_path / "summary.json"
     link.symlink_to(victim)
@@ -346,22 +308,19 @@ def test_atomic_writes_never_follow_a_planted_temporary_name(tmp_path):
     assert victim.read_text() == "keep" and not link.is_symlink()
 
 
-# --- disk full (simulated; tests/test_faults.py has a real tmpfs) ----------------------------
+# --- disk full (injected at the system interface; tests/test_faults.py has a real tmpfs) -----
 
 
-def test_disk_full_ends_the_run_with_exit_4_and_resume_completes_it(
-    finished, tmp_path, monkeypatch, capsys
-):
+def test_disk_full_ends_the_run_with_exit_4_and_resume_completes_it(finished, tmp_path, capsys):
     d = tmp_path / "D"
-    monkeypatch.setattr(io.TimeseriesWriter, "write", full_after(40))
-    rc = main(["run", "cantilever_straight", *CLI_SHORT, "--out", str(d), "--quiet"])
+    with disk_full(lambda p: p.endswith(".vtu") or ".vtu." in p, after=7):  # the 8th frame
+        rc = main(["run", "cantilever_straight", *CLI_SHORT, "--out", str(d), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 4 and len(err) == 2 and "[Errno 28] No space left on device" in err[0]
     part = partial_dir(d)
     s = read_summary(part)
     assert s["complete"] is False and "No space left" in s["error"]
     assert not list(part.rglob("*.tmp")) and not d.exists()
-    monkeypatch.undo()
     assert main(["run", "--resume", str(d), "--quiet"]) == 0
     assert data_files(d) == data_files(finished[0])
 
@@ -376,8 +335,6 @@ def test_sigterm_twice_names_the_error(tmp_path):
     """A double SIGTERM (the second while the run is stopping) still leaves a summary that
     says how the run ended (it left "error": null in 4 of 5 trials)."""
     import signal
-
-    from runs.studies.faults import start
 
     for i, pause in enumerate((0.0, 0.05, 0.3)):
         d = tmp_path / f"D{i}"
@@ -402,21 +359,21 @@ def _wait(pred, timeout):
     return pred()
 
 
-def test_a_second_signal_turned_into_a_library_error_is_still_an_interruption(
-    tmp_path, monkeypatch
-):
+def test_a_second_signal_turned_into_a_library_error_is_still_an_interruption(tmp_path):
     """The campaign caught VTK's lazy importer turning a second SIGTERM's KeyboardInterrupt into
     an ImportError (a traceback, exit 1): after a stop request, such an error is the stop."""
+    stop = StopState()
 
     class Second(FailsAt):
         def solve(self, times, resume=None):
             for k, T, state in FailsAt(10**9).solve(times):
                 yield k, T, state
                 if k == 5:
-                    runner.request_stop()
+                    stop.request()
                     raise ImportError("Failed to load vtkIOXML")
 
-    monkeypatch.setattr(runner, "make_solver", lambda *a, **k: Second(0))
     with pytest.raises(KeyboardInterrupt, match="second signal.*ImportError"):
-        run_scene(scene(), "fe", tmp_path / "D", quiet=True)
+        run_scene(
+            scene(), "fe", tmp_path / "D", quiet=True, solver_factory=stand_in(Second(0)), stop=stop
+        )
     assert "KeyboardInterrupt" in read_summary(partial_dir(tmp_path / "D"))["error"]

@@ -9,7 +9,7 @@ import pytest
 from postprocess.io import TIMESERIES_COLUMNS, read_centreline, read_summary, read_timeseries
 from postprocess.vtu import read_pvd
 from runs.cli import main
-from runs.runner import run_scene
+from runs.run import run_scene
 from runs.scene import load_scene
 
 # A short run: constant Omega just above the Greenhill threshold, a curved beam so it moves.

@@ -8,20 +8,18 @@ import json
 import os
 import subprocess
 import sys
-import time
-import uuid
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fem.problem import SolverError
-from runs.grid import Axis, grid_points, parse_axis, parse_grid
-from runs.points import PointStore, run_point
-from runs.runner import run_scene
+from runs.cli.sweep import add_parser, cmd
+from runs.run import run_scene
 from runs.scene import SceneError, load_scene
 from runs.sweep import run_sweep
-from runs.sweep_cli import add_parser, cmd
+from runs.sweep.grid import Axis, grid_points, parse_axis, parse_grid
+from runs.sweep.points import PointStore
+from tests.support.sweeps import fake_eval, marks
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,52 +36,6 @@ CHEAP = [
 ]
 # Quasi-static (no inertia) runs of a curved cantilever: a real, non-trivial deflection in ~10 ms.
 STATIC = CHEAP + ["physics.inertia=false"]
-
-
-# --- injected evaluations (module level: picklable by reference for worker processes) --------
-
-
-def _mark(run_dir):
-    """One marker file per evaluation: DIR/marks/<hash>-<unique>, counted by the tests."""
-    if run_dir is not None:
-        marks = Path(run_dir).parent.parent / "marks"
-        marks.mkdir(exist_ok=True)
-        (marks / f"{Path(run_dir).name}-{os.getpid()}-{uuid.uuid4().hex}").write_text("")
-
-
-def fake_eval(scene, solver, run_dir):
-    """Cheap deterministic stand-in for a run; fails (SolverError) at Omega = 7 rad/s."""
-    _mark(run_dir)
-    time.sleep(0.02)
-    w, k = scene.loading.omega, scene.geometry.natural_curvature
-    if w == 7:
-        raise SolverError("synthetic Newton failure", step=3, T=0.25, residual=1.5e3)
-    stop = run_dir is not None and (Path(run_dir).parent.parent / "interrupt-at").exists()
-    if stop and float((Path(run_dir).parent.parent / "interrupt-at").read_text()) == w:
-        (Path(run_dir).parent.parent / "interrupt-at").unlink()
-        raise KeyboardInterrupt
-    ym = (w - 9.0) * 0.01 + 0.1 * k
-    return {
-        "C_c": None if abs(ym) < 0.15 else 0.0789 * w * w,
-        "Omega_c": None,
-        "direction": int(np.sign(ym)) if abs(ym) >= 0.15 else None,
-        "Ym_final": ym,
-    }
-
-
-def marking_run_point(scene, solver, run_dir):
-    """The real evaluation (run_scene), plus a marker per evaluation."""
-    _mark(run_dir)
-    return run_point(scene, solver, run_dir)
-
-
-def marks(out: Path) -> dict[str, int]:
-    counts: dict[str, int] = {}
-    d = Path(out) / "marks"
-    for p in d.iterdir() if d.exists() else ():
-        h = p.name.split("-")[0]
-        counts[h] = counts.get(h, 0) + 1
-    return counts
 
 
 def read_csv(path) -> list[dict]:
@@ -184,11 +136,11 @@ def test_cli_parser_and_exit_codes(tmp_path, capsys):
         str(tmp_path / "c"),
         "--quiet",
         "--evaluator",
-        "test_sweep:fake_eval",
+        "tests.support.sweeps:fake_eval",
         *sum((["--set", s] for s in CHEAP), []),
     ]
     args = ap.parse_args(base + ["--grid", "loading.omega=8:10:3"])
-    assert args.func is cmd and cmd(args) == 0
+    assert cmd(args) == 0
     assert len(read_csv(tmp_path / "c" / "sweep.csv")) == 3
     assert cmd(ap.parse_args(base + ["--grid", "loading.omega=6:8:3"])) == 1  # 7 fails
     assert cmd(ap.parse_args(base + ["--grid", "loading.omega=6:8"])) == 2
@@ -386,7 +338,7 @@ def _mpi_sweep(n, out, grid, evaluator, extra=(), timeout=120):
     env = dict(
         os.environ,
         OPENBLAS_NUM_THREADS="1",
-        PYTHONPATH=os.pathsep.join([str(ROOT / "tests"), str(ROOT)]),
+        PYTHONPATH=str(ROOT),
     )
     cmdline = [
         str(_mpiexec()),
@@ -422,7 +374,9 @@ def _mpi_sweep(n, out, grid, evaluator, extra=(), timeout=120):
 def test_mpi_ranks_do_every_point_exactly_once(tmp_path, n, schedule):
     out = tmp_path / "mpi"
     grid = ["loading.omega=6,9", "geometry.natural_curvature=-1,0.5,1"]
-    p = _mpi_sweep(n, out, grid, "test_sweep:marking_run_point", ["--mpi-schedule", schedule])
+    p = _mpi_sweep(
+        n, out, grid, "tests.support.sweeps:marking_run_point", ["--mpi-schedule", schedule]
+    )
     assert p.returncode == 0, p.stderr
     rows = read_csv(out / "sweep.csv")
     assert len(rows) == 6 and all(r["status"] == "ok" for r in rows)
@@ -450,7 +404,9 @@ def test_mpi_ranks_do_every_point_exactly_once(tmp_path, n, schedule):
 
     assert strip(rows) == strip(read_csv(tmp_path / "loc" / "sweep.csv"))
     # resume under MPI: nothing recomputed
-    p = _mpi_sweep(n, out, grid, "test_sweep:marking_run_point", ["--mpi-schedule", schedule])
+    p = _mpi_sweep(
+        n, out, grid, "tests.support.sweeps:marking_run_point", ["--mpi-schedule", schedule]
+    )
     assert p.returncode == 0, p.stderr
     assert json.loads((out / "sweep.json").read_text())["evaluated"] == 0
     assert set(marks(out).values()) == {1}
@@ -458,11 +414,11 @@ def test_mpi_ranks_do_every_point_exactly_once(tmp_path, n, schedule):
 
 def test_mpi_failures_and_validation(tmp_path):
     out = tmp_path / "mf"
-    p = _mpi_sweep(2, out, ["loading.omega=6:8:3"], "test_sweep:fake_eval")
+    p = _mpi_sweep(2, out, ["loading.omega=6:8:3"], "tests.support.sweeps:fake_eval")
     assert p.returncode == 1, p.stderr  # one point failed, the rest ran
     rows = read_csv(out / "sweep.csv")
     assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
-    p = _mpi_sweep(2, out, ["loading.omgea=6,8"], "test_sweep:fake_eval")
+    p = _mpi_sweep(2, out, ["loading.omgea=6,8"], "tests.support.sweeps:fake_eval")
     assert p.returncode == 2 and p.stderr.count("unknown key") == 1  # reported once
 
 

@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 import pytest
-from test_fe import ramp_problem
 
 from fem.fe import FESolver
 from fem.problem import RodProblem
@@ -20,6 +19,7 @@ from fem.stability import linear_buckling
 from fem.static import StaticSystem, straight_cantilever
 from fem.weakly_nonlinear import greenhill_threshold_airy
 from postprocess.metrics import fitted_order
+from tests.support.problems import ramp_problem
 
 
 def fe_buckling_threshold(elements, inner=None):

@@ -1,17 +1,18 @@
 """The FE solver against the MoL reference on the paper's scenes (stored reference data).
 
 The reference files in tests/data/reference were computed by the repo's MoL solver with
-``python -m runs.reference`` (rerun it after changing the MoL solver or the scenes; the slow test
-below checks that a stored file is still what the command produces); ``python -m runs.reference
---compare`` prints the table these tests assert on. The FE solver must agree: Ym(t) within 1e-3
-(units of L) over the whole run, the same buckling direction, onset C_c within 1 %, and for the
-arches the same snapping outcome, the same snap time and the same pre-snap curve.
+``python -m runs.verification.reference`` (rerun it after changing the MoL solver or the
+scenes; the slow test below checks that a stored file is still what the command produces);
+``python -m runs.verification.reference --compare`` prints the table these tests assert on. The
+FE solver must agree: Ym(t) within 1e-3 (units of L) over the whole run, the same buckling
+direction, onset C_c within 1 %, and for the arches the same snapping outcome, the same snap
+time and the same pre-snap curve.
 """
 
 import numpy as np
 import pytest
 
-from runs.reference import (
+from runs.verification.reference import (
     ARCH_RUN_CASES,
     CASES,
     POST_MEAN_TOLERANCE,
@@ -73,7 +74,10 @@ def test_arch_through_the_whole_run_matches_mol_reference(name, reference_dir):
     """Both snap readings, the snap time (to 2 ms) and the final hold's mean Ym
     (POST_MEAN_TOLERANCE) agree with the MoL; an outcome the FE calls resolved is the MoL's."""
     if not (reference_dir / f"{name}.json").exists():
-        pytest.skip(f"no stored MoL reference for {name} (python -m runs.reference --case {name})")
+        pytest.skip(
+            f"no stored MoL reference for {name} "
+            f"(python -m runs.verification.reference --case {name})"
+        )
     r = compare_run(name, reference_dir)
     assert r["first_passage_fe"] == r["first_passage_mol"], r
     assert r["snapped_fe"] == r["snapped_mol"], r

@@ -1,37 +1,17 @@
-"""``gyrorod branch``: quasi-static equilibrium branches of a scene, with stability.
-
-    gyrorod branch SCENE --param C|E|Omega --to VALUE [--from VALUE] [--out DIR]
-                   [--C C0] [--E E0] [--alpha A] [--elements N] [--method arclength|natural]
-                   [--ds DS] [--ds-max DS] [--max-points N] [--switch] [--set SECTION.KEY=V]
+"""Quasi-static equilibrium branches of a scene's rod, with stability, folds and bifurcations.
 
 The scene gives the rod (support, delta, sections, natural curvature, chi) and the default loads;
-inertia, damping and Coriolis are never assembled (quasi-static). Parameters:
-
-    C      centrifugal number, E held at --E (default 0);
-    E      Euler number, C held at --C (default 0);
-    Omega  angular velocity in rad/s with the angular acceleration alpha held (default the
-           scene's [loading] alpha, --alpha 0 for the perfect problem): C = k Omega^2,
-           E = k alpha, k = rhoA R L^3 / B (the quasi-static counterpart of a ramp).
-
-The branch starts at the equilibrium at --from (default 0; reached from the rest state by load
-increments) and is traced by pseudo-arclength (default) or natural-parameter continuation
-(``fem.continuation``). Each point carries the stability of ``fem.stability``. With --switch,
-the first bifurcation found on the branch is refined and both bifurcating branches are traced
-to --to as well (e.g. the perfect pitchfork of the straight cantilever). With --mirror, the
-disconnected branch of an imperfect pitchfork is traced from the mirror image of the end state
-(through its fold and back along its unstable part).
-
-Output (DIR, default results/<scene>-branch-<param>):
-    branch.csv   one row per point: branch label, p, C, E, Omega (if param Omega), Ym,
-                 theta(0), Y(0), stable, lambda_min (smallest omega^2), dp/ds, Newton its, ds;
-    events.csv   folds and bifurcations: branch, kind, p, Ym;
-    branch.png, branch.pdf   Ym vs p: stable solid, unstable dashed, folds (o) and
-                 bifurcations (x) marked.
+inertia, damping and Coriolis are never assembled (quasi-static). The parameter is C
+(centrifugal number, E held), E (Euler number, C held) or Omega (angular velocity with the
+angular acceleration alpha held: C = k Omega^2, E = k alpha, k = rhoA R L^3 / B, the
+quasi-static counterpart of a ramp). The branch starts at the equilibrium at ``start``
+(reached from the rest state by load increments) and is traced by pseudo-arclength or natural-
+parameter continuation (``fem.continuation``); each point carries the stability of
+``fem.stability``. ``gyrorod branch`` (``runs.cli.branch``) is the command line.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -40,6 +20,7 @@ import numpy as np
 from postprocess.io import write_csv
 
 PARAMS = ("C", "E", "Omega")
+"""The parameters a branch can be traced in."""
 
 
 def fe_buckling_table(
@@ -52,113 +33,6 @@ def fe_buckling_table(
     from fem.stability import fe_buckling_table as table
 
     return table(deltas, elements, degree, with_reference)
-
-
-def add_parser(subparsers) -> argparse.ArgumentParser:
-    """Add ``branch`` to ``gyrorod``'s subparsers (``runs.cli`` wires ``cmd`` to it)."""
-    p = subparsers.add_parser(
-        "branch",
-        help="trace a quasi-static equilibrium branch of a scene "
-        "with stability, folds and bifurcations",
-        description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("scene", help="scene TOML file or shipped scene name")
-    p.add_argument("--param", required=True, choices=PARAMS)
-    p.add_argument("--to", type=float, required=True, help="end value of the parameter")
-    p.add_argument("--from", dest="start", type=float, default=0.0, help="start value (default 0)")
-    p.add_argument("--C", type=float, default=0.0, help="C held when --param E")
-    p.add_argument("--E", type=float, default=0.0, help="E held when --param C")
-    p.add_argument(
-        "--alpha",
-        type=float,
-        default=None,
-        help="rad/s^2 held when --param Omega (default the scene's loading.alpha)",
-    )
-    p.add_argument("--elements", type=int, default=None, help="default: the scene's")
-    p.add_argument("--method", choices=("arclength", "natural"), default="arclength")
-    p.add_argument("--ds", type=float, default=0.01, help="initial step (scaled arclength)")
-    p.add_argument("--ds-max", type=float, default=0.05)
-    p.add_argument("--max-points", type=int, default=400)
-    p.add_argument(
-        "--switch",
-        action="store_true",
-        help="also trace the branches bifurcating at the first bifurcation",
-    )
-    p.add_argument(
-        "--mirror",
-        action="store_true",
-        help="also trace the disconnected branch: from the mirror image (Y -> -Y) of "
-        "the end state, back through its fold",
-    )
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
-    p.add_argument("--out", help="output directory")
-    p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=cmd)
-    return p
-
-
-def check_arguments(args, scene) -> None:
-    """Refuse ``gyrorod branch`` arguments no branch can be traced with (before any solve).
-
-    Every number must be finite; C and Omega are not negative (C = rhoA Omega^2 R L^3 / B, and
-    Omega's sign does not change C) and stay within ``runs.limits.MAX_LOAD_NUMBER``; ``--to``
-    differs from ``--from``; steps and counts are positive; ``--elements`` is in the scene key's
-    range.
-
-    Raises:
-        SceneError: naming the argument, its value and what is allowed.
-    """
-    import math
-
-    from runs.limits import MAX_LOAD_NUMBER
-    from runs.scene import SceneError
-
-    k = scene.groups().centrifugal_per_omega2
-    bound = {"C": MAX_LOAD_NUMBER, "E": MAX_LOAD_NUMBER, "Omega": math.sqrt(MAX_LOAD_NUMBER / k)}[
-        args.param
-    ]
-    low = -bound if args.param == "E" else 0.0
-    for flag, v in (("--to", args.to), ("--from", args.start)):
-        if not (math.isfinite(v) and low <= v <= bound):
-            raise SceneError(
-                f"{flag}: {v!r} is out of range for --param {args.param}; allowed "
-                f"[{low:g}, {bound:.6g}]"
-                + (" (C and Omega are not negative)" if args.param != "E" else "")
-            )
-    if args.to == args.start:
-        raise SceneError(f"--to: {args.to!r} equals --from; nothing to trace")
-    for flag, v, lo in (("--C", args.C, 0.0), ("--E", args.E, -MAX_LOAD_NUMBER)):
-        if not (math.isfinite(v) and lo <= v <= MAX_LOAD_NUMBER):
-            raise SceneError(
-                f"{flag}: {v!r} is out of range; allowed [{lo:g}, {MAX_LOAD_NUMBER:g}]"
-            )
-    if args.alpha is not None and not (
-        math.isfinite(args.alpha) and abs(args.alpha) * k <= MAX_LOAD_NUMBER
-    ):
-        raise SceneError(
-            f"--alpha: {args.alpha!r} is out of range; allowed a finite number "
-            f"with |alpha| <= {MAX_LOAD_NUMBER / k:.6g} rad/s^2"
-        )
-    for flag, v in (("--ds", args.ds), ("--ds-max", args.ds_max)):
-        if not (math.isfinite(v) and 0 < v <= 1):
-            raise SceneError(f"{flag}: {v!r} is out of range; allowed (0, 1]")
-    if args.ds > args.ds_max:
-        raise SceneError(f"--ds: {args.ds!r} exceeds --ds-max = {args.ds_max!r}")
-    if not 1 <= args.max_points <= 100000:
-        raise SceneError(f"--max-points: {args.max_points!r} is out of range; allowed [1, 100000]")
-    if args.elements is not None:
-        from dataclasses import fields
-
-        from runs.scene import Discretization
-
-        m = next(f for f in fields(Discretization) if f.name == "elements").metadata
-        if not m["lo"] <= args.elements <= m["hi"]:
-            raise SceneError(
-                f"--elements: {args.elements!r} is out of range; allowed [{m['lo']}, {m['hi']}]"
-            )
-    if args.out is not None and not str(args.out).strip():
-        raise SceneError("--out '': an empty path; give the output directory")
 
 
 def scene_path(scene, param: str, C0: float = 0.0, E0: float = 0.0, alpha: float | None = None):
@@ -195,28 +69,22 @@ def branch_scene(
     mirror: bool = False,
     quiet: bool = True,
 ):
-    """Trace the scene's branch(es). Returns (dict label -> Branch, LoadPath, k)."""
-    from fem.continuation import equilibrium, locate_bifurcation, switch_branch, trace
+    """Trace the scene's branch(es). Returns (dict label -> Branch, LoadPath, k).
+
+    With ``switch`` the first bifurcation found is refined and both bifurcating branches are
+    traced to ``to`` as well; with ``mirror`` the disconnected branch of an imperfect
+    pitchfork (:func:`mirror_branch`).
+    """
+    from fem.continuation import equilibrium, trace
     from fem.static import StaticSystem
 
     if param not in PARAMS:
         raise ValueError(f"param: {param!r} is not one of {PARAMS}")
     prob, path, k = scene_path(scene, param, C0, E0, alpha)
-    n = elements or scene.discretization.elements
-    sysm = StaticSystem(prob, n)
+    sysm = StaticSystem(prob, elements or scene.discretization.elements)
     q = equilibrium(sysm, path, start, substeps=8)
-    main = trace(
-        sysm,
-        path,
-        q,
-        start,
-        to,
-        method=method,
-        ds=ds,
-        ds_max=ds_max,
-        max_points=max_points,
-        keep_states=switch,
-    )
+    steps = {"ds": ds, "ds_max": ds_max, "max_points": max_points}
+    main = trace(sysm, path, q, start, to, method=method, keep_states=switch, **steps)
     out = {"main": main}
     if not quiet:
         print(
@@ -224,23 +92,28 @@ def branch_scene(
             f"{main.stop_reason}"
         )
     if switch and main.bifurcations:
-        pb, qb = locate_bifurcation(sysm, path, main, main.bifurcations[0])
-        for lab, sg in (("bifurcated+", 1.0), ("bifurcated-", -1.0)):
-            try:
-                out[lab] = switch_branch(
-                    sysm, path, qb, pb, to, sign=sg, ds=ds, ds_max=ds_max, max_points=max_points
-                )
-            except Exception as exc:  # keep the main branch; say what failed
-                print(f"gyrorod branch: switching ({lab}) failed: {exc}", file=sys.stderr)
-        main.events[main.events.index(main.bifurcations[0])].p = pb
+        out.update(_switched(sysm, path, main, to, steps))
     if mirror:
         try:
-            out["disconnected"] = mirror_branch(
-                sysm, path, main, to, start, ds=ds, ds_max=ds_max, max_points=max_points
-            )
+            out["disconnected"] = mirror_branch(sysm, path, main, to, start, **steps)
         except Exception as exc:
             print(f"gyrorod branch: mirror branch failed: {exc}", file=sys.stderr)
     return out, path, k
+
+
+def _switched(sysm, path, main, to: float, steps: dict) -> dict:
+    """The two branches bifurcating at the main branch's first bifurcation (refined there)."""
+    from fem.continuation import locate_bifurcation, switch_branch
+
+    out = {}
+    pb, qb = locate_bifurcation(sysm, path, main, main.bifurcations[0])
+    for lab, sg in (("bifurcated+", 1.0), ("bifurcated-", -1.0)):
+        try:
+            out[lab] = switch_branch(sysm, path, qb, pb, to, sign=sg, **steps)
+        except Exception as exc:  # keep the main branch; say what failed
+            print(f"gyrorod branch: switching ({lab}) failed: {exc}", file=sys.stderr)
+    main.events[main.events.index(main.bifurcations[0])].p = pb
+    return out
 
 
 def mirror_branch(sysm, path, main, to: float, start: float, **trace_kw):
@@ -350,58 +223,3 @@ def plot_branches(
         fig.savefig(f"{stem}.pdf")
         plt.close(fig)
     return ax
-
-
-def cmd(args) -> int:
-    """Run ``gyrorod branch`` from parsed arguments (0 on success, 2 on a scene error)."""
-    from fem.problem import SolverError
-    from runs.scene import SceneError, load_scene, resolve_scene_path
-
-    try:
-        scene = load_scene(resolve_scene_path(args.scene), args.set)
-        check_arguments(args, scene)
-    except SceneError as exc:
-        print(f"gyrorod: error: {exc}", file=sys.stderr)
-        return 2
-    out = Path(args.out) if args.out else Path("results") / f"{scene.name}-branch-{args.param}"
-    try:
-        branches, path, k = branch_scene(
-            scene,
-            args.param,
-            args.to,
-            args.start,
-            C0=args.C,
-            E0=args.E,
-            alpha=args.alpha,
-            elements=args.elements,
-            method=args.method,
-            ds=args.ds,
-            ds_max=args.ds_max,
-            max_points=args.max_points,
-            switch=args.switch,
-            mirror=args.mirror,
-            quiet=args.quiet,
-        )
-    except SolverError as exc:
-        print(f"gyrorod: error: {exc}", file=sys.stderr)
-        return 1
-    write_outputs(branches, path, out, args.param, k, title=f"{scene.name}: {args.param}")
-    if not args.quiet:
-        for lab, b in branches.items():
-            for e in b.events:
-                print(f"  {lab}: {e.kind} at {args.param} = {e.p:.8g} (Ym = {e.Ym:.4g})")
-        print(f"-> {out}/branch.csv, events.csv, branch.png")
-    return 0
-
-
-def main(argv=None) -> int:
-    """``gyrorod branch ...`` as a function; returns the exit code."""
-    ap = argparse.ArgumentParser(prog="gyrorod")
-    sub = ap.add_subparsers(dest="command", required=True)
-    add_parser(sub)
-    args = ap.parse_args(argv)
-    return args.func(args)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

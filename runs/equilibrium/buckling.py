@@ -32,7 +32,7 @@ and for a uniformly curved one the predicted switch of the buckling direction
 E_c = kappa0_hat / c1 (S.M. eq. "bucklingdirection" at the scene's delta) and its alpha.
 
 :func:`threshold` (the shooting C* alone, cached) is what the runner's onset classification
-uses (``runs.onset``).
+uses (``runs.run.onset``).
 """
 
 from __future__ import annotations
@@ -42,7 +42,8 @@ import functools
 from runs.scene import Scene, SceneError
 
 EIGENVALUE_ORDER = 4
-"""Convergence order of the FE buckling eigenvalue with P2 elements (2k, measured 3.98)."""
+"""Convergence order of the FE buckling eigenvalue with P2 elements (2k; see the docs:
+verification)."""
 
 
 def check_has_threshold(scene: Scene) -> None:
@@ -124,8 +125,6 @@ def scene_buckling(scene: Scene, elements: int = 32) -> dict:
         sysm = StaticSystem(straight_cantilever(delta, thickness_ratio=tr), n)
         fe[n] = linear_buckling(delta, system=sysm).C_star
     C_fe = fe[elements]
-    k0 = problem.kappa0
-    curved = not (k0.is_constant and k0.values[0] == 0.0)
     out = {
         "scene": scene.name,
         "delta": delta,
@@ -139,7 +138,22 @@ def scene_buckling(scene: Scene, elements: int = 32) -> dict:
         "C_per_Omega2": g.centrifugal_per_omega2,
         "notes": [],
     }
-    notes = out["notes"]
+    _what_c_star_leaves_out(scene, problem, out)
+    return out
+
+
+def _curved(problem) -> bool:
+    k0 = problem.kappa0
+    return not (k0.is_constant and k0.values[0] == 0.0)
+
+
+def _what_c_star_leaves_out(scene: Scene, problem, out: dict) -> None:
+    """What C* leaves out: the notes of a row and, for a uniform rod, c1, c2, c3.
+
+    The notes: varying sections, a natural curvature, the loading's Euler force; a uniformly
+    curved rod also gets the weakly-nonlinear switch of the buckling direction E_c.
+    """
+    g, notes = scene.groups(), out["notes"]
     if not problem.uniform:
         h = scene.thickness_at
         notes.append(
@@ -148,7 +162,7 @@ def scene_buckling(scene: Scene, elements: int = 32) -> dict:
             "units of the clamped section's C; the S.M.'s c1, c2, c3 assume a uniform "
             "beam and are not given"
         )
-    if curved:
+    if _curved(problem):
         notes.append(
             f"natural curvature (kappa0_hat = {g.kappa0_hat:.4g} at the free end): the "
             "rest state is not straight and has no bifurcation; kappa0_hat unfolds "
@@ -163,9 +177,9 @@ def scene_buckling(scene: Scene, elements: int = 32) -> dict:
     if problem.uniform:
         from fem.weakly_nonlinear import weakly_nonlinear_constants
 
-        wnl = weakly_nonlinear_constants(delta)
+        wnl = weakly_nonlinear_constants(out["delta"])
         out.update(c1=float(wnl["c1"]), c2=float(wnl["c2"]), c3=float(wnl["c3"]))
-        if curved and k0.is_constant:
+        if _curved(problem) and problem.kappa0.is_constant:
             out["E_c"] = float(g.kappa0_hat / wnl["c1"])
             out["alpha_c"] = out["E_c"] / g.centrifugal_per_omega2
             notes.append(
@@ -173,7 +187,6 @@ def scene_buckling(scene: Scene, elements: int = 32) -> dict:
                 f"/c1 = {out['E_c']:.4g} (alpha = {out['alpha_c']:.4g} rad/s^2): below"
                 " it the rod buckles with its curvature, above against it"
             )
-    return out
 
 
 def _shooting_or_none(scene: Scene) -> float | None:

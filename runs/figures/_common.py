@@ -32,12 +32,12 @@ from fem.problem import SolverError
 from postprocess import metrics
 from postprocess.io import read_summary, read_timeseries
 from postprocess.io import write_csv as _write_csv
-from runs.grid import grid_points, parse_grid
-from runs.onset import onset_summary
-from runs.points import PointEvaluator, SweepContext, base_scene_data, point_metrics
-from runs.runner import make_solver, partial_dir, run_scene
+from runs.run import make_solver, partial_dir, run_scene
+from runs.run.onset import onset_summary
 from runs.scene import load_scene, resolve_scene_path
 from runs.sweep import run_sweep
+from runs.sweep.grid import grid_points, parse_grid
+from runs.sweep.points import PointEvaluator, SweepContext, base_scene_data, point_metrics
 
 CANTILEVER_SETS = (
     "discretization.elements=16",

@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from postprocess.io import read_timeseries, write_csv
-from runs.branch import branch_scene, plot_branches
+from runs.equilibrium.branch import branch_scene, plot_branches
 from runs.scene import load_scene, resolve_scene_path
 
 ALPHAS = (1.5, 5.0, 10.0)

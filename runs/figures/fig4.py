@@ -124,7 +124,7 @@ def compute_a(out: Path, quick: bool = False, workers: int = 2):
 
 def compute_c(quick: bool = False):
     from postprocess.io import read_centreline
-    from runs.runner import run_scene
+    from runs.run import run_scene
     from runs.scene import load_scene, resolve_scene_path
 
     prof = []

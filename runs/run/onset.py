@@ -1,6 +1,6 @@
 """What a run's |Ym| = 0.15 onset is: a buckling onset or a transient swing (summary keys).
 
-:func:`onset_summary` is what ``runs.runner`` adds to every cantilever run's summary:
+:func:`onset_summary` is what a run adds to every cantilever's summary (``runs.run.summary``):
 
 ``onset``
     ``"buckling"``, ``"transient"`` or None (|Ym| never reached 0.15): the kind of the first
@@ -11,8 +11,8 @@
     the first lasting crossing: the same as ``C_c`` ... for a buckling onset, later for a
     transient one, None if the rod never buckled for good within the run.
 ``C_star``
-    the linear threshold of the scene's rod made straight and unloaded (``runs.buckling``;
-    shooting, cached per delta and section), for scale.
+    the linear threshold of the scene's rod made straight and unloaded
+    (``runs.equilibrium.buckling``; shooting, cached per delta and section), for scale.
 ``C_c_quasistatic``, ``Omega_c_quasistatic``
     only when the onset is transient (None otherwise): where the *quasi-static* equilibrium
     following the same Omega(t) (so with the same E(t)) reaches |Ym| = 0.15, the onset the
@@ -21,7 +21,7 @@
     previous one; the model of Fig. 2(d)'s triangles) on the scene's mesh (at most 32 P2
     elements, which give C* to 5e-8), first every 10 ms of the program, then on 64
     sub-intervals of the 10 ms in which |Ym| first reaches 0.15, interpolated linearly there.
-    It costs a few hundred static solves (~0.5 s), paid only by transient runs. If a static
+    It costs a few hundred static solves, paid only by transient runs. If a static
     solve fails, the two are None and ``quasistatic_error`` says why.
 """
 
@@ -34,7 +34,8 @@ from collections.abc import Callable
 import numpy as np
 
 from postprocess.metrics import ONSET_THRESHOLD, classify_onset, first_crossing, interpolate_at
-from runs.scene import Scene
+from runs.equilibrium.buckling import threshold as c_star
+from runs.scene.model import Scene
 
 COARSE_DT = 0.01
 """Spacing [s] of the quasi-static pass that brackets the crossing."""
@@ -64,14 +65,12 @@ def onset_summary(
     Args:
         scene: the scene that was run.
         columns: its time-series columns (SI), as arrays.
-        make_solver: ``runs.runner.make_solver`` (passed in: the runner imports this module).
+        make_solver: the run's solver factory (``runs.run.solver.SolverFactory``).
         threshold: the onset level of |Ym|.
 
     Returns:
         A dict with every key of :data:`KEYS`.
     """
-    from runs.buckling import threshold as c_star
-
     out = dict.fromkeys(KEYS)
     out.update(classify_onset(columns, threshold))
     try:
@@ -100,7 +99,7 @@ def quasistatic_onset(
 
     Args:
         scene: the scene (its rod, loading and switches; inertia is switched off here).
-        make_solver: ``runs.runner.make_solver``.
+        make_solver: the solver factory (``runs.run.solver.SolverFactory``).
         threshold: the level of |Ym|.
         elements: P2 elements (default: the scene's, at most :data:`MAX_ELEMENTS`).
 
@@ -111,7 +110,7 @@ def quasistatic_onset(
     Raises:
         SolverError: a static solve failed (after the solver's own load bisection).
     """
-    n = elements or min(scene.discretization.elements, MAX_ELEMENTS)
+    n = elements or min(scene.discretization.elements or MAX_ELEMENTS, MAX_ELEMENTS)
     qs = dataclasses.replace(
         scene,
         physics=dataclasses.replace(scene.physics, inertia=False),
@@ -138,7 +137,7 @@ def quasistatic_onset(
 
 def _equilibrium_ym(scene: Scene, t: np.ndarray, make_solver) -> np.ndarray:
     """Ym of the quasi-static solver at the times t [s] (one static solve each, in order)."""
-    solver = make_solver(scene, "fe")
+    solver = make_solver(scene, "fe", None)
     T = t / scene.groups().t_star
     ym = np.full(t.size, math.nan)
     for k, _, state in solver.solve(T):

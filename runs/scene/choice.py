@@ -1,9 +1,9 @@
 """The first choice of a discretization for a target accuracy (keys left "auto").
 
-What ``runs.estimate`` refines and the scene model's size checks need before a run: the
-measured orders, the first guesses calibrated on the shipped scenes, and :func:`initial_choice`.
-It imports nothing of the scene model (which imports it), so it takes any scene-like object
-with ``discretization``, ``support.kind`` and ``groups().t_star``.
+What accuracy on demand (``runs.run.accuracy``) refines and the scene's size checks need before
+a run: the orders of the errors, the first guesses calibrated on the shipped scenes, and
+:func:`initial_choice`. It imports nothing of the scene model (which imports it), so it takes
+any scene-like object with ``discretization``, ``support.kind`` and ``groups().t_star``.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ TIME_ORDER = {
     "radau3": 3,
     "radau5": 4,
 }
-"""Global temporal order of the positions of each FE integrator, as measured (README; Radau
-IIA's are one below its ODE order 2s - 1 for radau5, tests/test_radau.py)."""
+"""Global temporal order of the positions of each FE integrator (see the docs: verification;
+radau5's is one below its ODE order 2s - 1, tests/test_radau.py)."""
 
 SPACE_ORDER_VERTEX = 4
 """P2 positions at the mesh vertices (Ym at S = 1/2 is one when N is even)."""
@@ -41,17 +41,15 @@ GUESS_ELEMENTS = {
 
 GUESS_STEP = {"cantilever": 0.05, "arch": 0.008}
 """First choice of the generalized-alpha step at accuracy 1e-3, in t* (scaled by (accuracy /
-1e-3)^(1/order)); measured on the shipped scenes (``python -m runs.studies.estimate_check``):
-the arch snaps on a time scale much shorter than its t* = 0.6 s."""
+1e-3)^(1/order)), calibrated on the shipped scenes (``python -m runs.studies.estimate_check``):
+the arch snaps on a time scale much shorter than its t*."""
 
 STEP_FACTOR = {"radau3": 3.5, "radau5": 11.0}
 """The higher-order integrators' first step at 1e-3 relative to generalized-alpha's (others:
-1). On the benchmark's cantilever protocol (``python -m runs.studies.benchmark --scene
-cantilever``) max |dYm| = 1e-3 comes at about 5 ms (generalized-alpha), 18 ms (radau3) and
-57 ms (radau5). Where the first step is outside radau5's asymptotic range (the large
-specimen at 1e-3, 118 ms) the estimate's order check says so and the step is halved
-(``runs.estimate.FINER_IN_TIME``). Not calibrated on arches (which step adaptively, with
-generalized-alpha)."""
+1), calibrated on the benchmark's cantilever protocol (``python -m runs.studies.benchmark
+--scene cantilever``). Where the first step is outside radau5's asymptotic range the estimate's
+order check says so and the step is halved (``runs.run.companions.FINER_IN_TIME``). Not
+calibrated on arches (which step adaptively, with generalized-alpha)."""
 
 TOLERANCE_AT_1E3 = 4e-4
 """Adaptive FE: the local tolerance whose global error is about 1e-3 (benchmark)."""

@@ -14,7 +14,7 @@ refuses a scene whose dimensionless groups are not finite (``material.youngs_mod
 1e-308`` underflows the bending stiffness to 0).
 
 This module takes the scene as an argument and imports nothing of ``runs`` but the error, so
-that ``runs.scene`` can call it while validating.
+that validation (``runs.scene.validate``) can call it.
 """
 
 from __future__ import annotations
@@ -36,19 +36,19 @@ BYTES_PER_ROW = 250
 """Memory per output row: the runner's columns and output times (~113 B) and the solver's
 list and set of output times (~100 B, fem.fe), rounded up."""
 FE_BASE, FE_PER_ELEMENT = 120e6, 30e3
-"""FE solver memory: measured 134 / 216 / 327 / 541 MB resident at 1000 / 4000 / 8000 / 16000
-P2 elements (DOLFINx, PETSc LU), i.e. ~110 MB + 27 kB per element."""
+"""FE solver memory: a base and a part per P2 element (DOLFINx, PETSc LU; resident memory at
+1000 to 16000 elements, rounded up)."""
 MOL_BASE = 120e6
 """MoL memory besides its dense matrices (fem.mol.MEMORY_PER_N2 bytes x N^2)."""
 MEMORY_FRACTION = 0.5
 """A run may use at most this fraction of the machine's physical memory."""
 MAX_LOAD_NUMBER = 1e12
-"""Largest centrifugal number C and Euler number |E| a loading may reach. The FE still converges
-at C = 1e8 (measured, 16 elements, a sudden start); the paper's rods stay below 1e3; beyond
-1e12 the squared loads in the residual norms approach overflow and no rod is slender."""
+"""Largest centrifugal number C and Euler number |E| a loading may reach. The paper's rods stay
+below 1e3 and the FE still converges far above; beyond 1e12 the squared loads in the residual
+norms approach overflow and no rod is slender."""
 CSV_BYTES_PER_ROW, VTU_BYTES_PER_NODE, VTU_BYTES_PER_FRAME = 230, 300, 2500
-"""Disk per output row (17 digits x 12 columns) and per VTU frame (measured: 9.2 kB at 33
-nodes, binary zlib)."""
+"""Disk per output row (17 digits x 12 columns) and per VTU frame (binary zlib: a fixed part and
+a part per node)."""
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ def estimate(scene, kind: str, writes: bool = True) -> RunSize:
     out, d = scene.output, scene.discretization
     ratio = duration / out.interval
     rows = math.inf
-    if math.isfinite(ratio) and ratio < 1e15:  # (as runs.runner.output_schedule counts them)
+    if math.isfinite(ratio) and ratio < 1e15:  # (as runs.run.output_schedule counts them)
         n = math.floor(ratio + 1e-9)
         rows = n + 1.0 + float(duration - out.interval * n > 1e-9 * max(duration, 1.0))
     elif math.isfinite(ratio):
@@ -142,8 +142,10 @@ def _longest_part(scene) -> str:
     return f"{key} = {_fmt(parts[key])} s"
 
 
-def check_run_size(scene, kind: str, writes: bool = True) -> RunSize:
+def check_run_size(scene, kind: str, writes: bool = True, memory: float | None = None) -> RunSize:
     """Refuse a run beyond the limits (module docstring); returns its :class:`RunSize`.
+
+    ``memory``: the bytes the run may use (default :func:`memory_limit`).
 
     Raises:
         SceneError: naming the count, its limit, what makes it large and what to change.
@@ -187,7 +189,7 @@ def check_run_size(scene, kind: str, writes: bool = True) -> RunSize:
             f"discretization.time_step: {d.time_step!r} s is longer than the run "
             f"({_fmt(s.duration)} s); allowed (0, {s.duration:.6g}] s"
         )
-    limit = memory_limit()
+    limit = memory_limit() if memory is None else memory
     if s.memory > limit:
         raise SceneError(
             f"run size: ~{s.memory / 1e9:.3g} GB of memory estimated "
@@ -199,17 +201,20 @@ def check_run_size(scene, kind: str, writes: bool = True) -> RunSize:
     return s
 
 
-def check_disk(scene, kind: str, directory) -> None:
+def check_disk(scene, kind: str, directory, free: float | None = None) -> None:
     """Refuse a run whose files (estimated) would not fit in ``directory``'s file system.
+
+    ``free``: the bytes free there (default: what the file system says).
 
     Raises:
         SceneError: estimate and free space, in GB.
     """
     s = estimate(scene, kind, writes=True)
-    try:
-        free = shutil.disk_usage(directory).free
-    except OSError:
-        return
+    if free is None:
+        try:
+            free = shutil.disk_usage(directory).free
+        except OSError:
+            return
     if s.disk > free:
         raise SceneError(
             f"run size: ~{s.disk / 1e9:.3g} GB of result files estimated "
@@ -225,6 +230,14 @@ def check_groups(scene) -> None:
     Raises:
         SceneError: naming the group, its value and the keys it comes from.
     """
+    _check_section_products(scene)
+    gr = _check_group_values(scene)
+    if gr is not None and scene.omega_program is None:
+        _check_loads(scene, gr)
+
+
+def _check_section_products(scene) -> None:
+    """EI and rhoA of the reference section are usable positive numbers."""
     m, g = scene.material, scene.geometry
     try:
         h = scene.reference_thickness
@@ -242,15 +255,20 @@ def check_groups(scene) -> None:
                 f"is not a usable positive finite number (from {keys}); allowed "
                 "values whose products stay within floating point"
             )
+
+
+_T_STAR_KEYS = ("material.youngs_modulus", "material.density", "geometry.length")
+
+
+def _check_group_values(scene):
+    """t*, C / Omega^2, Upsilon and delta are finite (t* within 1e-12 to 1e12 s).
+
+    Returns the groups, or None where they cannot be computed (refused as t* = nan).
+    """
     try:
         gr = scene.groups()
         vals = [
-            (
-                "t*",
-                gr.t_star,
-                "s",
-                ("material.youngs_modulus", "material.density", "geometry.length"),
-            ),
+            ("t*", gr.t_star, "s", _T_STAR_KEYS),
             (
                 "C / Omega^2",
                 gr.centrifugal_per_omega2,
@@ -261,17 +279,7 @@ def check_groups(scene) -> None:
             ("delta = L/R", gr.delta, "", ("geometry.radius", "geometry.length")),
         ]
     except (OverflowError, ZeroDivisionError, ValueError):
-        gr, vals = (
-            None,
-            [
-                (
-                    "t*",
-                    math.nan,
-                    "s",
-                    ("material.youngs_modulus", "material.density", "geometry.length"),
-                )
-            ],
-        )
+        gr, vals = None, [("t*", math.nan, "s", _T_STAR_KEYS)]
     for name, v, unit, keys in vals:
         ok = math.isfinite(v) and (v > 0 or (name == "Upsilon" and v == 0))
         if ok and name == "t*":
@@ -284,9 +292,12 @@ def check_groups(scene) -> None:
                 f"{' ' + unit if unit else ''}; allowed {name} {allowed} (what "
                 "the solvers can represent)"
             )
+    return gr
+
+
+def _check_loads(scene, gr) -> None:
+    """The loading's largest C and |E| stay within :data:`MAX_LOAD_NUMBER`."""
     ld = scene.loading
-    if gr is None or scene.omega_program is not None:
-        return
     if ld.kind == "protocol":
         w, dw = max(ld.omega_0, ld.omega_e), max(ld.alpha, ld.preload_alpha)
         keys = "loading.omega_e", "loading.alpha"

@@ -359,7 +359,16 @@ def _probe(options: dict) -> str | None:
             return None
         err.seek(0)
         text = err.read().decode(errors="replace") + "\n" + py_buf.getvalue()
-    # PETSc's traceback: a header, the general then the specific message, then "See .../faq"
+    message = _last_message(text)
+    text = message if message is not None else f"PETSc error code {failed.ierr}"
+    return text.replace(prefix, "")
+
+
+def _last_message(text: str) -> str | None:
+    """The last message line of a PETSc error traceback (None if there is none).
+
+    PETSc's traceback: a header, the general then the specific message, then "See .../faq".
+    """
     msg, inside = [], False
     for ln in text.splitlines():
         ln = re.sub(r"^\[\d+\]PETSC ERROR:\s*", "", ln.strip())
@@ -369,5 +378,4 @@ def _probe(options: dict) -> str | None:
             inside = False
         elif inside and ln and not ln.startswith(("See https", "*")):
             msg.append(re.sub(r",? call one of$", "", ln))
-    text = msg[-1] if msg else f"PETSc error code {failed.ierr}"
-    return text.replace(prefix, "")
+    return msg[-1] if msg else None

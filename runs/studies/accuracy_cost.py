@@ -3,6 +3,7 @@
     python -m runs.studies.accuracy_cost [--accuracy 1e-3 --accuracy 1e-4] [--scene NAME]
                                          [--solver fe --solver mol] [--integrator radau5]
                                          [--readme] [--out results/accuracy_cost]
+    python -m runs.studies.accuracy_cost --table results/accuracy_cost/accuracy_cost.csv
 
 Every scene runs as a user runs it (``run_scene`` with ``discretization.accuracy`` and the
 discretization left auto): the first choice, the companion runs of the error estimate and, if
@@ -11,7 +12,8 @@ discretization that was chosen, the estimated max |dYm|, the true max |dYm| agai
 MoL reference where there is one (``tests/data/reference``, N = 100, rtol 1e-8: its own error,
 ~6e-5, limits this column near 1e-4), the wall time of the last run alone and the total (all
 runs and their companions: what the user waits). ``--integrator`` adds FE rows with another
-time integrator (e.g. radau5) beside the scene's own. ``--readme`` prints the README's tables.
+time integrator (e.g. radau5) beside the scene's own. ``--readme`` prints the README's tables;
+``--table CSV`` prints them from the CSV of an earlier run, without running anything.
 Wall times depend on the machine and its load: compare the rows of one run.
 """
 
@@ -24,9 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from postprocess.io import write_csv
-from runs.reference import read_reference, source_data_dir
-from runs.runner import run_scene
+from runs.run import run_scene
 from runs.scene import SCENES_DIR, load_scene
+from runs.verification.reference import read_reference, source_data_dir
 
 SCENES = {
     "cantilever_straight": "straight_alpha5",
@@ -73,6 +75,25 @@ def measure(
         "wall_run": s["wall_time"],
         "wall_total": s["wall_time_total"],
     }
+
+
+def read_rows(path: Path) -> list[dict]:
+    """The rows of an accuracy_cost.csv, numbers as numbers (an empty cell: None)."""
+    import csv
+
+    def value(text: str):
+        if text == "":
+            return None
+        try:
+            return int(text)
+        except ValueError:
+            try:
+                return float(text)
+            except ValueError:
+                return text
+
+    with open(path, newline="") as f:
+        return [{k: value(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
 def readme_table(rows: list[dict]) -> str:
@@ -152,7 +173,11 @@ def main(argv=None):
     )
     ap.add_argument("--readme", action="store_true", help="print the README's tables")
     ap.add_argument("--out", default="results/accuracy_cost", help="directory of accuracy_cost.csv")
+    ap.add_argument("--table", metavar="CSV", help="print the tables of an earlier run's CSV")
     args = ap.parse_args(argv)
+    if args.table:
+        print(readme_table(read_rows(Path(args.table))))
+        return []
     mol_dir = source_data_dir()
     rows = []
     for name in args.scene or list(SCENES):

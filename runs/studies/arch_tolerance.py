@@ -1,6 +1,6 @@
 """How the adaptive arch's error scales with the tolerance through a snap.
 
-The error estimate of adaptive runs (``runs.estimate``) assumes the global error grows like
+The error estimate of adaptive runs (``runs.run.estimate``) assumes the global error grows like
 tolerance^(2/3): its companion at 8 x the tolerance has 4 times the run's error. This study
 measures that factor on the estimate check's snapping arches (``runs.studies.estimate_check``),
 32 elements, each at tolerance tol / 8, tol and 8 tol (tol the arch scene's 1e-5) against a run
@@ -22,7 +22,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from runs.runner import solve_columns
+from runs.run import solve_columns
 from runs.studies.estimate_check import BY_NAME, _scene
 
 FACTORS = (0.125, 1.0, 8.0)

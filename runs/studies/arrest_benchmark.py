@@ -11,8 +11,8 @@ run, side by side in one process:
 - its wall time and its process CPU time (one thread: on a quiet machine the two agree; on a
   loaded one the CPU time is the fairer ratio);
 - the snap time and the final hold's mean Ym, against the reference: the stored MoL run of
-  the case (N = 100, rtol 1e-7; ``python -m runs.reference --case archC_alpha50``) if the
-  source checkout has it, else the finest MoL run of this script.
+  the case (N = 100, rtol 1e-7; ``python -m runs.verification.reference --case archC_alpha50``) if
+  the source checkout has it, else the finest MoL run of this script.
 
 Families: FE at the arch scene's own settings (adaptive, 32 elements, rho_inf = 0.8, outcome
 check and error estimate on: its time includes their companion runs) at tolerances 1e-4, 1e-5
@@ -33,8 +33,8 @@ import time
 from pathlib import Path
 
 from postprocess.io import write_csv
-from runs.reference import ARCH_RUN_OUTPUT, case_scene, read_reference, source_data_dir
-from runs.runner import run_scene
+from runs.run import run_scene
+from runs.verification.reference import ARCH_RUN_OUTPUT, case_scene, read_reference, source_data_dir
 
 CASE = "archC_alpha50"
 
@@ -161,8 +161,36 @@ def main(argv=None) -> int:
         r = {"family": family, "label": label, **measure(solver, sets)}
         rows.append(r)
         print(f"  {family:12s} {label:20s} wall {r['wall_time']:7.1f} s", flush=True)
+    _print_table(rows)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cols = (
+        "family",
+        "label",
+        "first_passage",
+        "snapped",
+        "t_snap",
+        "post_mean",
+        "post_mean_error",
+        "resolved",
+        "steps",
+        "wall_time",
+        "cpu_time",
+    )
+    write_csv(out / "arrest.csv", cols, rows)
+    return 0
+
+
+_YN = {True: "yes", False: "no", None: "-"}
+
+
+def _print_table(rows: list[dict]) -> None:
+    """Print each row against the reference outcome, then the MoL / FE wall-time ratios.
+
+    Adds each row's ``post_mean_error``.
+    """
     ref, ref_label = reference_outcome(rows)
-    yn = {True: "yes", False: "no", None: "-"}
+    yn = _YN
     print(
         f"\nThe issue's specimen ({CASE}); reference: {ref_label}: first passage "
         f"{yn[ref['first_passage']]}, settled {yn[ref['snapped']]}, t_snap "
@@ -202,23 +230,6 @@ def main(argv=None) -> int:
                 f"{mol['wall_time'] / fe['wall_time']:.1f}, CPU time "
                 f"{mol['cpu_time'] / fe['cpu_time']:.1f}"
             )
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    cols = (
-        "family",
-        "label",
-        "first_passage",
-        "snapped",
-        "t_snap",
-        "post_mean",
-        "post_mean_error",
-        "resolved",
-        "steps",
-        "wall_time",
-        "cpu_time",
-    )
-    write_csv(out / "arrest.csv", cols, rows)
-    return 0
 
 
 if __name__ == "__main__":

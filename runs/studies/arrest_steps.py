@@ -42,8 +42,8 @@ import time
 
 import numpy as np
 
-from runs import runner
-from runs.reference import ARCH_RUN_OUTPUT, case_scene, read_reference, source_data_dir
+from runs.run import make_solver, run_scene
+from runs.verification.reference import ARCH_RUN_OUTPUT, case_scene, read_reference, source_data_dir
 
 CASE = "archC_alpha50"
 LEAN = [
@@ -134,19 +134,17 @@ def run(case: str, variant: str) -> dict:
         rec.install(restore)
         if variant == "full Newton":
             integ.JACOBIAN_REUSE = False
+        factory = make_solver
         if variant == "largest step 2 ms":
-            make = runner.make_solver
             cap = 2e-3 / sc.groups().t_star
 
-            def capped(*a, **k):
-                solver = make(*a, **k)
+            def factory(*a, **k):
+                solver = make_solver(*a, **k)
                 solver.max_step = cap
                 return solver
 
-            restore.append((runner, "make_solver", make))
-            runner.make_solver = capped
         cpu = time.process_time()
-        res = runner.run_scene(sc, solver="fe", out_dir=None, quiet=True)
+        res = run_scene(sc, solver="fe", out_dir=None, quiet=True, solver_factory=factory)
         cpu = time.process_time() - cpu
     finally:
         integ.JACOBIAN_REUSE = reuse

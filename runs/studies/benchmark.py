@@ -45,6 +45,7 @@ import math
 from pathlib import Path
 
 from postprocess.io import write_csv
+from postprocess.work_precision import max_error, ratios
 from runs.studies import pyelastica_peer
 from runs.studies.work_precision import (
     ARCH_CASE,
@@ -53,9 +54,7 @@ from runs.studies.work_precision import (
     FE_ELEMENTS,
     TARGETS,
     fe_sets,
-    max_error,
     mol_sets,
-    ratios,
     reference,
     run,
     scene,
@@ -84,13 +83,23 @@ def _peer_label(n, radius, clamp="staggered"):
 
 def cases(quick: bool, peer: bool = False):
     """(family, label, run) of the cantilever benchmark."""
-    dts = (1e-2, 4e-3, 1e-3) if quick else (1e-2, 6e-3, 4e-3, 2e-3, 1e-3, 5e-4)
-    tols = (1e-3, 1e-4) if quick else (1e-3, 1e-4, 1e-5, 1e-6)
+    yield from _fe_cases(quick)
+    yield from _radau_cases(quick)
     mol = (
         ((25, 1e-6), (50, 1e-6))
         if quick
         else ((25, 1e-6), (50, 1e-6), (100, 1e-6), (25, 1e-8), (50, 1e-8), (100, 1e-8))
     )
+    for n, rtol in mol:
+        yield "mol", f"N={n},rtol={rtol:g}", lambda n=n, rtol=rtol: run(mol_sets(n, rtol), "mol")
+    if peer:
+        yield from _peer_cases(quick)
+
+
+def _fe_cases(quick: bool):
+    """Generalized-alpha at fixed steps (and other meshes, rho_inf) and adaptive."""
+    dts = (1e-2, 4e-3, 1e-3) if quick else (1e-2, 6e-3, 4e-3, 2e-3, 1e-3, 5e-4)
+    tols = (1e-3, 1e-4) if quick else (1e-3, 1e-4, 1e-5, 1e-6)
     for dt in dts:
         yield (
             "fe_fixed",
@@ -112,9 +121,14 @@ def cases(quick: bool, peer: bool = False):
             f"N={FE_ELEMENTS},tol={tol:g}",
             lambda tol=tol: run(fe_sets(FE_ELEMENTS, 1e-3, adaptive_tol=tol), "fe"),
         )
-    # Radau IIA, 3 stages (order 4): 8 elements (the spatial error is far below the step's
-    # down to 1e-4; 16 elements at 25 ms show it), steps of 80 to 15 ms; 4 elements, whose
-    # spatial error (2.5e-4) is below the step's at 1e-3; radau3 at 16
+
+
+def _radau_cases(quick: bool):
+    """Radau IIA: radau5 at 8 elements and steps of 80 to 15 ms, at 4 and 16; radau3 at 16.
+
+    At 8 elements the spatial error is far below the step's down to 1e-4 (16 elements at
+    25 ms show it); at 4 it (2.5e-4) is below the step's at 1e-3.
+    """
     radau = (80e-3, 45e-3, 25e-3) if quick else (80e-3, 60e-3, 45e-3, 35e-3, 25e-3, 15e-3)
     for dt in radau:
         yield (
@@ -122,30 +136,33 @@ def cases(quick: bool, peer: bool = False):
             f"N=8,dt={dt:g}",
             lambda dt=dt: run(fe_sets(8, dt, integrator="radau5"), "fe"),
         )
-    if not quick:
-        for dt in (80e-3, 60e-3, 45e-3):
-            yield (
-                "fe_radau5",
-                f"N=4,dt={dt:g}",
-                lambda dt=dt: run(fe_sets(4, dt, integrator="radau5"), "fe"),
-            )
+    if quick:
+        return
+    for dt in (80e-3, 60e-3, 45e-3):
         yield (
             "fe_radau5",
-            "N=16,dt=0.025",
-            lambda: run(fe_sets(16, 25e-3, integrator="radau5"), "fe"),
+            f"N=4,dt={dt:g}",
+            lambda dt=dt: run(fe_sets(4, dt, integrator="radau5"), "fe"),
         )
-        for dt in (20e-3, 12e-3, 8e-3):
-            yield (
-                "fe_radau3",
-                f"N=16,dt={dt:g}",
-                lambda dt=dt: run(fe_sets(16, dt, integrator="radau3"), "fe"),
-            )
-    for n, rtol in mol:
-        yield "mol", f"N={n},rtol={rtol:g}", lambda n=n, rtol=rtol: run(mol_sets(n, rtol), "mol")
-    if not peer:
-        return
-    # (elements, section radius in m): the error is ~ a / n^2 (discretisation) plus
-    # ~ 1.7e-3 (r / 1 mm)^2 (the extensible, shearable circular section); dt ~ r^2 at small n
+    yield (
+        "fe_radau5",
+        "N=16,dt=0.025",
+        lambda: run(fe_sets(16, 25e-3, integrator="radau5"), "fe"),
+    )
+    for dt in (20e-3, 12e-3, 8e-3):
+        yield (
+            "fe_radau3",
+            f"N=16,dt={dt:g}",
+            lambda dt=dt: run(fe_sets(16, dt, integrator="radau3"), "fe"),
+        )
+
+
+def _peer_cases(quick: bool):
+    """The PyElastica peer at (elements, section radius in m).
+
+    Its error is ~ a / n^2 (discretisation) plus ~ 1.7e-3 (r / 1 mm)^2 (the extensible,
+    shearable circular section); dt ~ r^2 at small n.
+    """
     pe = (
         ((10, 1e-3), (20, 1e-3))
         if quick
@@ -294,24 +311,7 @@ def main(argv=None):
 
     rows = []
     for which in scenes:
-        if which == "cantilever":
-            t_ref, ym_ref = reference(args.reference)
-            others = {}
-            if args.reference != "mol":
-                others["mol"] = reference("mol")
-                print(
-                    f"cantilever reference {args.reference}: against the stored MoL run "
-                    f"(N = 100) {max_error(t_ref, ym_ref, *others['mol']):.2e}"
-                )
-            peer = _peer_available()
-            if not peer:
-                print("pyelastica: skipped (PyElastica not installed; pip install 'gyrorod[peer]')")
-            these = _measure(which, cases(args.quick, peer), t_ref, ym_ref, others)
-            ref_label = args.reference
-        else:
-            t_ref, ym_ref = reference("fe", "arch")
-            these = _measure(which, arch_cases(args.quick), t_ref, ym_ref)
-            ref_label = "fe"
+        these, ref_label = _scene_rows(which, args)
         target = TARGETS[which]
         for tgt in CANTILEVER_TARGETS if which == "cantilever" else (target,):
             for (fe, other), (t_fe, t_o, r) in ratios(these, tgt).items():
@@ -323,6 +323,25 @@ def main(argv=None):
         rows += these
     write_csv(out / "benchmark.csv", list(rows[0]), rows)
     return rows
+
+
+def _scene_rows(which: str, args):
+    """The measured rows of one benchmark scene and the label of its reference."""
+    if which != "cantilever":
+        t_ref, ym_ref = reference("fe", "arch")
+        return _measure(which, arch_cases(args.quick), t_ref, ym_ref), "fe"
+    t_ref, ym_ref = reference(args.reference)
+    others = {}
+    if args.reference != "mol":
+        others["mol"] = reference("mol")
+        print(
+            f"cantilever reference {args.reference}: against the stored MoL run "
+            f"(N = 100) {max_error(t_ref, ym_ref, *others['mol']):.2e}"
+        )
+    peer = _peer_available()
+    if not peer:
+        print("pyelastica: skipped (PyElastica not installed; pip install 'gyrorod[peer]')")
+    return _measure(which, cases(args.quick, peer), t_ref, ym_ref, others), args.reference
 
 
 if __name__ == "__main__":

@@ -151,35 +151,56 @@ PAIRS = (
 )
 
 
+C_CANT, E_CANT, DELTA = 12.0, 0.5, 0.1
+"""The post-buckled cantilever of the first table (and its delta)."""
+
+
 def study(pairs=PAIRS, meshes=(8, 16, 32), out=sys.stdout):
     """Run the study and print the two markdown tables; returns the raw rows."""
-    C, E, delta = 12.0, 0.5, 0.1
     t0 = time.perf_counter()
-    ref_c = static_reference_path("cantilever", C, E, delta)
-    ref_a = static_reference("arch", 0.0, 0.0, delta, chi=0.05)
-    Cg = greenhill_threshold_airy()
-    rows = []
+    ref_c = static_reference_path("cantilever", C_CANT, E_CANT, DELTA)
+    ref_a = static_reference("arch", 0.0, 0.0, DELTA, chi=0.05)
     notes = []
-    for name in pairs:
-        pair = ElementPair.parse(name)
-        row = {"pair": name}
-        row["cant"] = [static_errors(pair, n, "cantilever", C, E, delta, ref_c)[0] for n in meshes]
-        for n, e in zip(meshes, row["cant"], strict=True):
-            if not e["converged"]:
-                notes.append(f"{name}, cantilever, {n} elements: {e['error']}")
-        ea, sa = static_errors(pair, 16, "arch", 0.0, 0.0, delta, ref_a)
-        row["arch"] = ea
-        arch = StaticSystem(sa.problem, 16, pair=pair)  # the same dofs as the solver's
-        q = sa.disc.w.x.array
-        if not ea["converged"]:
-            notes.append(f"{name}, arch: {ea['error']}")
-            q = arch.rest_guess()
-        row["arch_smin"] = scaled_smin(arch.jacobian(q, 0.0, 0.0))
-        row["greenhill"] = [fe_buckling_threshold(n, pair=pair) for n in meshes]
-        for n, g in zip(meshes, row["greenhill"], strict=True):
-            if g[2]:
-                notes.append(f"{name}, Greenhill, {n} elements: {g[2]}")
-        rows.append(row)
+    rows = [_pair_row(name, meshes, ref_c, ref_a, notes) for name in pairs]
+    p = lambda *a: print(*a, file=out)  # noqa: E731
+    _cantilever_table(rows, meshes, p)
+    p("")
+    _arch_and_greenhill_table(rows, meshes, greenhill_threshold_airy(), p)
+    if notes:
+        p("\nFailures:")
+        for n in notes:
+            p(f"- {n}")
+    p(f"\n(study took {time.perf_counter() - t0:.0f} s)")
+    return rows
+
+
+def _pair_row(name: str, meshes, ref_c, ref_a, notes: list) -> dict:
+    """One pair: cantilever errors per mesh, the arch at rest, the Greenhill threshold."""
+    pair = ElementPair.parse(name)
+    row = {"pair": name}
+    row["cant"] = [
+        static_errors(pair, n, "cantilever", C_CANT, E_CANT, DELTA, ref_c)[0] for n in meshes
+    ]
+    for n, e in zip(meshes, row["cant"], strict=True):
+        if not e["converged"]:
+            notes.append(f"{name}, cantilever, {n} elements: {e['error']}")
+    ea, sa = static_errors(pair, 16, "arch", 0.0, 0.0, DELTA, ref_a)
+    row["arch"] = ea
+    arch = StaticSystem(sa.problem, 16, pair=pair)  # the same dofs as the solver's
+    q = sa.disc.w.x.array
+    if not ea["converged"]:
+        notes.append(f"{name}, arch: {ea['error']}")
+        q = arch.rest_guess()
+    row["arch_smin"] = scaled_smin(arch.jacobian(q, 0.0, 0.0))
+    row["greenhill"] = [fe_buckling_threshold(n, pair=pair) for n in meshes]
+    for n, g in zip(meshes, row["greenhill"], strict=True):
+        if g[2]:
+            notes.append(f"{name}, Greenhill, {n} elements: {g[2]}")
+    return row
+
+
+def _cantilever_table(rows, meshes, p) -> None:
+    """The first table: errors against solve_bvp at each mesh, and their fitted orders."""
     hs = [1.0 / n for n in meshes]
 
     def order(key, r):
@@ -191,11 +212,11 @@ def study(pairs=PAIRS, meshes=(8, 16, 32), out=sys.stdout):
     def col(key, r):
         return " / ".join(f"{e[key]:.1e}" if key in e else "fail" for e in r["cant"])
 
-    p = lambda *a: print(*a, file=out)  # noqa: E731
     p(
-        f"Static post-buckled cantilever (delta = {delta}, C = {C}, E = {E}, continuation in C); "
-        f"max errors against solve_bvp at {'/'.join(map(str, meshes))} elements and fitted order. "
-        "'nodes': at the position nodes; 'between': at 5 points inside every cell."
+        f"Static post-buckled cantilever (delta = {DELTA}, C = {C_CANT}, E = {E_CANT}, "
+        f"continuation in C); max errors against solve_bvp at {'/'.join(map(str, meshes))} "
+        "elements and fitted order. 'nodes': at the position nodes; 'between': at 5 points "
+        "inside every cell."
     )
     p(
         "| pair | SNES converged | tip | order | r at nodes | order | r between | order "
@@ -208,7 +229,10 @@ def study(pairs=PAIRS, meshes=(8, 16, 32), out=sys.stdout):
         for k in ("tip", "X", "r_between", "theta_between", "N_rel"):
             cells += [col(k, r), order(k, r)]
         p(f"| {r['pair']} | {conv} | " + " | ".join(cells) + " |")
-    p("")
+
+
+def _arch_and_greenhill_table(rows, meshes, Cg: float, p) -> None:
+    """The second table: the arch at rest and the Greenhill threshold of each pair."""
     p(
         f"Arch at rest (chi = 0.05, 16 elements; exact N constant) and Greenhill threshold "
         f"(delta = 0, exact C_c = {Cg:.6f}); sigma = sigma_min/sigma_max of the static Jacobian"
@@ -232,12 +256,6 @@ def study(pairs=PAIRS, meshes=(8, 16, 32), out=sys.stdout):
             f"| {r['pair']} | {conv} | {fmt('X')} | {fmt('N_spread')} | {alt} | "
             f"{r['arch_smin']:.1e} | {gh} | {sg:.1e} |"
         )
-    if notes:
-        p("\nFailures:")
-        for n in notes:
-            p(f"- {n}")
-    p(f"\n(study took {time.perf_counter() - t0:.0f} s)")
-    return rows
 
 
 if __name__ == "__main__":

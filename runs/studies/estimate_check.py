@@ -28,9 +28,9 @@ import numpy as np
 
 from postprocess.io import write_csv
 from postprocess.metrics import onset, snap_outcome
-from runs.reference import read_reference, source_data_dir
-from runs.runner import run_scene, solve_columns
+from runs.run import run_scene, solve_columns
 from runs.scene import SCENES_DIR, load_scene
+from runs.verification.reference import read_reference, source_data_dir
 
 LONG = [
     "geometry.length=0.06",
@@ -182,8 +182,6 @@ def check(sp: Specimen, accuracy: float, mol_dir: Path | None = None) -> list[di
     res = run_scene(scene, "fe", out_dir=None, quiet=True)
     s, e = res.summary, res.summary["estimate"]
     d = s["discretization"]
-    cols = res.columns
-    t = cols["t"]
     base = {
         "specimen": sp.name,
         "accuracy": accuracy,
@@ -200,31 +198,8 @@ def check(sp: Specimen, accuracy: float, mol_dir: Path | None = None) -> list[di
         ref, _ = read_reference(sp.mol, mol_dir)
         refs["mol"] = ref
     rows = []
-    arch = scene.support.kind == "arch"
     for rname, ref in refs.items():
-        # (the stored MoL runs are rows every 10 ms: their own crossing times are read from
-        # those rows, with an interpolation error of up to ~1e-3 in C_c, so only their Ym is
-        # compared)
-        # the MoL references are stored every 10 ms (5 ms arches): compare on their rows
-        if rname == "mol":
-            y, yr, tt = np.interp(ref["t"], t, cols["Ym"]), ref["Ym"], ref["t"]
-        else:
-            y, yr, tt = cols["Ym"], np.interp(t, ref["t"], ref["Ym"]), t
-        dy = np.abs(y - yr)
-        items = [("max_dYm", e.get("max_dYm"), float(np.max(dy)))]
-        if arch and e.get("t_decision") is not None:
-            m = tt <= e["t_decision"] + 1e-12
-            items.append(
-                ("max_dYm_to_decision", e.get("max_dYm_to_decision"), float(np.max(dy[m])))
-            )
-        sr = _scalars(scene, ref) if rname == "fe" else {}
-        samp = e.get("sampling") or {}
-        for key, v in sr.items():
-            if s.get(key) is None or v is None or e.get(key) is None:
-                items.append((key, e.get(key), None))
-                continue
-            items.append((key, e[key] - samp.get(key, 0.0), abs(s[key] - v)))
-        for q, est, true in items:
+        for q, est, true in _items(scene, res, rname, ref):
             rows.append(
                 {
                     **base,
@@ -236,6 +211,31 @@ def check(sp: Specimen, accuracy: float, mol_dir: Path | None = None) -> list[di
                 }
             )
     return rows
+
+
+def _items(scene, res, rname: str, ref: dict) -> list[tuple]:
+    """(quantity, estimated error, true error) of a run against one reference."""
+    s, e, cols = res.summary, res.summary["estimate"], res.columns
+    t = cols["t"]
+    # the MoL references are stored every 10 ms (5 ms arches): compared on their rows, Ym
+    # only (their own crossing times, read from those rows, are off by up to ~1e-3 in C_c)
+    if rname == "mol":
+        y, yr, tt = np.interp(ref["t"], t, cols["Ym"]), ref["Ym"], ref["t"]
+    else:
+        y, yr, tt = cols["Ym"], np.interp(t, ref["t"], ref["Ym"]), t
+    dy = np.abs(y - yr)
+    items = [("max_dYm", e.get("max_dYm"), float(np.max(dy)))]
+    if scene.support.kind == "arch" and e.get("t_decision") is not None:
+        m = tt <= e["t_decision"] + 1e-12
+        items.append(("max_dYm_to_decision", e.get("max_dYm_to_decision"), float(np.max(dy[m]))))
+    sr = _scalars(scene, ref) if rname == "fe" else {}
+    samp = e.get("sampling") or {}
+    for key, v in sr.items():
+        if s.get(key) is None or v is None or e.get(key) is None:
+            items.append((key, e.get(key), None))
+            continue
+        items.append((key, e[key] - samp.get(key, 0.0), abs(s[key] - v)))
+    return items
 
 
 def sampling_check(sp: Specimen, accuracy: float = 1e-3, dense: float = 1e-4) -> dict:
@@ -255,7 +255,7 @@ def sampling_check(sp: Specimen, accuracy: float = 1e-3, dense: float = 1e-4) ->
         ],
     )
     c_f = solve_columns(fine, "fe")
-    from runs.estimate import crossing_sampling_error
+    from runs.run.estimate import crossing_sampling_error
 
     tc = coarse.summary["t_c"]
     return {

@@ -35,9 +35,9 @@ from pathlib import Path
 import dolfinx_solver  # noqa: F401  (before petsc4py)
 from petsc4py import PETSc
 
-from runs import runner
-from runs.reference import case_scene
+from runs.run import make_solver, output_schedule, run_scene
 from runs.scene import SCENES_DIR, load_scene
+from runs.verification.reference import case_scene
 
 PETSc.Log.begin()
 
@@ -48,7 +48,7 @@ def _solver(elements: int, steps: int, lu: str):
     scene = case_scene(
         "straight_alpha10", [f"discretization.elements={elements}", "discretization.time_step=1e-3"]
     )
-    solver = runner.make_solver(scene, "fe", petsc_options=LU[lu])
+    solver = make_solver(scene, "fe", petsc_options=LU[lu])
     T_end = steps * 1e-3 / scene.groups().t_star
     return solver, [T_end * k / 10 for k in range(11)]
 
@@ -182,11 +182,10 @@ def memory(elements: int, steps: int) -> dict:
         ],
     )
     marks: dict[float, float] = {}
-    real = runner.make_solver
-    n_out = runner.output_schedule(scene)[0].size
+    n_out = output_schedule(scene)[0].size
 
     def make(*a, **kw):
-        s = real(*a, **kw)
+        s = make_solver(*a, **kw)
         solve = s.solve
 
         def watched(times, resume=None):
@@ -200,12 +199,8 @@ def memory(elements: int, steps: int) -> dict:
         s.solve = watched
         return s
 
-    runner.make_solver = make
-    try:
-        with tempfile.TemporaryDirectory() as d:
-            res = runner.run_scene(scene, "fe", Path(d) / "run", quiet=True)
-    finally:
-        runner.make_solver = real
+    with tempfile.TemporaryDirectory() as d:
+        res = run_scene(scene, "fe", Path(d) / "run", quiet=True, solver_factory=make)
     steps_done = res.summary["solver_stats"]["steps"]
     growth = (marks[1.0] - marks[0.1]) / (0.9 * steps_done / 1000.0)
     return {

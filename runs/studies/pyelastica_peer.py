@@ -20,7 +20,7 @@ scene's ``material.damping`` (Pa s = N s/m^2, a force per unit length per unit v
 and carrying no rhoA: ``forms.rod.damping`` is ``Upsilon r_t`` with Upsilon = eta L^4/(B t*),
 which is exactly -eta r_t in SI), and the bending moment B (theta' - kappa0) with B = EI.
 
-Geometry and signs, as ``runs.runner`` writes them (``tip_x = R - L + L X``): the rotation axis
+Geometry and signs, as a run writes them (``tip_x = R - L + L X``): the rotation axis
 is the origin, the outer end is clamped at (R, 0) with its tangent along e_x, and the beam
 extends *inwards*, its free end at (R - L, 0) when straight, so the centrifugal force pushes the
 beam towards the clamp and compresses it (the Greenhill-like buckling of the paper). Omega > 0 is
@@ -36,22 +36,19 @@ The PyElastica model
 - **Clamp.** ``OneEndFixedBC`` on node 0 and element 0 (position and directors held), the
   library's usual clamp. Where the clamp sits on the discrete rod matters (``clamp``):
   ``"node"``, the usual set-up, puts node 0 on the clamp; then the held element 0 fixes the
-  tangent at s = dl/2 instead of s = 0, an O(dl) error: max |dYm| = 6.0e-2 at n = 20, 3.3e-2
-  at n = 40 on the benchmark case. ``"staggered"`` (the default) centres element 0 on the clamp,
-  node 0 a half element outside it, dl = L/(n - 1/2), node n at the free end s = L: the held
-  tangent is then the clamp's, and the error is O(dl^2) (6.8e-3, 1.8e-3 at n = 10, 20 with
-  r_c = 1 mm). The half element outside the clamp only adds its own (tiny) axial strain.
+  tangent at s = dl/2 instead of s = 0, an O(dl) error. ``"staggered"`` (the default) centres
+  element 0 on the clamp, node 0 a half element outside it, dl = L/(n - 1/2), node n at the
+  free end s = L: the held tangent is then the clamp's, and the error is O(dl^2). The half
+  element outside the clamp only adds its own (tiny) axial strain.
 - **Section.** PyElastica's rod has a circular section of radius r_c. We choose r_c (small,
   ``section_radius``) and set the library's density and Young's modulus so that the mass per
   length and the bending stiffness are exactly the scene's rectangular strip's:
   rho_c = rhoA/(pi r_c^2), E_c = EI/(pi r_c^4/4). What a circular section then adds and gyrorod
   does not have is all O((r_c/L)^2): axial compliance (EA_c = 4 EI/r_c^2, strain
-  ~ C r_c^2/(4 L^2) at centrifugal number C: 2.9e-3 at r_c = 1 mm, C = 17.8), shear compliance
-  (shear modulus ``shear_modulus_ratio`` E_c, default 1, three times the library's default
-  E/3) and rotary inertia (rho_c I_c = rhoA r_c^2/4 per length). Measured on the benchmark
-  case at n = 40, where the discretisation error is below 1e-4: max |dYm| = 1.73e-3, 8.7e-4,
-  4.3e-4 at r_c = 1, 0.707, 0.5 mm, i.e. ~1.7e-3 (r_c/1 mm)^2. (With the library's E/3 at
-  r_c = 0.5 mm: 3.4e-4 and a 1.5 times longer stable step.) Reaching 1e-3 needs r_c < 0.75 mm.
+  ~ C r_c^2/(4 L^2) at centrifugal number C), shear compliance (shear modulus
+  ``shear_modulus_ratio`` E_c, default 1, three times the library's default E/3) and rotary
+  inertia (rho_c I_c = rhoA r_c^2/4 per length); the error it gives is ~1.7e-3 (r_c/1 mm)^2
+  on the benchmark case.
 - **Out of plane.** The twist and out-of-plane bending stiffnesses are the library's for a circle;
   every load lies in z = 0 and the initial state is planar, so z, v_z and the out-of-plane
   rotations stay exactly zero (the run checks max |z| and raises if the motion left the plane).
@@ -64,18 +61,15 @@ The PyElastica model
   Euler torque -J dOmega/dt on the section's spin is not added (part of the O(r_c^2) error).
 - **Natural shape.** The initial shape is ``fem.problem.natural_shape`` (straight here; a node
   outside the clamp lies on the clamp's tangent); the rest curvature is set to the library's
-  curvature of that shape, so the rod starts stress-free. (For a curved rod the staggered
-  element 0 is the chord to node 1, tilted by ~kappa0 dl/8 from the clamp's tangent.)
+  curvature of that shape, so the rod starts stress-free.
 - **Time stepping.** ``PositionVerlet`` (second order, symplectic, explicit; PyElastica's usual
   choice) at a fixed dt that divides the output interval, so every output time is a step. Its
   stability limit is set by the stiff shear, rotation and axial modes of the discrete Cosserat
-  rod, not by bending (``stable_time_step``: ~r_c^2/(2 c0) for r_c < dl, c0 = (EI/rhoA)^(1/2);
-  measured: stable at 0.9, unstable at 1.1 times the estimate); ``run`` uses ``SAFETY`` = 0.8
-  of it. At those steps the time-discretisation error is negligible (n = 20, r_c = 0.5 mm:
-  max |dYm| = 1.558e-3 at 0.5 and 1.557e-3 at 0.9 of the limit), so the cost is set by the
-  section radius: steps ~ 4.2 s / (0.8 dt_crit) = 2e5 to 2e6 for r_c = 1 to 0.35 mm, at
-  ~30 microseconds a step for n <= 80 (the library's per-step Python overhead dominates).
+  rod, not by bending (``stable_time_step``: ~r_c^2/(2 c0) for r_c < dl, c0 = (EI/rhoA)^(1/2));
+  ``run`` uses ``SAFETY`` = 0.8 of it, where the time-discretisation error is negligible, so
+  the cost is set by the section radius.
 
+The measurements behind these choices are in the docs (performance: the PyElastica peer).
 Only uniform cantilevers are supported (a tapered or arch scene raises ``NotImplementedError``).
 Wall time is measured around the whole run (setup and stepping); numba compiles the library's
 kernels once per machine (``cache=True``, ~20 s), and ``warm_up()`` does that before timing.
@@ -96,11 +90,10 @@ import time
 
 import numpy as np
 
-try:  # the peer is an optional extra
-    import elastica as ea
-    from numba import njit
-except ImportError:  # pragma: no cover - exercised when the extra is absent
-    ea = None
+from runs.studies.pyelastica_forces import ea, require
+
+if ea is not None:
+    from runs.studies.pyelastica_forces import RotatingFrameForces, Simulator
 
 #: Timoshenko shear coefficient PyElastica uses for its circular section.
 ALPHA_C = 27.0 / 28.0
@@ -111,65 +104,6 @@ SAFETY = 0.8
 def available() -> bool:
     """True if PyElastica (``import elastica``) is importable."""
     return ea is not None
-
-
-def _require():
-    if ea is None:
-        raise ImportError("PyElastica is not installed: pip install 'gyrorod[peer]'")
-
-
-if ea is not None:
-
-    @njit(cache=True)
-    def _rotating_frame_forces(pos, vel, mass, damp_per_mass, w, dw, fc, fe, fcor, fext):
-        """Add the rotating-frame body forces and the damping to the nodal external forces.
-
-        mass: lumped node masses m_i = rhoA l_i; damp_per_mass: eta / rhoA, so that
-        eta l_i = damp_per_mass m_i. fc, fe, fcor: 1.0 or 0.0 (physics switches).
-        """
-        w2 = fc * w * w
-        e = fe * dw
-        c = fcor * 2.0 * w
-        for i in range(pos.shape[1]):
-            m = mass[i]
-            x, y = pos[0, i], pos[1, i]
-            vx, vy = vel[0, i], vel[1, i]
-            fext[0, i] += m * (w2 * x + e * y + c * vy - damp_per_mass * vx)
-            fext[1, i] += m * (w2 * y - e * x - c * vx - damp_per_mass * vy)
-
-    class RotatingFrameForces(ea.NoForces):
-        """Centrifugal, Euler and Coriolis forces of the rotating frame, and viscous damping.
-
-        The rotation is about e_z through the origin; ``omega``, ``domega`` are tables of
-        Omega, dOmega/dt at the mid-step times (k + 1/2) dt where PositionVerlet evaluates the
-        forces, so the table lookup is exact and costs nothing per step.
-        """
-
-        def __init__(
-            self, omega, domega, dt, damping_per_mass, centrifugal=True, euler=True, coriolis=True
-        ):
-            super().__init__()
-            self.omega = np.asarray(omega, float)
-            self.domega = np.asarray(domega, float)
-            self.dt = float(dt)
-            self.damp = float(damping_per_mass)
-            self.switches = (float(centrifugal), float(euler), float(coriolis))
-
-        def apply_forces(self, system, time=0.0):
-            k = min(int(time / self.dt), self.omega.size - 1)
-            _rotating_frame_forces(
-                system.position_collection,
-                system.velocity_collection,
-                system.mass,
-                self.damp,
-                self.omega[k],
-                self.domega[k],
-                *self.switches,
-                system.external_forces,
-            )
-
-    class _Simulator(ea.BaseSystemCollection, ea.Constraints, ea.Forcing):
-        pass
 
 
 def section_parameters(EI: float, rhoA: float, section_radius: float) -> dict:
@@ -283,21 +217,46 @@ def build(
     n_steps: number of steps the load tables cover (default: the scene's duration / dt).
     clamp: where the clamp sits on the discrete rod (see ``node_arclength``).
     """
-    _require()
+    require()
     _check_scene(scene)
-    from fem.problem import natural_shape
-
-    g, geo, mat, ph = scene.groups(), scene.geometry, scene.material, scene.physics
-    L, R = geo.length, geo.radius
-    sec = section_parameters(g.EI, g.rhoA, section_radius)
+    g, mat, ph = scene.groups(), scene.material, scene.physics
     prog = scene.program()
     if n_steps is None:
         n_steps = round(prog.duration / dt)
     t_mid = (np.arange(n_steps + 1) + 0.5) * dt
     omega, domega = prog.omega(t_mid), prog.domega(t_mid)
+    rod = _rod(scene, n_elements, section_radius, shear_modulus_ratio, clamp)
+    sim = Simulator()
+    sim.append(rod)
+    sim.constrain(rod).using(
+        ea.OneEndFixedBC, constrained_position_idx=(0,), constrained_director_idx=(0,)
+    )
+    damping = mat.damping if ph.damping else 0.0
+    sim.add_forcing_to(rod).using(
+        RotatingFrameForces,
+        omega,
+        domega,
+        dt,
+        damping / g.rhoA,
+        centrifugal=ph.centrifugal,
+        euler=ph.euler,
+        coriolis=ph.coriolis,
+    )
+    sim.finalize()
+    return sim, rod, ea.PositionVerlet()
 
-    # Natural shape at the nodes' reference arclength s from the clamp (gyrorod S = 1 - s/L);
-    # a node outside the clamp (s < 0) lies on the clamp's tangent, the line y = 0.
+
+def _rod(scene, n_elements: int, section_radius: float, shear_modulus_ratio: float, clamp: str):
+    """The Cosserat rod in the scene's natural shape, stress-free.
+
+    The natural shape at the nodes' reference arclength s from the clamp (gyrorod S = 1 - s/L);
+    a node outside the clamp (s < 0) lies on the clamp's tangent, the line y = 0.
+    """
+    from fem.problem import natural_shape
+
+    g, geo = scene.groups(), scene.geometry
+    L, R = geo.length, geo.radius
+    sec = section_parameters(g.EI, g.rhoA, section_radius)
     s = node_arclength(n_elements, L, clamp)
     X, Y, _ = natural_shape(scene.rod_problem().kappa0, np.minimum(1.0, 1.0 - s / L))
     position = np.zeros((3, n_elements + 1))
@@ -326,24 +285,7 @@ def build(
             directors=directors,
         )
     rod.rest_kappa[:] = rod.kappa  # stress-free natural shape (zero when straight)
-    sim = _Simulator()
-    sim.append(rod)
-    sim.constrain(rod).using(
-        ea.OneEndFixedBC, constrained_position_idx=(0,), constrained_director_idx=(0,)
-    )
-    damping = mat.damping if ph.damping else 0.0
-    sim.add_forcing_to(rod).using(
-        RotatingFrameForces,
-        omega,
-        domega,
-        dt,
-        damping / g.rhoA,
-        centrifugal=ph.centrifugal,
-        euler=ph.euler,
-        coriolis=ph.coriolis,
-    )
-    sim.finalize()
-    return sim, rod, ea.PositionVerlet()
+    return rod
 
 
 def _midpoint_deflection(rod, s_nodes, L):
@@ -363,18 +305,17 @@ def run(
 ):
     """Run ``scene`` in PyElastica; returns (t [s], Ym, wall_time [s], stats).
 
-    t_out: output times in s (default ``runs.runner.output_schedule(scene)``); they must be
-    multiples of dt. dt: the time step in s (default ``safety`` times ``stable_time_step``,
-    rounded down so that the output interval is a whole number of steps).
-    stats: steps, dt, the discretisation, the largest axial strain and |z| seen at the output
-    times, and at the end the tip position (m) and the axial force of the clamped element
-    (``clamp_axial_force``, N, tension positive; the library's ``internal_stress``).
-    Raises FloatingPointError if the explicit scheme blows up (dt above the stability limit).
+    t_out: output times in s (default ``runs.run.output_schedule(scene)``), multiples of dt.
+    dt: the time step in s (default ``safety`` times ``stable_time_step``, rounded down so that
+    the output interval is a whole number of steps).
+    stats: steps, dt, the discretisation, the largest axial strain and |z| at the outputs, the
+    final tip position (m) and the clamped element's axial force (``clamp_axial_force``, N,
+    tension positive). Raises FloatingPointError if the explicit scheme blows up.
     """
-    _require()
+    require()
     wall0 = time.perf_counter()
     if t_out is None:
-        from runs.runner import output_schedule
+        from runs.run import output_schedule
 
         t_out, _ = output_schedule(scene)
     t_out = np.asarray(t_out, float)
@@ -395,7 +336,33 @@ def run(
         n_steps=int(steps_at[-1]),
         clamp=clamp,
     )
+    where = (n_elements, section_radius, clamp)
+    ym, k, z_max, strain_max = _step(sim, rod, stepper, steps_at, dt, scene, where, t_out)
+    wall = time.perf_counter() - wall0
+    stats = {
+        "steps": int(k),
+        "dt": float(dt),
+        "n_elements": int(n_elements),
+        "section_radius": float(section_radius),
+        "shear_modulus_ratio": float(shear_modulus_ratio),
+        "clamp": clamp,
+        "axial_strain_max": strain_max,
+        "z_max": z_max,
+        "tip_x": float(rod.position_collection[0, -1]),
+        "tip_y": float(rod.position_collection[1, -1]),
+        "clamp_axial_force": float(rod.internal_stress[2, 0]),
+    }
+    return t_out, ym, wall, stats
+
+
+def _step(sim, rod, stepper, steps_at, dt: float, scene, where: tuple, t_out):
+    """Step to every output; (Ym at the outputs, steps, max |z|, max axial strain).
+
+    ``where``: (elements, section radius [m], clamp). Raises FloatingPointError where the
+    explicit scheme blows up, RuntimeError where the rod left the plane.
+    """
     L = scene.geometry.length
+    n_elements, section_radius, clamp = where
     s_nodes = node_arclength(n_elements, L, clamp)
     ym = np.empty(t_out.size)
     z_max = strain_max = 0.0
@@ -417,27 +384,13 @@ def run(
             )
     if z_max > 1e-12 * L:
         raise RuntimeError(f"the rod left the plane z = 0 (max |z| = {z_max:.3g} m)")
-    wall = time.perf_counter() - wall0
-    stats = {
-        "steps": int(k),
-        "dt": float(dt),
-        "n_elements": int(n_elements),
-        "section_radius": float(section_radius),
-        "shear_modulus_ratio": float(shear_modulus_ratio),
-        "clamp": clamp,
-        "axial_strain_max": strain_max,
-        "z_max": z_max,
-        "tip_x": float(rod.position_collection[0, -1]),
-        "tip_y": float(rod.position_collection[1, -1]),
-        "clamp_axial_force": float(rod.internal_stress[2, 0]),
-    }
-    return t_out, ym, wall, stats
+    return ym, k, z_max, strain_max
 
 
 def warm_up():
     """Compile numba kernels (PyElastica's and ours) with a few steps of a tiny rod."""
-    _require()
-    from runs.reference import case_scene
+    require()
+    from runs.verification.reference import case_scene
 
     scene = case_scene("straight_alpha10")
     sim, _, stepper = build(scene, 4, 1e-6, n_steps=10)
@@ -447,10 +400,13 @@ def warm_up():
 
 
 def main(argv=None) -> int:
-    """Run the benchmark case at given discretisations and print the error against the reference.
+    """Run the benchmark case (or ``--scene``) and print the error against the reference.
 
     python -m runs.studies.pyelastica_peer [--elements 40] [--radius 5e-4 ...] [--safety 0.8]
-        [--shear-ratio 1] [--clamp staggered|node]
+        [--shear-ratio 1] [--clamp staggered|node] [--scene FILE.toml --json]
+
+    With ``--scene`` the peer runs that scene file instead (one ``--elements`` and one
+    ``--radius``); ``--json`` prints its time series and statistics as JSON.
     """
     ap = argparse.ArgumentParser(
         prog="python -m runs.studies.pyelastica_peer",
@@ -461,12 +417,17 @@ def main(argv=None) -> int:
     ap.add_argument("--safety", type=float, default=SAFETY)
     ap.add_argument("--shear-ratio", type=float, default=1.0)
     ap.add_argument("--clamp", choices=("staggered", "node"), default="staggered")
+    ap.add_argument("--scene", help="a scene file to run instead of the benchmark case")
+    ap.add_argument("--json", action="store_true", help="print {t, Ym, stats} as JSON")
     args = ap.parse_args(argv)
-    _require()
-    from runs.studies.work_precision import max_error, reference
+    require()
+    warm_up()
+    if args.scene:
+        return _scene_file(args)
+    from postprocess.work_precision import max_error
+    from runs.studies.work_precision import reference
     from runs.studies.work_precision import scene as case
 
-    warm_up()
     t_ref, ym_ref = reference("mol")
     scene = case([])
     for n in args.elements or [40]:
@@ -485,6 +446,29 @@ def main(argv=None) -> int:
                 f"max strain={st['axial_strain_max']:.2e}",
                 flush=True,
             )
+    return 0
+
+
+def _scene_file(args) -> int:
+    """The peer on a scene file at one discretisation; its series as JSON or one line."""
+    import json
+
+    from runs.scene import load_scene
+
+    scene = load_scene(args.scene)
+    (n,), (r,) = args.elements or [40], args.radius or [5e-4]
+    t, ym, wall, st = run(
+        scene,
+        n,
+        section_radius=r,
+        safety=args.safety,
+        shear_modulus_ratio=args.shear_ratio,
+        clamp=args.clamp,
+    )
+    if args.json:
+        print(json.dumps({"t": t.tolist(), "Ym": ym.tolist(), "stats": st}))
+    else:
+        print(f"n={n} r_c={r:g} m max |Ym| = {np.max(np.abs(ym)):.4g} wall={wall:.1f} s")
     return 0
 
 

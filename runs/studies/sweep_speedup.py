@@ -61,56 +61,62 @@ def benchmark(
     grid = [f"geometry.natural_curvature=0.2:0.5:{points}"]
     sets = BENCH_SETS + ["loading.omega=11.0"]
     rows = []
-
-    def summarise(mode, wall, d, load):  # noqa: ANN001
-        recs = [json.loads(p.read_text()) for p in (Path(d) / "points").glob("*.json")]
-        return {
-            "mode": mode,
-            "wall": wall,
-            "points": len(recs),
-            "failed": sum(r["status"] != "ok" for r in recs),
-            "work": sum(r["wall_time"] for r in recs),
-            "cpu": sum(r.get("cpu_time") or 0.0 for r in recs),
-            "load": load,
-        }
-
     for w in workers_list:
         with tempfile.TemporaryDirectory() as d:
             load = os.getloadavg()[0]
             t0 = time.perf_counter()
             run_sweep(scene, grid, sets, solver, workers=w, out=d, mpi="off", evaluate=evaluate)
-            rows.append(summarise(f"local x{w}", time.perf_counter() - t0, d, load))
+            rows.append(_summary(f"local x{w}", time.perf_counter() - t0, d, load))
     mpiexec = Path(sys.executable).parent / "mpiexec"
     if with_mpi and mpiexec.exists():
-        with tempfile.TemporaryDirectory() as d:
-            cmdline = [
-                str(mpiexec),
-                "-n",
-                "2",
-                sys.executable,
-                "-m",
-                "runs.cli",
-                "sweep",
-                scene,
-                "--out",
-                d,
-                "--solver",
-                solver,
-                "--quiet",
-                *(["--evaluator", evaluate] if evaluate else []),
-                *sum((["--grid", g] for g in grid), []),
-                *sum((["--set", s] for s in sets), []),
-            ]
-            load = os.getloadavg()[0]
-            t0 = time.perf_counter()
-            subprocess.run(
-                cmdline, capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2]
-            )
-            rows.append(summarise("mpiexec -n 2", time.perf_counter() - t0, d, load))
+        rows.append(_under_mpiexec(mpiexec, scene, solver, evaluate, grid, sets))
     base = rows[0]["wall"]
     for r in rows:
         r["speedup"] = base / r["wall"]
     return rows
+
+
+def _summary(mode: str, wall: float, d, load: float) -> dict:
+    """One configuration's row: its wall time, the points' wall and CPU times, the load."""
+    recs = [json.loads(p.read_text()) for p in (Path(d) / "points").glob("*.json")]
+    return {
+        "mode": mode,
+        "wall": wall,
+        "points": len(recs),
+        "failed": sum(r["status"] != "ok" for r in recs),
+        "work": sum(r["wall_time"] for r in recs),
+        "cpu": sum(r.get("cpu_time") or 0.0 for r in recs),
+        "load": load,
+    }
+
+
+def _under_mpiexec(mpiexec: Path, scene, solver, evaluate, grid, sets) -> dict:
+    """The same sweep under ``mpiexec -n 2`` (static schedule)."""
+    with tempfile.TemporaryDirectory() as d:
+        cmdline = [
+            str(mpiexec),
+            "-n",
+            "2",
+            sys.executable,
+            "-m",
+            "runs.cli",
+            "sweep",
+            scene,
+            "--out",
+            d,
+            "--solver",
+            solver,
+            "--quiet",
+            *(["--evaluator", evaluate] if evaluate else []),
+            *sum((["--grid", g] for g in grid), []),
+            *sum((["--set", s] for s in sets), []),
+        ]
+        load = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        subprocess.run(
+            cmdline, capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2]
+        )
+        return _summary("mpiexec -n 2", time.perf_counter() - t0, d, load)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,7 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from runs.runner import solve_columns
+from runs.run import solve_columns
 from runs.studies.estimate_check import BY_NAME, _scene
 
 STEPS = (0.0823603, 0.0411802, 0.0205901, 0.0102950)

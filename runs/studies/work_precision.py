@@ -1,21 +1,20 @@
 """The work-precision bookkeeping shared by the benchmark and its PyElastica peer.
 
 The benchmark cases (``straight_alpha10``, the cantilever protocol; ``arch_snap``, the arch
-snap-through to the arrest), one run of a solver on them (:func:`run`), their references and the
-error measure (:func:`max_error`), and the wall time at equal error along a family's Pareto front
-(:func:`time_at_error`, :func:`ratios`). ``runs.studies.benchmark`` and
+snap-through to the arrest), one run of a solver on them (:func:`run`) and their references; the
+error measure and the wall time at equal error along a family's Pareto front are
+``postprocess.work_precision``'s. ``runs.studies.benchmark`` and
 ``runs.studies.pyelastica_peer`` both use this module; neither imports the other's helpers.
 """
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 
-from runs.reference import case_scene, source_data_dir
-from runs.runner import make_solver, output_schedule
+from runs.run import make_solver, output_schedule
+from runs.verification.reference import case_scene, source_data_dir
 
 CASE = "straight_alpha10"
 OUTPUT = ["output.interval=0.01", "output.frame_interval=0.01"]
@@ -89,14 +88,6 @@ def reference(kind: str, which: str = "cantilever"):
     return t, ym
 
 
-def max_error(t, ym, t_ref, ym_ref):
-    """Max |Ym - Ym_ref| on the common output times (or on the reference's, interpolated)."""
-    n = min(t.size, t_ref.size)
-    if not np.allclose(t[:n], t_ref[:n], atol=1e-9):
-        return float(np.max(np.abs(np.interp(t_ref, t, ym) - ym_ref)))
-    return float(np.max(np.abs(ym[:n] - ym_ref[:n])))
-
-
 def fe_sets(elements, dt, rho_inf=None, adaptive_tol=None, integrator=None):
     """The overrides of an FE run.
 
@@ -123,40 +114,3 @@ def mol_sets(n, rtol):
         f"discretization.rtol={rtol}",
         f"discretization.atol={rtol * 1e-2}",
     ]
-
-
-def time_at_error(rows, family, target):
-    """Wall time at error ``target`` by log-log interpolation along the family's Pareto front."""
-    pts = sorted(
-        (r["wall_time"], r["error"])
-        for r in rows
-        if r["family"] == family and math.isfinite(r["error"]) and r["error"] > 0
-    )
-    front = []
-    for w, e in pts:  # increasing time, keep strictly decreasing error
-        if not front or e < front[-1][1]:
-            front.append((w, e))
-    for (w0, e0), (w1, e1) in zip(front, front[1:], strict=False):
-        if e1 <= target <= e0:
-            if e0 == e1:
-                return w0
-            f = (math.log(target) - math.log(e0)) / (math.log(e1) - math.log(e0))
-            return math.exp(math.log(w0) + f * (math.log(w1) - math.log(w0)))
-    if front and front[0][1] <= target:
-        return front[0][0]  # the cheapest run is already below the target (upper bound)
-    return math.nan
-
-
-def ratios(rows, target, base="fe_fixed"):
-    """{(fe family, other family): wall-time ratio fe / other at equal error target}."""
-    out = {}
-    fams = sorted({r["family"] for r in rows})
-    fe_fams = dict.fromkeys(["fe_fixed", "fe_adaptive", *(f for f in fams if f.startswith("fe_"))])
-    for fe in fe_fams:
-        t_fe = time_at_error(rows, fe, target)
-        for other in fams:
-            if other.startswith("fe_"):
-                continue
-            t_o = time_at_error(rows, other, target)
-            out[(fe, other)] = (t_fe, t_o, t_fe / t_o if t_o else math.nan)
-    return out

@@ -16,11 +16,11 @@ number E = (C/Omega^2) alpha):
 ``first-passage``
     whether an arch snapped in the first-passage reading: it entered the other well at all.
 
-For the two snap criteria a run whose outcome is not resolved (``outcome_resolved`` false in
-its record: the coarser rerun of the outcome check disagrees, ``runs.runner.outcome_resolved``)
-is rerun one level finer (``runs.runner.refinement``), up to ``MAX_REFINEMENTS`` times, and the
-first resolved label is taken; a label still unresolved then is used and counted in the
-result's ``unresolved``.
+For the two snap criteria a run whose outcome is not resolved (``outcome_resolved`` false in its
+record: the coarser rerun of the outcome check disagrees, ``runs.run.outcome.outcome_resolved``) is
+rerun one level finer (``runs.run.companions.refinement``), up to ``MAX_REFINEMENTS`` times, and the
+first resolved label is taken; a label still unresolved then is used and counted in the result's
+``unresolved``.
 ``onset``
     whether the rod *buckled* within the run: |Ym| reached 0.15 and stayed above it while the
     load did not fall (``postprocess.metrics.classify_onset``; e.g. the smallest constant
@@ -29,7 +29,7 @@ result's ``unresolved``.
     load) counts as *no* onset; every bisection reports in ``transients`` how many of its runs
     had a transient first crossing, whatever the criterion.
 
-Every evaluation goes through :class:`runs.points.PointEvaluator`, i.e. the same
+Every evaluation goes through :class:`runs.sweep.points.PointEvaluator`, i.e. the same
 ``DIR/points/<hash>.json`` store as a grid sweep: a bisection reuses the grid's runs (and vice
 versa) whenever a value coincides, and an interrupted bisection resumes from its stored runs.
 
@@ -51,9 +51,9 @@ from typing import Any
 
 import numpy as np
 
-from runs.points import PointEvaluator, SweepContext, base_scene_data, validate_axes
-from runs.runner import refinement
-from runs.scene import SceneError
+from runs.errors import SceneError
+from runs.run.companions import refinement
+from runs.sweep.points import PointEvaluator, SweepContext, base_scene_data, validate_axes
 
 # --- criteria: a run's stored result -> a label -----------------------------------------------
 
@@ -94,7 +94,7 @@ def label_onset(result: dict) -> bool:
 
     Raises:
         CriterionError: a record without the onset classification (a custom evaluator that
-            does not keep ``onset`` and ``C_c_buckling``, see ``runs.points.METRICS``).
+            does not keep ``onset`` and ``C_c_buckling``, see ``runs.sweep.points.METRICS``).
     """
     if "onset" not in result:
         raise CriterionError(
@@ -223,7 +223,7 @@ class _MaxRuns(Exception):
 def find_critical(ev, overrides: dict, spec) -> tuple[CriticalResult, list[dict]]:
     """Bisect ``spec.key`` at the grid point ``overrides`` with evaluator ``ev``.
 
-    ``ev`` is a :class:`runs.points.PointEvaluator` (so every run is stored and reused) and
+    ``ev`` is a :class:`runs.sweep.points.PointEvaluator` (so every run is stored and reused) and
     ``spec`` a :class:`BisectSpec`. Returns the result and the point records used.
     """
     criterion = CRITERIA[spec.criterion]

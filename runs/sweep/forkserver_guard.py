@@ -2,14 +2,14 @@
 
 A forkserver exits when its liveness pipe closes, but a sweep killed while it starts its pool
 leaves that pipe open in the file descriptors it was sending (and children that wait forever
-for data the sweep never sent, holding the caller's stdout): measured, a SIGKILL ~1 s into a
-2-worker sweep left the forkserver, a worker and the resource tracker running. So in the
+for data the sweep never sent, holding the caller's stdout): a SIGKILL while a 2-worker sweep
+starts its pool leaves the forkserver, a worker and the resource tracker running. So in the
 forkserver (and only there: its parent is the sweep named by ``GYROROD_SWEEP_PID``) a timer
 checks every 0.5 s that the sweep exists; when it is gone, the forkserver kills its children
 and exits, and the resource tracker, whose pipe they all held, follows. A timer signal rather
 than a thread: the forkserver forks, and a thread would make every fork warn (and risk a lock).
 Workers started from it have no timer (timers are not inherited) and their own watchdog
-(``runs.executors.die_with_parent``).
+(``runs.sweep.local.die_with_parent``).
 """
 
 from __future__ import annotations

@@ -14,9 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from runs.critical import CRITERIA, BisectSpec
-from runs.points import canonical
-from runs.scene import SceneError, parse_value
+from runs.errors import SceneError
+from runs.scene.files import parse_value
+from runs.sweep.critical import CRITERIA, BisectSpec
+from runs.sweep.points import canonical
 
 __all__ = ["Axis", "parse_axis", "parse_grid", "grid_points", "parse_bisect"]
 

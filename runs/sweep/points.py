@@ -2,12 +2,12 @@
 
 A point is a fully resolved scene (base scene + ``--set`` + the point's overrides, defaults filled
 in), a solver and an evaluator; ``<hash>`` (:func:`point_hash`) names it stably, so rerunning a
-sweep skips every stored point, an interrupted sweep resumes, and a bisection (``runs.critical``)
-and a grid over the same scene share runs. ``DIR/points/<hash>.json`` holds one record per
-finished point, written atomically; a point whose evaluation raised is stored as
-``status = "failed"`` with the error text.
+sweep skips every stored point, an interrupted sweep resumes, and a bisection
+(``runs.sweep.critical``) and a grid over the same scene share runs. ``DIR/points/<hash>.json``
+holds one record per finished point, written atomically; a point whose evaluation raised is stored
+as ``status = "failed"`` with the error text.
 
-The default evaluation (:func:`run_point`) runs :func:`runs.runner.run_scene` and keeps the
+The default evaluation (:func:`run_point`) runs :func:`runs.run.run_scene` and keeps the
 summary's :data:`METRICS`; a custom one is any picklable ``f(scene, solver, run_dir) -> dict``
 (or a ``"module:function"`` string).
 """
@@ -27,15 +27,11 @@ from pathlib import Path
 from typing import Any
 
 from postprocess.io import atomic_write_text, json_default
-from runs.runner import run_scene
-from runs.scene import (
-    Scene,
-    SceneError,
-    apply_overrides,
-    read_scene_data,
-    resolve_scene_path,
-    scene_from_dict,
-)
+from runs.errors import SceneError
+from runs.run.runner import run_scene
+from runs.scene.files import apply_overrides, read_scene_data, resolve_scene_path
+from runs.scene.model import Scene
+from runs.scene.validate import scene_from_dict
 
 STORE_VERSION = 3
 """Bumped when the meaning of a stored point changes (part of every point's hash).
@@ -67,7 +63,7 @@ METRICS = (
     "outcome_resolved",
 )
 """What the default evaluation keeps from a run's summary (the snap outcome: arches only; the
-onset classification of ``runs.onset``: cantilevers only)."""
+onset classification of ``runs.run.onset``: cantilevers only)."""
 
 Evaluate = Callable[[Scene, str, "Path | None"], dict]
 
@@ -122,9 +118,9 @@ def validate_axes(base: dict, axes: Sequence, name: str = "scene", bisect=None) 
 
     Args:
         base: the base scene dict.
-        axes: the ``runs.grid.Axis`` list.
+        axes: the ``runs.sweep.grid.Axis`` list.
         name: the scene's name (for messages).
-        bisect: a ``runs.critical.BisectSpec`` whose ends are checked too, or None.
+        bisect: a ``runs.sweep.critical.BisectSpec`` whose ends are checked too, or None.
 
     Raises:
         SceneError: the scene's error, prefixed with the ``--grid`` argument at fault.
@@ -194,8 +190,8 @@ class PointStore:
         return path
 
     def claim(self, h: str, wait: bool = True):
-        """The lock under which point ``h`` is computed (``runs.rundir.FileLock``)."""
-        from runs.rundir import FileLock
+        """The lock under which point ``h`` is computed (``runs.run.rundir.FileLock``)."""
+        from runs.run.rundir import FileLock
 
         self.points.mkdir(parents=True, exist_ok=True)
         return FileLock(self.points / f"{h}.claim", f"sweep point {h}", wait=wait)
@@ -221,7 +217,7 @@ def done(rec: dict | None, retry_failed: bool = False) -> bool:
 
 
 def run_point(scene: Scene, solver: str, run_dir: Path | None) -> dict:
-    """The default evaluation: :func:`runs.runner.run_scene`, then :func:`point_metrics`."""
+    """The default evaluation: :func:`runs.run.run_scene`, then :func:`point_metrics`."""
     res = run_scene(scene, solver=solver, out_dir=run_dir, quiet=True)
     return point_metrics(scene, res.columns, res.summary)
 
@@ -229,7 +225,7 @@ def run_point(scene: Scene, solver: str, run_dir: Path | None) -> dict:
 def point_metrics(scene: Scene, columns: dict, summary: dict) -> dict:
     """The record of a run: its summary's :data:`METRICS`.
 
-    For an arch these include both readings of the snap (``runs.runner.snap_summary``):
+    For an arch these include both readings of the snap (``runs.run.outcome.snap_summary``):
     ``snapped`` (settled: the final hold's mean Ym lies in the other well) and
     ``snapped_first_passage``. Arguments: the scene, the run's columns and summary.
     """

@@ -1,48 +1,6 @@
-"""Parameter sweeps: ``gyrorod sweep`` runs a scene over a grid of overrides, resumably.
+"""A sweep: a scene over a grid of overrides (or a bisection at each grid point), resumably.
 
-    gyrorod sweep SCENE --grid KEY=START:STOP:NUM [--grid KEY=V1,V2,...] [--set KEY=VALUE ...]
-                  [--solver mol|fe] [--workers K] [--out DIR] [--keep-runs] [--retry-failed]
-                  [--bisect KEY=LO:HI:TOL --criterion direction|snapped|onset [--scan N]]
-    mpiexec -n K gyrorod sweep SCENE ...        # the same, one simulation per MPI rank
-
-The grid is the Cartesian product of the ``--grid`` axes (first axis slowest). ``START:STOP:NUM``
-is ``numpy.linspace`` (integers if START and STOP are integers and every value is integral);
-``V1,V2,...`` is a list of TOML values. Every axis value is checked against the scene up front, so
-an unknown key or an out-of-range value stops the sweep before anything runs, with the scene's
-:class:`~runs.scene.SceneError` (a combination of values that is only invalid together is recorded
-as a failed point instead).
-
-Where results go (``--out DIR``, default ``results/<scene>-sweep``)::
-
-    DIR/points/<hash>.json   one record per finished point, written atomically as it completes
-    DIR/runs/<hash>/         its run directory (only with --keep-runs; output.fields decide files)
-    DIR/sweep.csv            one row per point of this sweep (written at the end)
-    DIR/critical.csv         with --bisect: one row per point of the remaining grid
-    DIR/sweep.json           what was asked and the counts (total, cached, evaluated, failed)
-
-``<hash>`` is a stable hash of the fully resolved scene of the point (base scene + ``--set`` +
-the point's overrides, defaults filled in), the solver and the evaluator, so rerunning the same
-command skips every stored point: an interrupted sweep resumes, and a bisection (``runs.critical``)
-and a grid over the same scene share runs. A point whose evaluation raised (``SolverError``,
-``SceneError``, anything) is stored as ``status = "failed"`` with the error text; the sweep goes
-on, and a rerun does not retry it unless ``--retry-failed``.
-
-Parallelism. Locally, points run in ``--workers`` processes started with the "forkserver" (or
-"spawn") method, never "fork": forking a process that has imported PETSc/dolfinx is unsafe. Under
-``mpiexec -n K`` (detected from the launcher's environment and ``mpi4py``), every rank evaluates
-points on its own (MoL uses no MPI; the FE solver builds its mesh on ``COMM_SELF``); with K = 2
-the pending points are dealt round-robin ("static"), with K >= 3 rank 0 only coordinates and hands
-out one point at a time to the K - 1 others ("dynamic", load-balanced); ``--mpi-schedule``
-chooses. Apart from two broadcasts at the start (whether the output directory is usable, and
-rank 0's list of points not yet stored) only plain point-to-point messages are used (results go
-to rank 0, which writes the tables); every rank writes its own point files into the shared
-output directory, and nothing else is shared. Waiting ranks poll with short sleeps instead of
-spinning in MPI. With ``--bisect`` the unit of work is one bisection (its runs are sequential),
-so the bisections at different grid points run in parallel.
-
-A custom evaluation (tests, other metrics) is any picklable ``f(scene, solver, run_dir) -> dict``
-passed as ``evaluate=`` (or ``--evaluator module:function``); the default runs
-:func:`runs.runner.run_scene` and returns the summary's metrics (:data:`METRICS`).
+See ``runs.sweep`` for what it writes and how it runs in parallel.
 """
 
 from __future__ import annotations
@@ -51,23 +9,20 @@ import json
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from postprocess.io import atomic_write_text, write_csv
-from runs import executors
-from runs.critical import BisectSpec
-from runs.executors import Progress, Task, TaskResult, _run_local, _run_mpi, mpi_comm
-from runs.grid import Axis, grid_points, parse_bisect, parse_grid
-from runs.points import (
-    PointEvaluator,
-    Scene,
-    SweepContext,
-    base_scene_data,
-    done,
-    validate_axes,
-)
-from runs.scene import SceneError
+from runs.errors import SceneError
+from runs.run.stop import StopState
+from runs.scene.model import Scene
+from runs.scene.sections import SOLVER_KINDS
+from runs.sweep.critical import BisectSpec, CriticalResult
+from runs.sweep.grid import Axis, grid_points, parse_bisect, parse_grid
+from runs.sweep.local import run_local
+from runs.sweep.mpi import mpi_comm, run_mpi
+from runs.sweep.points import PointEvaluator, SweepContext, base_scene_data, done, validate_axes
+from runs.sweep.tasks import Progress, Task, TaskResult
 
 CSV_METRICS = (
     "C_c",
@@ -120,18 +75,21 @@ def run_sweep(
     mpi: str = "auto",
     mpi_schedule: str = "auto",
     start_method: str | None = None,
+    stop: StopState | None = None,
 ) -> SweepResult:
-    """Run (or resume) a sweep; see the module docstring. Returns counts and the table rows.
+    """Run (or resume) a sweep; see ``runs.sweep``. Returns counts and the table rows.
 
-    With ``workers > 1`` a script calling this needs the usual ``if __name__ == "__main__":``
-    guard (worker processes re-import the main module). ``evaluate`` must be picklable by
-    reference (a module-level function) or a ``"module:function"`` string.
+    With ``workers > 1`` a script calling this needs an ``if __name__ == "__main__":`` guard
+    (workers re-import the main module); ``evaluate`` must be picklable by reference or a
+    ``"module:function"`` string. ``stop``: set by the caller's signal handlers (no new point
+    starts, then KeyboardInterrupt); cleared when the sweep ends.
 
     Raises:
         SceneError: before anything runs, if the scene, a ``--set``, a ``--grid`` or the
             ``--bisect`` spec is invalid.
     """
     t0 = time.perf_counter()
+    stop = stop if stop is not None else StopState()
     comm = mpi_comm(mpi)
     rank = 0 if comm is None else comm.Get_rank()
     base, name = base_scene_data(scene, sets)
@@ -140,13 +98,56 @@ def run_sweep(
         bisect = parse_bisect(bisect, criterion, scan)
     validate_axes(base, axes, name, bisect)
     kind = solver or base["solver"]["kind"]
-    if kind not in ("mol", "fe"):
+    _check_arguments(kind, workers, mpi_schedule)
+    out = Path(out) if out is not None else Path("results") / f"{name}-sweep"
+    _check_out(comm, rank, out)
+    ctx = SweepContext(base, name, kind, str(out), evaluate, keep_runs, retry_failed)
+    tasks = [Task(i, tuple(p.items()), bisect) for i, p in enumerate(grid_points(axes))]
+    cached, todo = _todo(comm, rank, ctx, tasks, bisect)
+    run = (quiet, workers, start_method, mpi_schedule, stop)
+    new = _execute(comm, rank, ctx, len(tasks), cached, todo, bisect, *run)
+    size = 1 if comm is None else comm.Get_size()
+    res = SweepResult(out, axes, total=len(tasks), cached=len(cached), mpi_size=size)
+    res.workers = workers if comm is None else size
+    if rank == 0:
+        _tabulate(res, tasks, cached, new, axes, bisect)
+    res.wall_time = time.perf_counter() - t0
+    if rank == 0:
+        write_tables(res, _keys(axes, bisect), bisect, kind, name, sets, grid)
+    return res
+
+
+def _execute(comm, rank, ctx, total, cached, todo, bisect, quiet, workers, start, schedule, stop):
+    """The new results of ``todo``: here, in local workers or over MPI.
+
+    With a progress bar on rank 0; a stop request ends with the sweep.
+    """
+    progress = None
+    if rank == 0:
+        unit = "pt" if bisect is None else "bisection"
+        failed = sum(r.failed for r in cached)
+        progress = Progress(total, len(cached), quiet, unit=unit, cached_failed=failed)
+    try:
+        if comm is None:
+            return run_local(ctx, todo, workers, progress, start, stop)
+        return _run_over_mpi(comm, ctx, todo, progress, schedule, stop)
+    finally:
+        stop.requested = False  # (a stop request ends with this sweep)
+        if progress is not None:
+            progress.close()
+
+
+def _check_arguments(kind: str, workers, mpi_schedule: str) -> None:
+    if kind not in SOLVER_KINDS:
         raise SceneError(f"--solver {kind!r}: allowed one of 'mol', 'fe'")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SceneError(f"--workers {workers!r}: must be a positive integer")
     if mpi_schedule not in ("auto", "static", "dynamic"):
         raise SceneError(f"--mpi-schedule {mpi_schedule!r}: allowed auto, static, dynamic")
-    out = Path(out) if out is not None else Path("results") / f"{name}-sweep"
+
+
+def _check_out(comm, rank: int, out: Path) -> None:
+    """The output directory is writable (rank 0 decides; every rank stops, or none does)."""
     problem = None
     if rank == 0:
         try:
@@ -154,91 +155,66 @@ def run_sweep(
         except SceneError as exc:
             problem = str(exc)
     if comm is not None:
-        problem = comm.bcast(problem, root=0)  # every rank stops, or none does
+        problem = comm.bcast(problem, root=0)
     if problem is not None:
         raise SceneError(problem)
-    ctx = SweepContext(
-        base=base,
-        name=name,
-        solver=kind,
-        out=str(out),
-        evaluate=evaluate,
-        keep_runs=keep_runs,
-        retry_failed=retry_failed,
-    )
-    points = grid_points(axes)
-    tasks = [Task(i, tuple(p.items()), bisect) for i, p in enumerate(points)]
 
-    # rank 0 decides what is already stored and everyone works on the same to-do list
+
+def _todo(comm, rank: int, ctx: SweepContext, tasks: list[Task], bisect):
+    """(the grid points already stored, the tasks to run).
+
+    Rank 0 decides what is stored and every rank works on the same to-do list (a bisection
+    always runs: its runs are reused).
+    """
     ev = PointEvaluator(ctx)
-    cached_results: list[TaskResult] = []
+    cached: list[TaskResult] = []
     todo = tasks
     if rank == 0 and bisect is None:
         todo = []
         for t in tasks:
             h, _, _ = ev.resolve(dict(t.overrides))
             rec = ev.store.get(h)
-            if done(rec, retry_failed):
+            if done(rec, ctx.retry_failed):
                 rec = dict(rec, overrides=dict(t.overrides))
-                cached_results.append(TaskResult(t.index, [rec], 0, int(rec["status"] != "ok")))
+                cached.append(TaskResult(t.index, [rec], 0, int(rec["status"] != "ok")))
             else:
                 todo.append(t)
     if comm is not None:
         todo_idx = comm.bcast([t.index for t in todo] if rank == 0 else None, root=0)
         todo = [tasks[i] for i in todo_idx]
+    return cached, todo
 
-    progress = None
-    if rank == 0:
-        progress = Progress(
-            len(tasks),
-            len(cached_results),
-            quiet,
-            unit="pt" if bisect is None else "bisection",
-            cached_failed=sum(r.failed for r in cached_results),
-        )
+
+def _run_over_mpi(comm, ctx, todo, progress, mpi_schedule: str, stop):
+    rank = comm.Get_rank()
     try:
-        if comm is None:
-            new = _run_local(ctx, todo, workers, progress, start_method)
-        else:
-            try:
-                new = _run_mpi(comm, ctx, todo, progress, mpi_schedule)
-            except BaseException as exc:
-                # one rank cannot go on (interrupt, a bug outside a point's evaluation): the
-                # others would wait for it forever, so end the job; stored points stay
-                print(
-                    f"gyrorod sweep: rank {rank}: {type(exc).__name__}: {exc}; aborting the "
-                    "MPI job (finished points are stored; rerun to resume)",
-                    file=sys.stderr,
-                )
-                sys.stderr.flush()
-                comm.Abort(130 if isinstance(exc, KeyboardInterrupt) else 1)
-                raise
-    finally:
-        executors._STOP["requested"] = False  # (a stop request ends with this sweep)
-        if progress is not None:
-            progress.close()
-    res = SweepResult(
-        out=out,
-        axes=axes,
-        total=len(tasks),
-        cached=len(cached_results),
-        workers=workers if comm is None else comm.Get_size(),
-        mpi_size=1 if comm is None else comm.Get_size(),
-    )
-    if rank != 0:
-        res.wall_time = time.perf_counter() - t0
-        return res
-    allres = sorted(cached_results + list(new), key=lambda r: r.index)
+        return run_mpi(comm, ctx, todo, progress, mpi_schedule, stop)
+    except BaseException as exc:
+        # one rank cannot go on (interrupt, a bug outside a point's evaluation): the others
+        # would wait for it forever, so end the job; stored points stay
+        print(
+            f"gyrorod sweep: rank {rank}: {type(exc).__name__}: {exc}; aborting the "
+            "MPI job (finished points are stored; rerun to resume)",
+            file=sys.stderr,
+        )
+        sys.stderr.flush()
+        comm.Abort(130 if isinstance(exc, KeyboardInterrupt) else 1)
+        raise
+
+
+def _keys(axes, bisect) -> list[str]:
+    return [a.key for a in axes] + ([bisect.key] if bisect is not None else [])
+
+
+def _tabulate(res: SweepResult, tasks, cached, new, axes, bisect) -> None:
+    """Rank 0: the counts, the rows of sweep.csv and those of critical.csv into ``res``."""
+    allres = sorted(cached + list(new), key=lambda r: r.index)
     res.evaluated = sum(r.fresh for r in new)
     res.failed = sum(r.failed for r in allres)
-    keys = [a.key for a in axes] + ([bisect.key] if bisect is not None else [])
-    res.rows = _rows(allres, keys, bisect)
+    res.rows = _rows(allres, _keys(axes, bisect), bisect)
     res.critical = [
         dict(dict(tasks[r.index].overrides), **r.critical) for r in allres if r.critical is not None
     ]
-    res.wall_time = time.perf_counter() - t0
-    write_tables(res, keys, bisect, kind, name, sets, grid)
-    return res
 
 
 def _check_writable(out: Path) -> None:
@@ -274,19 +250,12 @@ def _rows(results: list[TaskResult], keys: list[str], bisect: BisectSpec | None)
     return rows
 
 
-CRITICAL_COLUMNS = (
-    "lo",
-    "hi",
-    "estimate",
-    "label_lo",
-    "label_hi",
-    "n_runs",
-    "n_new",
-    "changes",
-    "transients",
-    "status",
-    "error",
+CRITICAL_COLUMNS = tuple(
+    f.name
+    for f in fields(CriticalResult)
+    if f.name not in ("key", "criterion", "tol", "unresolved", "history")
 )
+"""critical.csv's columns after the grid keys, key, criterion and tol: a bisection's result."""
 
 
 def write_tables(

@@ -19,7 +19,7 @@ import numpy as np
 
 from postprocess.io import write_csv
 from postprocess.metrics import fitted_order, observed_orders
-from runs.runner import run_scene
+from runs.run import run_scene
 from runs.scene import Scene, SceneError, apply_overrides, scene_from_dict
 
 QUANTITIES = {
@@ -146,6 +146,30 @@ def convergence_study(
     Raises:
         SceneError: a bad quantity, reference or ladder (one line, before any run).
     """
+    interval = _check_ladder(scene, elements, time_steps, quantity, reference)
+    cols = QUANTITIES[quantity]
+    levels = []
+    for n in elements:
+        for dt in time_steps:
+            res = run_scene(
+                _rescene(scene, n, dt, interval), solver=solver, out_dir=None, quiet=True
+            )
+            series = np.concatenate([res.columns[c] for c in cols])
+            levels.append(Level(n, dt, series, res.summary["wall_time"]))
+    spatial = len(elements) > 1
+    h = np.array([1.0 / lv.elements if spatial else lv.time_step for lv in levels])
+    order = np.argsort(-h)
+    levels = [levels[i] for i in order]
+    fit, p_rich = _errors_and_orders(levels, h[order], reference)
+    return Study(levels, quantity, spatial, reference, fit, p_rich)
+
+
+def _check_ladder(scene, elements, time_steps, quantity: str, reference: str) -> float | None:
+    """Refuse a ladder that cannot be measured; returns the output interval it needs.
+
+    A time-step ladder is sampled on its coarsest step (None: the scene's interval), so that
+    every level shares the output times.
+    """
     if quantity not in QUANTITIES:
         raise SceneError(
             f"--quantity: {quantity!r} is not allowed; allowed one of " + ", ".join(QUANTITIES)
@@ -164,7 +188,6 @@ def convergence_study(
         raise SceneError("convergence: the ladder needs at least 2 levels (3 for richardson)")
     if len(set(ladder)) != len(ladder) or min(ladder) <= 0:
         raise SceneError(f"convergence: the ladder {ladder!r} must be distinct positive values")
-    cols = QUANTITIES[quantity]
     interval = None
     if len(time_steps) > 1 and scene.output.interval < max(time_steps):
         interval = max(time_steps)
@@ -173,19 +196,15 @@ def convergence_study(
                 f"--dt: every step must divide the largest ({interval!r} s) so all "
                 "levels share output times"
             )
-    levels = []
-    for n in elements:
-        for dt in time_steps:
-            res = run_scene(
-                _rescene(scene, n, dt, interval), solver=solver, out_dir=None, quiet=True
-            )
-            series = np.concatenate([res.columns[c] for c in cols])
-            levels.append(Level(n, dt, series, res.summary["wall_time"]))
-    spatial = len(elements) > 1
-    h = np.array([1.0 / lv.elements if spatial else lv.time_step for lv in levels])
-    order = np.argsort(-h)
-    levels = [levels[i] for i in order]
-    h = h[order]
+    return interval
+
+
+def _errors_and_orders(levels: list[Level], h: np.ndarray, reference: str):
+    """Fill in each level's error and observed order (coarsest first).
+
+    Returns:
+        (the fitted order, the order the Richardson reference assumed or nan).
+    """
     p_rich = math.nan
     if reference == "richardson":
         ref, p_rich = richardson(
@@ -203,7 +222,7 @@ def convergence_study(
         lv.order = float(pi)
     ok = [(hi, e) for hi, e in zip(h, errs, strict=False) if e > 0 and np.isfinite(e)]
     fit = fitted_order(*zip(*ok, strict=True)) if len(ok) >= 2 else math.nan
-    return Study(levels, quantity, spatial, reference, fit, p_rich)
+    return fit, p_rich
 
 
 def _level(lv: Level, spatial: bool) -> str:
@@ -222,6 +241,31 @@ def write_report(study: Study, out: Path) -> tuple[str, dict]:
     out.mkdir(parents=True, exist_ok=True)
     q, unit, note = study.quantity, study.unit, study.note
     fit = "" if math.isnan(study.fitted_order) else f"{study.fitted_order:.2f}"  # as plotted
+    _write_csv(study, out / "convergence.csv", fit)
+    ok = [lv for lv in study.levels if not math.isnan(lv.error) and lv.error > 0]
+    finest = _level(study.levels[-1], study.spatial)
+    shown = plot_convergence(
+        [lv.elements if study.spatial else lv.time_step for lv in ok],
+        [lv.error for lv in ok],
+        fitted_order=study.fitted_order,
+        spatial=study.spatial,
+        quantity=q,
+        unit=unit,
+        note=note,
+        out=out / "convergence",
+        title=f"{'mesh' if study.spatial else 'time-step'} convergence of {q}, reference: "
+        + (
+            f"Richardson ({finest} and the two coarser)"
+            if study.reference == "richardson"
+            else f"finest level ({finest})"
+        ),
+    )
+    return _table(study, fit), shown
+
+
+def _write_csv(study: Study, path: Path, fit: str) -> None:
+    """convergence.csv: one row per level (no error or order: an empty cell)."""
+    q = study.quantity
     cols = [
         "elements",
         "time_step_s",
@@ -242,16 +286,21 @@ def write_report(study: Study, out: Path) -> tuple[str, dict]:
             "elements": lv.elements,
             "time_step_s": lv.time_step,
             f"error_{q}": cell(lv.error),
-            "error_unit": unit,
+            "error_unit": study.unit,
             "observed_order": cell(lv.order),
             "fitted_order": "" if math.isnan(lv.error) else fit,
             "reference": study.reference,
-            "note": note,
+            "note": study.note,
             "wall_time_s": lv.wall_time,
         }
         for lv in study.levels
     ]
-    write_csv(out / "convergence.csv", cols, rows)
+    write_csv(path, cols, rows)
+
+
+def _table(study: Study, fit: str) -> str:
+    """The printed table: per level its error and observed order, then the fit and the note."""
+    unit = study.unit
     lines = [f"{'elements':>9} {'dt [s]':>10} {f'error [{unit}]':>11} {'order':>6} {'wall [s]':>9}"]
     for lv in study.levels:
         err = "reference" if math.isnan(lv.error) else f"{lv.error:.3e}"
@@ -267,23 +316,6 @@ def write_report(study: Study, out: Path) -> tuple[str, dict]:
     lines.append(
         f"fitted order {fit} (least squares over the levels with an error); reference: {ref}"
     )
-    if note:
-        lines.append(f"NOTE: {note}")
-    ok = [lv for lv in study.levels if not math.isnan(lv.error) and lv.error > 0]
-    shown = plot_convergence(
-        [lv.elements if study.spatial else lv.time_step for lv in ok],
-        [lv.error for lv in ok],
-        fitted_order=study.fitted_order,
-        spatial=study.spatial,
-        quantity=q,
-        unit=unit,
-        note=note,
-        out=out / "convergence",
-        title=f"{'mesh' if study.spatial else 'time-step'} convergence of {q}, reference: "
-        + (
-            f"Richardson ({_level(study.levels[-1], study.spatial)} and the two coarser)"
-            if study.reference == "richardson"
-            else f"finest level ({_level(study.levels[-1], study.spatial)})"
-        ),
-    )
-    return "\n".join(lines), shown
+    if study.note:
+        lines.append(f"NOTE: {study.note}")
+    return "\n".join(lines)

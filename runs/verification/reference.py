@@ -1,7 +1,7 @@
 """Reference data for the FE verification, computed by the repo's own MoL solver.
 
-    python -m runs.reference [--out DIR] [--case NAME ...]      # regenerate (DIR: see below)
-    python -m runs.reference --compare [--out DIR] [--case ...]  # FE against the stored files
+    python -m runs.verification.reference [--out DIR] [--case NAME ...]  # regenerate
+    python -m runs.verification.reference --compare [--out DIR] [--case ...]  # FE against them
 
 Each verification case is a shipped scene plus overrides. For each, the MoL reference runs at N =
 100, rtol = 1e-8 (cantilevers; the paper used N = 100) and the time series (t, C, E, Ym, tip_x,
@@ -28,7 +28,7 @@ import numpy as np
 
 from postprocess.io import write_csv
 from postprocess.metrics import snap_outcome, snap_time
-from runs.runner import run_scene
+from runs.run import run_scene
 from runs.scene import SCENES_DIR, load_scene
 
 
@@ -73,7 +73,7 @@ CASES: dict[str, tuple[str, list[str]]] = {
 # solver before these references existed; the MoL files say what actually happens):
 #   A: the shipped arch (VPS22, h = 2 mm, L = 96.35 mm, R = 700 mm) at chi = 0.035;
 #   B: another specimen (VPS22, h = 1.93 mm, L = 93.7 mm, R = 608 mm) at chi = 0.07;
-# plus C, the specimen of the snap-through issue (B's beam at chi = 0.05, alpha = 50, 2 s hold).
+# plus C, B's beam at chi = 0.05, alpha = 50 after a 2 s hold (the arrest benchmark's specimen).
 # Protocol Omega_0 = 5 -> Omega_e = 12 rad/s, 1 s hold, 0.6 s final hold (jerk intervals of 50 ms
 # at alpha > 70, where 100 ms would not fit in the ramp). What is compared:
 # both snap readings, the snap time and the mean Ym over the final hold.
@@ -274,7 +274,7 @@ def compare_run(name: str, directory: Path, extra: list[str] = ()) -> dict:
 def main(argv=None) -> int:
     """Regenerate the references, or with ``--compare`` print the FE's agreement with them."""
     ap = argparse.ArgumentParser(
-        prog="python -m runs.reference", description=__doc__.split("\n\n")[0]
+        prog="python -m runs.verification.reference", description=__doc__.split("\n\n")[0]
     )
     default = source_data_dir()
     ap.add_argument(
@@ -292,43 +292,7 @@ def main(argv=None) -> int:
     )
     args = ap.parse_args(argv)
     if args.compare:
-        print(
-            "| case | max \\|dYm\\| | C_c FE | C_c MoL | dir FE/MoL | snapped FE/MoL | "
-            "t_snap FE/MoL [s] | wall FE/MoL [s] |\n|---|---|---|---|---|---|---|---|"
-        )
-
-        def f(v, p=4):
-            if v is None:
-                return "-"
-            return ("yes" if v else "no") if isinstance(v, bool) else f"{v:.{p}g}"
-
-        names = args.case or list(CASES)
-        for name in (n for n in names if n not in ARCH_RUN_CASES):
-            r = compare(name, Path(args.out))
-            print(
-                f"| {name} | {r['max_abs_dYm']:.1e} | {f(r['C_c_fe'])} | {f(r['C_c_mol'])} | "
-                f"{f(r['direction_fe'])}/{f(r['direction_mol'])} | {f(r['snapped_fe'])}/"
-                f"{f(r['snapped_mol'])} | {f(r['t_snap_fe'])}/{f(r['t_snap_mol'])} | "
-                f"{r['fe_wall_time']:.1f}/{r['mol_wall_time']:.1f} |",
-                flush=True,
-            )
-        runs = [n for n in names if n in ARCH_RUN_CASES]
-        if runs:
-            print(
-                "\n| case | E | first passage FE/MoL | settled snap FE/MoL | t_snap FE/MoL [s] "
-                "| final-hold mean Ym FE/MoL | FE resolved | wall FE/MoL [s] |\n"
-                "|---|---|---|---|---|---|---|---|"
-            )
-        for name in runs:
-            r = compare_run(name, Path(args.out))
-            print(
-                f"| {name} | {r['E']:.1f} | {f(r['first_passage_fe'])}/"
-                f"{f(r['first_passage_mol'])} | {f(r['snapped_fe'])}/{f(r['snapped_mol'])} | "
-                f"{f(r['t_snap_fe'], 5)}/{f(r['t_snap_mol'], 5)} | "
-                f"{r['post_mean_fe']:+.3f}/{r['post_mean_mol']:+.3f} | "
-                f"{f(r['resolved_fe'])} | {r['fe_wall_time']:.0f}/{r['mol_wall_time']:.0f} |",
-                flush=True,
-            )
+        _print_comparison(args.case or list(CASES), Path(args.out))
         return 0
     for name in args.case or CASES:
         meta = write_reference(name, Path(args.out))
@@ -337,6 +301,47 @@ def main(argv=None) -> int:
             f" wall={meta['wall_time']:.1f} s"
         )
     return 0
+
+
+def _cell(v, p=4) -> str:
+    if v is None:
+        return "-"
+    return ("yes" if v else "no") if isinstance(v, bool) else f"{v:.{p}g}"
+
+
+def _print_comparison(names: list[str], directory: Path) -> None:
+    """The FE against the stored references: a table of the cases, one of the arch runs."""
+    f = _cell
+    print(
+        "| case | max \\|dYm\\| | C_c FE | C_c MoL | dir FE/MoL | snapped FE/MoL | "
+        "t_snap FE/MoL [s] | wall FE/MoL [s] |\n|---|---|---|---|---|---|---|---|"
+    )
+    for name in (n for n in names if n not in ARCH_RUN_CASES):
+        r = compare(name, directory)
+        print(
+            f"| {name} | {r['max_abs_dYm']:.1e} | {f(r['C_c_fe'])} | {f(r['C_c_mol'])} | "
+            f"{f(r['direction_fe'])}/{f(r['direction_mol'])} | {f(r['snapped_fe'])}/"
+            f"{f(r['snapped_mol'])} | {f(r['t_snap_fe'])}/{f(r['t_snap_mol'])} | "
+            f"{r['fe_wall_time']:.1f}/{r['mol_wall_time']:.1f} |",
+            flush=True,
+        )
+    runs = [n for n in names if n in ARCH_RUN_CASES]
+    if runs:
+        print(
+            "\n| case | E | first passage FE/MoL | settled snap FE/MoL | t_snap FE/MoL [s] "
+            "| final-hold mean Ym FE/MoL | FE resolved | wall FE/MoL [s] |\n"
+            "|---|---|---|---|---|---|---|---|"
+        )
+    for name in runs:
+        r = compare_run(name, directory)
+        print(
+            f"| {name} | {r['E']:.1f} | {f(r['first_passage_fe'])}/"
+            f"{f(r['first_passage_mol'])} | {f(r['snapped_fe'])}/{f(r['snapped_mol'])} | "
+            f"{f(r['t_snap_fe'], 5)}/{f(r['t_snap_mol'], 5)} | "
+            f"{r['post_mean_fe']:+.3f}/{r['post_mean_mol']:+.3f} | "
+            f"{f(r['resolved_fe'])} | {r['fe_wall_time']:.0f}/{r['mol_wall_time']:.0f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from pytest import approx
 
 from fem.problem import RodState, SolverError
 from postprocess.io import read_summary, read_timeseries
-from runs.runner import partial_dir, run_scene
+from runs.run import partial_dir, run_scene
 from runs.scene import SCENES_DIR, Scene, load_scene
 
 #: No files: the tests look at the returned columns only.

@@ -1,0 +1,80 @@
+"""``gyrorod convergence``: a mesh or time-step ladder of a scene, its table and plot."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from runs.cli.common import SOLVER_CHOICES, numbers
+from runs.scene.files import load_scene, resolve_scene_path
+
+
+def add_parser(sub) -> None:
+    """Add ``convergence`` to ``gyrorod``'s subparsers."""
+    conv = sub.add_parser(
+        "convergence",
+        help="mesh or time-step convergence study of a scene",
+        description="Run a scene on a ladder of meshes or time steps and "
+        "report the error of one time series (max over the run) per level, "
+        "the observed and fitted orders: a table, convergence.csv and a "
+        "log-log plot (convergence.png, convergence.pdf).",
+    )
+    conv.add_argument("scene", help="scene TOML file or shipped scene name")
+    conv.add_argument(
+        "--solver", choices=SOLVER_CHOICES, help="solver (default: the scene's [solver] kind)"
+    )
+    conv.add_argument(
+        "--elements",
+        default=None,
+        metavar="N1,N2,...",
+        help="element ladder, comma list, e.g. 8,16,32,64 (default: the scene's elements, held)",
+    )
+    conv.add_argument(
+        "--dt",
+        default=None,
+        metavar="DT1,DT2,...",
+        help="time-step ladder in s, comma list, each dividing the largest "
+        "(default: the scene's time step, held)",
+    )
+    conv.add_argument(
+        "--quantity",
+        default="Ym",
+        choices=("Ym", "tip", "N"),
+        help="time series compared: Ym (midpoint deflection y(L/2)/L, "
+        "dimensionless), tip (inner-end position x, y, in m) or N (clamp "
+        "force N_x, N_y, in N); default Ym",
+    )
+    conv.add_argument(
+        "--reference",
+        default="finest",
+        choices=("finest", "richardson"),
+        help="what the errors are measured against: the finest level, or a "
+        "Richardson extrapolation of the three finest (it assumes the order "
+        "estimated from them, so the orders it gives there are circular)",
+    )
+    conv.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a scene key for every level (repeatable)",
+    )
+    conv.add_argument("--out", help="output directory (default results/<scene>-convergence)")
+
+
+def cmd(args) -> int:
+    """``gyrorod convergence``: a mesh or time-step ladder of a scene, table and plot."""
+    from runs.verification.convergence import convergence_study, write_report
+
+    scene = load_scene(resolve_scene_path(args.scene), args.set)
+    els = (
+        numbers(args.elements, int, "elements")
+        if args.elements
+        else [scene.discretization.elements]
+    )
+    dts = numbers(args.dt, float, "dt") if args.dt else [scene.discretization.time_step]
+    study = convergence_study(scene, els, dts, args.quantity, args.solver, args.reference)
+    out = Path(args.out) if args.out else Path("results") / f"{scene.name}-convergence"
+    text, _ = write_report(study, out)
+    print(text)
+    print(f"-> {out}/convergence.csv, convergence.png, convergence.pdf")
+    return 0

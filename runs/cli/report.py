@@ -1,0 +1,89 @@
+"""The one-line report of a run: its headline numbers with their error bars."""
+
+from __future__ import annotations
+
+import math
+
+
+def plus_minus(value: float | None, error: float | None, unit: str = "") -> str:
+    """A number with its error bar, e.g. ``7.9135 ± 0.0003``.
+
+    The error to one significant digit (two if it starts with 1), the value to the same
+    decimal place; "none" without a value, no ± without an error.
+    """
+    if value is None:
+        return "none"
+    u = f" {unit}" if unit else ""
+    if error is None or not math.isfinite(error):
+        return f"{value:.4g}{u}"
+    if error == 0:
+        return f"{value:.6g} ± 0{u}"
+    exp = math.floor(math.log10(abs(error)))
+    lead = abs(error) / 10.0**exp
+    digits = 1 if lead >= 1.95 else 2
+    dec = max(0, digits - 1 - exp)
+    if dec == 0:
+        return f"{value:.0f} ± {error:.0f}{u}" if exp < 5 else f"{value:.4g} ± {error:.1g}{u}"
+    return f"{value:.{dec}f} ± {error:.{dec}f}{u}"
+
+
+def report_line(s: dict) -> str:
+    """The run's one-line report: its headline numbers with their error bars.
+
+    ``C_c = 7.914 ± 0.001 (Omega_c = 10.0126 ± 0.0009 rad/s, t_c = 4.1525 ± 0.0002 s)`` for a
+    cantilever, the snap outcome and ``t_snap ± ...`` for an arch, then max |dYm| against the
+    accuracy target, the discretization and the wall times (the run's, then the companions').
+    """
+    e = s.get("estimate") or {}
+    parts = []
+    if "snapped" in s:
+        res = {True: "resolved", False: "NOT resolved", None: "unchecked"}[
+            s.get("outcome_resolved")
+        ]
+        parts.append(f"snapped: {'yes' if s['snapped'] else 'no'} ({res})")
+        if s.get("t_snap") is not None:
+            parts.append(f"t_snap = {plus_minus(s['t_snap'], e.get('t_snap'), 's')}")
+    elif s.get("C_c") is None:
+        parts.append("C_c = none")
+    else:
+        parts.append(
+            f"C_c = {plus_minus(s['C_c'], e.get('C_c'))} (Omega_c = "
+            f"{plus_minus(s['Omega_c'], e.get('Omega_c'), 'rad/s')}, t_c = "
+            f"{plus_minus(s['t_c'], e.get('t_c'), 's')})"
+        )
+    acc = s.get("accuracy") or {}
+    err = acc.get("estimated_error")
+    if err is not None:
+        what = "max |dYm| to the snap decision" if "snapped" in s else "max |dYm|"
+        met = "met" if acc.get("met") else "NOT met"
+        if e.get("time_in_range") is False:
+            met += (
+                f", the step outside its asymptotic range: observed order "
+                f"{e['time_order_observed']:.1f}"
+            )
+        parts.append(f"{what} = {err:.2g} (target {acc['target']:g}: {met})")
+    elif e.get("note"):
+        parts.append(f"no error estimate ({e['note']})")
+    if e and e.get("resolved") is False:
+        parts.append("a companion run disagrees (direction, onset or snap): unresolved")
+    parts.append(f"final Ym = {s['Ym_final']:.4g}")
+    extra = (s.get("wall_time_total") or 0.0) - (s.get("wall_time") or 0.0)
+    n = len(acc.get("attempts") or ())
+    what = "estimate" + (f" and {n - 1} earlier run{'s' if n > 2 else ''}" if n > 1 else "")
+    parts.append(
+        f"wall {s['wall_time']:.2f} s" + (f" (+{extra:.2f} s {what})" if extra > 0.005 else "")
+    )
+    return ", ".join(parts)
+
+
+def transient_note(s: dict) -> str:
+    """The report line of a run whose first |Ym| = 0.15 crossing was a transient swing."""
+
+    def num(k):
+        return "none" if s.get(k) is None else f"{s[k]:.4g}"
+
+    return (
+        f"onset: transient (|Ym| fell back below 0.15 at a higher C): buckling onset "
+        f"C_c = {num('C_c_buckling')}, quasi-static C_c = {num('C_c_quasistatic')}, "
+        f"C* = {num('C_star')}"
+    )

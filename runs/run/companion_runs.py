@@ -1,0 +1,237 @@
+"""Running a finished run's companions: its error estimate and an arch's outcome check.
+
+With ``discretization.error_estimate`` the companions of ``runs.run.companions.companions``
+(FE: 2 dt, then 2 dt and N / 2; Radau IIA: dt / 2, then N / 2; MoL: N / 2) are run for their
+time series only (:func:`solve_columns`) and combined by ``runs.run.estimate.estimate``. Arches
+with ``discretization.outcome_check`` are rerun one level coarser in time, which decides
+whether the snap outcome is resolved (``runs.run.outcome.outcome_resolved``); for the FE that
+rerun is the estimate's first companion, run once. A companion that fails leaves the outcome
+unresolved and the estimate empty; an interrupted one (Ctrl-C) is reported as such, and the
+run itself stays complete.
+"""
+
+from __future__ import annotations
+
+import time
+from array import array
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fem.problem import SolverError
+from postprocess import metrics
+from postprocess.io import TIMESERIES_COLUMNS
+from runs.errors import SceneError
+from runs.run.companions import (
+    Companion,
+    companion_scene,
+    companions,
+    decision_companion,
+    finer_in_time,
+    refined_scene,
+    refinement,
+)
+from runs.run.estimate import CompanionRun, Estimate, estimate, interrupted
+from runs.run.outcome import outcome_resolved, snap_summary
+from runs.run.outputs import output_row, output_schedule
+from runs.run.sanity import check_finite, force_bound
+from runs.run.solver import SolverFactory, make_solver
+from runs.run.stop import StopState
+from runs.scene.model import Scene
+
+
+@dataclass
+class CompanionReport:
+    """What a finished run's companion runs add to its summary.
+
+    Attributes:
+        outcome_check: arches: the coarser rerun's readings and the decision time (or its
+            error); None without an outcome check.
+        outcome_resolved: whether that rerun confirms the outcome (None: interrupted).
+        estimate: the error estimate (None without ``discretization.error_estimate``).
+    """
+
+    outcome_check: dict | None = None
+    outcome_resolved: bool | None = None
+    estimate: Estimate | None = None
+
+    def entries(self) -> dict:
+        """The summary keys: ``outcome_resolved``, ``outcome_check``, ``estimate``."""
+        out: dict = {}
+        if self.outcome_check is not None:
+            out.update(outcome_resolved=self.outcome_resolved, outcome_check=self.outcome_check)
+        if self.estimate is not None:
+            out["estimate"] = self.estimate.to_dict()
+        return out
+
+
+@dataclass(frozen=True)
+class Solvers:
+    """How a run's companions are solved: the run's factory, options and stop request."""
+
+    factory: SolverFactory = make_solver
+    petsc_options: dict | None = None
+    stop: StopState = field(default_factory=StopState)
+
+
+def solve_columns(
+    scene: Scene,
+    kind: str,
+    petsc_options: dict | None = None,
+    t_end: float | None = None,
+    *,
+    solver_factory: SolverFactory = make_solver,
+    stop: StopState | None = None,
+) -> dict:
+    """Run a scene for its time series only (no files, no summary, no companions of its own).
+
+    ``t_end`` [s]: stop after the first output at or after it (default: the whole protocol).
+    A request on ``stop`` (Ctrl-C, SIGTERM) ends it with KeyboardInterrupt after the current
+    output.
+    """
+    g, prog = scene.groups(), scene.program()
+    L, R = scene.geometry.length, scene.geometry.radius
+    t_out, _ = output_schedule(scene)
+    if t_end is not None:
+        t_out = t_out[: max(int(np.searchsorted(t_out, t_end)) + 1, 2)]
+    rows: dict[str, array] = {c: array("d") for c in TIMESERIES_COLUMNS}
+    solver = solver_factory(scene, kind, petsc_options)
+    for k, T, state in solver.solve(t_out / g.t_star):
+        t = float(t_out[k])
+        check_finite(state, k, float(T), force_bound(g, prog, t))
+        for c, v in output_row(g, prog, L, R, t, T, state).items():
+            if c in rows:
+                rows[c].append(v)
+        if stop is not None and stop.requested:
+            raise KeyboardInterrupt
+    return {c: np.asarray(v, float) for c, v in rows.items()}
+
+
+def _scalars(scene: Scene, columns: dict) -> dict:
+    """The headline scalars of a companion's time series (what the estimate compares)."""
+    if scene.support.kind == "arch":
+        return snap_summary(scene, columns)
+    out = metrics.onset(columns)
+    out["onset"] = metrics.classify_onset(columns)["onset"]
+    return out
+
+
+def _companion_run(scene: Scene, kind: str, what: str, solvers: Solvers) -> CompanionRun:
+    """A companion's columns, or why its solver or scene failed.
+
+    (E.g. N / 2 below the MoL's minimum.) An interrupt propagates.
+    """
+    try:
+        return CompanionRun(
+            columns=solve_columns(
+                scene,
+                kind,
+                solvers.petsc_options,
+                solver_factory=solvers.factory,
+                stop=solvers.stop,
+            )
+        )
+    except (SolverError, SceneError) as exc:
+        return CompanionRun(error=f"{what}: {exc}")
+
+
+def companion_step(
+    scene: Scene, kind: str, columns: dict, scalars: dict, solvers: Solvers | None = None
+) -> CompanionReport:
+    """The companion runs of a finished run: its error estimate and (arches) outcome check.
+
+    Args:
+        scene: the run's scene.
+        kind: "fe" or "mol".
+        columns: the run's time series.
+        scalars: its headline numbers (its summary's keys).
+        solvers: how the companions are solved (the run's solver factory, PETSc options and
+            stop request).
+    """
+    solvers = solvers or Solvers()
+    d = scene.discretization
+    check = scene.support.kind == "arch" and d.outcome_check
+    if not (d.error_estimate or check) or columns["t"].size < 2:
+        return CompanionReport()
+    comps = companions(scene, kind) if d.error_estimate else []
+    jobs = [(companion_scene(scene, c), c.what) for c in comps]
+    i_check = None
+    if check:
+        sets = refinement(scene, kind, -1)
+        i_check = next((i for i, c in enumerate(comps) if c.sets == sets), None)
+        if i_check is None:  # (the MoL's, or without an estimate)
+            jobs.insert(0, refined_scene(scene, kind, -1))
+            i_check = 0
+    t0 = time.perf_counter()
+    try:
+        results = [_companion_run(sc, kind, what, solvers) for sc, what in jobs]
+    except KeyboardInterrupt:  # (the run itself is complete and stays so)
+        return CompanionReport(
+            outcome_check=(
+                {"companion": jobs[i_check][1], "error": "interrupted"}
+                if i_check is not None
+                else None
+            ),
+            estimate=interrupted(comps) if d.error_estimate else None,
+        )
+    wall = time.perf_counter() - t0
+    report = CompanionReport()
+    window = None
+    if i_check is not None:
+        window = _outcome(report, scene, columns, results[i_check], jobs[i_check][1], wall)
+    if d.error_estimate:
+        runs = results[len(results) - len(comps) :]
+        e = _estimate(scene, kind, columns, scalars, comps, runs, window, solvers)
+        e.wall_time = (e.wall_time or 0.0) + wall
+        report.estimate = e
+    return report
+
+
+def _outcome(report: CompanionReport, scene, columns, run: CompanionRun, what: str, wall):
+    """The outcome check from the coarser rerun into ``report``; returns the decision time."""
+    if run.error is not None:
+        report.outcome_resolved = False
+        report.outcome_check = {"companion": what, "error": run.error, "wall_time": wall}
+        return None
+    assert run.columns is not None
+    res = outcome_resolved(scene, columns, run.columns)
+    res["outcome_check"].update(companion=what, wall_time=wall)
+    report.outcome_resolved, report.outcome_check = res["outcome_resolved"], res["outcome_check"]
+    return res["outcome_check"]["t_decision"]
+
+
+def _estimate(
+    scene, kind, columns, scalars, comps: list[Companion], runs, window, solvers: Solvers
+) -> Estimate:
+    """The estimate from the companions' runs.
+
+    For an adaptive FE arch the decision companion is run here too; the estimate's
+    ``wall_time`` is its wall time.
+    """
+    for r in runs:
+        if r.columns is not None:
+            r.scalars = _scalars(scene, r.columns)
+    decision = None
+    fine = decision_companion(scene, kind) if window is not None else None
+    t1 = time.perf_counter()
+    if fine is not None:
+        try:
+            run = _companion_run(companion_scene(scene, fine), kind, fine.what, solvers)
+            if run.columns is not None:
+                run.scalars = _scalars(scene, run.columns)
+        except KeyboardInterrupt:
+            run = CompanionRun(error=f"{fine.what}: interrupted")
+        decision = (fine, run)
+    e = estimate(
+        scene,
+        kind,
+        columns,
+        scalars,
+        comps,
+        runs,
+        window=window,
+        decision=decision,
+        finer=finer_in_time(scene, kind),
+    )
+    e.wall_time = time.perf_counter() - t1 if fine is not None else 0.0
+    return e

@@ -1,0 +1,185 @@
+"""What a run writes as it goes: the output schedule, the time-series rows, the files.
+
+Files are written as the run goes (rows flushed, PVD rewritten per frame, centreline frames
+streamed), so an interrupted or failed run leaves valid files up to its last good step; on
+resume the writers keep what is on disk up to the checkpoint and append after it.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from fem.problem import RodState
+from postprocess.io import (
+    TIMESERIES_COLUMNS,
+    CentrelineWriter,
+    DamagedFileError,
+    TimeseriesWriter,
+)
+from runs.scene.model import Scene
+
+
+def output_schedule(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Output times in s (every output.interval, and the end) and a mask of frame times."""
+    dur = scene.program().duration
+    dt = scene.output.interval
+    n = int(math.floor(dur / dt + 1e-9))
+    t = dt * np.arange(n + 1)
+    if dur - t[-1] > 1e-9 * max(dur, 1.0):
+        t = np.append(t, dur)
+    every = max(1, int(round(scene.output.frame_interval / dt)))
+    frames = np.zeros(t.size, bool)
+    frames[::every] = True
+    frames[-1] = True
+    return t, frames
+
+
+class RunFiles:
+    """The files a run writes as it goes (those in ``output.fields``).
+
+    Opened for a fresh or a resumed run; ``write`` takes one output, ``close`` closes the
+    streams.
+    """
+
+    def __init__(
+        self, scene: Scene, out: Path | None, fields_: set, k_done: int, t_done: float | None
+    ):
+        g = scene.groups()
+        self.out, self.fields = out, fields_
+        if out is None:  # (nothing is written: no fields)
+            assert not fields_
+        self.L, self.R = scene.geometry.length, scene.geometry.radius
+        problem = scene.rod_problem()
+        self.stiff, self.k0 = problem.stiffness, problem.kappa0
+        self.t_done = t_done
+        keep = k_done + 1 if t_done is not None else None
+        self.columns = timeseries_columns(scene)
+        self.ts = (
+            TimeseriesWriter(out / "timeseries.csv", columns=self.columns, keep_rows=keep)
+            if out is not None and "timeseries" in fields_
+            else None
+        )
+        self.width, self.thickness = scene.geometry.width, scene.thickness_at
+        self.pvd = []  # rod.pvd and, if asked, rod_lab.pvd
+        if out is not None and fields_ & {"vtu", "vtu_lab"}:
+            from postprocess.vtu import PVDWriter
+
+            self.pvd = [
+                PVDWriter(out, self.L, self.R, g.EI, keep_until=t_done, frame=frame)
+                for frame, key in (("rotating", "vtu"), ("lab", "vtu_lab"))
+                if key in fields_
+            ]
+        if out is not None and "vtu" in fields_:  # next to rod.pvd: ParaView in one step
+            from postprocess.paraview import write_paraview_script
+
+            write_paraview_script(out, self.R - self.L / 2)
+        self.cl: CentrelineWriter | None = None
+        self.expect: dict = {}  # resume: the digests of the kept rows and frames
+
+    def write(self, row: dict, state: RodState, frame: bool, frames: list) -> None:
+        """One output: its time-series row and, at a frame, the centreline and VTU frame."""
+        if self.ts is not None:
+            self.ts.write(row)
+        if not frame:
+            return
+        if self.out is None:
+            frames.append(state)
+        if "centreline" in self.fields and self.out is not None:
+            if self.cl is None:
+                self.cl = CentrelineWriter(
+                    self.out, state.S, self.L, self.R, keep_until=self.t_done
+                )
+                check_kept(self.cl, self.expect.get("centreline_sha256"))
+            self.cl.write(row["t"], row["T"], state.X, state.Y, state.theta)
+        for writer in self.pvd:
+            writer.write(
+                row["t"],
+                state.S,
+                state.X,
+                state.Y,
+                state.theta,
+                state.NX,
+                state.NY,
+                state.kappa,
+                self.stiff(state.S),
+                self.k0(state.S),
+                width=self.width,
+                thickness=self.thickness(self.L * state.S),
+                omega=row["Omega"],
+                domega=row["dOmega"],
+                phi=row["phi"],
+            )
+
+    def close(self) -> None:
+        """Close the streamed files (the centreline's part file becomes centreline.npz)."""
+        for w in (self.ts, self.cl):
+            if w is not None:
+                w.close()
+
+
+def check_kept(writer, expected) -> None:
+    """On resume: the rows / frames kept must be the ones the checkpoint saw written."""
+    if expected and writer is not None and writer.digest() != str(expected):
+        raise DamagedFileError(
+            "the rows or frames kept up to the checkpoint are not the ones "
+            "the run wrote (damaged or edited)"
+        )
+
+
+def timeseries_columns(scene: Scene) -> tuple[str, ...]:
+    """The columns of a scene's timeseries.csv.
+
+    ``postprocess.io.TIMESERIES_COLUMNS`` and, with ``energy`` in ``output.fields``, the
+    energy balance (``fem.energy.COLUMNS``, in J).
+    """
+    if "energy" not in scene.output.fields:
+        return TIMESERIES_COLUMNS
+    from fem.energy import COLUMNS
+
+    return (*TIMESERIES_COLUMNS, *COLUMNS)
+
+
+def output_row(g, prog, L: float, R: float, t: float, T: float, state: RodState) -> dict:
+    """The SI time-series row of one output (see :func:`timeseries_columns`).
+
+    ``g``, ``prog``: the scene's groups and Omega(t) program; L, R: length and radius in m.
+    Energies (``state.extra["energy"]``, dimensionless, in units of B/L) become J.
+    """
+    force = g.EI / L**2
+    w, dw = float(prog.omega(t)), float(prog.domega(t))
+    tip_X, tip_Y = state.tip()
+    return {
+        "t": t,
+        "T": float(T),
+        "Omega": w,
+        "dOmega": dw,
+        "C": float(g.centrifugal_number(w)),
+        "E": float(g.euler_number(dw)),
+        "Ym": state.midpoint_deflection(),
+        "tip_x": R - L + L * tip_X,
+        "tip_y": L * tip_Y,
+        # reaction at the clamp (the internal force at S = 1), N
+        "N_clamp_x": np.nan if state.NX is None else force * float(state.NX[-1]),
+        "N_clamp_y": np.nan if state.NY is None else force * float(state.NY[-1]),
+        "phi": float(prog.phi(t)),
+        **{k: v * g.EI / L for k, v in state.extra.get("energy", {}).items()},
+    }
+
+
+def progress_bar(scene: Scene, quiet: bool, t_done: float | None):
+    """A tqdm bar of the simulated time (None when ``quiet``), shown after 1 s."""
+    if quiet:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=float(scene.program().duration),
+        unit="s",
+        delay=1.0,
+        leave=False,
+        initial=0.0 if t_done is None else t_done,
+        bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s simulated [{elapsed}<{remaining}]",
+    )

@@ -1,0 +1,117 @@
+"""Reading scene files and applying ``--set`` overrides to their tables.
+
+A scene argument is a TOML path or the name of a shipped scene (:func:`resolve_scene_path`);
+:func:`read_scene_data` reads the raw tables, :func:`apply_overrides` applies
+``section.key=value`` overrides (values parsed as TOML) and :func:`load_scene` validates the
+result (``runs.scene.validate``).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from runs.errors import SceneError
+from runs.scene.model import Scene
+from runs.scene.validate import scene_from_dict
+
+SCENES_DIR = Path(__file__).resolve().parents[1] / "scenes"
+"""The shipped scenes (installed with the package)."""
+
+
+def resolve_scene_path(text: str) -> Path:
+    """A scene argument as a path: an existing file or ``*.toml`` as given, else a shipped name.
+
+    ``cantilever_straight`` -> ``SCENES_DIR/cantilever_straight.toml`` if that exists; anything
+    else is returned as a path (reading it then reports the missing file).
+    """
+    p = Path(text)
+    if p.exists() or p.suffix == ".toml":
+        return p
+    shipped = SCENES_DIR / f"{text}.toml"
+    return shipped if shipped.exists() else p
+
+
+def parse_value(raw: str):
+    """A value as ``--set`` reads it: TOML, else a bare word (arch, fe, ...)."""
+    try:
+        return tomllib.loads(f"v = {raw.strip()}")["v"]
+    except (tomllib.TOMLDecodeError, RecursionError):
+        return raw.strip()
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``section.key=value`` -> (["section", "key"], value), value parsed as TOML."""
+    if "=" not in text:
+        raise SceneError(f"--set {text!r}: expected section.key=value")
+    path, raw = text.split("=", 1)
+    parts = [p.strip() for p in path.strip().split(".")]
+    if len(parts) < 2 or not all(parts):
+        raise SceneError(f"--set {text!r}: expected section.key=value, e.g. geometry.length=0.05")
+    return parts, parse_value(raw)
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """A copy of the raw scene tables with every ``section.key=value`` override applied."""
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for text in overrides:
+        parts, value = parse_override(text)
+        node = data
+        for p in parts[:-1]:
+            nxt = node.setdefault(p, {})
+            if not isinstance(nxt, dict):
+                raise SceneError(f"--set {text!r}: {p} is not a section")
+            node[p] = nxt = dict(nxt)
+            node = nxt
+        node[parts[-1]] = value
+    return data
+
+
+MAX_SCENE_BYTES = 8 * 2**20
+"""A scene file is a short text; a sampled loading program of 1e5 samples is ~6 MB."""
+
+
+def read_scene_data(path: str | Path) -> tuple[dict, str]:
+    """The raw (unvalidated) tables of a TOML scene file and the scene's name (the file stem).
+
+    The file must be UTF-8 text (a byte-order mark, as some editors write, is skipped) of at
+    most :data:`MAX_SCENE_BYTES`; anything else is one SceneError, never a decode traceback.
+    """
+    p = Path(path)
+    where = f"scene file {str(p)!r}"
+    try:
+        with open(p, "rb") as f:
+            raw = f.read(MAX_SCENE_BYTES + 1)
+    except OSError as exc:
+        raise SceneError(f"{where}: cannot read ({exc.strerror or exc})") from None
+    if len(raw) > MAX_SCENE_BYTES:
+        raise SceneError(
+            f"{where}: larger than {MAX_SCENE_BYTES // 2**20} MB; a scene is a "
+            "short TOML text file (is this the right file?)"
+        )
+    raw = raw.removeprefix(b"\xef\xbb\xbf")
+    if b"\x00" in raw:
+        raise SceneError(
+            f"{where}: binary data (a NUL byte at offset {raw.index(0)}); a scene "
+            "is a TOML text file"
+        )
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SceneError(
+            f"{where}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset "
+            f"{exc.start}); save it as UTF-8"
+        ) from None
+    try:
+        return tomllib.loads(text), p.stem
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{where}: malformed TOML: {exc}") from None
+    except RecursionError:
+        raise SceneError(f"{where}: nested too deeply to be a scene") from None
+
+
+def load_scene(path: str | Path | None = None, overrides: list[str] = ()) -> Scene:
+    """Read a TOML scene file (or the defaults if path is None) and apply ``--set`` overrides."""
+    data, name = read_scene_data(path) if path is not None else ({}, "scene")
+    return scene_from_dict(apply_overrides(data, list(overrides)), name=name)

@@ -1,0 +1,312 @@
+"""Scene validation: every value against its declaration, then the checks across keys.
+
+Runs before any solve and raises :class:`~runs.errors.SceneError` naming the field, the value
+and the allowed range, in one line.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Callable
+from dataclasses import fields, replace
+from typing import Any
+
+import numpy as np
+
+from runs.errors import SceneError
+from runs.scene.choice import initial_choice
+from runs.scene.keys import AUTO, KeySpec
+from runs.scene.limits import check_groups, check_run_size
+from runs.scene.model import Scene
+from runs.scene.petsc_options import check_scene_options
+from runs.scene.sections import SECTIONS, SOLVER_KINDS, Geometry
+from runs.scene.tabulated import HermiteTable, ProgramError
+
+# --- one value ---------------------------------------------------------------------------------
+
+
+def type_name(v) -> str:
+    """The TOML type of a value, with its article: 'an integer', 'a string', ..."""
+    name = {
+        bool: "boolean",
+        int: "integer",
+        float: "number",
+        str: "string",
+        list: "array",
+        dict: "table",
+    }.get(type(v), type(v).__name__)
+    return ("an " if name[0] in "aeiou" else "a ") + name
+
+
+def _check_number(path: str, v, m: KeySpec, integer: bool = False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and isinstance(v, float)):
+        want = "an integer" if integer else "a number"
+        raise SceneError(
+            f"{path}: {v!r} is {type_name(v)}, expected {want} "
+            f"(allowed {m.range_text()}{m.unit_suffix})"
+        )
+    if not math.isfinite(v):
+        raise SceneError(f"{path}: {v!r} is not finite; allowed {m.range_text()}")
+    lo, hi = m.lo, m.hi
+    bad = (lo is not None and (v < lo or (m.lo_open and v == lo))) or (
+        hi is not None and (v > hi or (m.hi_open and v == hi))
+    )
+    if bad:
+        raise SceneError(f"{path}: {v!r} is out of range; allowed {m.range_text()}{m.unit_suffix}")
+    return int(v) if integer else float(v)
+
+
+def _check_profile(path: str, v, m: KeySpec, length: float | None):
+    if callable(v):
+        return v
+    if not isinstance(v, dict):
+        return _check_number(path, v, m)
+    keys = set(v)
+    if keys == {"inner", "outer"}:
+        return {k: _check_number(f"{path}.{k}", v[k], m) for k in ("inner", "outer")}
+    if keys != {"s", "values"}:
+        raise SceneError(
+            f"{path}: a table must have keys inner/outer or s/values, got {sorted(keys)}"
+        )
+    s, vals = v["s"], v["values"]
+    if not (isinstance(s, list) and isinstance(vals, list) and len(s) == len(vals) >= 2):
+        raise SceneError(f"{path}: s and values must be arrays of equal length >= 2")
+    s = [_check_number(f"{path}.s", x, replace(m, lo=0, hi=None, lo_open=False)) for x in s]
+    vals = [_check_number(f"{path}.values", x, m) for x in vals]
+    if any(b <= a for a, b in zip(s, s[1:], strict=False)):
+        raise SceneError(f"{path}.s: {s!r} must increase strictly")
+    if length is not None and (abs(s[0]) > 1e-12 or abs(s[-1] - length) > 1e-9 * length):
+        raise SceneError(
+            f"{path}.s: must run from 0 to geometry.length = {length} m, got {s[0]} to {s[-1]}"
+        )
+    return {"s": s, "values": vals}
+
+
+def _check_bool(path: str, v, m: KeySpec, length=None):
+    if not isinstance(v, bool):
+        raise SceneError(f"{path}: {v!r} is {type_name(v)}, expected true or false")
+    return v
+
+
+def _check_choice(path: str, v, m: KeySpec, length=None):
+    if not isinstance(v, str) or v not in m.choices:
+        raise SceneError(f"{path}: {v!r} is not allowed; allowed {m.range_text()}")
+    return v
+
+
+def _check_list(path: str, v, m: KeySpec, length=None):
+    if not isinstance(v, list) or any(x not in m.choices for x in v):
+        raise SceneError(f"{path}: {v!r} is not allowed; allowed a list of " + ", ".join(m.choices))
+    return list(dict.fromkeys(v))
+
+
+def _check_floats(path: str, v, m: KeySpec, length=None):
+    if not isinstance(v, list):
+        raise SceneError(f"{path}: {v!r} is {type_name(v)}, expected an array of numbers")
+    num = replace(m, lo=None, hi=None)
+    return [_check_number(f"{path}[{i}]", x, num) for i, x in enumerate(v)]
+
+
+def _check_table(path: str, v, m: KeySpec, length=None):
+    if not isinstance(v, dict):
+        raise SceneError(f"{path}: {v!r} is {type_name(v)}, expected a table")
+    for k, x in v.items():
+        if not isinstance(x, (bool, int, float, str)):
+            raise SceneError(f"{path}.{k}: {x!r} must be a boolean, number or string")
+    if path == "solver.petsc":  # scene files are shared: an allow-list, no code, no files
+        return check_scene_options(v, path)
+    return dict(v)
+
+
+_CHECKS: dict[str, Callable[..., Any]] = {
+    "float": lambda path, v, m, length=None: _check_number(path, v, m),
+    "int": lambda path, v, m, length=None: _check_number(path, v, m, integer=True),
+    "profile": _check_profile,
+    "bool": _check_bool,
+    "str": _check_choice,
+    "list": _check_list,
+    "floats": _check_floats,
+    "dict": _check_table,
+}
+"""The check of each key kind (``runs.scene.keys.KINDS``): the value as the dataclass holds it."""
+
+
+def check_value(path: str, v, m: KeySpec, length: float | None = None):
+    """The value of key ``path`` as its section holds it, or a SceneError.
+
+    ``length``: geometry.length in m (a profile's samples must span it), None if unknown.
+    """
+    if m.auto and v == AUTO:
+        return None
+    return _CHECKS[m.kind](path, v, m, length)
+
+
+def unknown_key(path: str, key: str, known) -> SceneError:
+    """The error for an unknown key, with the nearest known one as a suggestion."""
+    near = difflib.get_close_matches(key, list(known), n=1)
+    hint = f"; did you mean {near[0]!r}?" if near else ""
+    shown = key if key.isprintable() and key.strip() == key and key else repr(key)  # one line
+    return SceneError(f"{path}{shown}: unknown key{hint} (known: {', '.join(known)})")
+
+
+# --- a whole scene -----------------------------------------------------------------------------
+
+
+def scene_from_dict(data: dict, name: str = "scene") -> Scene:
+    """Validate a nested dict (as read from TOML) and build a :class:`Scene`."""
+    if not isinstance(data, dict):
+        raise SceneError(f"scene: expected a table of sections, got {type_name(data)}")
+    for key in data:
+        if key not in SECTIONS:
+            raise unknown_key("", key, SECTIONS)
+    length = (
+        data.get("geometry", {}).get("length", Geometry.length)
+        if isinstance(data.get("geometry", {}), dict)
+        else None
+    )
+    length = length if isinstance(length, (int, float)) and not isinstance(length, bool) else None
+    built = {}
+    for sec_name, cls in SECTIONS.items():
+        raw = data.get(sec_name, {})
+        if not isinstance(raw, dict):
+            raise SceneError(f"{sec_name}: expected a table [{sec_name}], got {type_name(raw)}")
+        names = {f.name: f for f in fields(cls)}
+        for key in raw:
+            if key not in names:
+                raise unknown_key(f"{sec_name}.", key, names)
+        kw = {
+            k: check_value(f"{sec_name}.{k}", raw[k], names[k].metadata["key"], length) for k in raw
+        }
+        built[sec_name] = cls(**kw)
+    scene = Scene(**built, name=name)
+    _check_consistency(scene)
+    return scene
+
+
+def _check_consistency(scene: Scene) -> None:
+    """Checks that involve several keys."""
+    _check_sections(scene)
+    check_groups(scene)  # (before anything divides by EI or t*)
+    _check_loading(scene)
+    d = scene.discretization
+    if d.adaptive and d.integrator in ("radau3", "radau5"):
+        raise SceneError(
+            f"discretization.integrator: {d.integrator!r} has fixed steps only; "
+            "allowed with discretization.adaptive = true: 'generalized-alpha', "
+            "'generalized-alpha-endpoint', 'midpoint'"
+        )
+    _check_output(scene)
+    check_solver_limits(scene, scene.solver.kind)
+
+
+def _check_sections(scene: Scene) -> None:
+    """A slender rod bending about its thin axis: h < b < L, h > 0 everywhere."""
+    g = scene.geometry
+    h_all = scene.thickness_at(np.linspace(0.0, g.length, 201))
+    h_max = float(np.max(h_all))
+    if h_max >= g.width:
+        raise SceneError(
+            f"geometry.thickness: {h_max!r} m is not below geometry.width = "
+            f"{g.width} m; a planar rod needs h < b (bending about the thin axis)"
+        )
+    if g.width >= g.length:
+        raise SceneError(
+            f"geometry.width: {g.width!r} m is not below geometry.length = "
+            f"{g.length} m; a rod model needs b < L"
+        )
+    if np.any(h_all <= 0):
+        raise SceneError("geometry.thickness: must be positive along the whole rod")
+
+
+def _check_loading(scene: Scene) -> None:
+    """A protocol whose ramps fit their jerk intervals; samples only with kind 'samples'."""
+    ld = scene.loading
+    if ld.kind == "protocol":
+        if ld.omega_e <= ld.omega_0:
+            raise SceneError(
+                f"loading.omega_e: {ld.omega_e!r} rad/s must exceed "
+                f"loading.omega_0 = {ld.omega_0} rad/s"
+            )
+        for what, dw, a in (
+            ("alpha", ld.omega_e - ld.omega_0, ld.alpha),
+            ("preload_alpha", ld.omega_0, ld.preload_alpha),
+        ):
+            if dw > 0 and dw / a < ld.jerk_time:
+                raise SceneError(
+                    f"loading.{what}: {a!r} rad/s^2 makes the ramp ({dw / a:.4g} s "
+                    f"at full acceleration) shorter than loading.jerk_time = "
+                    f"{ld.jerk_time} s; allowed {what} <= {dw / ld.jerk_time:.4g}"
+                )
+    if ld.kind == "samples":
+        try:
+            HermiteTable(ld.samples_t, ld.samples_omega, ld.samples_domega)
+        except ProgramError as exc:
+            raise SceneError(f"loading.{exc}") from None
+    elif ld.samples_t or ld.samples_omega or ld.samples_domega:
+        raise SceneError(
+            f"loading.samples_t: samples are used only with loading.kind = "
+            f"'samples', not {ld.kind!r}"
+        )
+
+
+def _check_output(scene: Scene) -> None:
+    """Frames are output rows: the frame interval is a whole multiple of the row interval."""
+    out = scene.output
+    if out.frame_interval < out.interval:
+        raise SceneError(
+            f"output.frame_interval: {out.frame_interval!r} s must be at least "
+            f"output.interval = {out.interval} s"
+        )
+    # a frame interval between two multiples of the row interval would be rounded; refused
+    # instead (round-off allowed)
+    ratio = out.frame_interval / out.interval
+    if abs(ratio - round(ratio)) > 1e-9 * ratio:
+        lo, hi = math.floor(ratio) * out.interval, math.ceil(ratio) * out.interval
+        raise SceneError(
+            f"output.frame_interval: {out.frame_interval!r} s is not a whole "
+            f"multiple of output.interval = {out.interval} s (frames are written "
+            f"at output rows); allowed e.g. {lo:.6g} or {hi:.6g}"
+        )
+
+
+def check_solver_limits(scene: Scene, kind: str, writes: bool = True) -> None:
+    """Check the limits that depend on the solver, and the run's size (raises SceneError).
+
+    The MoL reference is dense (O(N^2) memory, O(N^3) work per step), so it takes 3 <= N <=
+    fem.mol.MAX_ELEMENTS; the FE solver takes the key's range. Then the run's rows, frames,
+    steps and memory (``runs.scene.limits.check_run_size``; ``writes``: the run writes its
+    outputs). Called for ``[solver] kind`` at validation; call it again when a run overrides the
+    kind. Keys left to ``discretization.accuracy`` are checked at their first choice
+    (``runs.scene.choice.initial_choice``; a refined run is checked again before it starts).
+    """
+    if kind not in SOLVER_KINDS:
+        raise SceneError(f"solver.kind: {kind!r} is not allowed; allowed one of 'fe', 'mol'")
+    if "energy" in scene.output.fields and (kind != "fe" or not scene.physics.inertia):
+        raise SceneError(
+            "output.fields: 'energy' (the energy balance) needs solver.kind = 'fe' "
+            "and physics.inertia = true; allowed there only"
+        )
+    d = scene.discretization
+    if d.elements is None or (kind == "fe" and None in (d.time_step, d.tolerance)):
+        scene = initial_choice(scene, kind)  # auto keys: their first choice
+    if kind == "mol":
+        _check_mol_elements(scene)
+    check_run_size(scene, kind, writes)
+
+
+def _check_mol_elements(scene: Scene) -> None:
+    from fem.mol import MAX_ELEMENTS, MEMORY_PER_N2
+
+    n = scene.discretization.elements
+    if n is not None and not 3 <= n <= MAX_ELEMENTS:
+        why = (
+            f" (the MoL's matrices are dense: ~{MEMORY_PER_N2 * n**2 / 1e9:.2g} GB and O(N^3) "
+            "work per step; use solver.kind = 'fe' for fine meshes)"
+            if n > MAX_ELEMENTS
+            else ""
+        )
+        raise SceneError(
+            f"discretization.elements: {n!r} is out of range for solver.kind = "
+            f"'mol'; allowed [3, {MAX_ELEMENTS}]{why}"
+        )

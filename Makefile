@@ -26,9 +26,12 @@ $(STAMP): requirements.lock pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/gyrorod run runs/scenes/cantilever_straight.toml --out results/demo
 
+# the same checks as .pre-commit-config.yaml: style, format, complexity (ruff C901), sizes, types
 lint: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
+	$(PY) tools/check-sizes
+	$(PY) -m mypy
 
 test: $(STAMP)
 	$(PY) -m pytest -q $(PYTEST_ARGS)

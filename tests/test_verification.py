@@ -19,6 +19,7 @@ from runs.verification.reference import (
     compare,
     compare_run,
     read_reference,
+    source_data_dir,
     write_reference,
 )
 
@@ -108,6 +109,11 @@ def test_references_cover_the_required_cases(reference_dir):
     }, "curvature wins at low alpha, the Euler force at high alpha"
     assert metas["arch_snap"]["snapped"] is True
     assert metas["arch_nosnap"]["snapped"] is False
+
+
+def test_the_command_finds_the_stored_references_of_its_checkout(reference_dir):
+    """``python -m runs.verification.reference`` and the studies read them from here."""
+    assert source_data_dir() == reference_dir
 
 
 @pytest.mark.slow

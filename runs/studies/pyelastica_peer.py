@@ -432,14 +432,7 @@ def main(argv=None) -> int:
     scene = case([])
     for n in args.elements or [40]:
         for r in args.radius or [5e-4]:
-            t, ym, wall, st = run(
-                scene,
-                n,
-                section_radius=r,
-                safety=args.safety,
-                shear_modulus_ratio=args.shear_ratio,
-                clamp=args.clamp,
-            )
+            t, ym, wall, st = _run(scene, n, r, args)
             print(
                 f"n={n} r_c={r:g} m dt={st['dt']:.3g} s steps={st['steps']} "
                 f"error={max_error(t, ym, t_ref, ym_ref):.3e} wall={wall:.1f} s "
@@ -447,6 +440,18 @@ def main(argv=None) -> int:
                 flush=True,
             )
     return 0
+
+
+def _run(scene, n: int, r: float, args):
+    """:func:`run` at ``n`` elements and section radius ``r`` with the command line's settings."""
+    return run(
+        scene,
+        n,
+        section_radius=r,
+        safety=args.safety,
+        shear_modulus_ratio=args.shear_ratio,
+        clamp=args.clamp,
+    )
 
 
 def _scene_file(args) -> int:
@@ -457,14 +462,7 @@ def _scene_file(args) -> int:
 
     scene = load_scene(args.scene)
     (n,), (r,) = args.elements or [40], args.radius or [5e-4]
-    t, ym, wall, st = run(
-        scene,
-        n,
-        section_radius=r,
-        safety=args.safety,
-        shear_modulus_ratio=args.shear_ratio,
-        clamp=args.clamp,
-    )
+    t, ym, wall, st = _run(scene, n, r, args)
     if args.json:
         print(json.dumps({"t": t.tolist(), "Ym": ym.tolist(), "stats": st}))
     else:

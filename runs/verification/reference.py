@@ -34,7 +34,7 @@ from runs.scene import SCENES_DIR, load_scene
 
 def source_data_dir() -> Path | None:
     """``tests/data/reference`` of the source checkout this module runs from, or None."""
-    d = Path(__file__).resolve().parents[1] / "tests" / "data" / "reference"
+    d = Path(__file__).resolve().parents[2] / "tests" / "data" / "reference"
     return d if d.is_dir() else None
 
 

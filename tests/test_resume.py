@@ -207,6 +207,24 @@ def test_sigterm_then_resume_on_the_command_line(tmp_path):
     assert np.array_equal(a["Ym"], b["Ym"])
 
 
+def test_a_run_without_its_time_series_checkpoints_and_resumes(tmp_path):
+    """Without timeseries.csv the checkpoint carries the columns so far (``run.col.*``); the
+    run used to fail at the output after its first checkpoint (the checkpoint's arrays held
+    the rows' buffers). Resumed, it ends with the uninterrupted run's centreline and columns."""
+    sets = [*SHORT, "output.fields=['centreline', 'checkpoint']"]
+    sc = load_scene(ROOT / "runs" / "scenes" / "cantilever_straight.toml", sets)
+    full = run_scene(sc, "fe", tmp_path / "full", quiet=True)
+    _interrupted(sc, "fe", tmp_path / "cut", 12)
+    with np.load(partial_dir(tmp_path / "cut") / "checkpoint.npz") as ck:
+        assert ck["run.col.t"].size == 14 and "run.col.Ym" in ck.files  # (t = 0 to 0.13 s)
+    res = resume_run(tmp_path / "cut", quiet=True)
+    for c in full.columns:
+        np.testing.assert_array_equal(res.columns[c], full.columns[c], err_msg=c)
+    a, b = read_centreline(tmp_path / "full"), read_centreline(tmp_path / "cut")
+    for k in ("t", "X", "Y", "theta"):
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
 def test_a_non_finite_state_never_reaches_the_files(tmp_path):
     """A solver that returns NaN (here a stand-in) ends the run as a solver failure: the rows
     before it are kept, no NaN row is written, the summary is incomplete."""

@@ -108,8 +108,12 @@ class LoopState:
     wall0: float = field(default_factory=time.perf_counter)
 
     def columns(self) -> dict[str, np.ndarray]:
-        """The rows so far as arrays."""
+        """The rows so far as arrays (views of the rows: no more rows may be added)."""
         return {c: np.asarray(v, float) for c, v in self.rows.items()}
+
+    def copies(self) -> dict[str, np.ndarray]:
+        """The rows so far as arrays of their own (the run goes on adding rows)."""
+        return {c: np.array(v, float) for c, v in self.rows.items()}
 
 
 def run_once(
@@ -300,7 +304,8 @@ def _checkpoint(plan: RunPlan, files: RunFiles, loop: LoopState, record, t: floa
             resumed_from=record.resumed_from or [],
             csv_sha256=files.ts.digest() if files.ts is not None else "",
             centreline_sha256=files.cl.digest() if files.cl is not None else "",
-            columns={} if "timeseries" in plan.fields else loop.columns(),
+            # copies: a view would hold the rows' buffers, which the next output appends to
+            columns={} if "timeseries" in plan.fields else loop.copies(),
         ),
     )
 

@@ -9,7 +9,7 @@ export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 export PYVISTA_OFF_SCREEN ?= true
 
-.PHONY: venv demo lint test test-slow clean
+.PHONY: venv demo lint test test-fast test-slow clean
 
 venv: $(STAMP)
 
@@ -35,6 +35,10 @@ lint: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q $(PYTEST_ARGS)
+
+# unit tests without whole runs (tests/conftest.py FAST_MODULES), in well under a minute
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "fast and not slow" $(PYTEST_ARGS)
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow $(PYTEST_ARGS)

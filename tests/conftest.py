@@ -14,6 +14,51 @@ from runs.scene import SCENES_DIR, load_scene
 
 REFERENCE_DIR = Path(__file__).resolve().parent / "data" / "reference"
 
+FAST_MODULES = {
+    "test_benchmark",
+    "test_buckling_scene",
+    "test_critical",
+    "test_estimate",
+    "test_forms",
+    "test_generalized_alpha",
+    "test_layering",
+    "test_limits",
+    "test_loading",
+    "test_outcome",
+    "test_petsc_options",
+    "test_physics",
+    "test_readme",
+    "test_rest_guess",
+    "test_scene",
+    "test_stability",
+    "test_sweep",
+    "test_weakly_nonlinear",
+}
+"""Modules of unit tests (validation, synthetic series, stand-in solvers and evaluators, small
+static and eigenvalue solves, the import graph): ``make test-fast`` runs them, but for the
+tests of :data:`NOT_FAST`, which run whole protocols or start processes."""
+NOT_FAST = (
+    "test_real_bisection_through_run_scene",
+    "test_the_absurd_force_bound_leaves_real_runs_alone",
+    "test_shipped_scene_estimate",
+    "test_specimen_estimate",
+    "test_radau5_estimate",
+    "test_the_large_specimen",
+    "test_a_companion_run_stops_at_its_end_time",
+    "test_mpi_",
+    "test_end_to_end_mol",
+    "test_two_workers",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark the fast tier (``-m fast``): :data:`FAST_MODULES` but :data:`NOT_FAST`."""
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1]
+        if module in FAST_MODULES and not item.name.startswith(NOT_FAST):
+            item.add_marker(pytest.mark.fast)
+
+
 # A short run: constant Omega just above the Greenhill threshold, a curved beam so it moves.
 SHORT_CANTILEVER = [
     "loading.kind='constant'",

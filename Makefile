@@ -9,7 +9,7 @@ export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 export PYVISTA_OFF_SCREEN ?= true
 
-.PHONY: venv demo lint test test-fast test-slow clean
+.PHONY: venv demo docs lint test test-fast test-slow clean
 
 venv: $(STAMP)
 
@@ -25,6 +25,12 @@ $(STAMP): requirements.lock pyproject.toml
 
 demo: $(STAMP)
 	$(VENV)/bin/gyrorod run runs/scenes/cantilever_straight.toml --out results/demo
+
+# The documentation site (docs/_build/html/index.html), rebuilt from scratch so that every
+# docstring is read again; a warning is an error. It runs no simulation.
+docs: $(STAMP)
+	$(PY) -m sphinx -E -W --keep-going -q -b html docs docs/_build/html
+	@echo "docs: open docs/_build/html/index.html"
 
 # the same checks as .pre-commit-config.yaml: style, format, complexity (ruff C901), sizes, types
 lint: $(STAMP)
@@ -44,4 +50,4 @@ test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow $(PYTEST_ARGS)
 
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) results .pytest_cache docs/_build docs/api/generated docs/demos/generated

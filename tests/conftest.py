@@ -32,11 +32,13 @@ FAST_MODULES = {
     "test_scene",
     "test_stability",
     "test_sweep",
+    "test_version",
     "test_weakly_nonlinear",
 }
 """Modules of unit tests (validation, synthetic series, stand-in solvers and evaluators, small
 static and eigenvalue solves, the import graph): ``make test-fast`` runs them, but for the
-tests of :data:`NOT_FAST`, which run whole protocols or start processes."""
+tests of :data:`NOT_FAST`, which run whole protocols, the README's commands or start
+processes."""
 NOT_FAST = (
     "test_real_bisection_through_run_scene",
     "test_the_absurd_force_bound_leaves_real_runs_alone",
@@ -48,6 +50,7 @@ NOT_FAST = (
     "test_mpi_",
     "test_end_to_end_mol",
     "test_two_workers",
+    "test_readme_block_runs",
 )
 
 

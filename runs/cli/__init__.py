@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from importlib.metadata import version as _version
 
 from runs.cli import branch, buckling, convergence, keys, render, run, sweep
 from runs.cli.common import os_error
@@ -48,6 +49,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="gyrorod",
         description="Slender elastic rods on unsteadily rotating frames (FE and MoL solvers).",
     )
+    ap.add_argument("--version", action="version", version=f"gyrorod {_version('gyrorod')}")
     sub = ap.add_subparsers(dest="command", required=True)
     for command in (run, convergence, buckling, sweep, branch, render):
         command.add_parser(sub)

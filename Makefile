@@ -9,7 +9,7 @@ export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 export PYVISTA_OFF_SCREEN ?= true
 
-.PHONY: venv demo docs lint test test-slow clean
+.PHONY: venv demo docs lint test test-fast test-slow clean
 
 venv: $(STAMP)
 
@@ -34,12 +34,19 @@ docs: $(STAMP)
 	$(PY) -m sphinx -E -W --keep-going -q -b html docs docs/_build/html
 	@echo "docs: open docs/_build/html/index.html"
 
+# the same checks as .pre-commit-config.yaml: style, format, complexity (ruff C901), sizes, types
 lint: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
+	$(PY) tools/check-sizes
+	$(PY) -m mypy
 
 test: $(STAMP)
 	$(PY) -m pytest -q $(PYTEST_ARGS)
+
+# unit tests without whole runs (tests/conftest.py FAST_MODULES), in well under a minute
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "fast and not slow" $(PYTEST_ARGS)
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow $(PYTEST_ARGS)

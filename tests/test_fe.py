@@ -24,49 +24,7 @@ from fem.profile import Profile
 from fem.references import static_reference, static_reference_path
 from fem.spaces import ElementPair
 from forms.rod import rotating_frame_energy
-
-
-def smooth(u):
-    u = np.clip(u, 0.0, 1.0)
-    return u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
-
-
-def dsmooth(u):
-    u = np.asarray(u, dtype=float)
-    return np.where((u > 0) & (u < 1), 30.0 * u**2 * (1.0 - u) ** 2, 0.0)
-
-
-def problem(support="cantilever", C=0.0, E=0.0, delta=0.1, ups=0.5, w=None, duration=2.0, **kw):
-    """Constant loads (as callables); w defaults to the consistent sqrt(delta C)."""
-    wv = math.sqrt(delta * C) if w is None else w
-    return RodProblem(
-        support=support,
-        delta=delta,
-        damping_number=ups,
-        centrifugal_number=lambda T: C,
-        euler_number=lambda T: E,
-        omega_tstar=lambda T: wv,
-        duration=duration,
-        **kw,
-    )
-
-
-def ramp_problem(
-    Cmax=12.0, Tr=1.0, delta=0.1, ups=0.5, Ek=0.3, duration=2.0, support="cantilever", **kw
-):
-    """C ramps smoothly (smootherstep) from 0 to Cmax over [0, Tr], E = Ek Cmax S2'(T/Tr)."""
-    return RodProblem(
-        support=support,
-        delta=delta,
-        damping_number=ups,
-        centrifugal_number=lambda T: Cmax * float(smooth(T / Tr)),
-        euler_number=lambda T: Ek * Cmax * float(dsmooth(T / Tr)),
-        omega_tstar=lambda T: math.sqrt(delta * Cmax * float(smooth(T / Tr))),
-        duration=duration,
-        breakpoints=(Tr,),
-        **kw,
-    )
-
+from tests.support.problems import problem, ramp_problem
 
 # --- rest states -------------------------------------------------------------------------------
 
@@ -430,7 +388,7 @@ def test_arch_snap_matches_mol():
 
 def _protocol_start(petsc_options):
     """The first 0.05 s of the straight protocol (a straight start at zero load)."""
-    from runs.reference import case_scene
+    from runs.verification.reference import case_scene
 
     sc = case_scene("straight_alpha10", [])
     g = sc.groups()
@@ -462,7 +420,7 @@ def test_lean_snes_callbacks_agree_with_dolfinx_generic_ones(case):
     """fem.newton replaces DOLFINx's SNES callbacks by lean ones without the Dirichlet
     lifting (every iterate satisfies the clamp values); the states must agree to round-off, for the
     cantilever and for the arch, whose inner clamp sits at X = chi."""
-    from runs.reference import case_scene
+    from runs.verification.reference import case_scene
 
     sc = case_scene(case, [])
     g = sc.groups()
@@ -487,7 +445,7 @@ def test_lean_snes_callbacks_agree_with_dolfinx_generic_ones(case):
 
 def _arch_start(reuse: bool, step_max_it: int | None = None):
     """The arch through the first 0.4 s of its protocol, with or without the chord Newton."""
-    from runs.reference import case_scene
+    from runs.verification.reference import case_scene
 
     sc = case_scene("arch_snap", [])
     g = sc.groups()

@@ -20,9 +20,9 @@ from fem.newton import NewtonPolicy
 from fem.steppers.collocation import radau_tableau, step_linear
 from fem.steppers.registry import INTEGRATORS
 from postprocess.metrics import fitted_order, observed_orders
-from runs.accuracy import TIME_ORDER
 from runs.scene import SceneError, load_scene
-from tests.test_fe import ramp_problem
+from runs.scene.choice import TIME_ORDER
+from tests.support.problems import ramp_problem
 
 
 def test_tableau():

@@ -35,7 +35,7 @@ outcome check's and the error estimate's companion runs, so that each row is one
 prints the tables (README, "Time integration and snap-through"). About 5 minutes, plus one
 minute per cap case.
 
-Each variant is a run of the scene through ``runs.runner.run_scene`` with a solver factory that
+Each variant is a run of the scene through ``runs.run_scene`` with a solver factory that
 gives the FE solver its seams: a step callback records the steps, an error norm of the study's
 own (built from ``fem.steppers.control.ErrorNorm``'s parts) measures and, in the study-only
 variants, replaces the shipped one, ``NewtonPolicy`` and ``max_step`` are keywords.
@@ -51,8 +51,8 @@ import numpy as np
 from fem.callbacks import SolverCallback
 from fem.newton import NewtonPolicy
 from fem.steppers.control import ErrorNorm
-from runs import runner
-from runs.reference import ARCH_RUN_OUTPUT, case_scene, read_reference, source_data_dir
+from runs.run import make_solver, run_scene
+from runs.verification.reference import ARCH_RUN_OUTPUT, case_scene, read_reference, source_data_dir
 
 CASE = "archC_alpha50"
 LEAN = [
@@ -123,10 +123,10 @@ def run(case: str, variant: str) -> dict:
         seams["max_step"] = 2e-3 / sc.groups().t_star
 
     def factory(scene, kind, petsc_options=None):
-        return runner.make_solver(scene, kind, petsc_options, **seams)
+        return make_solver(scene, kind, petsc_options, **seams)
 
     cpu = time.process_time()
-    res = runner.run_scene(sc, solver="fe", out_dir=None, quiet=True, solver_factory=factory)
+    res = run_scene(sc, solver="fe", out_dir=None, quiet=True, solver_factory=factory)
     cpu = time.process_time() - cpu
     s, st = res.summary, res.summary.get("solver_stats") or {}
     return {

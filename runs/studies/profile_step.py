@@ -37,9 +37,9 @@ import dolfinx_solver  # noqa: F401  (before petsc4py)
 from petsc4py import PETSc
 
 from fem.callbacks import SolverCallback
-from runs import runner
-from runs.reference import case_scene
+from runs.run import make_solver, output_schedule, run_scene
 from runs.scene import SCENES_DIR, load_scene
+from runs.verification.reference import case_scene
 
 PETSc.Log.begin()
 
@@ -50,7 +50,7 @@ def _solver(elements: int, steps: int, lu: str):
     scene = case_scene(
         "straight_alpha10", [f"discretization.elements={elements}", "discretization.time_step=1e-3"]
     )
-    solver = runner.make_solver(scene, "fe", petsc_options=LU[lu])
+    solver = make_solver(scene, "fe", petsc_options=LU[lu])
     T_end = steps * 1e-3 / scene.groups().t_star
     return solver, [T_end * k / 10 for k in range(11)]
 
@@ -191,13 +191,13 @@ def memory(elements: int, steps: int) -> dict:
             "output.frame_interval=0.02",
         ],
     )
-    watch = _Memory(runner.output_schedule(scene)[0].size)
+    watch = _Memory(output_schedule(scene)[0].size)
 
     def factory(sc, kind, petsc_options=None):
-        return runner.make_solver(sc, kind, petsc_options, callbacks=[watch])
+        return make_solver(sc, kind, petsc_options, callbacks=[watch])
 
     with tempfile.TemporaryDirectory() as d:
-        res = runner.run_scene(scene, "fe", Path(d) / "run", quiet=True, solver_factory=factory)
+        res = run_scene(scene, "fe", Path(d) / "run", quiet=True, solver_factory=factory)
     marks = watch.marks
     steps_done = res.summary["solver_stats"]["steps"]
     growth = (marks[1.0] - marks[0.1]) / (0.9 * steps_done / 1000.0)

@@ -1,139 +1,92 @@
-"""A one-step ParaView view of a run: ``open_in_paraview.py`` written next to ``rod.pvd``.
+"""``open_in_paraview.py``, written next to ``rod.pvd``: the run in ParaView in one step.
 
-``pvpython open_in_paraview.py`` (or ParaView's *View > Python Shell > Run Script*, or
-``paraview --script=open_in_paraview.py``) opens the collection, warps it by ``displacement``,
-colours it by ``tension`` with a scalar bar, and adds a time annotation with Omega and dOmega/dt
-from each frame's field data. ParaView is not needed to write the script; the tests check that
-it compiles and that every array it names is in the frames a real run writes.
+The script is :mod:`postprocess.open_in_paraview`, copied with the run's settings (support kind,
+field labels, the directory it was written in) filled in. ``pvpython open_in_paraview.py``
+opens an interactive view of the rod as a strip of its width and thickness with its clamps;
+``--screenshot PNG`` and ``--movie FILE`` write pictures headless (under ``xvfb-run`` where there
+is no display); ``paraview --script=open_in_paraview.py`` opens it in the GUI. The script finds
+``rod.pvd`` next to itself, so it keeps working after the run directory is promoted or moved.
+:func:`pvpython` says how to run ParaView's Python here, or why it cannot be run.
 """
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import tomllib
 from pathlib import Path
 
 from postprocess.io import atomic_write_text
+from postprocess.rundata import FIELDS
 
 SCRIPT_NAME = "open_in_paraview.py"
-POINT_ARRAYS = ("displacement", "tension")
-"""Point-data arrays the script uses (warp vector, colour)."""
+POINT_ARRAYS = ("displacement", "arclength", "theta", "thickness", "width")
+"""Point-data arrays the script uses besides the colour field (warp, strip, clamps)."""
 FIELD_ARRAYS = ("Omega", "dOmega")
-"""Field-data arrays the script's annotation uses (besides ParaView's own t_value)."""
-
-_TEMPLATE = '''\
-"""Open this run in ParaView: pvpython {script}   (or paraview --script={script}).
-
-Written by gyrorod next to rod.pvd. Warp By Vector on 'displacement' puts the reference line on
-the computed centreline; colour by 'tension' [N]; the stamp shows t, Omega and dOmega/dt from the
-frames' field data. The section's 'width' and 'thickness' [m] are point data too (Tube/Ribbon);
-rod_lab.pvd (output.fields 'vtu_lab') has the lab-frame positions and needs no warp.
-"""
-import os
-
-from paraview.simple import (ColorBy, GetActiveViewOrCreate, GetAnimationScene, PVDReader,
-                             PythonAnnotation, Render, ResetCamera, Show, WarpByVector)
-
-WARP_VECTOR = {warp!r}
-COLOUR = {colour!r}
-try:
-    HERE = os.path.dirname(os.path.abspath(__file__))
-except NameError:  # ParaView's Run Script may not define __file__
-    HERE = {here!r}
-
-rod = PVDReader(registrationName="rod.pvd", FileName=os.path.join(HERE, "rod.pvd"))
-GetAnimationScene().UpdateAnimationUsingDataTimeSteps()
-warped = WarpByVector(registrationName="deformed", Input=rod)
-warped.Vectors = ["POINTS", WARP_VECTOR]
-warped.ScaleFactor = 1.0
-view = GetActiveViewOrCreate("RenderView")
-shown = Show(warped, view)
-shown.LineWidth = 4.0
-ColorBy(shown, ("POINTS", COLOUR))
-shown.RescaleTransferFunctionToDataRangeOverTime()
-shown.SetScalarBarVisibility(view, True)
-stamp = PythonAnnotation(registrationName="stamp", Input=rod)
-stamp.ArrayAssociation = "Field Data"
-stamp.Expression = ("'t = %.3f s   Omega = %.3f rad/s   dOmega/dt = %.3f rad/s^2' "
-                    "% (t_value, {omega}[0], {domega}[0])")
-Show(stamp, view)
-view.InteractionMode = "2D"
-view.CameraPosition = [{cx!r}, 0.0, 1.0]
-view.CameraFocalPoint = [{cx!r}, 0.0, 0.0]
-view.CameraViewUp = [0.0, 1.0, 0.0]
-ResetCamera(view)
-Render(view)
-'''
+"""Field-data arrays the script's stamp uses (besides ParaView's own t_value)."""
+TEMPLATE = Path(__file__).with_name("open_in_paraview.py")
+_MARKER = "RUN = {}  # the run's settings: gyrorod writes them here when it copies this file\n"
 
 
-def script_text(directory: Path, centre_x: float = 0.0) -> str:
-    """The pvpython script for the run in ``directory``, the camera over x = centre_x [m]."""
-    warp, colour = POINT_ARRAYS
-    omega, domega = FIELD_ARRAYS
-    return _TEMPLATE.format(
-        script=SCRIPT_NAME,
-        warp=warp,
-        colour=colour,
-        omega=omega,
-        domega=domega,
-        here=str(Path(directory).resolve()),
-        cx=float(centre_x),
-    )
+def script_text(directory: Path) -> str:
+    """The pvpython script for the run in ``directory`` (its ``scene.toml`` gives the support)."""
+    directory = Path(directory)
+    support = "cantilever"
+    try:
+        scene = tomllib.loads((directory / "scene.toml").read_text())
+        support = scene.get("support", {}).get("kind", support)
+    except (OSError, tomllib.TOMLDecodeError):
+        pass
+    run = {
+        "support": support,
+        "written_in": str(directory.resolve()),
+        "fields": {k: list(v) for k, v in FIELDS.items()},
+    }
+    text = TEMPLATE.read_text()
+    if _MARKER not in text:  # pragma: no cover (the template and this module go together)
+        raise RuntimeError(f"{TEMPLATE}: the RUN line to fill in is missing")
+    return text.replace(_MARKER, f"RUN = {run!r}\n", 1)
 
 
-def write_paraview_script(directory: Path, centre_x: float = 0.0) -> Path:
-    """Write ``DIR/open_in_paraview.py`` (camera over x = centre_x [m]); returns its path."""
+def write_paraview_script(directory: Path) -> Path:
+    """Write ``DIR/open_in_paraview.py``; returns its path."""
     path = Path(directory) / SCRIPT_NAME
-    atomic_write_text(path, script_text(directory, centre_x))
+    atomic_write_text(path, script_text(directory))
     return path
 
 
-def preview(run_dir, out, size=(720, 360), frame: int = -1) -> Path:
-    """Draw with pyvista what the script shows in ParaView (a stand-in: ParaView is not needed).
+def pvpython() -> tuple[list[str] | None, str]:
+    """(the command prefix that runs ParaView's Python here, or None; why not, if None).
 
-    The last frame (or ``frame``) of ``rod.pvd``, warped by ``displacement``, coloured by
-    ``tension``, with the script's annotation text; labelled as a stand-in. The README's picture.
+    pvpython needs an X display even off screen (it crashes without one): without ``DISPLAY``
+    it runs under ``xvfb-run``.
     """
-    import pyvista as pv
+    exe = shutil.which("pvpython")
+    if exe is None:
+        return None, "pvpython not found (Debian/Ubuntu: apt-get install paraview xvfb)"
+    if os.environ.get("DISPLAY"):
+        return [exe], ""
+    xvfb = shutil.which("xvfb-run")
+    if xvfb is None:
+        return None, "no DISPLAY and no xvfb-run to give pvpython one (apt-get install xvfb)"
+    return [xvfb, "-a", "-s", "-screen 0 1920x1080x24", exe], ""
 
-    from postprocess.vtu import read_pvd
 
-    run_dir = Path(run_dir)
-    t, path = read_pvd(run_dir)[frame]
-    mesh = pv.read(path)
-    warp, colour = POINT_ARRAYS
-    omega, domega = (float(mesh.field_data[k][0]) for k in FIELD_ARRAYS)
-    warped = mesh.warp_by_vector(warp, factor=1.0)
-    pl = pv.Plotter(off_screen=True, window_size=list(size))
-    pl.set_background("#32343d")  # ParaView's default background
-    pl.add_mesh(
-        warped,
-        scalars=colour,
-        line_width=4,
-        cmap="coolwarm",
-        scalar_bar_args=dict(title=colour, color="white"),
+def run_script(directory, *args: str, timeout: float = 600.0) -> subprocess.CompletedProcess:
+    """Run ``DIR/open_in_paraview.py ARGS`` with pvpython (headless where needed)."""
+    cmd, why = pvpython()
+    if cmd is None:
+        raise RuntimeError(why)
+    script = Path(directory) / SCRIPT_NAME
+    return subprocess.run(
+        [*cmd, str(script), *args], capture_output=True, text=True, timeout=timeout
     )
-    pl.add_text(
-        f"t = {t:.3f} s   Omega = {omega:.3f} rad/s   dOmega/dt = {domega:.3f} rad/s^2",
-        position="upper_left",
-        font_size=10,
-        color="white",
-    )
-    pl.add_text(
-        "pyvista stand-in for the view open_in_paraview.py sets up in ParaView",
-        position="lower_right",
-        font_size=7,
-        color="#b0b0b0",
-    )
-    pl.view_xy()
-    pl.enable_parallel_projection()
-    pl.reset_camera(bounds=warped.bounds)
-    pl.camera.zoom(0.8)
-    out = Path(out)
-    pl.screenshot(str(out))
-    pl.close()
-    return out
 
 
-if __name__ == "__main__":  # python -m postprocess.paraview RUN_DIR OUT.png
+if __name__ == "__main__":  # python -m postprocess.paraview RUN_DIR: (re)write the script
     import sys
 
-    print(preview(sys.argv[1], sys.argv[2]))
+    if len(sys.argv) != 2 or not (Path(sys.argv[1]) / "rod.pvd").is_file():
+        sys.exit("usage: python -m postprocess.paraview RUN_DIR   (a run directory with rod.pvd)")
+    print(write_paraview_script(Path(sys.argv[1])))

@@ -258,7 +258,7 @@ class _Outputs:
         if "vtu" in fields_:  # next to rod.pvd: ParaView in one step
             from postprocess.paraview import write_paraview_script
 
-            write_paraview_script(out, self.R - self.L / 2)
+            write_paraview_script(out)
         self.cl = None
         self.expect: dict = {}  # resume: the digests of the kept rows and frames
 

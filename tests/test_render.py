@@ -5,12 +5,10 @@ the section and the arm angle are known exactly; the movie and ParaView tests us
 run. The camera is a parallel projection and ``ViewMapping`` says where a world point lands.
 """
 
-import ast
 import json
 import math
 import subprocess
 import sys
-import types
 from pathlib import Path
 
 import imageio.v3 as iio
@@ -288,68 +286,16 @@ def test_every_field_renders_with_its_unit(real_run, tmp_path):
 
 
 def test_paraview_script_compiles_and_names_only_arrays_the_frames_have(real_run):
+    """Without ParaView: the script compiles and its arrays are in a real run's frames
+    (tests/test_paraview.py runs it in ParaView)."""
+    import ast
+
     path = real_run / SCRIPT_NAME
-    text = path.read_text()
-    compile(ast.parse(text), str(path), "exec")
+    compile(ast.parse(path.read_text()), str(path), "exec")
     mesh = meshio.read(read_pvd(real_run)[-1][1])
     assert set(POINT_ARRAYS) <= set(mesh.point_data)
     assert set(FIELD_ARRAYS) <= set(mesh.field_data)
-    # every array name the script quotes is one the frames have
-    names = {
-        n.value
-        for n in ast.walk(ast.parse(text))
-        if isinstance(n, ast.Constant) and isinstance(n.value, str) and n.value.isidentifier()
-    }
-    known = set(mesh.point_data) | set(mesh.field_data)
-    quoted = names & (known | {"tension", "displacement", "Omega", "dOmega", "thickness"})
-    assert quoted <= known and {"displacement", "tension"} <= quoted
-
-
-def test_paraview_script_runs_against_a_recording_paraview_stub(real_run, monkeypatch):
-    """Run the script with a stand-in ``paraview.simple`` that checks each array it is asked
-    for against the real files (ParaView itself is not installed here)."""
-    calls, mesh = [], meshio.read(read_pvd(real_run)[-1][1])
-
-    class Proxy(types.SimpleNamespace):
-        def __setattr__(self, k, v):
-            if k == "Vectors":
-                assert v[0] == "POINTS" and v[1] in mesh.point_data, v
-            if k == "Expression":
-                used = {n.id for n in ast.walk(ast.parse(v)) if isinstance(n, ast.Name)}
-                assert used - {"t_value"} <= set(mesh.field_data), used
-            super().__setattr__(k, v)
-
-        def __getattr__(self, k):
-            return lambda *a, **kw: calls.append((k, a, kw))
-
-    def PVDReader(registrationName, FileName):  # noqa: N802, N803 (ParaView's names)
-        assert Path(FileName) == real_run / "rod.pvd" and Path(FileName).exists()
-        return Proxy()
-
-    def ColorBy(display, value):  # noqa: N802
-        assert value[0] == "POINTS" and value[1] in mesh.point_data
-        calls.append(("ColorBy", value))
-
-    simple = types.ModuleType("paraview.simple")
-    simple.PVDReader, simple.ColorBy = PVDReader, ColorBy
-    for name in (
-        "GetActiveViewOrCreate",
-        "GetAnimationScene",
-        "PythonAnnotation",
-        "Render",
-        "ResetCamera",
-        "Show",
-        "WarpByVector",
-    ):
-        setattr(simple, name, lambda *a, _n=name, **kw: (calls.append((_n, a, kw)), Proxy())[1])
-    monkeypatch.setitem(sys.modules, "paraview", types.ModuleType("paraview"))
-    monkeypatch.setitem(sys.modules, "paraview.simple", simple)
-    exec(
-        compile((real_run / SCRIPT_NAME).read_text(), str(real_run / SCRIPT_NAME), "exec"),
-        {"__file__": str(real_run / SCRIPT_NAME), "__name__": "__main__"},
-    )
-    assert ("ColorBy", ("POINTS", "tension")) in calls
-    assert any(c[0] == "Render" for c in calls)
+    assert "RUN = {'support': 'cantilever'" in path.read_text()
 
 
 @pytest.mark.parametrize(

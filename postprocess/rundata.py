@@ -47,6 +47,7 @@ class RunData:
         phi_source: where phi came from ('frames', 'timeseries', 'integrated from Omega in
             timeseries.csv') or None.
         series: the time series (t, Omega, Ym, ...) if timeseries.csv exists.
+        summary: the run's summary.json ({} if it has none).
     """
 
     directory: Path
@@ -68,6 +69,7 @@ class RunData:
     phi: np.ndarray | None = None
     phi_source: str | None = None
     series: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    summary: dict = field(default_factory=dict, repr=False)
 
 
 def integrate_phi(t, omega, domega=None) -> np.ndarray:
@@ -95,15 +97,40 @@ def thickness_profile(value, s, length: float) -> np.ndarray:
     return np.full(s.shape, float(value))
 
 
+PARTIAL = ".partial"
+"""Suffix of a run's staging directory (``runs.rundir``): an interrupted run waits there."""
+
+
+def run_directory(directory) -> Path:
+    """The run directory a viewer is given, under either of its names.
+
+    ``DIR`` of an interrupted run is ``DIR.partial`` (as ``gyrorod run --resume DIR`` takes
+    either name), and ``DIR.partial`` of a run that has since completed is ``DIR``; an
+    existing directory is always itself.
+
+    Raises:
+        RunDataError: neither name is a directory.
+    """
+    d = Path(directory)
+    if d.is_dir():
+        return d
+    other = (
+        d.with_name(d.name[: -len(PARTIAL)])
+        if d.name.endswith(PARTIAL)
+        else d.with_name(d.name + PARTIAL)
+    )
+    if other.is_dir():
+        return other
+    raise RunDataError(f"RUN_DIR {str(d)!r}: no such directory (nor {str(other)!r})")
+
+
 def load_run(directory, need_phi: bool = False) -> RunData:
-    """Read the run in ``directory`` for viewing.
+    """Read the run in ``directory`` (or its other name, :func:`run_directory`) for viewing.
 
     Raises:
         RunDataError: not a run directory, no frames, or (``need_phi``) no way to get phi.
     """
-    d = Path(directory)
-    if not d.is_dir():
-        raise RunDataError(f"RUN_DIR {str(d)!r}: no such directory")
+    d = run_directory(directory)
     if not (d / "scene.toml").exists():
         hint = " (it has summary.json but no scene.toml)" if (d / "summary.json").exists() else ""
         raise RunDataError(
@@ -163,6 +190,7 @@ def load_run(directory, need_phi: bool = False) -> RunData:
         thickness=h,
         fields=fields,
         series=series,
+        summary=summary,
     )
     _attach_loading(run, loads)
     if need_phi and run.phi is None:

@@ -9,22 +9,20 @@ import json
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import imageio.v3 as iio
 import meshio
 import numpy as np
 import pytest
-import tomli_w
+from render_runs import L, R, rod_mask, synthetic_run
 
-from postprocess.io import TimeseriesWriter, write_summary
+from postprocess.io import TimeseriesWriter
 from postprocess.paraview import FIELD_ARRAYS, POINT_ARRAYS, SCRIPT_NAME
 from postprocess.render import RenderError, render_run
 from postprocess.rundata import integrate_phi, load_run
-from postprocess.vtu import PVDWriter, read_pvd
+from postprocess.vtu import read_pvd
 from runs.cli import main
 
-L, R, B_WIDTH, EI = 0.04, 0.10, 0.01, 1e-5
 SIZE = (480, 272)
 
 
@@ -41,72 +39,6 @@ def opengl():
     except Exception as exc:  # noqa: BLE001 (any VTK/OpenGL failure means: cannot test here)
         pytest.skip(f"no off-screen OpenGL rendering available ({type(exc).__name__}: {exc})")
     assert img.shape[:2] == (64, 64)
-
-
-def synthetic_run(
-    d: Path,
-    phis=(0.0,),
-    thickness=0.00185,
-    tension=0.5,
-    n=41,
-    *,
-    with_loads=True,
-    complete=True,
-    support="cantilever",
-) -> Path:
-    """A run directory of a straight rod at rest in every frame, frame k at arm angle phis[k].
-
-    Written with the writers a real run uses; ``with_loads=False`` mimics a run from before phi
-    was an output (no phi column, no field data).
-    """
-    d.mkdir(parents=True, exist_ok=True)
-    scene = {
-        "geometry": {"length": L, "width": B_WIDTH, "radius": R, "thickness": thickness},
-        "support": {"kind": support},
-    }
-    (d / "scene.toml").write_text(tomli_w.dumps(scene))
-    S = np.linspace(0.0, 1.0, n)
-    h = (
-        np.full(n, thickness)
-        if not isinstance(thickness, dict)
-        else thickness["inner"] + (thickness["outer"] - thickness["inner"]) * S
-    )
-    t = np.arange(len(phis)) * 0.1
-    pvd = PVDWriter(d, L, R, EI)
-    cols = ["t", "Omega", "dOmega", "Ym"] + (["phi"] if with_loads else [])
-    ts = TimeseriesWriter(d / "timeseries.csv", columns=cols)
-    omega = np.gradient(np.asarray(phis, float), t) if len(phis) > 1 else np.zeros(1)
-    for k, phi in enumerate(phis):
-        NX = np.full(n, tension * L**2 / EI)  # tension [N] = EI/L^2 NX along theta = 0
-        loads = dict(omega=omega[k], domega=0.0, phi=phi) if with_loads else {}
-        pvd.write(
-            t[k],
-            S,
-            S,
-            np.zeros(n),
-            np.zeros(n),
-            NX,
-            np.zeros(n),
-            np.zeros(n),
-            width=B_WIDTH,
-            thickness=h,
-            **loads,
-        )
-        ts.write({"t": t[k], "Omega": omega[k], "dOmega": 0.0, "Ym": 0.0, "phi": phi})
-    ts.close()
-    write_summary(
-        d / "summary.json", {"scene": "synthetic", "solver": "none", "complete": complete}
-    )
-    return d
-
-
-def rod_mask(img: np.ndarray) -> np.ndarray:
-    """Pixels of the rod coloured by a positive tension: saturated red (everything else drawn —
-    background, clamp, arm, text, scale bar — is grey)."""
-    rgb = img[..., :3].astype(int)
-    mask = (rgb[..., 0] - np.maximum(rgb[..., 1], rgb[..., 2])) > 60
-    mask[:, int(0.84 * img.shape[1]) :] = False  # the scalar bar (its red end)
-    return mask
 
 
 def snapshot(run_dir, tmp_path, **kw) -> tuple[np.ndarray, object]:

@@ -232,6 +232,7 @@ def branch_scene(
                 )
             except Exception as exc:  # keep the main branch; say what failed
                 print(f"gyrorod branch: switching ({lab}) failed: {exc}", file=sys.stderr)
+        out = _named_by_side(out)
         main.events[main.events.index(main.bifurcations[0])].p = pb
     if mirror:
         try:
@@ -241,6 +242,19 @@ def branch_scene(
         except Exception as exc:
             print(f"gyrorod branch: mirror branch failed: {exc}", file=sys.stderr)
     return out, path, k
+
+
+def _named_by_side(branches: dict) -> dict:
+    """'bifurcated+' for the bifurcated branch that ends at Ym > 0, '-' for Ym < 0.
+
+    The switching direction's sign is the null vector's, which is arbitrary.
+    """
+    out = {k: v for k, v in branches.items() if not k.startswith("bifurcated")}
+    for b in (branches.get("bifurcated+"), branches.get("bifurcated-")):
+        if b is not None:
+            side = "+" if b.points and b.points[-1].Ym >= 0 else "-"
+            out[f"bifurcated{side}" if f"bifurcated{side}" not in out else f"bifurcated{side}2"] = b
+    return out
 
 
 def mirror_branch(sysm, path, main, to: float, start: float, **trace_kw):
@@ -308,11 +322,9 @@ def plot_branches(
 
     Writes stem.png/.pdf when no axes are given; returns the axes.
     """
-    import matplotlib
+    from postprocess.plots import STABLE, UNSTABLE, pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     own = ax is None
     if own:
         fig, ax = plt.subplots(figsize=(5.5, 4))
@@ -329,7 +341,7 @@ def plot_branches(
                 ax.plot(
                     p[sl],
                     y[sl],
-                    "-" if st[start] else "--",
+                    **(STABLE if st[start] else UNSTABLE),
                     color=c,
                     label=(label_prefix + lab) if first else None,
                 )

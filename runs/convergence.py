@@ -270,6 +270,14 @@ def write_report(study: Study, out: Path) -> tuple[str, dict]:
     if note:
         lines.append(f"NOTE: {note}")
     ok = [lv for lv in study.levels if not math.isnan(lv.error) and lv.error > 0]
+    first = study.levels[0]
+    held = f"Δt = {first.time_step:g} s" if study.spatial else f"N = {first.elements}"
+    finest = _level(study.levels[-1], study.spatial)
+    ref = (
+        f"reference: Richardson from {finest} and the two coarser"
+        if study.reference == "richardson"
+        else f"reference: the finest level ({finest})"
+    )
     shown = plot_convergence(
         [lv.elements if study.spatial else lv.time_step for lv in ok],
         [lv.error for lv in ok],
@@ -277,13 +285,12 @@ def write_report(study: Study, out: Path) -> tuple[str, dict]:
         spatial=study.spatial,
         quantity=q,
         unit=unit,
-        note=note,
         out=out / "convergence",
-        title=f"{'mesh' if study.spatial else 'time-step'} convergence of {q}, reference: "
-        + (
-            f"Richardson ({_level(study.levels[-1], study.spatial)} and the two coarser)"
-            if study.reference == "richardson"
-            else f"finest level ({_level(study.levels[-1], study.spatial)})"
+        title=f"{'mesh' if study.spatial else 'time-step'} convergence of {q} at {held}; {ref}",
+        note=(
+            f"orders circular: the reference assumes p = {study.richardson_order:.2f}"
+            if note
+            else ""
         ),
     )
     return "\n".join(lines), shown

@@ -1,12 +1,16 @@
-"""The paper-figure scripts (runs/figures/) in their --quick form: files, columns, physics.
+"""The paper-figure scripts (runs/figures/) in their --quick form: files, columns, physics, looks.
 
 Each script runs as ``python -m runs.figures.<name> --quick --out TMP`` (coarse FE runs:
-8 elements, 4 ms, 0.5 s hold); together well under a minute on two cores.
+8 elements, 4 ms, 0.5 s hold), through ``tests/figure_layout.py``, which records
+``postprocess.plots.layout_problems`` of every figure it saves: no two texts (a legend counts as
+one) overlap, none is cut off, no legend covers data. Every PDF embeds TrueType fonts, no Type 3.
 """
 
 from __future__ import annotations
 
 import csv
+import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -20,7 +24,7 @@ pytest.importorskip("dolfinx_solver")  # the FE solver (sets up the MPI librarie
 
 def run_fig(name: str, out: Path) -> subprocess.CompletedProcess:
     proc = subprocess.run(
-        [sys.executable, "-m", f"runs.figures.{name}", "--quick", "--out", str(out)],
+        [sys.executable, str(ROOT / "tests" / "figure_layout.py"), name, str(out), "--quick"],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -34,6 +38,25 @@ def run_fig(name: str, out: Path) -> subprocess.CompletedProcess:
     return proc
 
 
+FONT_SUBTYPES = {"Type1", "Type3", "TrueType", "Type0", "CIDFontType0", "CIDFontType2"}
+
+
+def pdf_font_types(path: Path) -> set[str]:
+    """The font subtypes a PDF embeds (matplotlib writes its font dictionaries uncompressed)."""
+    found = re.findall(rb"/Subtype\s*/(\w+)", path.read_bytes())
+    return {m.decode() for m in found} & FONT_SUBTYPES
+
+
+def check_looks(name: str, out: Path) -> None:
+    """Every figure the script saved: no layout problem, TrueType fonts only."""
+    layout = json.loads((out / f"{name}.layout.json").read_text())
+    assert layout, f"{name} saved no figure"
+    for stem, problems in layout.items():
+        assert problems == [], (stem, problems)
+        types = pdf_font_types(out / f"{stem}.pdf")
+        assert "Type3" not in types and types & {"TrueType", "Type0", "CIDFontType2"}, types
+
+
 def read(path: Path) -> tuple[list[str], list[dict]]:
     with open(path) as fh:
         rd = csv.DictReader(fh)
@@ -45,8 +68,18 @@ def out(tmp_path_factory) -> Path:
     return tmp_path_factory.mktemp("figures")
 
 
+@pytest.mark.parametrize(
+    "name", ["sm_fig1", "fig2b_branch", "fig2c", "fig2d", "fig3c", "fig3d", "fig4", "fig4b"]
+)
+def test_quick_figure_looks(out, name):
+    """The scripts not checked for their physics below: their figures' looks."""
+    run_fig(name, out)
+    check_looks(name, out)
+
+
 def test_fig2b_quick(out):
     run_fig("fig2b", out)
+    check_looks("fig2b", out)
     for ext in ("png", "pdf", "csv"):
         assert (out / f"fig2b.{ext}").stat().st_size > 0
     cols, rows = read(out / "fig2b.csv")
@@ -66,6 +99,7 @@ def test_fig2b_quick(out):
 
 def test_fig3ab_quick(out):
     run_fig("fig3ab", out)
+    check_looks("fig3ab", out)
     for ext in ("png", "pdf", "csv"):
         assert (out / f"fig3ab.{ext}").stat().st_size > 0
     cols, _ = read(out / "fig3ab.csv")
@@ -81,7 +115,7 @@ def test_fig3ab_quick(out):
 def test_fig2d_marks_transient_onsets_apart(tmp_path, monkeypatch):
     """A transient first crossing is drawn as its own marker and the curve takes the buckling
     onset (no runs: records as the point store gives them)."""
-    from runs.figures import _common as cm
+    from runs.figures import _common as common
     from runs.figures import fig2d
 
     def rec(alpha, **res):
@@ -96,9 +130,11 @@ def test_fig2d_marks_transient_onsets_apart(tmp_path, monkeypatch):
         "no_euler": [],
     }
     marked = []
-    real = cm.mark_transient
+    real = common.mark_transient
     monkeypatch.setattr(
-        cm, "mark_transient", lambda ax, x, y, ms=10: (marked.append((x, y)), real(ax, x, y, ms))
+        common,
+        "mark_transient",
+        lambda ax, x, y, ms=10: (marked.append((x, y)), real(ax, x, y, ms)),
     )
     monkeypatch.setattr(fig2d, "c_star", lambda delta: 7.96)
     rows = fig2d.write(recs, 0.0789, 0.114, tmp_path)
@@ -146,3 +182,16 @@ def test_fig4b_protocol_readings_set_the_ramp_they_say():
             f = fig4b.ramp_mean_factor(20.0, w0, w, sc.loading.jerk_time)
             assert mean == pytest.approx(20.0 * f, rel=2e-3)
     assert np.ptp(durations) < 1e-3
+
+
+def test_branch_named_plus_ends_at_positive_ym(out):
+    """The bifurcated branches are named by the side they end on (the switching direction's
+    sign is the null vector's, arbitrary)."""
+    if not (out / "fig2b_branch.csv").exists():
+        run_fig("fig2b_branch", out)
+    _, rows = read(out / "fig2b_branch.csv")
+    last = {}
+    for r in rows:
+        if float(r["alpha"]) == 0.0:
+            last[r["branch"]] = float(r["Ym"])
+    assert last["bifurcated+"] > 0.3 and last["bifurcated-"] < -0.3, last

@@ -22,6 +22,7 @@ resolution the outcome check decides; :data:`ARCH_SETS`); until gyrorod 0.2 they
 
 from __future__ import annotations
 
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -29,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from fem.problem import SolverError
-from postprocess import metrics
+from postprocess import metrics, plots
 from postprocess.io import read_summary, read_timeseries
 from postprocess.io import write_csv as _write_csv
 from runs.grid import grid_points, parse_grid
@@ -61,12 +62,15 @@ ARCH_QUICK_SETS = (
     "discretization.rho_inf=0.5",
     "loading.hold_time=0.3",
     "output.fields=['timeseries']",
+    "discretization.error_estimate=false",
 )
 
 SERIES_DT = 0.01
 """Spacing [s] of the time series kept per point (every 5th row of the 2 ms output)."""
 
 SERIES = ("t", "Omega", "dOmega", "C", "E", "Ym")
+ESTIMATED = ("C_c", "Omega_c", "t_c", "t_snap", "max_dYm", "resolved")
+"""What a point keeps of its run's error estimate (``summary.json``'s ``estimate``)."""
 EVALUATOR = "runs.figures._common:timeseries_point"
 L_STRAIGHT = 0.04
 """Length of the shipped cantilevers [m]: kappa0_hat = kappa0 * L."""
@@ -108,6 +112,8 @@ def timeseries_point(scene, solver, run_dir) -> dict:
         idx = np.append(idx, t.size - 1)
     out["series"] = {c: [float(v) for v in cols[c][idx]] for c in SERIES}
     out["groups"] = s.get("groups")
+    e = s.get("estimate") or {}  # the error bars of the headline numbers (runs.estimate)
+    out["estimate"] = {k: e.get(k) for k in ESTIMATED if k in e} or None
     return out
 
 
@@ -215,20 +221,33 @@ def write_csv(path: Path, columns: list[str], rows: list[dict]) -> None:
 
 
 def pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    """Pyplot with TrueType fonts in PDF (``postprocess.plots.pyplot``)."""
+    return plots.pyplot()
 
 
 def save(fig, out: Path, name: str) -> list[Path]:
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [out / f"{name}.png", out / f"{name}.pdf"]
-    fig.savefig(paths[0], dpi=150)
-    fig.savefig(paths[1])
-    return paths
+    """Write ``out/name``.png and .pdf, saying on stderr what is wrong with the layout, if any."""
+    for problem in plots.layout_problems(fig):
+        print(f"{name}: layout: {problem}", file=sys.stderr)
+    return plots.save(fig, Path(out) / name)
+
+
+def pm(value, error, unit: str = "") -> str:
+    """A headline number with its error bar (``postprocess.plots.value_with_error``)."""
+    return plots.value_with_error(value, error, unit)
+
+
+def bracketed(value, lo, hi) -> str:
+    """A bisected threshold with its final bracket's half width as the error bar."""
+    if value is None or lo is None or hi is None:
+        return "none"
+    return plots.value_with_error(value, 0.5 * (hi - lo)) + " (bracket)"
+
+
+def estimated(res: dict, key: str):
+    """The error bar of ``res[key]`` from the point's stored error estimate, or None."""
+    e = res.get("estimate") or {}
+    return e.get(key)
 
 
 def parser(doc: str):

@@ -8,11 +8,11 @@ time step 2 ms; see ``runs.figures._common``) at the paper's three ramp accelera
 alpha = 1.5, 5, 10 rad/s^2 (E = 0.118, 0.395, 0.789). Stars: the onset |Ym| = 0.15 (the
 run's ``Omega_c``). ``--quick``: 8 elements, 4 ms, a 0.5 s hold.
 
-Equilibrium overlay (the paper's dashed curve): with ``--branch auto`` (default) the quasi-static
-branches of the sibling script ``runs.figures.fig2b_branch`` are drawn if its CSV
-``<out>/fig2b_branch.csv`` exists (run ``python -m runs.figures.fig2b_branch`` first); otherwise
-the hook :func:`equilibrium_overlay` returns nothing and the figure says so. The perfect
-(alpha = 0) branches are drawn: stable dashed, unstable dotted.
+Equilibrium overlay (the paper's dashed curve): with ``--branch auto`` (default) the perfect
+(alpha = 0) quasi-static branches of the sibling script ``runs.figures.fig2b_branch``, read from
+its CSV ``<out>/fig2b_branch.csv`` and computed first (and written, with its own figure) when
+that is missing or was computed at other elements (``--quick``: computed at 16 elements, not
+written); ``--branch none``: no overlay. Stable solid, unstable dashed, as in every figure.
 
 Writes ``fig2b.png``, ``fig2b.pdf``, ``fig2b.csv`` (alpha, E, t, Omega, C, Ym: the series) and
 ``fig2b_onset.csv`` (alpha, E, Omega_c, C_c, direction).
@@ -28,51 +28,60 @@ import csv
 import sys
 from pathlib import Path
 
-from runs.figures import _common as cm
+from runs.figures import _common as common
 
 ALPHAS = (1.5, 5.0, 10.0)
 SCENE = "cantilever_straight"
 
 
 def compute(out: Path, quick: bool = False, workers: int = 2):
-    sets = cm.CANTILEVER_QUICK_SETS if quick else cm.CANTILEVER_SETS
-    recs = cm.sweep_points(
+    sets = common.CANTILEVER_QUICK_SETS if quick else common.CANTILEVER_SETS
+    recs = common.sweep_points(
         SCENE, ["loading.alpha=" + ",".join(f"{a}" for a in ALPHAS)], sets, out, workers
     )
-    k = cm.groups(SCENE, sets).centrifugal_per_omega2
+    k = common.groups(SCENE, sets).centrifugal_per_omega2
     return recs, k
 
 
-def equilibrium_overlay(out: Path, mode: str = "auto"):
-    """Hook for the equilibrium branch: [(label, Omega[], Ym[], stable[])] or [].
+def equilibrium_overlay(out: Path, mode: str = "auto", quick: bool = False):
+    """The equilibrium branch to overlay: [(label, Omega[], Ym[], stable[])] or [].
 
-    Reads ``<out>/fig2b_branch.csv`` (written by the sibling ``runs.figures.fig2b_branch``:
-    columns alpha, branch, Omega, C, E, Ym, stable, lam_min). Only the perfect problem
-    (alpha = 0) is drawn, as in the paper.
+    The perfect problem's (alpha = 0) branches of ``runs.figures.fig2b_branch`` (columns alpha,
+    branch, Omega, C, E, Ym, stable, lam_min, elements), from ``<out>/fig2b_branch.csv`` or
+    computed (module docstring).
     """
-    p = Path(out) / "fig2b_branch.csv"
-    if mode == "none" or not p.exists():
+    from runs.figures import fig2b_branch
+
+    if mode == "none":
         return []
+    n = fig2b_branch.QUICK_ELEMENTS if quick else fig2b_branch.ELEMENTS
+    p = Path(out) / "fig2b_branch.csv"
+    rows = list(csv.DictReader(open(p))) if p.exists() and not quick else []
+    if not rows or any(int(r.get("elements") or 0) != n for r in rows):
+        print(f"fig2b: computing the equilibrium branches ({n} elements)", file=sys.stderr)
+        scene, result = fig2b_branch.compute(n)
+        rows = fig2b_branch.rows(result, n)
+        if not quick:
+            fig2b_branch.write(scene, result, Path(out), elements=n)
     curves: dict[str, list] = {}
-    for r in csv.DictReader(open(p)):
-        if float(r["alpha"]) != 0.0:
-            continue
-        curves.setdefault(r["branch"], []).append(
-            (float(r["Omega"]), float(r["Ym"]), int(r["stable"]))
-        )
+    for r in rows:
+        if float(r["alpha"]) == 0.0:
+            curves.setdefault(r["branch"], []).append(
+                (float(r["Omega"]), float(r["Ym"]), int(r["stable"]))
+            )
     return [
         (lab, [v[0] for v in pts], [v[1] for v in pts], [v[2] for v in pts])
         for lab, pts in curves.items()
     ]
 
 
-def write(recs, k, out: Path, branch_mode="auto") -> dict:
+def write(recs, k, out: Path, branch_mode="auto", quick: bool = False) -> dict:
     rows, onset = [], []
-    plt = cm.pyplot()
+    plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 3.8))
     for i, rec in enumerate(recs):
         a = float(rec["overrides"]["loading.alpha"])
-        s = cm.series(rec)
+        s = common.series(rec)
         res = rec.get("result") or {}
         if not s:
             print(f"fig2b: alpha = {a}: run {rec['status']}: {rec.get('error')}", file=sys.stderr)
@@ -99,36 +108,22 @@ def write(recs, k, out: Path, branch_mode="auto") -> dict:
                 "alpha": a,
                 "E": k * a,
                 "Omega_c": res.get("Omega_c"),
+                "Omega_c_error": common.estimated(res, "Omega_c"),
                 "C_c": res.get("C_c"),
+                "C_c_error": common.estimated(res, "C_c"),
                 "direction": res.get("direction"),
                 "onset": res.get("onset"),
                 "C_c_buckling": res.get("C_c_buckling"),
                 "Ym_final": res.get("Ym_final"),
             }
         )
-        cm.mark_onsets(ax, res, "Omega", lambda d: 0.15 * d, f"C{i}", ms=12, mec="k", zorder=5)
-    eq = equilibrium_overlay(out, branch_mode)
-    import numpy as np
+        common.mark_onsets(ax, res, "Omega", lambda d: 0.15 * d, f"C{i}", ms=12, mec="k", zorder=5)
+    eq = equilibrium_overlay(out, branch_mode, quick)
+    from postprocess.plots import plot_stability
 
     for n, (_, om, ym, st) in enumerate(eq):
-        om, ym, st = np.asarray(om), np.asarray(ym), np.asarray(st, bool)
-        ax.plot(
-            om,
-            np.where(st, ym, np.nan),
-            "k--",
-            lw=1,
-            label="equilibrium, perfect (fig2b_branch): stable" if n == 0 else None,
-        )
-        ax.plot(om, np.where(~st, ym, np.nan), "k:", lw=0.8, label="unstable" if n == 0 else None)
-    if not eq:
-        ax.text(
-            0.02,
-            0.02,
-            "equilibrium branch: not overlaid (no fig2b_branch.csv)",
-            transform=ax.transAxes,
-            fontsize=6,
-            color="0.4",
-        )
+        labels = (r"equilibrium, perfect beam ($\alpha$ = 0): stable", "equilibrium: unstable")
+        plot_stability(ax, om, ym, st, labels if n == 0 else (None, None), color="k", lw=1)
     ax.axhline(0.15, color="0.8", lw=0.6, ls=":")
     ax.axhline(-0.15, color="0.8", lw=0.6, ls=":")
     ax.set_xlabel(r"$\Omega$ [rad/s]")
@@ -136,31 +131,46 @@ def write(recs, k, out: Path, branch_mode="auto") -> dict:
     ax.set_xlim(5, 15)
     ax.set_title("Fig. 2(b): straight cantilever, FE simulation", fontsize=9)
     ax.legend(fontsize=6.5, loc="upper left")
+    ax.set_ylim(-0.5, 0.5)
     fig.tight_layout()
-    cm.save(fig, out, "fig2b")
+    common.save(fig, out, "fig2b")
     plt.close(fig)
-    cm.write_csv(out / "fig2b.csv", ["alpha", "E", "t", "Omega", "C", "Ym"], rows)
-    cm.write_csv(
+    common.write_csv(out / "fig2b.csv", ["alpha", "E", "t", "Omega", "C", "Ym"], rows)
+    common.write_csv(
         out / "fig2b_onset.csv",
-        ["alpha", "E", "Omega_c", "C_c", "direction", "onset", "C_c_buckling", "Ym_final"],
+        [
+            "alpha",
+            "E",
+            "Omega_c",
+            "Omega_c_error",
+            "C_c",
+            "C_c_error",
+            "direction",
+            "onset",
+            "C_c_buckling",
+            "Ym_final",
+        ],
         onset,
     )
     return {"onset": onset, "equilibrium_overlaid": bool(eq)}
 
 
 def main(argv=None) -> int:
-    ap = cm.parser(__doc__)
+    ap = common.parser(__doc__)
     ap.add_argument("--branch", choices=("auto", "none"), default="auto")
     args = ap.parse_args(argv)
     out = Path(args.out)
-    tm = cm.Timer()
+    tm = common.Timer()
     recs, k = compute(out, args.quick, args.workers)
-    info = write(recs, k, out, args.branch)
+    info = write(recs, k, out, args.branch, args.quick)
     for o in info["onset"]:
         print(
-            f"fig2b: alpha = {o['alpha']:g}: E = {o['E']:.3f}, Omega_c = {o['Omega_c']}, "
-            f"C_c = {o['C_c']}, direction = {o['direction']}"
+            f"fig2b: alpha = {o['alpha']:g}: E = {o['E']:.3f}, "
+            f"Omega_c = {common.pm(o['Omega_c'], o['Omega_c_error'], 'rad/s')}, "
+            f"C_c = {common.pm(o['C_c'], o['C_c_error'])}, direction = {o['direction']}"
         )
+    if not info["equilibrium_overlaid"]:
+        print("fig2b: equilibrium branch not overlaid (--branch none)")
     print(f"fig2b: wrote {out}/fig2b.png/.pdf/.csv in {tm}")
     return 0
 

@@ -9,7 +9,7 @@ Each run's Ym during the ramp (from the last sample at Omega_0 on) is interpolat
 uniform Omega grid (5 ... 15 rad/s, 201 values); each alpha is one row of the map (rows
 centred on their alpha, the axis is logarithmic). Stars: the buckling onset Omega_c
 (|Ym| = 0.15 reached for good); where the first crossing was a transient swing
-(``runs.onset``), an red cross marks it and the star is at the lasting crossing.
+(``runs.onset``), a red cross marks it and the star is at the lasting crossing.
 ``--quick``: 8 elements, 4 ms, 0.5 s hold, alpha = 1.5, 5, 10.
 
 Writes ``fig2c.png/.pdf`` and ``fig2c.csv`` (alpha, E, Omega, Ym: the gridded map) and
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runs.figures import _common as cm
+from runs.figures import _common as common
 from runs.figures import fig2d
 
 SCENE = "cantilever_straight"
@@ -36,15 +36,15 @@ OMEGA = np.linspace(5.0, 15.0, 201)
 
 def compute(out: Path, quick: bool = False, workers: int = 2):
     alphas = fig2d.QUICK_ALPHAS if quick else fig2d.ALPHAS
-    sets = cm.CANTILEVER_QUICK_SETS if quick else cm.CANTILEVER_SETS
-    recs = cm.sweep_points(
+    sets = common.CANTILEVER_QUICK_SETS if quick else common.CANTILEVER_SETS
+    recs = common.sweep_points(
         SCENE, ["loading.alpha=" + ",".join(f"{a}" for a in alphas)], sets, out, workers
     )
-    k = cm.groups(SCENE, sets).centrifugal_per_omega2
+    k = common.groups(SCENE, sets).centrifugal_per_omega2
     alph, maps, onset = [], [], []
     for rec in recs:
         a = float(rec["overrides"]["loading.alpha"])
-        s = cm.series(rec)
+        s = common.series(rec)
         res = rec.get("result") or {}
         if not s:
             print(f"fig2c: alpha = {a}: {rec['status']} {rec.get('error')}", file=sys.stderr)
@@ -60,6 +60,7 @@ def compute(out: Path, quick: bool = False, workers: int = 2):
                 "alpha": a,
                 "E": k * a,
                 "Omega_c": res.get("Omega_c"),
+                "Omega_c_error": common.estimated(res, "Omega_c"),
                 "C_c": res.get("C_c"),
                 "onset": res.get("onset"),
                 "Omega_c_buckling": res.get("Omega_c_buckling"),
@@ -72,7 +73,7 @@ def compute(out: Path, quick: bool = False, workers: int = 2):
 
 
 def write(alph, maps, onset, k, out: Path):
-    plt = cm.pyplot()
+    plt = common.pyplot()
     transient = any(o["onset"] == "transient" for o in onset)
     fig, ax = plt.subplots(figsize=(5.4, 4.1 if transient else 3.8), layout="constrained")
     la = np.log(alph)
@@ -90,22 +91,22 @@ def write(alph, maps, onset, k, out: Path):
     ax.set_yticklabels([f"{a:g}" for a in alph])
     ax.minorticks_off()
     for o in onset:
-        cm.mark_onsets(ax, o, "Omega", o["alpha"], "gold", mec="k")
+        common.mark_onsets(ax, o, "Omega", o["alpha"], "gold", mec="k")
     if transient:
         fig.legend(fontsize=6.5, loc="outside lower center")
     fig.colorbar(pc, ax=ax, label=r"$Y_\mathrm{m}$")
     ax.set_xlabel(r"$\Omega$ [rad/s]")
     ax.set_ylabel(r"$\alpha$ [rad/s$^2$]")
     ax.set_title("Fig. 2(c): straight cantilever, FE simulations", fontsize=9)
-    cm.save(fig, out, "fig2c")
+    common.save(fig, out, "fig2c")
     plt.close(fig)
     rows = [
         {"alpha": a, "E": k * a, "Omega": float(o), "Ym": float(y)}
         for a, m in zip(alph, maps, strict=True)
         for o, y in zip(OMEGA, m, strict=True)
     ]
-    cm.write_csv(out / "fig2c.csv", ["alpha", "E", "Omega", "Ym"], rows)
-    cm.write_csv(
+    common.write_csv(out / "fig2c.csv", ["alpha", "E", "Omega", "Ym"], rows)
+    common.write_csv(
         out / "fig2c_onset.csv",
         ["alpha", "E", "Omega_c", "C_c", "onset", "Omega_c_buckling", "C_c_buckling"],
         onset,
@@ -113,13 +114,16 @@ def write(alph, maps, onset, k, out: Path):
 
 
 def main(argv=None) -> int:
-    args = cm.parser(__doc__).parse_args(argv)
+    args = common.parser(__doc__).parse_args(argv)
     out = Path(args.out)
-    tm = cm.Timer()
+    tm = common.Timer()
     alph, maps, onset, k = compute(out, args.quick, args.workers)
     write(alph, maps, onset, k, out)
     for o in onset:
-        print(f"fig2c: alpha = {o['alpha']:g}: Omega_c = {o['Omega_c']}")
+        print(
+            f"fig2c: alpha = {o['alpha']:g}: first crossing Omega_c = "
+            f"{common.pm(o['Omega_c'], o['Omega_c_error'], 'rad/s')} ({o['onset']})"
+        )
     print(f"fig2c: wrote {out}/fig2c.png/.pdf/.csv in {tm}")
     return 0
 

@@ -20,7 +20,7 @@ C_c is where |Ym| first reaches 0.15 (the run's ``C_c``, the paper's rule) when 
 is a buckling onset. When it is a transient swing (``onset = "transient"``: |Ym| falls back
 below 0.15 while C still grows, ``postprocess.metrics.classify_onset``) the curve goes through
 the run's buckling onset instead (its lasting crossing, ``C_c_buckling``) and the transient
-crossing is drawn apart as an red cross, joined to it by a thin line: it is a property of
+crossing is drawn apart as a red cross, joined to it by a thin line: it is a property of
 the model with the 0.15 rule, not an onset. The dotted line is C*(delta) of the
 weakly-nonlinear analysis at the scene's delta (``fem.weakly_nonlinear``). ``--quick``: 8
 elements, 4 ms, 0.5 s hold, 3 alpha values. These runs (model (i)) are shared with Figs. 2(b)
@@ -41,7 +41,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from runs.figures import _common as cm
+from runs.figures import _common as common
 
 SCENE = "cantilever_straight"
 ALPHAS = (0.5, 1.0, 1.5, 2.5, 5.0, 7.5, 10.0, 15.0, 20.0)
@@ -63,14 +63,14 @@ MODELS = {
 
 def compute(out: Path, quick: bool = False, workers: int = 2, alphas=None):
     alphas = alphas or (QUICK_ALPHAS if quick else ALPHAS)
-    base = cm.CANTILEVER_QUICK_SETS if quick else cm.CANTILEVER_SETS
+    base = common.CANTILEVER_QUICK_SETS if quick else common.CANTILEVER_SETS
     grid = ["loading.alpha=" + ",".join(f"{a}" for a in alphas)]
     recs = {
-        m: cm.sweep_points(SCENE, grid, list(base) + list(extra), out, workers)
+        m: common.sweep_points(SCENE, grid, list(base) + list(extra), out, workers)
         for m, (extra, _) in MODELS.items()
     }
-    k = cm.groups(SCENE, base).centrifugal_per_omega2
-    delta = cm.groups(SCENE, base).delta
+    k = common.groups(SCENE, base).centrifugal_per_omega2
+    delta = common.groups(SCENE, base).delta
     return recs, k, delta
 
 
@@ -96,6 +96,7 @@ def write(recs, k, delta, out: Path) -> list[dict]:
                     "alpha": a,
                     "E": k * a,
                     "C_c": res.get("C_c"),
+                    "C_c_error": common.estimated(res, "C_c"),
                     "onset": res.get("onset"),
                     "C_c_buckling": res.get("C_c_buckling"),
                     "C_c_quasistatic": res.get("C_c_quasistatic"),
@@ -106,7 +107,7 @@ def write(recs, k, delta, out: Path) -> list[dict]:
                 }
             )
     cs = c_star(delta)
-    plt = cm.pyplot()
+    plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 5.0), layout="constrained")
     marks = {"full": ("s", "C0"), "quasistatic": ("^", "C1"), "no_euler": ("o", "C2")}
     for m, (_, lab) in MODELS.items():
@@ -123,7 +124,7 @@ def write(recs, k, delta, out: Path) -> list[dict]:
                 continue
             if r["C_c_buckling"] is not None:
                 ax.plot([r["E"], r["E"]], [r["C_c"], r["C_c_buckling"]], color="C3", lw=0.5, ls=":")
-            cm.mark_transient(ax, r["E"], r["C_c"], ms=7)
+            common.mark_transient(ax, r["E"], r["C_c"], ms=7)
     if cs is not None:
         ax.axhline(
             cs,
@@ -136,15 +137,16 @@ def write(recs, k, delta, out: Path) -> list[dict]:
     ax.set_ylabel(r"$\mathcal{C}_c$ (buckling onset, $|Y_\mathrm{m}|$ = 0.15)")
     ax.set_title("Fig. 2(d): straight cantilever, FE simulations", fontsize=9)
     fig.legend(fontsize=6.5, loc="outside lower center")
-    cm.save(fig, out, "fig2d")
+    common.save(fig, out, "fig2d")
     plt.close(fig)
-    cm.write_csv(
+    common.write_csv(
         out / "fig2d.csv",
         [
             "model",
             "alpha",
             "E",
             "C_c",
+            "C_c_error",
             "onset",
             "C_c_buckling",
             "C_c_quasistatic",
@@ -159,21 +161,21 @@ def write(recs, k, delta, out: Path) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    args = cm.parser(__doc__).parse_args(argv)
+    args = common.parser(__doc__).parse_args(argv)
     out = Path(args.out)
-    tm = cm.Timer()
+    tm = common.Timer()
     recs, k, delta = compute(out, args.quick, args.workers)
     for r in write(recs, k, delta, out):
+        cc = common.pm(r["C_c"], r["C_c_error"])
+        tr = (
+            f" (transient; buckling onset {r['C_c_buckling']:.4g}, "
+            f"quasi-static {r['C_c_quasistatic']:.4g})"
+            if r["onset"] == "transient"
+            else ""
+        )
+        err = f"  [{r['error']}]" if r["error"] else ""
         print(
-            f"fig2d: {r['model']:12s} alpha = {r['alpha']:5g} E = {r['E']:.3f} "
-            f"C_c = {r['C_c']}"
-            + (
-                f" (transient; buckling onset {r['C_c_buckling']}, "
-                f"quasi-static {r['C_c_quasistatic']})"
-                if r["onset"] == "transient"
-                else ""
-            )
-            + (f"  [{r['error']}]" if r["error"] else "")
+            f"fig2d: {r['model']:12s} alpha = {r['alpha']:5g} E = {r['E']:.3f} C_c = {cc}{tr}{err}"
         )
     print(f"fig2d: wrote {out}/fig2d.png/.pdf/.csv in {tm}")
     return 0

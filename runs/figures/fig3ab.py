@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 
 from postprocess.metrics import value_at
-from runs.figures import _common as cm
+from runs.figures import _common as common
 
 SCENE = "cantilever_curved_plus"
 PANELS = (("a", 10.0), ("b", 2.0))
@@ -32,18 +32,18 @@ KAPPAS = (1.5, -1.5)
 
 
 def compute(out: Path, quick: bool = False, workers: int = 2):
-    sets = cm.CANTILEVER_QUICK_SETS if quick else cm.CANTILEVER_SETS
+    sets = common.CANTILEVER_QUICK_SETS if quick else common.CANTILEVER_SETS
     grid = [
         "loading.alpha=" + ",".join(f"{a}" for _, a in PANELS),
         "geometry.natural_curvature=" + ",".join(f"{k}" for k in KAPPAS),
     ]
-    recs = cm.sweep_points(SCENE, grid, sets, out, workers)
-    k = cm.groups(SCENE, sets).centrifugal_per_omega2
+    recs = common.sweep_points(SCENE, grid, sets, out, workers)
+    k = common.groups(SCENE, sets).centrifugal_per_omega2
     return recs, k
 
 
 def write(recs, k, out: Path) -> list[dict]:
-    plt = cm.pyplot()
+    plt = common.pyplot()
     fig, axs = plt.subplots(1, 2, figsize=(8, 3.4), sharey=True)
     rows, summ = [], []
     panel_of = {a: (p, i) for i, (p, a) in enumerate(PANELS)}
@@ -51,7 +51,7 @@ def write(recs, k, out: Path) -> list[dict]:
         a = float(rec["overrides"]["loading.alpha"])
         k0 = float(rec["overrides"]["geometry.natural_curvature"])
         p, i = panel_of[a]
-        s = cm.series(rec)
+        s = common.series(rec)
         res = rec.get("result") or {}
         if not s:
             print(
@@ -80,16 +80,18 @@ def write(recs, k, out: Path) -> list[dict]:
                 "kappa0": k0,
                 "E": k * a,
                 "C_c": res.get("C_c"),
+                "C_c_error": common.estimated(res, "C_c"),
                 "direction": res.get("direction"),
                 "onset": res.get("onset"),
                 "Ym_final": res.get("Ym_final"),
                 "Ym_C15": ym15,
+                "Ym_error": common.estimated(res, "max_dYm"),
             }
         )
         ax = axs[i]
         col = "C4" if k0 > 0 else "C0"
         ax.plot(s["C"], s["Ym"], color=col, label=rf"$\kappa_0$ = {k0:+g} m$^{{-1}}$")
-        cm.mark_onsets(ax, res, "C", lambda d: 0.15 * d, col, ms=11, mec="k")
+        common.mark_onsets(ax, res, "C", lambda d: 0.15 * d, col, ms=11, mec="k")
         ax.set_title(
             rf"({p}) $\alpha$ = {a:g} rad/s$^2$, $\mathcal{{E}}$ = {k * a:.3f}", fontsize=9
         )
@@ -100,28 +102,41 @@ def write(recs, k, out: Path) -> list[dict]:
         ax.legend(fontsize=7)
     axs[0].set_ylabel(r"$Y_\mathrm{m}$")
     fig.tight_layout()
-    cm.save(fig, out, "fig3ab")
+    common.save(fig, out, "fig3ab")
     plt.close(fig)
-    cm.write_csv(
+    common.write_csv(
         out / "fig3ab.csv", ["panel", "alpha", "kappa0", "E", "t", "Omega", "C", "Ym"], rows
     )
-    cm.write_csv(
+    common.write_csv(
         out / "fig3ab_summary.csv",
-        ["panel", "alpha", "kappa0", "E", "C_c", "direction", "onset", "Ym_final", "Ym_C15"],
+        [
+            "panel",
+            "alpha",
+            "kappa0",
+            "E",
+            "C_c",
+            "C_c_error",
+            "direction",
+            "onset",
+            "Ym_final",
+            "Ym_C15",
+            "Ym_error",
+        ],
         summ,
     )
     return summ
 
 
 def main(argv=None) -> int:
-    args = cm.parser(__doc__).parse_args(argv)
+    args = common.parser(__doc__).parse_args(argv)
     out = Path(args.out)
-    tm = cm.Timer()
+    tm = common.Timer()
     recs, k = compute(out, args.quick, args.workers)
     for r in write(recs, k, out):
         print(
             f"fig3ab: ({r['panel']}) alpha = {r['alpha']:g}, kappa0 = {r['kappa0']:+g}: "
-            f"C_c = {r['C_c']}, direction = {r['direction']}, Ym(C=15) = {r['Ym_C15']:.4f}"
+            f"C_c = {common.pm(r['C_c'], r['C_c_error'])}, direction = {r['direction']}, "
+            f"Ym(C=15) = {common.pm(r['Ym_C15'], r['Ym_error'])}"
         )
     print(f"fig3ab: wrote {out}/fig3ab.png/.pdf/.csv in {tm}")
     return 0

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from postprocess.metrics import value_at
-from runs.figures import _common as cm
+from runs.figures import _common as common
 
 SCENE = "cantilever_curved_plus"
 KHATS = (0.06, 0.08, 0.1, 0.13, 0.2)
@@ -40,7 +40,7 @@ QUICK_ALPHA_N = 3
 
 
 def kappa0(khat: float) -> float:
-    return float(f"{khat / cm.L_STRAIGHT:.12g}")
+    return float(f"{khat / common.L_STRAIGHT:.12g}")
 
 
 def alpha_grid(quick: bool = False) -> list[float]:
@@ -49,7 +49,7 @@ def alpha_grid(quick: bool = False) -> list[float]:
 
 
 def sets(quick: bool = False) -> list[str]:
-    return list(cm.CANTILEVER_QUICK_SETS if quick else cm.CANTILEVER_SETS)
+    return list(common.CANTILEVER_QUICK_SETS if quick else common.CANTILEVER_SETS)
 
 
 def compute(out: Path, quick: bool = False, workers: int = 2):
@@ -58,18 +58,18 @@ def compute(out: Path, quick: bool = False, workers: int = 2):
         "geometry.natural_curvature=" + ",".join(repr(kappa0(k)) for k in khats),
         "loading.alpha=" + ",".join(repr(a) for a in alpha_grid(quick)),
     ]
-    recs = cm.sweep_points(SCENE, grid, sets(quick), out, workers)
-    k = cm.groups(SCENE, sets(quick)).centrifugal_per_omega2
+    recs = common.sweep_points(SCENE, grid, sets(quick), out, workers)
+    k = common.groups(SCENE, sets(quick)).centrifugal_per_omega2
     rows = []
     for rec in recs:
         k0 = float(rec["overrides"]["geometry.natural_curvature"])
         a = float(rec["overrides"]["loading.alpha"])
-        s = cm.series(rec)
+        s = common.series(rec)
         res = rec.get("result") or {}
         ym = value_at(s["C"], s["Ym"], 15.0) if s else math.nan
         rows.append(
             {
-                "kappa0_hat": round(k0 * cm.L_STRAIGHT, 10),
+                "kappa0_hat": round(k0 * common.L_STRAIGHT, 10),
                 "kappa0": k0,
                 "alpha": a,
                 "E": k * a,
@@ -91,19 +91,20 @@ def crossings(rows) -> list[dict]:
             (r for r in rows if r["kappa0_hat"] == kh and not math.isnan(r["Ym_C15"])),
             key=lambda r: r["E"],
         )
-        e_x, n = None, 0
+        e_x, half, n = None, None, 0
         for r0, r1 in zip(rs, rs[1:], strict=False):
             if np.sign(r0["Ym_C15"]) != np.sign(r1["Ym_C15"]):
                 n += 1
                 if e_x is None:
                     w = r0["Ym_C15"] / (r0["Ym_C15"] - r1["Ym_C15"])
                     e_x = r0["E"] + w * (r1["E"] - r0["E"])
-        out.append({"kappa0_hat": kh, "E_cross": e_x, "sign_changes": n})
+                    half = 0.5 * (r1["E"] - r0["E"])  # the grid bracket's half width
+        out.append({"kappa0_hat": kh, "E_cross": e_x, "E_bracket": half, "sign_changes": n})
     return out
 
 
 def write(rows, out: Path) -> list[dict]:
-    plt = cm.pyplot()
+    plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 3.8))
     for i, kh in enumerate(sorted({r["kappa0_hat"] for r in rows})):
         rs = sorted((r for r in rows if r["kappa0_hat"] == kh), key=lambda r: r["E"])
@@ -121,27 +122,30 @@ def write(rows, out: Path) -> list[dict]:
     ax.set_title("Fig. 3(c): curved cantilevers, FE simulations", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    cm.save(fig, out, "fig3c")
+    common.save(fig, out, "fig3c")
     plt.close(fig)
-    cm.write_csv(
+    common.write_csv(
         out / "fig3c.csv",
         ["kappa0_hat", "kappa0", "alpha", "E", "Ym_C15", "C_c", "direction", "complete", "error"],
         rows,
     )
     cx = crossings(rows)
-    cm.write_csv(out / "fig3c_crossings.csv", ["kappa0_hat", "E_cross", "sign_changes"], cx)
+    common.write_csv(
+        out / "fig3c_crossings.csv", ["kappa0_hat", "E_cross", "E_bracket", "sign_changes"], cx
+    )
     return cx
 
 
 def main(argv=None) -> int:
-    args = cm.parser(__doc__).parse_args(argv)
+    args = common.parser(__doc__).parse_args(argv)
     out = Path(args.out)
-    tm = cm.Timer()
+    tm = common.Timer()
     rows, _ = compute(out, args.quick, args.workers)
     for c in write(rows, out):
         print(
             f"fig3c: kappa0_hat = {c['kappa0_hat']:g}: Ym(C=15) changes sign at "
-            f"E = {c['E_cross']} ({c['sign_changes']} sign changes)"
+            f"E = {common.pm(c['E_cross'], c['E_bracket'])} (grid bracket; "
+            f"{c['sign_changes']} sign changes)"
         )
     bad = [r for r in rows if r["error"]]
     for r in bad:

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runs.figures import _common as cm
+from runs.figures import _common as common
 from runs.figures import fig3c
 
 
@@ -50,21 +50,21 @@ def compute(out: Path, quick: bool = False, workers: int = 2, tol: float | None 
         fig3c.sets(quick),
         solver="fe",
         workers=workers,
-        out=cm.store_dir(out),
+        out=common.store_dir(out),
         bisect=f"loading.alpha={alphas[0]!r}:{alphas[-1]!r}:{tol!r}",
         criterion="direction",
         scan=len(alphas),
-        evaluate=cm.EVALUATOR,
+        evaluate=common.EVALUATOR,
         quiet=True,
     )
-    g = cm.groups(fig3c.SCENE, fig3c.sets(quick))
+    g = common.groups(fig3c.SCENE, fig3c.sets(quick))
     from fem.weakly_nonlinear import weakly_nonlinear_constants
 
     c1_d = float(weakly_nonlinear_constants(g.delta)["c1"])
     c1_0 = float(weakly_nonlinear_constants(0.0)["c1"])
     rows = []
     for c in res.critical:
-        kh = round(float(c["geometry.natural_curvature"]) * cm.L_STRAIGHT, 10)
+        kh = round(float(c["geometry.natural_curvature"]) * common.L_STRAIGHT, 10)
         lo, hi, est = c.get("lo"), c.get("hi"), c.get("estimate")
         ok = c.get("status") == "ok"
         e_c = k * est if ok else None
@@ -91,7 +91,7 @@ def compute(out: Path, quick: bool = False, workers: int = 2, tol: float | None 
 
 
 def write(rows, info, out: Path):
-    plt = cm.pyplot()
+    plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 3.8))
     ok = [r for r in rows if r["E_c"] is not None]
     if ok:
@@ -147,9 +147,9 @@ def write(rows, info, out: Path):
     ax.set_title("Fig. 3(d): direction-switch boundary", fontsize=9)
     ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(0.0, 0.88))
     fig.tight_layout()
-    cm.save(fig, out, "fig3d")
+    common.save(fig, out, "fig3d")
     plt.close(fig)
-    cm.write_csv(
+    common.write_csv(
         out / "fig3d.csv",
         [
             "kappa0_hat",
@@ -171,12 +171,16 @@ def write(rows, info, out: Path):
     )
 
 
+def _g(v) -> str:
+    return "none" if v is None else f"{v:.3g}"
+
+
 def main(argv=None) -> int:
-    ap = cm.parser(__doc__)
+    ap = common.parser(__doc__)
     ap.add_argument("--tol", type=float, default=None, help="bisection tolerance in alpha")
     args = ap.parse_args(argv)
     out = Path(args.out)
-    tm = cm.Timer()
+    tm = common.Timer()
     rows, info = compute(out, args.quick, args.workers, args.tol)
     write(rows, info, out)
     print(
@@ -184,11 +188,12 @@ def main(argv=None) -> int:
         f"(delta = 0: {1 / info['c1_0']:.3f})"
     )
     for r in rows:
+        ec = common.bracketed(r["E_c"], r["E_lo"], r["E_hi"])
         print(
-            f"fig3d: kappa0_hat = {r['kappa0_hat']:g}: E_c = {r['E_c']} [{r['status']}, "
+            f"fig3d: kappa0_hat = {r['kappa0_hat']:g}: E_c = {ec} [{r['status']}, "
             f"{r['n_runs']} runs, {r['changes']} changes]; E_c/E_wnl(delta) = "
-            f"{r['ratio_to_wnl_delta']}, E_c/(3.59 k) = {r['ratio_to_wnl_0']}; "
-            f"Ym(C=15) sign change at E = {r['E_cross_C15']}"
+            f"{_g(r['ratio_to_wnl_delta'])}, E_c/(3.59 k) = {_g(r['ratio_to_wnl_0'])}; "
+            f"Ym(C=15) sign change at E = {_g(r['E_cross_C15'])}"
         )
     print(f"fig3d: wrote {out}/fig3d.png/.pdf/.csv in {tm}")
     return 0

@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runs.figures import _common as cm
+from runs.figures import _common as common
 
 SCENE = "arch"
 CHIS = (0.02, 0.035, 0.05, 0.07, 0.09)
@@ -58,7 +58,7 @@ PROFILE_ALPHA = 2.0
 
 
 def sets(quick: bool) -> list[str]:
-    return list(cm.ARCH_QUICK_SETS if quick else cm.ARCH_SETS)
+    return list(common.ARCH_QUICK_SETS if quick else common.ARCH_SETS)
 
 
 def compute_a(out: Path, quick: bool = False, workers: int = 2):
@@ -73,14 +73,14 @@ def compute_a(out: Path, quick: bool = False, workers: int = 2):
         sets(quick),
         solver="fe",
         workers=workers,
-        out=cm.store_dir(out),
+        out=common.store_dir(out),
         bisect=f"loading.alpha={lo!r}:{hi!r}:{tol!r}",
         criterion="snapped",
         scan=n,
-        evaluate=cm.EVALUATOR,
+        evaluate=common.EVALUATOR,
         quiet=True,
     )
-    k = cm.groups(SCENE, sets(quick)).centrifugal_per_omega2
+    k = common.groups(SCENE, sets(quick)).centrifugal_per_omega2
     pts = []
     for r in res.rows:
         pts.append(
@@ -183,7 +183,7 @@ def final_points(pts: list[dict]) -> list[dict]:
 
 
 def write(pts, crit, A, prof, out: Path):
-    plt = cm.pyplot()
+    plt = common.pyplot()
     fig, axs = plt.subplots(1, 3, figsize=(11, 3.6), gridspec_kw={"width_ratios": [1.3, 1, 1]})
     ax = axs[0]
     # the settled reading decides filled/open; a snap that came back (first passage only) is
@@ -252,13 +252,13 @@ def write(pts, crit, A, prof, out: Path):
             )
         ax.set_ylim(-0.01, 0.2)  # y exaggerated ~3x against x
         ax.set_xlabel(r"$X$ = x/L (rotating frame, outer clamp at 1)")
-        ax.set_title(rf"(c) $\chi$ = {chi:.3f}", fontsize=9)
+        ax.set_title(rf"(c{j + 1}) $\chi$ = {chi:.3f}", fontsize=9)
         ax.legend(fontsize=7, loc="upper left")
     axs[1].set_ylabel(r"$Y$ = y/L (scale exaggerated)")
     fig.tight_layout()
-    cm.save(fig, out, "fig4")
+    common.save(fig, out, "fig4")
     plt.close(fig)
-    cm.write_csv(
+    common.write_csv(
         out / "fig4a.csv",
         [
             "chi",
@@ -274,7 +274,7 @@ def write(pts, crit, A, prof, out: Path):
         ],
         pts,
     )
-    cm.write_csv(
+    common.write_csv(
         out / "fig4a_critical.csv",
         ["chi", "E_c", "E_lo", "E_hi", "status", "n_runs", "A_fit", "error"],
         crit,
@@ -291,24 +291,24 @@ def write(pts, crit, A, prof, out: Path):
         for p in prof
         for s, x, y in zip(p["S"], p["X"], p["Y"], strict=True)
     ]
-    cm.write_csv(out / "fig4c.csv", ["chi", "state", "Omega", "S", "X", "Y"], rows)
+    common.write_csv(out / "fig4c.csv", ["chi", "state", "Omega", "S", "X", "Y"], rows)
 
 
 def main(argv=None) -> int:
-    ap = cm.parser(__doc__)
+    ap = common.parser(__doc__)
     ap.add_argument("--skip-profiles", action="store_true")
     args = ap.parse_args(argv)
     out = Path(args.out)
-    tm = cm.Timer()
+    tm = common.Timer()
     pts, crit, A = compute_a(out, args.quick, args.workers)
     prof = [] if args.skip_profiles else compute_c(args.quick)
     write(pts, crit, A, prof, out)
     for c in crit:
         print(
-            f"fig4: chi = {c['chi']:g}: E_c = {c['E_c']} [{c['E_lo']}, {c['E_hi']}] "
+            f"fig4: chi = {c['chi']:g}: E_c = {common.bracketed(c['E_c'], c['E_lo'], c['E_hi'])} "
             f"({c['status']}, {c['n_runs']} runs)"
         )
-    print(f"fig4: E = A chi^(1/2) fit: A = {A}")
+    print("fig4: E = A chi^(1/2) fit: A = " + ("none" if A is None else f"{A:.3g}"))
     good = [c for c in crit if c["E_c"] is not None]
     if len(good) >= 2:
         slope = np.polyfit(np.log([c["chi"] for c in good]), np.log([c["E_c"] for c in good]), 1)

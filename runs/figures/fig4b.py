@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runs.figures import _common as cm
+from runs.figures import _common as common
 from runs.figures.fig4 import SCENE, sets
 from runs.scene import load_scene, resolve_scene_path
 
@@ -81,7 +81,7 @@ def compute(
 ) -> list[dict]:
     from runs.sweep import run_sweep
 
-    g = cm.groups(SCENE, sets(quick))
+    g = common.groups(SCENE, sets(quick))
     k = g.centrifugal_per_omega2
     base = load_scene(resolve_scene_path(SCENE), list(sets(quick))).loading
     ces = tuple(ces or (QUICK_C_E if quick else C_E))
@@ -100,11 +100,11 @@ def compute(
             [*sets(quick), f"loading.omega_e={w!r}", f"loading.omega_0={w0!r}"],
             solver="fe",
             workers=workers,
-            out=cm.store_dir(out),
+            out=common.store_dir(out),
             bisect=f"loading.alpha={lo!r}:{hi!r}:{QUICK_TOL if quick else TOL!r}",
             criterion="snapped",
             scan=n,
-            evaluate=cm.EVALUATOR,
+            evaluate=common.EVALUATOR,
             quiet=True,
         )
         for c in res.critical:
@@ -140,16 +140,16 @@ def name(protocol: str) -> str:
 
 
 def write(rows: list[dict], out: Path, protocol: str = "paper") -> None:
-    plt = cm.pyplot()
+    plt = common.pyplot()
     fig, axs = plt.subplots(1, 2, figsize=(8.4, 3.6), sharey=True)
     ces = sorted({r["C_e"] for r in rows})
     cmap = plt.get_cmap("viridis")
     for ax, suffix, what in (
-        (axs[0], "", r"$\mathcal{E} = k\,\alpha$ (ramp plateau)"),
+        (axs[0], "", r"(b1) $\mathcal{E} = k\,\alpha$ (ramp plateau)"),
         (
             axs[1],
             "_mean",
-            r"$\mathcal{E} = k\,\overline{\dot\Omega}$ "
+            r"(b2) $\mathcal{E} = k\,\overline{\dot\Omega}$ "
             "(ramp mean)",
         ),
     ):
@@ -183,9 +183,9 @@ def write(rows: list[dict], out: Path, protocol: str = "paper") -> None:
     )
     fig.tight_layout()
     stem = name(protocol)
-    cm.save(fig, out, stem)
+    common.save(fig, out, stem)
     plt.close(fig)
-    cm.write_csv(
+    common.write_csv(
         out / f"{stem}.csv",
         [
             "protocol",
@@ -211,7 +211,7 @@ def _floats(text: str) -> tuple[float, ...]:
 
 
 def main(argv=None) -> int:
-    ap = cm.parser(__doc__)
+    ap = common.parser(__doc__)
     ap.add_argument(
         "--protocol",
         choices=PROTOCOLS,
@@ -234,14 +234,15 @@ def main(argv=None) -> int:
     )
     args = ap.parse_args(argv)
     out = Path(args.out)
-    tm = cm.Timer()
+    tm = common.Timer()
     rows = compute(out, args.quick, args.workers, args.protocol, args.chis, args.c_e)
     write(rows, out, args.protocol)
     for r in rows:
         print(
             f"fig4b[{r['protocol']}]: C_e = {r['C_e']:.0f}, chi = {r['chi']:g}: "
-            f"E_c = {r['E_c']} [{r['E_lo']}, {r['E_hi']}], from the ramp mean "
-            f"{r['E_c_mean']} ({r['status']}, {r['n_runs']} runs)"
+            f"E_c = {common.bracketed(r['E_c'], r['E_lo'], r['E_hi'])}, from the ramp mean "
+            f"{common.bracketed(r['E_c_mean'], r['E_lo_mean'], r['E_hi_mean'])} "
+            f"({r['status']}, {r['n_runs']} runs)"
         )
     print(f"fig4b: wrote {out}/{name(args.protocol)}.png/.pdf/.csv in {tm}")
     return 0

@@ -4,7 +4,9 @@ The mode phi0(S) for several delta (left) and C*(delta), c1, c2, c3 versus delta
 (``fem.weakly_nonlinear``, lines) and FE (``fem.stability``, markers: the SLEPc eigenmode of the FE
 linearization about the straight state).
 
-    python -m runs.figures.sm_fig1 [--out results/figures] [--elements 32]
+    python -m runs.figures.sm_fig1 [--out results/figures] [--elements 32] [--quick]
+
+``--quick``: 16 elements and 6 values of delta.
 
 Writes sm_fig1.png, sm_fig1.pdf, sm_fig1_modes.csv (S, phi0 per delta, shooting and FE) and
 sm_fig1_constants.csv (delta, C*, c1, c2, c3 by shooting and FE, FE relative error of C*).
@@ -19,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from postprocess.io import write_csv
+from runs.figures import _common as common
 
 MODE_DELTAS = (0.0, 0.5, 1.0, 2.0, 3.0, 5.0)
 
@@ -61,12 +64,12 @@ def compute(elements: int = 32, n_delta: int = 26):
 
 
 def plot(modes, rows, stem: Path):
-    import matplotlib
+    from matplotlib.lines import Line2D
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from postprocess.plots import panel_letters
 
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    plt = common.pyplot()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4.6))
     S = modes["S"]
     for i, d in enumerate(MODE_DELTAS):
         a.plot(S, modes[f"shooting_delta{d:g}"], color=f"C{i}", label=rf"$\delta={d:g}$")
@@ -75,26 +78,30 @@ def plot(modes, rows, stem: Path):
         a.plot(Sn[::step], ph[::step], "o", color=f"C{i}", ms=3.5, mfc="none")
     a.set_xlabel("S")
     a.set_ylabel(r"$\phi^{(0)}(S)$")
-    a.legend(fontsize=8, title="lines: shooting, o: FE", title_fontsize=8)
     dl = np.array([r["delta"] for r in rows])
     b2 = b.twinx()
-    b.plot(dl, [r["C_star_shooting"] for r in rows], "k-", label=r"$C^\star$")
+    b.plot(dl, [r["C_star_shooting"] for r in rows], "k-", label=r"$C^\star$ (left axis)")
     b.plot(dl, [r["C_star_fe"] for r in rows], "ko", ms=3.5, mfc="none")
     for j, key in enumerate(("c1", "c2", "c3")):
-        b2.plot(
-            dl, [r[f"{key}_shooting"] for r in rows], "-", color=f"C{j + 1}", label=rf"$c_{j + 1}$"
-        )
-        b2.plot(dl, [r[f"{key}_fe"] for r in rows], "s", color=f"C{j + 1}", ms=3, mfc="none")
+        col = f"C{j + 1}"
+        b2.plot(dl, [r[f"{key}_shooting"] for r in rows], "-", color=col, label=rf"$c_{j + 1}$")
+        b2.plot(dl, [r[f"{key}_fe"] for r in rows], "s", color=col, ms=3, mfc="none")
     b2.axhline(0.0, color="0.7", lw=0.5)
     b.set_xlabel(r"$\delta = L/R$")
     b.set_ylabel(r"$C^\star$")
-    b2.set_ylabel(r"$c_1, c_2, c_3$")
-    h1, l1 = b.get_legend_handles_labels()
-    h2, l2 = b2.get_legend_handles_labels()
-    b.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper left")
+    b2.set_ylabel(r"$c_1, c_2, c_3$ (right axis)")
+    # the legends below the panels, clear of the curves; each says what lines and markers are
+    how = [
+        Line2D([], [], color="0.3", label="shooting (lines)"),
+        Line2D([], [], color="0.3", marker="o", ls="none", mfc="none", label="FE (markers)"),
+    ]
+    h1, _ = a.get_legend_handles_labels()
+    a.legend(handles=h1 + how, fontsize=8, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.14))
+    h2 = b.get_legend_handles_labels()[0] + b2.get_legend_handles_labels()[0]
+    b.legend(handles=h2 + how, fontsize=8, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.14))
+    panel_letters((a, b))
     fig.tight_layout()
-    fig.savefig(f"{stem}.png", dpi=150)
-    fig.savefig(f"{stem}.pdf")
+    common.save(fig, stem.parent, stem.name)
     plt.close(fig)
 
 
@@ -113,14 +120,17 @@ def write(modes, rows, out: Path):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="results/figures")
-    ap.add_argument("--elements", type=int, default=32)
+    ap.add_argument("--elements", type=int, default=None, help="default 32 (--quick: 16)")
+    ap.add_argument("--quick", action="store_true", help="16 elements, 6 delta values (tests)")
     args = ap.parse_args(argv)
-    modes, rows = compute(args.elements)
+    args.elements = args.elements or (16 if args.quick else 32)
+    tm = common.Timer()
+    modes, rows = compute(args.elements, 6 if args.quick else 26)
     write(modes, rows, Path(args.out))
     worst = max(r["C_star_rel_error"] for r in rows)
     print(
         f"-> {args.out}/sm_fig1.png/.pdf, sm_fig1_modes.csv, sm_fig1_constants.csv "
-        f"(max FE rel. error of C*: {worst:.2e} at {args.elements} elements)"
+        f"(max FE rel. error of C*: {worst:.2e} at {args.elements} elements) in {tm}"
     )
     return 0
 

@@ -30,7 +30,8 @@ from postprocess.vtu import PVDWriter, read_pvd
 def test_postprocess_imports_without_dolfinx():
     code = (
         "import sys; import postprocess.io, postprocess.metrics, postprocess.vtu, "
-        "postprocess.plots; heavy = {'dolfinx', 'petsc4py', 'ufl', 'runs', 'fem'} & "
+        "postprocess.plots, postprocess.render, postprocess.paraview, postprocess.rundata; "
+        "heavy = {'dolfinx', 'petsc4py', 'ufl', 'runs', 'fem'} & "
         "{m.split('.')[0] for m in sys.modules}; assert not heavy, heavy"
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

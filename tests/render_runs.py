@@ -94,3 +94,26 @@ def rod_mask(img: np.ndarray) -> np.ndarray:
     mask = (rgb[..., 0] - np.maximum(rgb[..., 1], rgb[..., 2])) > 60
     mask[:, int(0.84 * img.shape[1]) :] = False  # the scalar bar (its red end)
     return mask
+
+
+SHORT = [
+    "loading.kind='constant'",
+    "loading.omega=11.0",
+    "loading.duration=0.2",
+    "geometry.natural_curvature=1.5",
+    "discretization.elements=8",
+    "discretization.time_step=4e-3",
+    "output.interval=0.01",
+    "output.frame_interval=0.04",
+]
+"""A short real cantilever run: 0.2 s at constant Omega, frames every 0.04 s (6 frames)."""
+
+
+def short_run(out: Path, fields=("timeseries", "vtu", "centreline")) -> Path:
+    """Run :data:`SHORT` into ``out`` with ``gyrorod run`` (its outputs: ``fields``)."""
+    from runs.cli import main
+
+    sets = [*SHORT, f"output.fields={list(fields)!r}"]
+    args = ["run", "cantilever_straight", "--out", str(out), "--quiet"]
+    assert main(args + [a for s in sets for a in ("--set", s)]) == 0
+    return out

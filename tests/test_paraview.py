@@ -16,11 +16,11 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 import tomli_w
+from render_runs import short_run
 
 from postprocess.io import write_summary
 from postprocess.paraview import SCRIPT_NAME, pvpython, run_script, write_paraview_script
 from postprocess.vtu import PVDWriter, read_pvd
-from runs.cli import main
 
 PV, WHY = pvpython()
 pytestmark = pytest.mark.skipif(PV is None, reason=f"ParaView's pvpython cannot run: {WHY}")
@@ -146,31 +146,7 @@ def test_thickness_in_the_picture_is_the_rods(tmp_path):
 @pytest.fixture(scope="module")
 def real_run(tmp_path_factory):
     """A short real run with VTU frames, promoted from its staging directory."""
-    out = tmp_path_factory.mktemp("pv") / "run"
-    sets = [
-        "loading.kind='constant'",
-        "loading.omega=11.0",
-        "loading.duration=0.2",
-        "geometry.natural_curvature=1.5",
-        "discretization.elements=8",
-        "discretization.time_step=4e-3",
-        "output.interval=0.01",
-        "output.frame_interval=0.04",
-        "output.fields=['timeseries', 'vtu']",
-    ]
-    assert (
-        main(
-            [
-                "run",
-                "cantilever_straight",
-                "--out",
-                str(out),
-                "--quiet",
-                *sum((["--set", s] for s in sets), []),
-            ]
-        )
-        == 0
-    )
+    out = short_run(tmp_path_factory.mktemp("pv") / "run", ("timeseries", "vtu"))
     assert not out.with_name("run.partial").exists() and (out / SCRIPT_NAME).exists()
     return out
 

@@ -14,7 +14,7 @@ import imageio.v3 as iio
 import meshio
 import numpy as np
 import pytest
-from render_runs import L, R, rod_mask, synthetic_run
+from render_runs import L, R, rod_mask, short_run, synthetic_run
 
 from postprocess.io import TimeseriesWriter
 from postprocess.paraview import FIELD_ARRAYS, POINT_ARRAYS, SCRIPT_NAME
@@ -165,34 +165,10 @@ def test_interrupted_run_renders_what_is_there(tmp_path):
 
 # --- a real run: movies, ParaView script, CLI ---------------------------------------------------
 
-SHORT = [
-    "loading.kind='constant'",
-    "loading.omega=11.0",
-    "loading.duration=0.2",
-    "geometry.natural_curvature=1.5",
-    "discretization.elements=8",
-    "discretization.time_step=4e-3",
-    "output.interval=0.01",
-    "output.frame_interval=0.04",
-    "output.fields=['timeseries', 'vtu', 'centreline']",
-]
-
 
 @pytest.fixture(scope="module")
 def real_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("real") / "run"
-    rc = main(
-        [
-            "run",
-            "cantilever_straight",
-            "--out",
-            str(out),
-            "--quiet",
-            *sum((["--set", s] for s in SHORT), []),
-        ]
-    )
-    assert rc == 0
-    return out
+    return short_run(tmp_path_factory.mktemp("real") / "run")
 
 
 @pytest.mark.parametrize("suffix, every, frame", [(".gif", 2, "rotating"), (".mp4", 1, "lab")])

@@ -27,6 +27,21 @@ from runs.cli import main
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def render_command(run, out, *args) -> list[str]:
+    """``gyrorod render RUN --out OUT --quiet ARGS`` as a command line for a subprocess."""
+    return [
+        sys.executable,
+        "-m",
+        "runs.cli",
+        "render",
+        str(run),
+        "--out",
+        str(out),
+        "--quiet",
+        *args,
+    ]
+
+
 def inside(box, w, h) -> bool:
     x0, y0, x1, y1 = box
     return 0 <= x0 and 0 <= y0 and x1 <= w and y1 <= h
@@ -149,20 +164,7 @@ def test_ctrl_c_leaves_nothing_truncated(tmp_path):
     run = synthetic_run(tmp_path / "run", phis=[0.0] * 400)
     out = tmp_path / "movie" / "m.mp4"
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "runs.cli",
-            "render",
-            str(run),
-            "--out",
-            str(out),
-            "--quiet",
-            "--size",
-            "640x360",
-            "--snapshot",
-            "none",
-        ],
+        render_command(run, out, "--size", "640x360", "--snapshot", "none"),
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -194,18 +196,7 @@ def test_no_vtk_warning_on_stderr(tmp_path):
     run = synthetic_run(tmp_path / "run", phis=(0.0, 0.1))
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "VTK_DEFAULT_OPENGL_WINDOW")}
     proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "runs.cli",
-            "render",
-            str(run),
-            "--out",
-            str(tmp_path / "m.mp4"),
-            "--size",
-            "320x192",
-            "--quiet",
-        ],
+        render_command(run, tmp_path / "m.mp4", "--size", "320x192"),
         cwd=ROOT,
         capture_output=True,
         text=True,

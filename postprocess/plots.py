@@ -131,8 +131,29 @@ def _crosses(box, xy: np.ndarray) -> bool:
     return bool(np.any(inside & (pts[:, 1] < box.y1)))
 
 
+def _data_paths(ax):
+    """(name, display xy, drawn as a line) of every line, error bar and scatter of ``ax``."""
+    from matplotlib.collections import LineCollection, PathCollection
+
+    for line in ax.get_lines():
+        if line.get_visible() and not _is_guide(line):
+            xy = ax.transData.transform(np.column_stack(line.get_data()).astype(float))
+            if line.get_linestyle() not in ("None", "none", ""):
+                yield line.get_label(), xy, True
+            if line.get_marker() not in (None, "None", "none", ""):
+                yield line.get_label(), xy, False
+    for c in ax.collections:
+        if not c.get_visible() or c.get_transform() is not ax.transData:
+            continue
+        if isinstance(c, LineCollection):  # error bars
+            for seg in c.get_segments():
+                yield c.get_label(), ax.transData.transform(np.asarray(seg, float)), True
+        elif isinstance(c, PathCollection):  # scatter
+            yield c.get_label(), ax.transData.transform(np.asarray(c.get_offsets(), float)), False
+
+
 def legend_crossings(fig) -> list[str]:
-    """The lines and markers of ``fig`` that run through a legend of the same axes grid."""
+    """The lines, error bars and markers of ``fig`` that a legend covers."""
     from matplotlib.legend import Legend
 
     fig.canvas.draw()
@@ -141,15 +162,10 @@ def legend_crossings(fig) -> list[str]:
     for i, leg in enumerate(x for x in fig.findobj(Legend) if x.get_visible()):
         box = leg.get_window_extent(r)
         for ax in fig.axes:
-            for line in ax.get_lines():
-                if not line.get_visible() or not line.get_label() or _is_guide(line):
-                    continue
-                xy = ax.transData.transform(np.column_stack(line.get_data()).astype(float))
-                if _crosses(box, xy if line.get_linestyle() != "None" else xy[:0]) or (
-                    line.get_marker() not in (None, "None", "") and _marks_in(box, xy)
-                ):
-                    out.append(f"legend {i} covers {line.get_label()!r}")
-    return out
+            for name, xy, as_line in _data_paths(ax):
+                if _crosses(box, xy) if as_line else _marks_in(box, xy):
+                    out.append(f"legend {i} covers {name!r}")
+    return sorted(set(out))
 
 
 def _is_guide(line) -> bool:

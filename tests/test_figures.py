@@ -28,7 +28,7 @@ def run_fig(name: str, out: Path) -> subprocess.CompletedProcess:
         cwd=ROOT,
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=1800,
         env={
             "OPENBLAS_NUM_THREADS": "1",
             **{k: v for k, v in __import__("os").environ.items() if k != "OPENBLAS_NUM_THREADS"},
@@ -68,8 +68,12 @@ def out(tmp_path_factory) -> Path:
     return tmp_path_factory.mktemp("figures")
 
 
+# the arch figures' --quick runs take tens of minutes on two shared cores: make test-slow
+ARCH_FIGURES = [pytest.param(n, marks=pytest.mark.slow) for n in ("fig4", "fig4b")]
+
+
 @pytest.mark.parametrize(
-    "name", ["sm_fig1", "fig2b_branch", "fig2c", "fig2d", "fig3c", "fig3d", "fig4", "fig4b"]
+    "name", ["sm_fig1", "fig2b_branch", "fig2c", "fig2d", "fig3c", "fig3d", *ARCH_FIGURES]
 )
 def test_quick_figure_looks(out, name):
     """The scripts not checked for their physics below: their figures' looks."""

@@ -45,6 +45,11 @@ def test_layout_problems_reports_overlaps_cut_texts_and_covered_data():
     ax.legend(loc="center")  # over the diagonal
     assert any("covers 'data'" in p for p in plots.layout_problems(fig))
     ax.get_legend().remove()
+    fig3, ax3 = plt.subplots(figsize=(4, 3))  # an error bar (a LineCollection) under a legend
+    ax3.errorbar([0.1, 0.9], [0.5, 0.5], yerr=[[0.45, 0.0], [0.45, 0.0]], fmt="o", label="e")
+    ax3.set_ylim(0, 1)
+    ax3.legend(loc="upper left")
+    assert any("covers" in p for p in plots.layout_problems(fig3))
     ax.text(0.5, 0.5, "one text")
     ax.text(0.52, 0.5, "another text")
     assert any("overlaps" in p for p in plots.layout_problems(fig))

@@ -5,28 +5,24 @@ the section and the arm angle are known exactly; the movie and ParaView tests us
 run. The camera is a parallel projection and ``ViewMapping`` says where a world point lands.
 """
 
-import ast
 import json
 import math
 import subprocess
 import sys
-import types
-from pathlib import Path
 
 import imageio.v3 as iio
 import meshio
 import numpy as np
 import pytest
-import tomli_w
+from render_runs import L, R, rod_mask, short_run, synthetic_run
 
-from postprocess.io import TimeseriesWriter, write_summary
+from postprocess.io import TimeseriesWriter
 from postprocess.paraview import FIELD_ARRAYS, POINT_ARRAYS, SCRIPT_NAME
 from postprocess.render import RenderError, render_run
 from postprocess.rundata import integrate_phi, load_run
-from postprocess.vtu import PVDWriter, read_pvd
+from postprocess.vtu import read_pvd
 from runs.cli import main
 
-L, R, B_WIDTH, EI = 0.04, 0.10, 0.01, 1e-5
 SIZE = (480, 272)
 
 
@@ -43,72 +39,6 @@ def opengl():
     except Exception as exc:  # noqa: BLE001 (any VTK/OpenGL failure means: cannot test here)
         pytest.skip(f"no off-screen OpenGL rendering available ({type(exc).__name__}: {exc})")
     assert img.shape[:2] == (64, 64)
-
-
-def synthetic_run(
-    d: Path,
-    phis=(0.0,),
-    thickness=0.00185,
-    tension=0.5,
-    n=41,
-    *,
-    with_loads=True,
-    complete=True,
-    support="cantilever",
-) -> Path:
-    """A run directory of a straight rod at rest in every frame, frame k at arm angle phis[k].
-
-    Written with the writers a real run uses; ``with_loads=False`` mimics a run from before phi
-    was an output (no phi column, no field data).
-    """
-    d.mkdir(parents=True, exist_ok=True)
-    scene = {
-        "geometry": {"length": L, "width": B_WIDTH, "radius": R, "thickness": thickness},
-        "support": {"kind": support},
-    }
-    (d / "scene.toml").write_text(tomli_w.dumps(scene))
-    S = np.linspace(0.0, 1.0, n)
-    h = (
-        np.full(n, thickness)
-        if not isinstance(thickness, dict)
-        else thickness["inner"] + (thickness["outer"] - thickness["inner"]) * S
-    )
-    t = np.arange(len(phis)) * 0.1
-    pvd = PVDWriter(d, L, R, EI)
-    cols = ["t", "Omega", "dOmega", "Ym"] + (["phi"] if with_loads else [])
-    ts = TimeseriesWriter(d / "timeseries.csv", columns=cols)
-    omega = np.gradient(np.asarray(phis, float), t) if len(phis) > 1 else np.zeros(1)
-    for k, phi in enumerate(phis):
-        NX = np.full(n, tension * L**2 / EI)  # tension [N] = EI/L^2 NX along theta = 0
-        loads = dict(omega=omega[k], domega=0.0, phi=phi) if with_loads else {}
-        pvd.write(
-            t[k],
-            S,
-            S,
-            np.zeros(n),
-            np.zeros(n),
-            NX,
-            np.zeros(n),
-            np.zeros(n),
-            width=B_WIDTH,
-            thickness=h,
-            **loads,
-        )
-        ts.write({"t": t[k], "Omega": omega[k], "dOmega": 0.0, "Ym": 0.0, "phi": phi})
-    ts.close()
-    write_summary(
-        d / "summary.json", {"scene": "synthetic", "solver": "none", "complete": complete}
-    )
-    return d
-
-
-def rod_mask(img: np.ndarray) -> np.ndarray:
-    """Pixels of the rod coloured by a positive tension: saturated red (everything else drawn —
-    background, clamp, arm, text, scale bar — is grey)."""
-    rgb = img[..., :3].astype(int)
-    mask = (rgb[..., 0] - np.maximum(rgb[..., 1], rgb[..., 2])) > 60
-    mask[:, int(0.84 * img.shape[1]) :] = False  # the scalar bar (its red end)
-    return mask
 
 
 def snapshot(run_dir, tmp_path, **kw) -> tuple[np.ndarray, object]:
@@ -235,34 +165,10 @@ def test_interrupted_run_renders_what_is_there(tmp_path):
 
 # --- a real run: movies, ParaView script, CLI ---------------------------------------------------
 
-SHORT = [
-    "loading.kind='constant'",
-    "loading.omega=11.0",
-    "loading.duration=0.2",
-    "geometry.natural_curvature=1.5",
-    "discretization.elements=8",
-    "discretization.time_step=4e-3",
-    "output.interval=0.01",
-    "output.frame_interval=0.04",
-    "output.fields=['timeseries', 'vtu', 'centreline']",
-]
-
 
 @pytest.fixture(scope="module")
 def real_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("real") / "run"
-    rc = main(
-        [
-            "run",
-            "cantilever_straight",
-            "--out",
-            str(out),
-            "--quiet",
-            *sum((["--set", s] for s in SHORT), []),
-        ]
-    )
-    assert rc == 0
-    return out
+    return short_run(tmp_path_factory.mktemp("real") / "run")
 
 
 @pytest.mark.parametrize("suffix, every, frame", [(".gif", 2, "rotating"), (".mp4", 1, "lab")])
@@ -288,68 +194,16 @@ def test_every_field_renders_with_its_unit(real_run, tmp_path):
 
 
 def test_paraview_script_compiles_and_names_only_arrays_the_frames_have(real_run):
+    """Without ParaView: the script compiles and its arrays are in a real run's frames
+    (tests/test_paraview.py runs it in ParaView)."""
+    import ast
+
     path = real_run / SCRIPT_NAME
-    text = path.read_text()
-    compile(ast.parse(text), str(path), "exec")
+    compile(ast.parse(path.read_text()), str(path), "exec")
     mesh = meshio.read(read_pvd(real_run)[-1][1])
     assert set(POINT_ARRAYS) <= set(mesh.point_data)
     assert set(FIELD_ARRAYS) <= set(mesh.field_data)
-    # every array name the script quotes is one the frames have
-    names = {
-        n.value
-        for n in ast.walk(ast.parse(text))
-        if isinstance(n, ast.Constant) and isinstance(n.value, str) and n.value.isidentifier()
-    }
-    known = set(mesh.point_data) | set(mesh.field_data)
-    quoted = names & (known | {"tension", "displacement", "Omega", "dOmega", "thickness"})
-    assert quoted <= known and {"displacement", "tension"} <= quoted
-
-
-def test_paraview_script_runs_against_a_recording_paraview_stub(real_run, monkeypatch):
-    """Run the script with a stand-in ``paraview.simple`` that checks each array it is asked
-    for against the real files (ParaView itself is not installed here)."""
-    calls, mesh = [], meshio.read(read_pvd(real_run)[-1][1])
-
-    class Proxy(types.SimpleNamespace):
-        def __setattr__(self, k, v):
-            if k == "Vectors":
-                assert v[0] == "POINTS" and v[1] in mesh.point_data, v
-            if k == "Expression":
-                used = {n.id for n in ast.walk(ast.parse(v)) if isinstance(n, ast.Name)}
-                assert used - {"t_value"} <= set(mesh.field_data), used
-            super().__setattr__(k, v)
-
-        def __getattr__(self, k):
-            return lambda *a, **kw: calls.append((k, a, kw))
-
-    def PVDReader(registrationName, FileName):  # noqa: N802, N803 (ParaView's names)
-        assert Path(FileName) == real_run / "rod.pvd" and Path(FileName).exists()
-        return Proxy()
-
-    def ColorBy(display, value):  # noqa: N802
-        assert value[0] == "POINTS" and value[1] in mesh.point_data
-        calls.append(("ColorBy", value))
-
-    simple = types.ModuleType("paraview.simple")
-    simple.PVDReader, simple.ColorBy = PVDReader, ColorBy
-    for name in (
-        "GetActiveViewOrCreate",
-        "GetAnimationScene",
-        "PythonAnnotation",
-        "Render",
-        "ResetCamera",
-        "Show",
-        "WarpByVector",
-    ):
-        setattr(simple, name, lambda *a, _n=name, **kw: (calls.append((_n, a, kw)), Proxy())[1])
-    monkeypatch.setitem(sys.modules, "paraview", types.ModuleType("paraview"))
-    monkeypatch.setitem(sys.modules, "paraview.simple", simple)
-    exec(
-        compile((real_run / SCRIPT_NAME).read_text(), str(real_run / SCRIPT_NAME), "exec"),
-        {"__file__": str(real_run / SCRIPT_NAME), "__name__": "__main__"},
-    )
-    assert ("ColorBy", ("POINTS", "tension")) in calls
-    assert any(c[0] == "Render" for c in calls)
+    assert "RUN = {'support': 'cantilever'" in path.read_text()
 
 
 @pytest.mark.parametrize(

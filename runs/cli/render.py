@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from postprocess.render import DEFAULT_FPS, DEFAULT_SIZE, RenderError, render_run
+from postprocess.render import DEFAULT_FPS, DEFAULT_SIZE, RenderError, render_run, report
 from postprocess.rundata import FIELDS
 
 
@@ -17,7 +17,9 @@ def add_parser(sub) -> None:
         "pyvista: the rod as a strip of width b and thickness h(s), coloured by "
         "a field, in the rotating or the lab frame.",
     )
-    p.add_argument("run_dir", metavar="RUN_DIR", help="a run directory (gyrorod run --out)")
+    p.add_argument(
+        "run_dir", metavar="RUN_DIR", help="a run directory (gyrorod run --out), or DIR.partial"
+    )
     p.add_argument(
         "--field", default="tension", help="colour: " + ", ".join(FIELDS) + " (default tension)"
     )
@@ -44,11 +46,20 @@ def add_parser(sub) -> None:
         "<frame>_<field>.mp4); with --no-movie a directory",
     )
     p.add_argument(
+        "--overwrite", action="store_true", help="replace files of an earlier render (else kept)"
+    )
+    _add_picture_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar or report")
+
+
+def _add_picture_options(p) -> None:
+    """Snapshots, movie, trail, panel and camera tilt."""
+    p.add_argument(
         "--snapshot",
         action="append",
         metavar="T",
-        help="also write a PNG of the "
-        "frame nearest T seconds, or 'end' (repeatable; default: end; 'none': no PNG)",
+        help="also write a PNG of the frame nearest T seconds (within the run), or 'end' "
+        "(repeatable; default: end; 'none': no PNG)",
     )
     p.add_argument("--no-movie", action="store_true", help="write only the snapshots")
     p.add_argument(
@@ -56,7 +67,8 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--panel",
-        help="side panel: Ym against t or Omega (give t or Omega), drawn up to the current time",
+        help="side panel: Ym against t or Omega (give t or Omega), drawn up to the current "
+        "time, with the onset (arch: the snap) marked",
     )
     p.add_argument(
         "--tilt",
@@ -64,7 +76,6 @@ def add_parser(sub) -> None:
         default=0.0,
         help="camera tilt about x in degrees (0: down the rotation axis; a tilt shows the width b)",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress bar or report")
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -76,7 +87,7 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def cmd(args) -> int:
-    """Run ``gyrorod render``; exit status 2 with one line on bad input."""
+    """Run ``gyrorod render``: 0; 2 with one line on bad input; 130 on Ctrl-C."""
     try:
         res = render_run(
             args.run_dir,
@@ -91,21 +102,15 @@ def cmd(args) -> int:
             tilt=args.tilt,
             snapshots=args.snapshot or ("end",),
             movie=not args.no_movie,
+            overwrite=args.overwrite,
             quiet=args.quiet,
         )
     except RenderError as exc:
         print(f"gyrorod: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("gyrorod: render interrupted; the file being written was removed", file=sys.stderr)
+        return 130
     if not args.quiet:
-        what = [str(p) for p in ([res.movie] if res.movie else []) + res.snapshots]
-        speed = f", {res.playback:.2g}x real time" if res.movie else ""
-        src = (
-            ""
-            if res.run.phi_source in (None, "frames", "timeseries")
-            else f"; phi {res.run.phi_source}"
-        )
-        print(
-            f"gyrorod: {res.frames} frames in {res.wall_time:.1f} s "
-            f"({1e3 * res.seconds_per_frame:.0f} ms/frame{speed}{src}) -> " + ", ".join(what)
-        )
+        print(report(res))
     return 0

@@ -75,7 +75,7 @@ class RunFiles:
         if out is not None and "vtu" in fields_:  # next to rod.pvd: ParaView in one step
             from postprocess.paraview import write_paraview_script
 
-            write_paraview_script(out, self.R - self.L / 2)
+            write_paraview_script(out)
         self.cl: CentrelineWriter | None = None
         self.expect: dict = {}  # resume: the digests of the kept rows and frames
 

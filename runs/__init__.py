@@ -5,7 +5,7 @@ The public API is importable from the package itself, loaded on first use (so th
 
     import runs
 
-    scene = runs.load_scene(runs.SCENES_DIR / "cantilever_straight.toml", ["loading.alpha=10"])
+    scene = runs.load_scene("cantilever_straight", ["loading.alpha=10"])
     result = runs.run_scene(scene, out_dir="results/mine")
 
 The subsystems, bottom up (each imports only its own and lower ones; ``tests/test_layering.py``
@@ -33,6 +33,7 @@ _PUBLIC = {
     "SCENES_DIR": "runs.scene.files",
     "SceneError": "runs.errors",
     "load_scene": "runs.scene.files",
+    "shipped_scenes": "runs.scene.files",
     "scene_from_dict": "runs.scene.validate",
     "RunResult": "runs.run.loop",
     "run_scene": "runs.run.runner",

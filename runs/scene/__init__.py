@@ -24,6 +24,7 @@ from runs.scene.files import (
     parse_value,
     read_scene_data,
     resolve_scene_path,
+    shipped_scenes,
 )
 from runs.scene.keys import AUTO, KeySpec
 from runs.scene.model import DimensionlessGroups, Scene
@@ -67,4 +68,5 @@ __all__ = [
     "read_scene_data",
     "resolve_scene_path",
     "scene_from_dict",
+    "shipped_scenes",
 ]

@@ -1,6 +1,7 @@
 """Reading scene files and applying ``--set`` overrides to their tables.
 
-A scene argument is a TOML path or the name of a shipped scene (:func:`resolve_scene_path`);
+A scene argument is a TOML path or the name of a shipped scene (:func:`resolve_scene_path`,
+which answers a misspelled name with the closest shipped ones);
 :func:`read_scene_data` reads the raw tables, :func:`apply_overrides` applies
 ``section.key=value`` overrides (values parsed as TOML) and :func:`load_scene` validates the
 result (``runs.scene.validate``).
@@ -8,6 +9,8 @@ result (``runs.scene.validate``).
 
 from __future__ import annotations
 
+import difflib
+import os
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -20,17 +23,48 @@ SCENES_DIR = Path(__file__).resolve().parents[1] / "scenes"
 """The shipped scenes (installed with the package)."""
 
 
-def resolve_scene_path(text: str) -> Path:
-    """A scene argument as a path: an existing file or ``*.toml`` as given, else a shipped name.
+def shipped_scenes() -> list[str]:
+    """The names of the shipped scenes (``gyrorod scenes`` lists them), sorted."""
+    return sorted(p.stem for p in SCENES_DIR.glob("*.toml"))
 
-    ``cantilever_straight`` -> ``SCENES_DIR/cantilever_straight.toml`` if that exists; anything
-    else is returned as a path (reading it then reports the missing file).
+
+def closest_scenes(name: str) -> str:
+    """Where to look for a shipped scene called about ``name``: the closest names (difflib)."""
+    near = difflib.get_close_matches(name, shipped_scenes(), n=3, cutoff=0.5)
+    close = f"closest: {', '.join(repr(n) for n in near)}; " if near else ""
+    return f"{close}`gyrorod scenes` lists them all"
+
+
+def resolve_scene_path(text: str | Path) -> Path:
+    """A scene argument as a path: a file as given, else the shipped scene of that name.
+
+    ``cantilever_straight`` (or ``cantilever_straight.toml``) is ``SCENES_DIR /
+    cantilever_straight.toml`` unless a file of that name is in the working directory; a
+    directory (or anything but a file) is never taken for a scene file.
+
+    Raises:
+        SceneError: neither a file nor a shipped name: the closest shipped names and where
+            to find them all.
     """
     p = Path(text)
-    if p.exists() or p.suffix == ".toml":
+    if p.is_file():
         return p
-    shipped = SCENES_DIR / f"{text}.toml"
-    return shipped if shipped.exists() else p
+    name = p.name.removesuffix(".toml")
+    bare = p.parent == Path(".") and name and not name.startswith(".")
+    if bare and (SCENES_DIR / f"{name}.toml").is_file():
+        return SCENES_DIR / f"{name}.toml"
+    if os.path.lexists(p):
+        what = "a directory" if p.is_dir() else "not a regular file"
+        raise SceneError(
+            f"scene file {str(p)!r}: {what}, not a scene"
+            + (f"; nor a shipped scene's name ({closest_scenes(name)})" if bare else "")
+        )
+    if bare:
+        raise SceneError(
+            f"scene {str(text)!r}: no such file, nor a shipped scene's name "
+            f"({closest_scenes(name)})"
+        )
+    return p  # (reading it reports the missing file)
 
 
 def parse_value(raw: str):
@@ -112,6 +146,14 @@ def read_scene_data(path: str | Path) -> tuple[dict, str]:
 
 
 def load_scene(path: str | Path | None = None, overrides: list[str] = ()) -> Scene:
-    """Read a TOML scene file (or the defaults if path is None) and apply ``--set`` overrides."""
-    data, name = read_scene_data(path) if path is not None else ({}, "scene")
+    """Read a scene and apply ``--set`` overrides; None: the defaults.
+
+    ``path`` is a TOML file or the name of a shipped scene (:func:`resolve_scene_path`), as
+    on the command line: ``load_scene("cantilever_straight", ["loading.alpha=10"])``.
+
+    Raises:
+        SceneError: an unknown name (with the closest shipped names), an unreadable file or
+            a value out of range (the key, the value, what is allowed).
+    """
+    data, name = read_scene_data(resolve_scene_path(path)) if path is not None else ({}, "scene")
     return scene_from_dict(apply_overrides(data, list(overrides)), name=name)

@@ -10,6 +10,7 @@
     gyrorod render RUN_DIR [--field tension] [--frame rotating|lab] [--out movie.mp4|.gif] ...
     gyrorod keys          # every scene key with unit, default, allowed range
     gyrorod scenes        # the scene files shipped in runs/scenes
+    gyrorod scenes --copy NAME PATH [--force]   # copy one to edit it
 
 SCENE is a TOML path or the name of a shipped scene (e.g. ``cantilever_straight``).
 
@@ -63,8 +64,8 @@ COMMANDS = {
     "sweep": sweep.cmd,
     "branch": branch.cmd,
     "render": render.cmd,
-    "keys": lambda args: keys.cmd_keys(),
-    "scenes": lambda args: keys.cmd_scenes(),
+    "keys": keys.cmd_keys,
+    "scenes": keys.cmd_scenes,
 }
 """Each subcommand (but ``run``, which also takes PETSc options) and what runs it."""
 

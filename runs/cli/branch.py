@@ -43,8 +43,17 @@ from runs.scene.keys import spec
 from runs.scene.limits import MAX_LOAD_NUMBER
 from runs.scene.sections import Discretization
 
-DESCRIPTION = "``gyrorod branch``: quasi-static equilibrium branches of a scene, with stability."
-"""The first line of this module's docstring: the subcommand's description."""
+DESCRIPTION = """\
+Trace a quasi-static equilibrium branch of a scene's rod, with its stability, folds and
+bifurcations (inertia, damping and Coriolis are not assembled). The parameter is
+  C      the centrifugal number, E held at --E (default 0);
+  E      the Euler number, C held at --C (default 0);
+  Omega  the angular velocity in rad/s, the angular acceleration held at --alpha (default the
+         scene's loading.alpha): the quasi-static counterpart of a ramp.
+The mesh is the scene's discretization.elements (auto: the FE run's first choice for the
+scene's accuracy target, printed) unless --elements is given.
+Writes branch.csv, events.csv and branch.png / branch.pdf into --out."""
+"""The subcommand's description (``gyrorod branch --help``), plain text."""
 
 
 def add_parser(sub) -> None:
@@ -57,7 +66,9 @@ def add_parser(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("scene", help="scene TOML file or shipped scene name")
-    p.add_argument("--param", required=True, choices=PARAMS)
+    p.add_argument(
+        "--param", required=True, choices=PARAMS, help="the parameter traced (see above)"
+    )
     p.add_argument("--to", type=float, required=True, help="end value of the parameter")
     p.add_argument("--from", dest="start", type=float, default=0.0, help="start value (default 0)")
     p.add_argument("--C", type=float, default=0.0, help="C held when --param E")
@@ -68,11 +79,49 @@ def add_parser(sub) -> None:
         default=None,
         help="rad/s^2 held when --param Omega (default the scene's loading.alpha)",
     )
-    p.add_argument("--elements", type=int, default=None, help="default: the scene's")
-    p.add_argument("--method", choices=("arclength", "natural"), default="arclength")
-    p.add_argument("--ds", type=float, default=0.01, help="initial step (scaled arclength)")
-    p.add_argument("--ds-max", type=float, default=0.05)
-    p.add_argument("--max-points", type=int, default=400)
+    p.add_argument(
+        "--elements",
+        type=int,
+        default=None,
+        help="P2 elements of the static problem (default: the scene's discretization.elements; "
+        "auto: the FE run's first choice for its accuracy)",
+    )
+    _add_continuation_arguments(p)
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a scene key (repeatable), e.g. geometry.natural_curvature=1.5",
+    )
+    p.add_argument("--out", help="output directory (default results/<scene>-branch-<param>)")
+    p.add_argument("--quiet", action="store_true", help="print no progress, events or file list")
+
+
+def _add_continuation_arguments(p) -> None:
+    """How the branch is traced: method, steps, points, switching and the mirror branch."""
+    p.add_argument(
+        "--method",
+        choices=("arclength", "natural"),
+        default="arclength",
+        help="pseudo-arclength continuation (through folds; default) or natural-parameter "
+        "steps (stops at a fold)",
+    )
+    p.add_argument(
+        "--ds", type=float, default=0.01, help="initial step (scaled arclength; default 0.01)"
+    )
+    p.add_argument(
+        "--ds-max",
+        type=float,
+        default=0.05,
+        help="largest step (scaled arclength; default 0.05), in (0, 1]",
+    )
+    p.add_argument(
+        "--max-points",
+        type=int,
+        default=400,
+        help="points of a branch at most (default 400)",
+    )
     p.add_argument(
         "--switch",
         action="store_true",
@@ -84,9 +133,6 @@ def add_parser(sub) -> None:
         help="also trace the disconnected branch: from the mirror image (Y -> -Y) of "
         "the end state, back through its fold",
     )
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
-    p.add_argument("--out", help="output directory")
-    p.add_argument("--quiet", action="store_true")
 
 
 def check_arguments(args, scene) -> None:

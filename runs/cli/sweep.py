@@ -13,10 +13,13 @@ from runs.cli.common import SOLVER_CHOICES
 from runs.errors import SceneError
 from runs.run.stop import StopState
 
-DESCRIPTION = (
-    "Parameter sweeps: ``gyrorod sweep`` runs a scene over a grid of overrides, resumably."
-)
-"""The first line of ``runs.sweep``'s docstring: the subcommand's description."""
+DESCRIPTION = """\
+Run a scene over a grid of overrides (the Cartesian product of the --grid axes), point by
+point into a store, so that an interrupted or repeated sweep resumes where it stopped; with
+--bisect, find a critical value at each grid point instead. In parallel with --workers, or
+under mpiexec / srun. Writes sweep.csv (one row per point, with its error bars), sweep.png /
+sweep.pdf (the result drawn), critical.csv (with --bisect) and sweep.json into --out."""
+"""The subcommand's description (``gyrorod sweep --help``), plain text."""
 
 
 def add_parser(sub) -> None:

@@ -1,6 +1,7 @@
 """Result files every solver writes, and their readers (numpy only).
 
-A run directory holds ``timeseries.csv``, ``summary.json``, ``centreline.npz``, ``scene.toml``,
+A run directory holds ``timeseries.csv`` (its columns' units in
+``timeseries.csv-metadata.json``), ``summary.json``, ``centreline.npz``, ``scene.toml``,
 ``Ym.png`` and, when asked, ``rod.pvd`` with ``frames/rod_NNNNNN.vtu``; while a run goes (and
 after it is interrupted) also ``checkpoint.npz`` (the solver state at the last frame, for
 ``gyrorod run --resume``) and ``centreline.part`` (the frames so far).
@@ -40,12 +41,91 @@ TIMESERIES_COLUMNS = (
     "N_clamp_x",
     "N_clamp_y",
     "phi",
+    "max_surface_strain",
 )
-"""t [s], T = t/t* [-], Omega [rad/s], dOmega [rad/s^2], C, E [-], Ym = y(L/2)/L [-],
-tip_x, tip_y [m]: the inner end in the rotating frame, origin on the rotation axis;
-N_clamp_x, N_clamp_y [N]: internal force at the clamped outer end (NaN if the solver has none);
-phi [rad]: the arm angle int_0^t Omega, exact from the loading program (runs before the column
-existed lack it; ``postprocess.rundata`` then integrates Omega)."""
+"""The columns of timeseries.csv; :data:`COLUMN_UNITS` gives each one's unit and meaning
+(runs before ``phi`` existed lack it, ``postprocess.rundata`` then integrates Omega; runs
+before ``max_surface_strain`` existed lack that)."""
+
+COLUMN_UNITS = {
+    "t": ("s", "time"),
+    "T": ("1", "dimensionless time t / t*"),
+    "Omega": ("rad/s", "angular velocity of the arm"),
+    "dOmega": ("rad/s^2", "angular acceleration of the arm"),
+    "C": ("1", "centrifugal number rhoA Omega^2 R L^3 / B"),
+    "E": ("1", "Euler number rhoA dOmega R L^3 / B"),
+    "Ym": ("1", "midpoint deflection y(L/2) / L"),
+    "tip_x": ("m", "inner end x in the rotating frame, origin on the rotation axis"),
+    "tip_y": ("m", "inner end y in the rotating frame"),
+    "N_clamp_x": ("N", "internal force at the clamped outer end, x (empty: the solver has none)"),
+    "N_clamp_y": ("N", "internal force at the clamped outer end, y"),
+    "phi": ("rad", "arm angle, the integral of Omega from 0 to t"),
+    "max_surface_strain": ("1", "largest surface strain |kappa - kappa0| h / 2 along the rod"),
+    "E_kinetic": ("J", "kinetic energy in the rotating frame"),
+    "E_bending": ("J", "bending energy"),
+    "W_centrifugal": ("J", "work of the centrifugal force since t = 0"),
+    "W_euler": ("J", "work of the Euler force since t = 0"),
+    "W_coriolis": ("J", "work of the Coriolis force since t = 0 (zero but for the scheme)"),
+    "W_damping": ("J", "energy dissipated by the damping since t = 0"),
+    "energy_residual": (
+        "J",
+        "energy balance: E_kinetic + E_bending - their values at t = 0 - (W_centrifugal + "
+        "W_euler + W_coriolis - W_damping)",
+    ),
+}
+"""Every time-series column's unit ("1": dimensionless) and meaning, as written beside the
+CSV in ``timeseries.csv-metadata.json`` (:func:`write_columns_metadata`); the energy columns
+are ``fem.energy.COLUMNS``."""
+
+METADATA_SUFFIX = "-metadata.json"
+"""``timeseries.csv`` + this: the columns' units, as the W3C's CSV on the Web names it."""
+
+
+def write_columns_metadata(csv_path, columns: Sequence[str]) -> Path:
+    """Write ``<csv>-metadata.json``: each column's name, unit and meaning, next to the CSV.
+
+    A W3C *CSV on the Web* (CSVW) table description (``schema:unitText`` per column), so
+    the CSV itself stays a plain table that numpy, pandas and ParaView read unchanged.
+    Returns the file written.
+    """
+    csv_path = Path(csv_path)
+    described = []
+    for c in columns:
+        unit, meaning = COLUMN_UNITS.get(c, ("", ""))
+        described.append(
+            {
+                "name": c,
+                "titles": c,
+                "datatype": "double",
+                "schema:unitText": unit,
+                "dc:description": meaning,
+            }
+        )
+    meta = {
+        "@context": "http://www.w3.org/ns/csvw",
+        "url": csv_path.name,
+        "dc:title": "gyrorod time series (SI units; 1 = dimensionless)",
+        "tableSchema": {"columns": described},
+    }
+    out = csv_path.with_name(csv_path.name + METADATA_SUFFIX)
+    atomic_write_text(out, json.dumps(meta, indent=1) + "\n")
+    return out
+
+
+def read_units(path) -> dict[str, str]:
+    """{column: unit} of a run's timeseries.csv (a run directory or the CSV).
+
+    Read from its metadata file; {} for a run written before it existed.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / "timeseries.csv"
+    try:
+        with open_nofollow(path.with_name(path.name + METADATA_SUFFIX), "r") as f:
+            meta = json.loads(f.read(2**20))
+        return {c["name"]: c["schema:unitText"] for c in meta["tableSchema"]["columns"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
 
 
 class UnsafePathError(OSError):

@@ -2,8 +2,8 @@
 
 Everything here is numpy only: the onset (the first crossing of |Ym| = 0.15) and whether it
 is a buckling onset or a transient swing (:func:`classify_onset`), the arch's snap outcome
-(both readings of "snapped", :func:`snap_outcome`), and the observed and fitted orders of a
-convergence study.
+(both readings of "snapped", :func:`snap_outcome`), the surface strain of a frame
+(:func:`surface_strain`), and the observed and fitted orders of a convergence study.
 """
 
 from __future__ import annotations
@@ -232,6 +232,18 @@ def snap_outcome(t, Ym, final_window: float | None = None) -> dict:
 def snap_time(t, Ym) -> float | None:
     """First time [s] the midpoint entered the other well (see :func:`snap_outcome`), or None."""
     return snap_outcome(t, Ym)["t_snap"]
+
+
+# --- strain ------------------------------------------------------------------------------------
+
+
+def surface_strain(curvature_change, thickness) -> np.ndarray:
+    """The bending strain at the rod's surfaces, |kappa - kappa0| h / 2 [1], per node.
+
+    ``curvature_change`` kappa - kappa0 [1/m] (the bending from the stress-free shape) and
+    ``thickness`` h [m] (an array on the same nodes, or one value).
+    """
+    return np.abs(np.asarray(curvature_change, float)) * np.asarray(thickness, float) / 2.0
 
 
 # --- convergence orders -------------------------------------------------------------------------

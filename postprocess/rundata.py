@@ -21,6 +21,7 @@ FIELDS = {
     "tension": ("tension", "N"),
     "bending_moment": ("bending moment", "N m"),
     "curvature": ("curvature", "1/m"),
+    "surface_strain": ("surface strain |κ − κ0| h/2", "1"),
     "theta": ("θ", "rad"),
 }
 """Colour fields a viewer offers: name -> (label, SI unit)."""

@@ -9,8 +9,9 @@ rotation axis (the z-axis through the origin), and vectors in lab axes; it needs
 
 Point data (SI: m, rad, 1/m, N, N m): ``displacement`` (rotating collection only), ``theta``
 (tangent angle to the arm, in both collections), ``curvature``, ``N_X``, ``N_Y``, ``force``,
-``tension``, ``bending_moment``, ``arclength``, and the section ``width`` b and ``thickness``
-h(s), for ParaView's Tube/Ribbon filters. Field data: ``t`` [s], ``Omega`` [rad/s], ``dOmega``
+``tension``, ``bending_moment``, ``surface_strain`` (|kappa - kappa0| h / 2, dimensionless),
+``arclength``, and the section ``width`` b and ``thickness`` h(s), for ParaView's Tube/Ribbon
+filters. Field data: ``t`` [s], ``Omega`` [rad/s], ``dOmega``
 [rad/s^2], ``phi`` [rad] and ``TimeValue`` (= t, the name ParaView reads a frame's time from).
 Frame times in the PVD are seconds. Frames are written by VTK's own XML writer (to memory, then
 to the file through :func:`postprocess.io.atomic_write_bytes`, which never follows a link), which
@@ -36,6 +37,7 @@ from postprocess.io import (
     open_nofollow,
     real_directory,
 )
+from postprocess.metrics import surface_strain
 
 COLLECTIONS = {"rotating": ("rod", "frames"), "lab": ("rod_lab", "frames_lab")}
 """frame -> (PVD stem, folder of its VTU files)."""
@@ -152,6 +154,8 @@ class PVDWriter:
             k0 = np.zeros(n) if kappa0 is None else np.asarray(kappa0, float)
             data["curvature"] = k / L
             data["bending_moment"] = B / L * b * (k - k0)
+            if thickness is not None:  # |kappa - kappa0| h / 2: how far from small strains
+                data["surface_strain"] = surface_strain((k - k0) / L, thickness)
         if NX is not None and NY is not None:
             fx, fy = B / L**2 * np.asarray(NX, float), B / L**2 * np.asarray(NY, float)
             th = np.asarray(theta, float)

@@ -31,6 +31,7 @@ FAST_MODULES = {
     "test_rest_guess",
     "test_scene",
     "test_stability",
+    "test_surface",
     "test_sweep",
     "test_version",
     "test_weakly_nonlinear",

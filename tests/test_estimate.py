@@ -490,18 +490,31 @@ def test_the_one_line_report_carries_the_error_bars_and_the_target():
         "Ym_final": -0.35,
         "wall_time": 1.5,
         "wall_time_total": 3.0,
-        "estimate": {"C_c": 3.1e-4, "Omega_c": 1.4e-4, "t_c": 2e-5, "resolved": True},
+        "estimate": {
+            "C_c": 3.1e-4,
+            "Omega_c": 1.4e-4,
+            "t_c": 2e-5,
+            "resolved": True,
+            "wall_time": 1.2,
+        },
         "accuracy": {"target": 1e-3, "estimated_error": 9e-4, "met": True, "attempts": [{}]},
     }
     line = report_line(s)
     assert line.startswith(
         "C_c = 7.9135 ± 0.0003 (Omega_c = 10.01264 ± 0.00014 rad/s, t_c = 4.15251 ± 0.00002 s)"
     ), line
-    assert "max |dYm| = 0.0009 (target 0.001: met)" in line and "+1.50 s estimate" in line
+    assert "max |dYm| = 0.0009 (target 0.001: met)" in line
+    # the time outside the solve is named for what it was: the companions' and the rest
+    assert line.endswith("wall 1.50 s (+1.20 s estimate, +0.30 s set-up and outputs)"), line
     s["accuracy"].update(estimated_error=2e-3, met=False, attempts=[{}, {}])
     s["estimate"]["resolved"] = False
     line = report_line(s)
-    assert "NOT met" in line and "unresolved" in line and "estimate and 1 earlier run)" in line
+    assert "NOT met" in line and "unresolved" in line and "1 earlier run and set-up)" in line
+    # no estimate ran (error_estimate = false): no "estimate" in the wall times
+    del s["estimate"]
+    s["accuracy"] = {"target": 1e-3, "estimated_error": None, "met": None, "attempts": [{}]}
+    line = report_line(s)
+    assert "estimate" not in line and line.endswith("(+1.50 s set-up and outputs)"), line
 
 
 def test_the_large_specimen_is_outside_radau5s_asymptotic_range_at_its_first_steps():

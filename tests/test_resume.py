@@ -22,6 +22,7 @@ from fem.problem import RodState, SolverError
 from postprocess.io import read_centreline, read_summary, read_timeseries
 from postprocess.vtu import read_pvd
 from runs.cli import main
+from runs.cli.report import report_line
 from runs.run import StopState, partial_dir, resume_run, run_scene
 from runs.scene import SceneError, load_scene
 from tests.support.runs import StandIn, stand_in, stopping_solver
@@ -113,6 +114,13 @@ def test_resumed_run_matches_the_uninterrupted_run(case, tmp_path):
     )
     assert len(list((out / "frames").glob("*.vtu"))) == len(read_pvd(out))
     assert res.summary["C_c"] == full.summary["C_c"] or tol > 0
+    # the accuracy target survives the interruption: resumed, the run still says what was
+    # asked, what its estimate found and whether that meets it (and one attempt, not two)
+    acc_a, acc_b = full.summary["accuracy"], s["accuracy"]
+    assert acc_b["target"] == acc_a["target"] and acc_b["met"] == acc_a["met"] is not None
+    assert acc_b["estimated_error"] == pytest.approx(acc_a["estimated_error"], rel=1e-3)
+    assert len(acc_b["attempts"]) == len(acc_a["attempts"]) == 1
+    assert "target" in report_line(s) and s["estimate"]["max_dYm"] is not None
     if kind == "fe":
         st_a, st_b = full.summary["solver_stats"], s["solver_stats"]
         assert st_b["steps"] == st_a["steps"]  # steps before + after the cut add up

@@ -32,7 +32,7 @@ def report_line(s: dict) -> str:
 
     ``C_c = 7.914 ± 0.001 (Omega_c = 10.0126 ± 0.0009 rad/s, t_c = 4.1525 ± 0.0002 s)`` for a
     cantilever, the snap outcome and ``t_snap ± ...`` for an arch, then max |dYm| against the
-    accuracy target, the discretization and the wall times (the run's, then the companions').
+    accuracy target, the final Ym and the wall times (:func:`wall_times`).
     """
     e = s.get("estimate") or {}
     parts = []
@@ -67,13 +67,39 @@ def report_line(s: dict) -> str:
     if e and e.get("resolved") is False:
         parts.append("a companion run disagrees (direction, onset or snap): unresolved")
     parts.append(f"final Ym = {s['Ym_final']:.4g}")
-    extra = (s.get("wall_time_total") or 0.0) - (s.get("wall_time") or 0.0)
-    n = len(acc.get("attempts") or ())
-    what = "estimate" + (f" and {n - 1} earlier run{'s' if n > 2 else ''}" if n > 1 else "")
-    parts.append(
-        f"wall {s['wall_time']:.2f} s" + (f" (+{extra:.2f} s {what})" if extra > 0.005 else "")
-    )
+    parts.append(wall_times(s))
     return ", ".join(parts)
+
+
+def wall_times(s: dict) -> str:
+    """``wall 8.63 s (+5.36 s estimate, +0.41 s set-up and outputs)``: where the time went.
+
+    The run's solve; the companion runs, named for what they did (the error estimate, or an
+    arch's outcome check), only when they ran; earlier runs of accuracy on demand; and the
+    rest (building the solver, the onset analysis, plots and files), each when above 0.05 s.
+    """
+    e = s.get("estimate") or {}
+    check = s.get("outcome_check") or {}
+    total = s.get("wall_time_total")
+    extras = []
+    companions = 0.0
+    if e.get("wall_time") is not None:
+        companions = float(e["wall_time"])
+        extras.append(f"+{companions:.2f} s estimate")
+    elif check.get("wall_time") is not None:
+        companions = float(check["wall_time"])
+        extras.append(f"+{companions:.2f} s outcome check")
+    if total is not None:
+        rest = float(total) - float(s.get("wall_time") or 0.0) - companions
+        n = len((s.get("accuracy") or {}).get("attempts") or ())
+        what = (
+            f"{n - 1} earlier run{'s' if n > 2 else ''} and set-up"
+            if n > 1
+            else "set-up and outputs"
+        )
+        if rest > 0.05:
+            extras.append(f"+{rest:.2f} s {what}")
+    return f"wall {s['wall_time']:.2f} s" + (f" ({', '.join(extras)})" if extras else "")
 
 
 def transient_note(s: dict) -> str:

@@ -7,6 +7,7 @@ while the run writes how it ended.
 
 from __future__ import annotations
 
+import argparse
 import os
 import signal
 import sys
@@ -23,10 +24,27 @@ from runs.errors import SceneError
 from runs.run.stop import StopState
 from runs.scene.files import load_scene, resolve_scene_path
 
+PETSC_EPILOG = """\
+PETSc options (FE solver): give them after the other arguments with the prefix -rod_, e.g.
+  gyrorod run cantilever_straight -rod_snes_monitor -rod_snes_rtol 1e-10
+They are tried on a small system before the run (an unknown type or a malformed value is
+refused before anything is written). A scene file
+may set options too, in its [solver.petsc] table, but only those of an allow-list (no files
+written, no code run): see the user guide, PETSc options."""
+"""The end of ``gyrorod run --help``: how PETSc options are given."""
+
 
 def add_parser(sub) -> None:
     """Add ``run`` to ``gyrorod``'s subparsers."""
-    run = sub.add_parser("run", help="run a scene and write its results")
+    run = sub.add_parser(
+        "run",
+        help="run a scene and write its results",
+        description="Run a scene (a TOML file or a shipped scene's name) with the FE or the "
+        "MoL solver, write its results into --out and print one line with its headline "
+        "numbers and their error bars.",
+        epilog=PETSC_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     run.add_argument("scene", nargs="?", help="scene TOML file or shipped scene name")
     run.add_argument(
         "--resume",
@@ -58,7 +76,12 @@ def add_parser(sub) -> None:
         action="store_true",
         help="if another gyrorod process is writing OUT, wait for it instead of refusing",
     )
-    run.add_argument("--quiet", action="store_true", help="no progress bar or report")
+    run.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress display (start line, progress bar, companions); the one-line "
+        "report and warnings still print",
+    )
 
 
 def cmd(args, extra) -> int:
@@ -80,7 +103,6 @@ def cmd(args, extra) -> int:
                 out, quiet=args.quiet, petsc_options=petsc, wait=args.wait, stop=stop
             ),
             out,
-            args.quiet,
         )
     if args.scene is None:
         raise SceneError("run: give a SCENE (a TOML file or a shipped scene name) or --resume DIR")
@@ -108,7 +130,6 @@ def cmd(args, extra) -> int:
             stop=stop,
         ),
         out,
-        args.quiet,
     )
 
 
@@ -130,8 +151,11 @@ def stop_handler(stop: StopState):
     return handle
 
 
-def _run_reporting(run, out, quiet) -> int:
-    """Run ``run(stop)`` under the stop handler; report it and return the exit status."""
+def _run_reporting(run, out) -> int:
+    """Run ``run(stop)`` under the stop handler; report it and return the exit status.
+
+    The one-line report is printed also with ``--quiet`` (which hides the progress only).
+    """
     from fem.problem import SolverError
     from runs.run.runner import partial_dir
 
@@ -170,9 +194,10 @@ def _run_reporting(run, out, quiet) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    if not quiet:
-        s = res.summary
-        print("  " + report_line(s) + f" -> {out}")
-        if s.get("onset") == "transient":
-            print("  " + transient_note(s))
+    s = res.summary
+    for w in s.get("warnings") or ():
+        print(f"gyrorod: warning: {w}", file=sys.stderr)
+    print("  " + report_line(s) + f" -> {out}")
+    if s.get("onset") == "transient":
+        print("  " + transient_note(s))
     return 0

@@ -48,6 +48,28 @@ class AccuracyTarget:
     wall0: float = field(default_factory=time.perf_counter)
 
 
+def resumed_target(summary: dict, scene: Scene) -> AccuracyTarget:
+    """The accuracy target of an interrupted run, from its summary.json, to resume it with.
+
+    The target, the keys chosen for it and the attempts before the interrupted one (whose
+    end, if recorded, is dropped: the resumed run is that attempt); without them (an older
+    run), the scene's target and no chosen keys. What a summary holds is checked for type
+    only: a resumed run's estimate decides whether the target is met.
+    """
+    prev = summary.get("accuracy")
+    prev = prev if isinstance(prev, dict) else {}
+    target = prev.get("target")
+    if isinstance(target, bool) or not isinstance(target, (int, float)):
+        target = scene.discretization.accuracy
+    chosen = prev.get("chosen")
+    chosen = tuple(k for k in chosen if isinstance(k, str)) if isinstance(chosen, list) else ()
+    attempts = prev.get("attempts")
+    attempts = [a for a in attempts if isinstance(a, dict)] if isinstance(attempts, list) else []
+    if attempts and "wall_time" in summary:  # (the interrupted attempt's end was recorded)
+        attempts = attempts[:-1]
+    return AccuracyTarget(float(target), chosen, attempts)
+
+
 def target_error(est: Estimate | None, scene: Scene) -> float | None:
     """The estimated error the accuracy target is checked against.
 
@@ -116,6 +138,22 @@ def refine_choice(
     if not sets:
         return None
     return replace(scene, discretization=replace(d, **sets))  # type: ignore[arg-type]
+
+
+def pending_summary(acc: AccuracyTarget) -> dict:
+    """The summary's ``accuracy`` while a run goes: the target, the chosen keys, the attempts.
+
+    What ``--resume`` continues the run with (:func:`resumed_target`).
+    """
+    return {
+        "accuracy": {
+            "target": acc.target,
+            "chosen": list(acc.chosen),
+            "met": None,
+            "estimated_error": None,
+            "attempts": list(acc.attempts),
+        }
+    }
 
 
 def accuracy_summary(est: Estimate | None, wall_time, scene: Scene, kind: str, acc) -> dict:

@@ -34,6 +34,7 @@ from runs.run.companions import (
 from runs.run.estimate import CompanionRun, Estimate, estimate, interrupted
 from runs.run.outcome import outcome_resolved, snap_summary
 from runs.run.outputs import output_row, output_schedule
+from runs.run.progress import Progress, run_progress
 from runs.run.sanity import check_finite, force_bound
 from runs.run.solver import SolverFactory, make_solver
 from runs.run.stop import StopState
@@ -67,11 +68,15 @@ class CompanionReport:
 
 @dataclass(frozen=True)
 class Solvers:
-    """How a run's companions are solved: the run's factory, options and stop request."""
+    """How a run's companions are solved: the run's factory, options and stop request.
+
+    ``quiet``: no progress display of the companions (``runs.run.progress``).
+    """
 
     factory: SolverFactory = make_solver
     petsc_options: dict | None = None
     stop: StopState = field(default_factory=StopState)
+    quiet: bool = True
 
 
 def solve_columns(
@@ -82,12 +87,13 @@ def solve_columns(
     *,
     solver_factory: SolverFactory = make_solver,
     stop: StopState | None = None,
+    progress: Progress | None = None,
 ) -> dict:
     """Run a scene for its time series only (no files, no summary, no companions of its own).
 
     ``t_end`` [s]: stop after the first output at or after it (default: the whole protocol).
     A request on ``stop`` (Ctrl-C, SIGTERM) ends it with KeyboardInterrupt after the current
-    output.
+    output. ``progress`` is told each output time (and closed at the end).
     """
     g, prog = scene.groups(), scene.program()
     L, R = scene.geometry.length, scene.geometry.radius
@@ -95,15 +101,21 @@ def solve_columns(
     if t_end is not None:
         t_out = t_out[: max(int(np.searchsorted(t_out, t_end)) + 1, 2)]
     rows: dict[str, array] = {c: array("d") for c in TIMESERIES_COLUMNS}
-    solver = solver_factory(scene, kind, petsc_options)
-    for k, T, state in solver.solve(t_out / g.t_star):
-        t = float(t_out[k])
-        check_finite(state, k, float(T), force_bound(g, prog, t))
-        for c, v in output_row(g, prog, L, R, t, T, state).items():
-            if c in rows:
-                rows[c].append(v)
-        if stop is not None and stop.requested:
-            raise KeyboardInterrupt
+    try:
+        solver = solver_factory(scene, kind, petsc_options)
+        for k, T, state in solver.solve(t_out / g.t_star):
+            t = float(t_out[k])
+            check_finite(state, k, float(T), force_bound(g, prog, t))
+            for c, v in output_row(g, prog, L, R, t, T, state).items():
+                if c in rows:
+                    rows[c].append(v)
+            if progress is not None:
+                progress.update(t)
+            if stop is not None and stop.requested:
+                raise KeyboardInterrupt
+    finally:
+        if progress is not None:
+            progress.close()
     return {c: np.asarray(v, float) for c, v in rows.items()}
 
 
@@ -116,11 +128,15 @@ def _scalars(scene: Scene, columns: dict) -> dict:
     return out
 
 
-def _companion_run(scene: Scene, kind: str, what: str, solvers: Solvers) -> CompanionRun:
+def _companion_run(
+    scene: Scene, kind: str, what: str, solvers: Solvers, label: str = "companion"
+) -> CompanionRun:
     """A companion's columns, or why its solver or scene failed.
 
-    (E.g. N / 2 below the MoL's minimum.) An interrupt propagates.
+    (E.g. N / 2 below the MoL's minimum.) An interrupt propagates. ``label``: what its
+    progress display calls it.
     """
+    progress = run_progress(float(scene.program().duration), solvers.quiet, f"{label} ({what})")
     try:
         return CompanionRun(
             columns=solve_columns(
@@ -129,6 +145,7 @@ def _companion_run(scene: Scene, kind: str, what: str, solvers: Solvers) -> Comp
                 solvers.petsc_options,
                 solver_factory=solvers.factory,
                 stop=solvers.stop,
+                progress=progress,
             )
         )
     except (SolverError, SceneError) as exc:
@@ -162,9 +179,12 @@ def companion_step(
         if i_check is None:  # (the MoL's, or without an estimate)
             jobs.insert(0, refined_scene(scene, kind, -1))
             i_check = 0
+    labels = _labels(scene, kind, len(jobs), len(comps), i_check)
     t0 = time.perf_counter()
     try:
-        results = [_companion_run(sc, kind, what, solvers) for sc, what in jobs]
+        results = [
+            _companion_run(sc, kind, what, solvers, labels[i]) for i, (sc, what) in enumerate(jobs)
+        ]
     except KeyboardInterrupt:  # (the run itself is complete and stays so)
         return CompanionReport(
             outcome_check=(
@@ -181,10 +201,29 @@ def companion_step(
         window = _outcome(report, scene, columns, results[i_check], jobs[i_check][1], wall)
     if d.error_estimate:
         runs = results[len(results) - len(comps) :]
-        e = _estimate(scene, kind, columns, scalars, comps, runs, window, solvers)
+        e = _estimate(scene, kind, columns, scalars, comps, runs, window, solvers, labels[-1])
         e.wall_time = (e.wall_time or 0.0) + wall
         report.estimate = e
     return report
+
+
+def _labels(scene: Scene, kind: str, n_jobs: int, n_comps: int, i_check) -> list[str]:
+    """What the progress display calls each companion run (and the decision companion last).
+
+    ``estimate: companion 1/3``, with ``, outcome check`` on the one that is both; a check that
+    is no companion of the estimate (the MoL's, or without an estimate) is ``outcome check``.
+    """
+    extra = n_jobs - n_comps  # (0, or 1: the check inserted first)
+    n_est = n_comps + (n_comps > 0 and decision_companion(scene, kind) is not None)
+    out = []
+    for i in range(n_jobs):
+        if i < extra:
+            out.append("outcome check")
+            continue
+        label = f"estimate: companion {i - extra + 1}/{n_est}"
+        out.append(label + (", outcome check" if i == i_check else ""))
+    out.append(f"estimate: companion {n_est}/{n_est}, to the snap")
+    return out
 
 
 def _outcome(report: CompanionReport, scene, columns, run: CompanionRun, what: str, wall):
@@ -201,12 +240,12 @@ def _outcome(report: CompanionReport, scene, columns, run: CompanionRun, what: s
 
 
 def _estimate(
-    scene, kind, columns, scalars, comps: list[Companion], runs, window, solvers: Solvers
+    scene, kind, columns, scalars, comps: list[Companion], runs, window, solvers: Solvers, label
 ) -> Estimate:
     """The estimate from the companions' runs.
 
-    For an adaptive FE arch the decision companion is run here too; the estimate's
-    ``wall_time`` is its wall time.
+    For an adaptive FE arch the decision companion is run here too (``label``: what its
+    progress display calls it); the estimate's ``wall_time`` is its wall time.
     """
     for r in runs:
         if r.columns is not None:
@@ -216,7 +255,7 @@ def _estimate(
     t1 = time.perf_counter()
     if fine is not None:
         try:
-            run = _companion_run(companion_scene(scene, fine), kind, fine.what, solvers)
+            run = _companion_run(companion_scene(scene, fine), kind, fine.what, solvers, label)
             if run.columns is not None:
                 run.scalars = _scalars(scene, run.columns)
         except KeyboardInterrupt:

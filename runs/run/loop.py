@@ -23,7 +23,7 @@ import tomli_w
 from fem.problem import RodState, SolverError
 from postprocess.io import DamagedFileError, UnsafePathError, atomic_write_text, write_summary
 from runs.errors import SceneError
-from runs.run.accuracy import AccuracyTarget, accuracy_summary
+from runs.run.accuracy import AccuracyTarget, accuracy_summary, pending_summary
 from runs.run.checkpoint import CHECKPOINT, RunCheckpoint, scene_digest, write_checkpoint
 from runs.run.companion_runs import Solvers, companion_step
 from runs.run.outputs import (
@@ -31,12 +31,13 @@ from runs.run.outputs import (
     check_kept,
     output_row,
     output_schedule,
-    progress_bar,
     timeseries_columns,
 )
+from runs.run.progress import run_progress
 from runs.run.resume import resume_state, resumed_columns
 from runs.run.sanity import check_finite, force_bound
 from runs.run.stop import StopState
+from runs.run.strain import StrainGauge
 from runs.run.summary import RunSummary, groups_summary, headline, stats_after
 from runs.scene.model import Scene
 
@@ -135,7 +136,7 @@ def run_once(
         The error that ended the run (after its files and summary say so).
     """
     plan = _plan(scene, kind, out, resume, acc)
-    record = _start_summary(plan)
+    record = _start_summary(plan, acc)
     try:
         files = RunFiles(scene, out, set(plan.fields), plan.k_done, plan.t_done)
         if plan.resumed is not None:
@@ -193,10 +194,11 @@ def _plan(scene: Scene, kind: str, out: Path | None, resume: bool, acc) -> RunPl
     return RunPlan(scene, kind, out, fields_, t_out, is_frame, scene_text, ck, solver_ck)
 
 
-def _start_summary(plan: RunPlan) -> RunSummary:
+def _start_summary(plan: RunPlan, acc: AccuracyTarget | None = None) -> RunSummary:
     """The run's summary, written as unfinished until the run records its end.
 
-    That is all a SIGKILL leaves ("error": null would read as "no error").
+    That is all a SIGKILL leaves ("error": null would read as "no error"); with the accuracy
+    target (``acc``), so that a resumed run keeps it.
     """
     record = RunSummary(
         scene=plan.scene.name,
@@ -206,6 +208,8 @@ def _start_summary(plan: RunPlan) -> RunSummary:
     )
     if plan.resumed is not None:
         record.resumed_from = [*plan.resumed.resumed_from, plan.t_done]
+    if acc is not None:
+        record.accuracy = pending_summary(acc)
     if plan.out is not None:
         write_summary(plan.out / "summary.json", record.to_dict())
     record.error = None
@@ -233,7 +237,8 @@ def _solve(plan, files: RunFiles, loop: LoopState, record, solvers: Solvers, qui
     scene, stop = plan.scene, solvers.stop
     g, prog = scene.groups(), scene.program()
     L, R = scene.geometry.length, scene.geometry.radius
-    bar = progress_bar(scene, quiet, plan.t_done)
+    gauge = StrainGauge.of(scene)
+    bar = run_progress(float(plan.t_out[-1]), quiet, initial=plan.t_done)
     stop.reset()
     loop.wall0 = time.perf_counter()
     try:
@@ -242,7 +247,7 @@ def _solve(plan, files: RunFiles, loop: LoopState, record, solvers: Solvers, qui
             loop.k = k
             t = float(plan.t_out[k])
             check_finite(state, k, float(T), force_bound(g, prog, t))
-            row = output_row(g, prog, L, R, t, T, state)
+            row = output_row(g, prog, L, R, t, T, state, gauge)
             for c, v in row.items():
                 loop.rows[c].append(v)
             files.write(row, state, bool(plan.is_frame[k]), loop.frames)
@@ -253,7 +258,7 @@ def _solve(plan, files: RunFiles, loop: LoopState, record, solvers: Solvers, qui
             ):
                 _checkpoint(plan, files, loop, record, t)
             if bar is not None:
-                bar.update(t - bar.n)
+                bar.update(t)
             if stop.requested:
                 raise KeyboardInterrupt
     except BaseException as exc:  # noqa: B036 - recorded in the summary, raised again below

@@ -18,6 +18,7 @@ from postprocess.io import (
     CentrelineWriter,
     DamagedFileError,
     TimeseriesWriter,
+    write_columns_metadata,
 )
 from runs.scene.model import Scene
 
@@ -62,6 +63,8 @@ class RunFiles:
             if out is not None and "timeseries" in fields_
             else None
         )
+        if out is not None and self.ts is not None:  # (the columns' units, beside the CSV)
+            write_columns_metadata(out / "timeseries.csv", self.columns)
         self.width, self.thickness = scene.geometry.width, scene.thickness_at
         self.pvd = []  # rod.pvd and, if asked, rod_lab.pvd
         if out is not None and fields_ & {"vtu", "vtu_lab"}:
@@ -142,11 +145,14 @@ def timeseries_columns(scene: Scene) -> tuple[str, ...]:
     return (*TIMESERIES_COLUMNS, *COLUMNS)
 
 
-def output_row(g, prog, L: float, R: float, t: float, T: float, state: RodState) -> dict:
+def output_row(
+    g, prog, L: float, R: float, t: float, T: float, state: RodState, gauge=None
+) -> dict:
     """The SI time-series row of one output (see :func:`timeseries_columns`).
 
     ``g``, ``prog``: the scene's groups and Omega(t) program; L, R: length and radius in m.
-    Energies (``state.extra["energy"]``, dimensionless, in units of B/L) become J.
+    Energies (``state.extra["energy"]``, dimensionless, in units of B/L) become J. ``gauge``
+    (a ``runs.run.strain.StrainGauge``) gives ``max_surface_strain`` (nan without one).
     """
     force = g.EI / L**2
     w, dw = float(prog.omega(t)), float(prog.domega(t))
@@ -165,21 +171,6 @@ def output_row(g, prog, L: float, R: float, t: float, T: float, state: RodState)
         "N_clamp_x": np.nan if state.NX is None else force * float(state.NX[-1]),
         "N_clamp_y": np.nan if state.NY is None else force * float(state.NY[-1]),
         "phi": float(prog.phi(t)),
+        "max_surface_strain": np.nan if gauge is None else gauge.largest(state),
         **{k: v * g.EI / L for k, v in state.extra.get("energy", {}).items()},
     }
-
-
-def progress_bar(scene: Scene, quiet: bool, t_done: float | None):
-    """A tqdm bar of the simulated time (None when ``quiet``), shown after 1 s."""
-    if quiet:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(
-        total=float(scene.program().duration),
-        unit="s",
-        delay=1.0,
-        leave=False,
-        initial=0.0 if t_done is None else t_done,
-        bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s simulated [{elapsed}<{remaining}]",
-    )

@@ -49,6 +49,7 @@ PARTIAL = ".partial"
 RUN_FILES = frozenset(
     {
         "timeseries.csv",
+        "timeseries.csv-metadata.json",
         "summary.json",
         "centreline.npz",
         "centreline.part",

@@ -20,7 +20,7 @@ import os
 from pathlib import Path
 
 from runs.errors import SceneError
-from runs.run.accuracy import MAX_ATTEMPTS, AccuracyTarget, refine_choice
+from runs.run.accuracy import MAX_ATTEMPTS, AccuracyTarget, refine_choice, resumed_target
 from runs.run.companion_runs import Solvers
 from runs.run.loop import RunResult, run_once
 from runs.run.rundir import RunDirectory, read_state
@@ -69,7 +69,7 @@ def run_scene(
         scene: the scene (SI units).
         solver: "fe" or "mol" (default the scene's ``[solver] kind``).
         out_dir: the run directory, or None to write nothing.
-        quiet: no progress bar.
+        quiet: no progress display (``runs.run.progress``: the run's and its companions').
         petsc_options: FE options (without the ``rod_`` prefix) over the scene's.
         resume: continue the interrupted run of ``out_dir``.
         overwrite: replace whatever ``out_dir`` holds, and discard an interrupted run in
@@ -92,7 +92,7 @@ def run_scene(
     """
     kind = solver or scene.solver.kind
     stop = stop if stop is not None else StopState()
-    solvers = Solvers(solver_factory, petsc_options, stop)
+    solvers = Solvers(solver_factory, petsc_options, stop, quiet)
     auto = () if resume else auto_keys(scene, kind)
     first = initial_choice(scene, kind) if auto else scene
     # before anything is written: the solver's limits and the run's size, the options
@@ -170,7 +170,9 @@ def resume_run(
 ) -> RunResult:
     """Continue the interrupted run of ``out_dir`` (in ``out_dir.partial``) from its checkpoint.
 
-    The scene and the solver are the ones in its scene.toml and summary.json; on completion
+    The scene and the solver are the ones in its scene.toml and summary.json, and so is the
+    accuracy target (the summary's ``accuracy``: the resumed run's estimate decides whether it
+    is met; a run that misses it is not refined on resume); on completion
     the run moves to ``out_dir`` (``out_dir`` itself may also name the ``.partial``
     directory, or an interrupted run written before the staging layout). ``solver_factory``
     and ``stop``: as for :func:`run_scene`.
@@ -196,8 +198,9 @@ def resume_run(
             )
         check_solver_limits(scene, kind)
         check_command_line_options(petsc_options, kind, scene.solver.petsc)
-        solvers = Solvers(solver_factory, petsc_options, stop)
-        res = run_once(scene, kind, work, quiet, solvers, resume=True)
+        solvers = Solvers(solver_factory, petsc_options, stop, quiet)
+        acc = resumed_target(summ, scene)
+        res = run_once(scene, kind, work, quiet, solvers, resume=True, acc=acc)
         rd.promote()
     res.out_dir = rd.target
     return res

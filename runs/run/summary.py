@@ -17,6 +17,7 @@ from runs.run.checkpoint import merge_stats
 from runs.run.companion_runs import CompanionReport
 from runs.run.onset import onset_summary
 from runs.run.outcome import snap_summary
+from runs.run.strain import strain_warnings
 from runs.scene.model import Scene
 
 UNFINISHED = (
@@ -70,7 +71,8 @@ def energy_balance(columns: dict) -> dict:
 def headline(scene: Scene, columns: dict, solver_factory: Callable) -> dict:
     """The headline numbers read off a run's time series (the summary keys after ``t_end``).
 
-    ``Ym_final``; for an arch its snap outcome (:func:`runs.run.outcome.snap_summary`), for a
+    ``Ym_final``, ``max_surface_strain`` (over the run, ``runs.run.strain``); for an arch its
+    snap outcome (:func:`runs.run.outcome.snap_summary`), for a
     cantilever its onset (``postprocess.metrics.onset``) and what kind of onset it was
     (``runs.run.onset.onset_summary``, which solves with ``solver_factory``); empty without
     rows.
@@ -78,6 +80,9 @@ def headline(scene: Scene, columns: dict, solver_factory: Callable) -> dict:
     if not columns["t"].size:
         return {}
     out = {"Ym_final": float(columns["Ym"][-1])}
+    strain = np.asarray(columns.get("max_surface_strain", ()), float)
+    if strain.size and np.any(np.isfinite(strain)):
+        out["max_surface_strain"] = float(np.nanmax(strain))
     if scene.support.kind == "arch":  # (an arch starts beyond |Ym| = 0.15: no onset)
         out.update(snap_summary(scene, columns))
     else:
@@ -102,6 +107,8 @@ class RunSummary:
         solver_stats: the solver's statistics (merged over the resumed pieces).
         t_end: the last output time [s] (None: no output).
         metrics: the headline numbers (:func:`headline`).
+        warnings: what the user should know about the run's model (a strain beyond the small
+            strains the model assumes, ``runs.run.strain``), one line each.
         energy_balance: with ``energy`` among the fields (:func:`energy_balance`).
         companions: the companion runs' estimate and outcome check.
         accuracy: the accuracy target's ``accuracy``, ``discretization`` and
@@ -120,6 +127,7 @@ class RunSummary:
     solver_stats: dict = field(default_factory=dict)
     t_end: float | None = None
     metrics: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
     energy_balance: dict | None = None
     companions: CompanionReport | None = None
     accuracy: dict | None = None
@@ -130,6 +138,7 @@ class RunSummary:
         self.wall_time, self.solver_stats = wall_time, stats
         self.t_end = float(columns["t"][-1]) if columns["t"].size else None
         self.metrics = metrics
+        self.warnings = strain_warnings(columns)
         if columns["t"].size and "energy_residual" in columns:
             self.energy_balance = energy_balance(columns)
         self.ended(error)
@@ -155,6 +164,7 @@ class RunSummary:
         if self.finished:
             out.update(wall_time=self.wall_time, solver_stats=self.solver_stats, t_end=self.t_end)
             out.update(self.metrics)
+            out["warnings"] = list(self.warnings)
             if self.energy_balance is not None:
                 out["energy_balance"] = self.energy_balance
         if self.companions is not None:

@@ -36,7 +36,7 @@ import math
 import sys
 from pathlib import Path
 
-from runs.equilibrium.branch import PARAMS
+from runs.equilibrium.branch import PARAMS, branch_elements
 from runs.errors import SceneError
 from runs.scene.files import load_scene, resolve_scene_path
 from runs.scene.keys import spec
@@ -201,6 +201,9 @@ def cmd(args) -> int:
         print(f"gyrorod: error: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else Path("results") / f"{scene.name}-branch-{args.param}"
+    n, source = branch_elements(scene, args.elements)
+    if not args.quiet:
+        print(f"gyrorod branch: {n} elements ({source})")
     try:
         branches, path, k = branch_scene(
             scene,
@@ -210,7 +213,7 @@ def cmd(args) -> int:
             C0=args.C,
             E0=args.E,
             alpha=args.alpha,
-            elements=args.elements,
+            elements=n,
             method=args.method,
             ds=args.ds,
             ds_max=args.ds_max,
@@ -222,7 +225,8 @@ def cmd(args) -> int:
     except SolverError as exc:
         print(f"gyrorod: error: {exc}", file=sys.stderr)
         return 1
-    write_outputs(branches, path, out, args.param, k, title=f"{scene.name}: {args.param}")
+    title = f"{scene.name}: {args.param}, {n} elements"
+    write_outputs(branches, path, out, args.param, k, title=title)
     if not args.quiet:
         for lab, b in branches.items():
             for e in b.events:

@@ -13,10 +13,11 @@ def add_parser(sub) -> None:
     conv = sub.add_parser(
         "convergence",
         help="mesh or time-step convergence study of a scene",
-        description="Run a scene on a ladder of meshes or time steps and "
-        "report the error of one time series (max over the run) per level, "
-        "the observed and fitted orders: a table, convergence.csv and a "
-        "log-log plot (convergence.png, convergence.pdf).",
+        description="Run a scene on a ladder of meshes (--elements) or time steps (--dt), "
+        "the other held at the scene's value, and report the error of one quantity (a "
+        "time series' max over the run, or a headline scalar) per level, the observed and "
+        "fitted orders: a table, convergence.csv and a log-log plot (convergence.png, "
+        "convergence.pdf).",
     )
     conv.add_argument("scene", help="scene TOML file or shipped scene name")
     conv.add_argument(
@@ -26,22 +27,25 @@ def add_parser(sub) -> None:
         "--elements",
         default=None,
         metavar="N1,N2,...",
-        help="element ladder, comma list, e.g. 8,16,32,64 (default: the scene's elements, held)",
+        help="element ladder, comma list, e.g. 8,16,32,64 (default: the scene's elements, "
+        "held; auto: resolved first, as the output says)",
     )
     conv.add_argument(
         "--dt",
         default=None,
         metavar="DT1,DT2,...",
         help="time-step ladder in s, comma list, each dividing the largest "
-        "(default: the scene's time step, held)",
+        "(default: the scene's time step, held; auto: resolved first, as the output says; "
+        "the MoL has none: its ladder is --elements, its rtol held)",
     )
     conv.add_argument(
         "--quantity",
         default="Ym",
-        choices=("Ym", "tip", "N"),
-        help="time series compared: Ym (midpoint deflection y(L/2)/L, "
-        "dimensionless), tip (inner-end position x, y, in m) or N (clamp "
-        "force N_x, N_y, in N); default Ym",
+        choices=("Ym", "tip", "N", "C_c", "Omega_c", "t_c", "t_snap"),
+        help="what is compared: a time series, its error the max over the run: Ym "
+        "(midpoint deflection y(L/2)/L, dimensionless), tip (inner-end position x, y, in "
+        "m), N (clamp force N_x, N_y, in N); or a headline scalar: C_c, Omega_c [rad/s], "
+        "t_c [s] (cantilevers), t_snap [s] (arches); default Ym",
     )
     conv.add_argument(
         "--reference",
@@ -66,12 +70,8 @@ def cmd(args) -> int:
     from runs.verification.convergence import convergence_study, write_report
 
     scene = load_scene(resolve_scene_path(args.scene), args.set)
-    els = (
-        numbers(args.elements, int, "elements")
-        if args.elements
-        else [scene.discretization.elements]
-    )
-    dts = numbers(args.dt, float, "dt") if args.dt else [scene.discretization.time_step]
+    els = numbers(args.elements, int, "elements") if args.elements else None
+    dts = numbers(args.dt, float, "dt") if args.dt else None
     study = convergence_study(scene, els, dts, args.quantity, args.solver, args.reference)
     out = Path(args.out) if args.out else Path("results") / f"{scene.name}-convergence"
     text, _ = write_report(study, out)

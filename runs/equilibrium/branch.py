@@ -51,6 +51,26 @@ def scene_path(scene, param: str, C0: float = 0.0, E0: float = 0.0, alpha: float
     return prob, path, k
 
 
+def branch_elements(scene, elements: int | None = None) -> tuple[int, str]:
+    """The elements a branch is traced with, and where the number comes from.
+
+    ``elements`` if given, else the scene's ``discretization.elements``; left auto, the FE
+    run's first choice for the scene's accuracy target (``runs.scene.choice.initial_choice``,
+    as ``gyrorod run`` starts with).
+    """
+    if elements is not None:
+        return int(elements), "--elements"
+    if scene.discretization.elements is not None:
+        return int(scene.discretization.elements), "discretization.elements"
+    from runs.scene.choice import initial_choice
+
+    n = initial_choice(scene, "fe").discretization.elements
+    return int(n), (
+        "discretization.elements = auto: the FE run's first choice for accuracy "
+        f"{scene.discretization.accuracy:g}"
+    )
+
+
 def branch_scene(
     scene,
     param: str,
@@ -71,6 +91,8 @@ def branch_scene(
 ):
     """Trace the scene's branch(es). Returns (dict label -> Branch, LoadPath, k).
 
+    The mesh: ``elements``, else the scene's (auto resolved: :func:`branch_elements`).
+
     With ``switch`` the first bifurcation found is refined and both bifurcating branches are
     traced to ``to`` as well; with ``mirror`` the disconnected branch of an imperfect
     pitchfork (:func:`mirror_branch`).
@@ -81,7 +103,7 @@ def branch_scene(
     if param not in PARAMS:
         raise ValueError(f"param: {param!r} is not one of {PARAMS}")
     prob, path, k = scene_path(scene, param, C0, E0, alpha)
-    sysm = StaticSystem(prob, elements or scene.discretization.elements)
+    sysm = StaticSystem(prob, branch_elements(scene, elements)[0])
     q = equilibrium(sysm, path, start, substeps=8)
     steps = {"ds": ds, "ds_max": ds_max, "max_points": max_points}
     main = trace(sysm, path, q, start, to, method=method, keep_states=switch, **steps)

@@ -297,6 +297,13 @@ def _mark_snap(a, b, columns: dict, s: dict) -> None:
 
 
 _QUANTITY_LABELS = {"Ym": r"$Y_\mathrm{m}$", "tip": "tip position", "N": "clamp force"}
+_SCALAR_LABELS = {
+    "C_c": r"$C_c$",
+    "Omega_c": r"$\Omega_c$",
+    "t_c": r"$t_c$",
+    "t_snap": r"$t_\mathrm{snap}$",
+}
+"""Convergence of a headline scalar: its error is a difference, not a max over the run."""
 
 
 def plot_convergence(
@@ -324,7 +331,7 @@ def plot_convergence(
         err: their errors [unit].
         fitted_order: the least-squares order p (nan: no fit line or guide).
         spatial: element ladder (True) or time-step ladder.
-        quantity: "Ym", "tip" or "N" (axis label).
+        quantity: "Ym", "tip", "N" or a headline scalar ("C_c", ...; axis label).
         unit: the error's unit ("1" for dimensionless).
         out: path without suffix.
         note: a caveat on the title's second line (the Richardson reference's circular orders).
@@ -338,7 +345,8 @@ def plot_convergence(
     plt = pyplot()
     x, err = np.asarray(x, float), np.asarray(err, float)
     fig, ax = plt.subplots(figsize=(5.0, 3.8), constrained_layout=True)
-    ax.loglog(x, err, "o", color="C0", label="max error over the run")
+    label = "error" if quantity in _SCALAR_LABELS else "max error over the run"
+    ax.loglog(x, err, "o", color="C0", label=label)
     ys = err  # every plotted error value, for the decades of the axis
     if np.isfinite(fitted_order) and x.size >= 2:
         ys = np.concatenate([ys, _fit_and_guide(ax, x, err, fitted_order, spatial)])
@@ -406,8 +414,9 @@ def _convergence_axes(ax, x, ys, spatial: bool, quantity: str, unit: str) -> Non
     ax.set_xticklabels([f"{v:g}" for v in sorted(x)])
     ax.set_xlim(x.min() / 1.25, x.max() * 1.25)
     ax.set_xlabel("elements N" if spatial else r"time step $\Delta t$ [s]")
-    what = _QUANTITY_LABELS.get(quantity, quantity)
-    ax.set_ylabel(f"max error in {what} " + ("(dimensionless)" if unit == "1" else f"[{unit}]"))
+    what = _QUANTITY_LABELS.get(quantity) or _SCALAR_LABELS.get(quantity, quantity)
+    err = "error" if quantity in _SCALAR_LABELS else "max error"
+    ax.set_ylabel(f"{err} in {what} " + ("(dimensionless)" if unit == "1" else f"[{unit}]"))
     ax.grid(alpha=0.35, which="major")
     ax.grid(alpha=0.12, which="minor")
 

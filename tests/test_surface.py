@@ -164,3 +164,66 @@ def test_a_resumed_run_counts_from_where_it_was():
     p.update(0.61)
     lines = log.getvalue().splitlines()
     assert len(lines) == 1 and "61 % (0.61 of 1 s simulated)" in lines[0]
+
+
+# --- sweeps: error bars and the figure ---------------------------------------------------------
+
+
+def test_a_sweep_keeps_each_points_error_bars_and_draws_them(tmp_path):
+    import csv
+
+    from runs.sweep import run_sweep
+
+    res = run_sweep(
+        "cantilever_straight",
+        ["loading.alpha=1,2,4,8"],
+        out=tmp_path,
+        evaluate="tests.support.sweeps:error_bar_eval",
+    )
+    rows = list(csv.DictReader((tmp_path / "sweep.csv").open()))
+    assert [float(r["C_c_error"]) for r in rows] == pytest.approx([2e-3, 3e-3, 5e-3, 9e-3])
+    assert {r["target_met"] for r in rows} == {"True"} and rows[0]["max_dYm"] == "0.0008"
+    assert (tmp_path / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "sweep.pdf").read_bytes()[:5] == b"%PDF-"
+    fig = res.figure
+    assert fig["metric"] == "C_c" and fig["with_error_bars"] == 4 and fig["layout"] == []
+    # Type 42 (TrueType) fonts in the PDF, as journals ask
+    assert b"/FontType 3" not in (tmp_path / "sweep.pdf").read_bytes()
+
+
+def test_a_two_axis_sweep_is_a_map_and_a_bisection_its_bracket(tmp_path):
+    from runs.sweep import run_sweep
+
+    grid = ["loading.alpha=1,2,4", "loading.omega_0=4,5"]
+    res = run_sweep(
+        "cantilever_straight",
+        grid,
+        out=tmp_path / "m",
+        evaluate="tests.support.sweeps:error_bar_eval",
+    )
+    assert res.figure["metric"] == "C_c" and "largest error bar ± 0.005" in res.figure["title"]
+    assert res.figure["layout"] == []
+    bis = run_sweep(
+        "cantilever_straight",
+        ["loading.omega_0=4,5"],
+        out=tmp_path / "b",
+        bisect="loading.alpha=1:8:0.5",
+        evaluate="tests.support.sweeps:error_bar_eval",
+    )
+    assert bis.figure["metric"] == "loading.alpha" and bis.figure["points"] == 2
+    assert "bracketed to 0.5" in bis.figure["title"] and bis.figure["layout"] == []
+    assert (tmp_path / "b" / "sweep.png").is_file()
+
+
+def test_point_metrics_keep_the_estimate_of_the_run():
+    from runs.sweep.points import point_metrics
+
+    summary = {
+        "C_c": 7.91,
+        "t_c": 4.15,
+        "estimate": {"C_c": 3e-4, "t_c": 2e-5, "max_dYm": 9e-4},
+        "accuracy": {"target": 1e-3, "estimated_error": 9e-4, "met": True},
+    }
+    rec = point_metrics(None, {}, summary)
+    assert rec["C_c_error"] == 3e-4 and rec["t_c_error"] == 2e-5 and rec["t_snap_error"] is None
+    assert rec["max_dYm"] == 9e-4 and rec["accuracy_target"] == 1e-3 and rec["target_met"]

@@ -209,9 +209,10 @@ def stop_handler(stop: StopState):
 
 def report(res) -> str:
     """The text ``gyrorod sweep`` prints: counts, wall time, bisections, failed points."""
+    drawn = ", sweep.png" if getattr(res, "figure", None) else ""
     where = (
         f"{res.wall_time:.1f} s on {res.workers} "
-        f"{'MPI ranks' if res.mpi_size > 1 else 'worker(s)'} -> {res.out}/sweep.csv"
+        f"{'MPI ranks' if res.mpi_size > 1 else 'worker(s)'} -> {res.out}/sweep.csv{drawn}"
     )
     if res.critical:
         reused = sum(c["n_runs"] - c["n_new"] for c in res.critical)

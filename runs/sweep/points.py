@@ -65,6 +65,13 @@ METRICS = (
 """What the default evaluation keeps from a run's summary (the snap outcome: arches only; the
 onset classification of ``runs.run.onset``: cantilevers only)."""
 
+ERROR_BARS = ("C_c", "Omega_c", "t_c", "t_snap")
+"""The headline numbers whose error bars (the run's estimate) a point keeps, as ``<key>_error``.
+
+With them a point keeps ``max_dYm`` (the estimated error its accuracy target is checked
+against: max |dYm| over the run, an arch's up to the snap decision), ``accuracy_target`` and
+``target_met`` (points stored before these existed lack them: empty cells)."""
+
 Evaluate = Callable[[Scene, str, "Path | None"], dict]
 
 
@@ -223,13 +230,20 @@ def run_point(scene: Scene, solver: str, run_dir: Path | None) -> dict:
 
 
 def point_metrics(scene: Scene, columns: dict, summary: dict) -> dict:
-    """The record of a run: its summary's :data:`METRICS`.
+    """The record of a run: its summary's :data:`METRICS` and their error bars (:data:`ERROR_BARS`).
 
     For an arch these include both readings of the snap (``runs.run.outcome.snap_summary``):
     ``snapped`` (settled: the final hold's mean Ym lies in the other well) and
     ``snapped_first_passage``. Arguments: the scene, the run's columns and summary.
     """
     out = {k: summary.get(k) for k in METRICS}
+    est, acc = summary.get("estimate") or {}, summary.get("accuracy") or {}
+    out.update({f"{k}_error": est.get(k) for k in ERROR_BARS})
+    out.update(
+        max_dYm=acc.get("estimated_error"),
+        accuracy_target=acc.get("target"),
+        target_met=acc.get("met"),
+    )
     out["solver_wall_time"] = summary.get("wall_time")
     return out
 

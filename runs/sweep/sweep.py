@@ -21,21 +21,34 @@ from runs.sweep.critical import BisectSpec, CriticalResult
 from runs.sweep.grid import Axis, grid_points, parse_bisect, parse_grid
 from runs.sweep.local import run_local
 from runs.sweep.mpi import mpi_comm, run_mpi
+from runs.sweep.plot import plot_sweep
 from runs.sweep.points import PointEvaluator, SweepContext, base_scene_data, done, validate_axes
 from runs.sweep.tasks import Progress, Task, TaskResult
 
 CSV_METRICS = (
     "C_c",
+    "C_c_error",
     "Omega_c",
+    "Omega_c_error",
+    "t_c",
+    "t_c_error",
     "direction",
     "onset",
     "C_c_buckling",
     "Ym_final",
     "snapped",
     "snapped_first_passage",
+    "t_snap",
+    "t_snap_error",
     "outcome_resolved",
+    "max_dYm",
+    "accuracy_target",
+    "target_met",
     "wall_time",
 )
+"""sweep.csv's columns after the grid keys: each point's headline numbers with their error
+bars (``<key>_error``, empty without an estimate), the estimated max |dYm| its accuracy
+target is checked against and whether it is met (``runs.sweep.points.ERROR_BARS``)."""
 CSV_TAIL = ("refined", "status", "error", "point")
 """``refined``: the discretization overrides of a bisection's rerun of an unresolved snap
 outcome (empty for the scene's own discretization)."""
@@ -56,6 +69,7 @@ class SweepResult:
     wall_time: float = 0.0
     workers: int = 1
     mpi_size: int = 1
+    figure: dict | None = None  # what sweep.png shows (``runs.sweep.plot``); None: not drawn
 
 
 def run_sweep(
@@ -114,6 +128,7 @@ def run_sweep(
     res.wall_time = time.perf_counter() - t0
     if rank == 0:
         write_tables(res, _keys(axes, bisect), bisect, kind, name, sets, grid)
+        res.figure = plot_sweep(res, bisect)
     return res
 
 

@@ -72,3 +72,20 @@ def resolving_evaluator(scene, solver, run_dir):
         "snapped_first_passage": bool(a >= 20),
         "outcome_resolved": bool(fine or a < 20 or a >= 24),
     }
+
+
+def error_bar_eval(scene, solver, run_dir):
+    """A stand-in run with error bars: C_c(alpha) with an estimate, the direction by alpha."""
+    a = scene.loading.alpha
+    w = scene.loading.omega_0
+    c = 7.9 - 0.05 * a + 0.01 * (w - 5.0)
+    return {
+        "C_c": c,
+        "C_c_error": 1e-3 * (1.0 + a),
+        "Omega_c": None,
+        "direction": 1 if a < 3 else -1,
+        "Ym_final": -0.3,
+        "max_dYm": 8e-4,
+        "accuracy_target": 1e-3,
+        "target_met": True,
+    }

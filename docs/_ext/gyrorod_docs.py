@@ -175,7 +175,20 @@ def cli_parser():
 
     from runs.cli import _parser
 
+    def text(value: str | None, raw: bool) -> str | None:
+        # a description laid out for a terminal (RawDescriptionHelpFormatter) is shown as
+        # the preformatted text it is; any other is one paragraph, escaped
+        if not value:
+            return value
+        if raw:
+            body = [f"    {ln}" if ln.strip() else "" for ln in value.splitlines()]
+            return "\n".join(["::", "", *body])
+        return "\n".join(_escape(ln) for ln in value.splitlines())
+
     def fix(parser: argparse.ArgumentParser) -> None:
+        raw = issubclass(parser.formatter_class, argparse.RawDescriptionHelpFormatter)
+        parser.description = text(parser.description, raw)
+        parser.epilog = text(parser.epilog, raw)
         for action in parser._actions:
             if action.help and action.help is not argparse.SUPPRESS:
                 action.help = _escape(action.help)

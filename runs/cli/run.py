@@ -28,9 +28,9 @@ PETSC_EPILOG = """\
 PETSc options (FE solver): give them after the other arguments with the prefix -rod_, e.g.
   gyrorod run cantilever_straight -rod_snes_monitor -rod_snes_rtol 1e-10
 They are tried on a small system before the run (an unknown type or a malformed value is
-refused before anything is written). A scene file
-may set options too, in its [solver.petsc] table, but only those of an allow-list (no files
-written, no code run): see the user guide, PETSc options."""
+refused before anything is written). A scene file may set options too, in its [solver.petsc]
+table, but only those of an allow-list (no files written, no code run): see the user guide,
+PETSc options."""
 """The end of ``gyrorod run --help``: how PETSc options are given."""
 
 

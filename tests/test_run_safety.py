@@ -125,7 +125,12 @@ def test_a_rerun_with_fewer_fields_leaves_no_stale_files(finished, tmp_path):
     d = copy_of(finished, tmp_path)
     assert {"frames", "rod.pvd", "Ym.png"} <= set(os.listdir(d))
     run_scene(scene("output.fields=['timeseries']"), "fe", d, quiet=True)
-    assert sorted(os.listdir(d)) == ["scene.toml", "summary.json", "timeseries.csv"]
+    assert sorted(os.listdir(d)) == [
+        "scene.toml",
+        "summary.json",
+        "timeseries.csv",
+        "timeseries.csv-metadata.json",
+    ]
     assert not partial_dir(d).exists() and not Path(str(d) + ".lock").exists()
 
 

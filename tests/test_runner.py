@@ -139,7 +139,12 @@ def test_outputs_not_asked_for_are_not_written(tmp_path):
         ]
     )
     assert rc == 0
-    assert sorted(p.name for p in out.iterdir()) == ["scene.toml", "summary.json", "timeseries.csv"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "scene.toml",
+        "summary.json",
+        "timeseries.csv",
+        "timeseries.csv-metadata.json",  # (its units: part of the time series)
+    ]
 
 
 def test_resolved_scene_reruns_identically(tmp_path):

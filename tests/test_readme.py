@@ -63,6 +63,9 @@ def test_readme_block_runs(workdir, line, lang, code, skipped):
         + proc.stdout[-2000:]
         + proc.stderr[-3000:]
     )
+    if lang == "python":  # an example shows what it computed, and no progress bars
+        assert proc.stdout.strip(), f"README line {line}: the Python example prints nothing"
+        assert "simulated" not in proc.stderr and "\r" not in proc.stderr, proc.stderr[-2000:]
 
 
 def test_key_table_in_the_user_guide_is_current():

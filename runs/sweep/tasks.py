@@ -7,7 +7,9 @@ runs: in this process, in a local worker (``runs.sweep.local``) or on an MPI ran
 
 from __future__ import annotations
 
+import math
 import sys
+import time
 from dataclasses import asdict, dataclass
 
 from runs.sweep.critical import BisectSpec, find_critical
@@ -55,14 +57,23 @@ def execute(ev: PointEvaluator, task: Task) -> TaskResult:
 
 
 class Progress:
-    """tqdm bar over tasks, with done / failed / remaining and runs computed afresh."""
+    """Progress over tasks, with done / failed / remaining and runs computed afresh.
+
+    A tqdm bar on a terminal; in a log (stderr not a terminal) a line at every tenth of the
+    tasks or after ``runs.run.progress.LOG_EVERY`` s (as a run's progress).
+    """
 
     def __init__(
         self, total: int, cached: int, quiet: bool, unit: str = "pt", cached_failed: int = 0
     ):
+        from runs.run.progress import LOG_EVERY
+
         self.total, self.finished, self.failed, self.fresh = total, cached, cached_failed, 0
         self.bar = None
-        if not quiet:
+        self.log = not quiet and not sys.stderr.isatty()
+        self.unit, self.every, self.last = unit, LOG_EVERY, time.perf_counter()
+        self.next = self._next_tenth()
+        if not quiet and not self.log:
             from tqdm import tqdm
 
             self.bar = tqdm(
@@ -74,6 +85,10 @@ class Progress:
                 file=sys.stderr,
             )
             self._post()
+
+    def _next_tenth(self) -> int:
+        step = max(1, math.ceil(self.total / 10))
+        return (self.finished // step + 1) * step
 
     def _post(self):
         if self.bar is not None:
@@ -93,6 +108,19 @@ class Progress:
         if self.bar is not None:
             self._post()
             self.bar.update(1)
+        elif self.log and (
+            self.finished >= min(self.next, self.total)
+            or time.perf_counter() - self.last >= self.every
+        ):
+            done = self.finished - self.failed
+            print(
+                f"gyrorod sweep: {self.finished}/{self.total} {self.unit} ({done} done, "
+                f"{self.failed} failed, {self.total - self.finished} remaining, "
+                f"{self.fresh} new)",
+                file=sys.stderr,
+                flush=True,
+            )
+            self.last, self.next = time.perf_counter(), self._next_tenth()
 
     def close(self):
         """Close the bar (if any)."""

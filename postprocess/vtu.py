@@ -12,9 +12,15 @@ Point data (SI: m, rad, 1/m, N, N m): ``displacement`` (rotating collection only
 ``tension``, ``bending_moment``, ``arclength``, and the section ``width`` b and ``thickness``
 h(s), for ParaView's Tube/Ribbon filters. Field data: ``t`` [s], ``Omega`` [rad/s], ``dOmega``
 [rad/s^2], ``phi`` [rad] and ``TimeValue`` (= t, the name ParaView reads a frame's time from).
-Frame times in the PVD are seconds. Frames are written by VTK's own XML writer (to memory, then
-to the file through :func:`postprocess.io.atomic_write_bytes`, which never follows a link), which
-stores field data; meshio and pyvista read them back. Every file a PVD names must be one of its
+Frame times in the PVD are seconds. Frames are VTK XML files with binary arrays (base64,
+uncompressed, UInt64 block headers), written by :func:`vtu_bytes` (a few lines of XML and the
+arrays' bytes; ``engine="vtk"`` writes the same content through VTK's XML writer,
+zlib-compressed, as gyrorod did before) and put on disk through
+:func:`postprocess.io.atomic_write_bytes`, which never follows a link; ParaView, pyvista and
+meshio read them. The writes may run on a :class:`postprocess.background.WriterThread`, and the
+PVD, rewritten whole, at a wall-time cadence: it then lists the frames up to its last rewrite
+(:meth:`PVDWriter.flush`, which :meth:`PVDWriter.close` and a caller about to checkpoint call),
+each of them a complete file. Every file a PVD names must be one of its
 own frames (``frames/rod_NNNNNN.vtu``): :func:`read_pvd` refuses any other entry (an absolute
 path, ``..``), so a crafted ``rod.pvd`` cannot make a reader or a resumed run touch a file
 outside the run directory.
@@ -24,11 +30,13 @@ from __future__ import annotations
 
 import os
 import re
+from base64 import b64encode
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from postprocess.background import Cadence, Inline
 from postprocess.io import (
     DamagedFileError,
     atomic_write_bytes,
@@ -57,7 +65,7 @@ def rotate_z(phi: float, xyz) -> np.ndarray:
 
 
 class PVDWriter:
-    """Writes ``DIR/rod.pvd`` and ``DIR/frames/rod_NNNNNN.vtu``; the PVD is rewritten per frame.
+    """Writes ``DIR/frames/rod_NNNNNN.vtu`` and ``DIR/rod.pvd``, the collection that lists them.
 
     Args:
         directory: run directory.
@@ -66,6 +74,11 @@ class PVDWriter:
             delete the later ones.
         frame: ``"rotating"`` (``rod.pvd``, points on the reference line, with
             ``displacement``) or ``"lab"`` (``rod_lab.pvd``, points at their lab positions).
+        background: where the files are written: a :class:`postprocess.background.WriterThread`
+            (shared with other writers; its owner closes it) or, by default, at once.
+        collection_every: rewrite the PVD at most every this many seconds of wall time (and at
+            :meth:`flush` / :meth:`close`); 0 (default): after every frame.
+        engine: ``"lean"`` (:func:`vtu_bytes`, default) or ``"vtk"`` (VTK's XML writer).
     """
 
     def __init__(
@@ -76,18 +89,27 @@ class PVDWriter:
         EI_ref: float,
         keep_until: float | None = None,
         frame: str = "rotating",
+        background: Inline | None = None,
+        collection_every: float = 0.0,
+        engine: str = "lean",
     ):
+        if engine not in ENGINES:
+            raise ValueError(f"engine: {engine!r} is not one of {', '.join(ENGINES)}")
         self.dir = Path(directory)
         self.frame = frame
         self.stem, self.folder = COLLECTIONS[frame]
         # a link planted as frames/ would make the stale-frame cleanup below delete files
         # elsewhere: the folder must be a real directory
         folder = real_directory(self.dir / self.folder)
-        # the writer's modules now, not at the first frame: an import is no place for a
-        # second Ctrl-C / SIGTERM to land (VTK's lazy loader turns it into an ImportError)
-        import pyvista  # noqa: F401
-        from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter  # noqa: F401
-
+        if engine == "vtk":
+            # the writer's modules now, not at the first frame: an import is no place for a
+            # second Ctrl-C / SIGTERM to land (VTK's lazy loader turns it into an ImportError)
+            import pyvista  # noqa: F401
+            from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter  # noqa: F401
+        self.engine = engine
+        self.background = background if background is not None else Inline()
+        self._cadence = Cadence(collection_every)
+        self._listed = 0  # entries the PVD on disk (or queued for it) lists
         self.L, self.R, self.B = length, radius, EI_ref
         self.entries: list[tuple[float, str]] = []
         pvd = self.dir / f"{self.stem}.pvd"
@@ -132,8 +154,6 @@ class PVDWriter:
         ``width`` [m] and ``thickness`` [m, per node] are the section, ``omega``, ``domega`` and
         ``phi`` the loading at t (SI); each is written when given. The lab frame needs ``phi``.
         """
-        import pyvista as pv
-
         L, R, B = self.L, self.R, self.B
         S = np.asarray(S, float)
         n = S.size
@@ -143,7 +163,7 @@ class PVDWriter:
         if lab and phi is None:
             raise ValueError("the lab-frame collection needs phi")
         turn = (lambda v: rotate_z(phi, v)) if lab else (lambda v: v)
-        data = {"theta": np.asarray(theta, float), "arclength": L * S}
+        data = {"theta": np.array(theta, float), "arclength": L * S}
         if not lab:
             data["displacement"] = cur - ref
         if kappa is not None:
@@ -156,7 +176,7 @@ class PVDWriter:
             fx, fy = B / L**2 * np.asarray(NX, float), B / L**2 * np.asarray(NY, float)
             th = np.asarray(theta, float)
             force = turn(np.column_stack([fx, fy, np.zeros(n)]))
-            data["N_X"], data["N_Y"] = force[:, 0], force[:, 1]
+            data["N_X"], data["N_Y"] = force[:, 0].copy(), force[:, 1].copy()
             data["force"] = force
             data["tension"] = fx * np.cos(th) + fy * np.sin(th)
         if width is not None:
@@ -164,38 +184,134 @@ class PVDWriter:
         if thickness is not None:
             data["thickness"] = np.broadcast_to(np.asarray(thickness, float), (n,)).copy()
         points = turn(cur) if lab else ref
-        cells = np.column_stack([np.full(n - 1, 2), np.arange(n - 1), np.arange(1, n)])
-        grid = pv.UnstructuredGrid(
-            cells.ravel(), np.full(n - 1, pv.CellType.LINE, np.uint8), points
-        )
-        for name, v in data.items():
-            grid.point_data[name] = v
         fields = {"t": t, "TimeValue": t, "Omega": omega, "dOmega": domega, "phi": phi}
-        for name, v in fields.items():
-            if v is not None:
-                grid.field_data[name] = np.array([float(v)])
+        fields = {k: float(v) for k, v in fields.items() if v is not None}
         name = f"{self.folder}/{self.stem}_{len(self.entries):06d}.vtu"
-        atomic_write_bytes(self.dir / name, _vtu_bytes(grid))
+        # (every array above is a new one: the thread may serialize them later)
+        self.background.submit(self._write_frame, self.dir / name, points, data, fields)
         self.entries.append((float(t), name))
-        self._write_pvd()
+        if self._cadence.due():
+            self._submit_pvd()
         return self.dir / name
 
-    def _write_pvd(self) -> None:
+    def _write_frame(self, path: Path, points, data: dict, fields: dict) -> None:
+        encode = vtu_bytes if self.engine == "lean" else vtk_vtu_bytes
+        atomic_write_bytes(path, encode(points, data, fields))
+
+    def _submit_pvd(self) -> None:
+        """Queue the PVD as it stands (after the frames it lists, which are queued first)."""
+        self.background.submit(self._write_pvd_text, self._pvd_text())
+        self._listed = len(self.entries)
+        self._cadence.done()
+
+    def flush(self) -> None:
+        """Every frame written and listed in the PVD (call before a checkpoint is taken)."""
+        if self._listed != len(self.entries):
+            self._submit_pvd()
+        self.background.flush()
+
+    def close(self) -> None:
+        """Flush (the writer thread, if any, is its owner's to close)."""
+        self.flush()
+
+    def _pvd_text(self) -> str:
         rows = "\n".join(
             f'    <DataSet timestep="{t:.12g}" group="" part="0" file={quoteattr(f)}/>'
             for t, f in self.entries
         )
-        atomic_write_text(
-            self.dir / f"{self.stem}.pvd",
+        return (
             '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
-            f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n",
+            f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n"
         )
 
+    def _write_pvd_text(self, text: str) -> None:
+        atomic_write_text(self.dir / f"{self.stem}.pvd", text)
 
-def _vtu_bytes(grid) -> bytes:
-    """The grid as a binary, zlib-compressed VTU file (what ``pyvista``'s ``save`` writes)."""
+    def _write_pvd(self) -> None:
+        self._write_pvd_text(self._pvd_text())
+        self._listed = len(self.entries)
+
+
+ENGINES = ("lean", "vtk")
+"""How frames are encoded: :func:`vtu_bytes` or VTK's XML writer (:func:`vtk_vtu_bytes`)."""
+
+_VTK_LINE = 3
+
+
+def _line_cells(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(connectivity, offsets, types) of the n - 1 line cells joining consecutive points."""
+    conn = np.repeat(np.arange(n, dtype=np.int64), 2)[1:-1]
+    offsets = 2 * np.arange(1, n, dtype=np.int64)
+    return conn, offsets, np.full(n - 1, _VTK_LINE, np.uint8)
+
+
+_VTK_TYPES = {"<f8": "Float64", "<i8": "Int64", "|u1": "UInt8"}
+
+
+def vtu_bytes(points, point_data: dict, field_data: dict, scalars: str | None = "theta") -> bytes:
+    """A VTU file of a polyline (points joined in order by line cells), its arrays binary.
+
+    VTK's binary XML layout, uncompressed: ``header_type="UInt64"``, each array's text the
+    base64 of its byte count (a little-endian UInt64) followed by the base64 of its bytes, as
+    VTK's XML writer encodes them. The file is plain XML.
+
+    Args:
+        points: (n, 3) coordinates.
+        point_data: {name: (n,) or (n, 3) array}, in the order the file lists them.
+        field_data: {name: float}, one-tuple Float64 arrays (e.g. ``TimeValue``).
+        scalars: the point array ParaView colours by at first (``<PointData Scalars=...>``).
+    """
+    points = np.asarray(points, dtype="<f8")
+    n = points.shape[0]
+
+    def array(name: str, a, dtype: str, extra: str = "") -> str:
+        a = np.ascontiguousarray(a, dtype=dtype)
+        body = a.tobytes()
+        size = np.array([len(body)], "<u8").tobytes()
+        comps = f' NumberOfComponents="{a.shape[1]}"' if a.ndim == 2 else ""
+        return (
+            f'<DataArray type="{_VTK_TYPES[dtype]}" Name={quoteattr(name)}{comps}{extra} '
+            f'format="binary">{b64encode(size).decode()}{b64encode(body).decode()}</DataArray>'
+        )
+
+    conn, offsets, types = _line_cells(n)
+    one = ' NumberOfTuples="1"'
+    fd = "".join(f"\n      {array(k, [v], '<f8', one)}" for k, v in field_data.items())
+    pd = "".join(f"\n        {array(k, v, '<f8')}" for k, v in point_data.items())
+    active = f" Scalars={quoteattr(scalars)}" if scalars in point_data else ""
+    return (
+        '<?xml version="1.0"?>\n'
+        '<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" '
+        'header_type="UInt64">\n  <UnstructuredGrid>\n'
+        f"    <FieldData>{fd}\n    </FieldData>\n"
+        f'    <Piece NumberOfPoints="{n}" NumberOfCells="{n - 1}">\n'
+        f"      <PointData{active}>{pd}\n      </PointData>\n"
+        "      <CellData>\n      </CellData>\n"
+        f"      <Points>\n        {array('Points', points, '<f8')}\n      </Points>\n"
+        "      <Cells>\n"
+        f"        {array('connectivity', conn, '<i8')}\n"
+        f"        {array('offsets', offsets, '<i8')}\n"
+        f"        {array('types', types, '|u1')}\n"
+        "      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n"
+    ).encode()
+
+
+def vtk_vtu_bytes(points, point_data: dict, field_data: dict) -> bytes:
+    """The same frame through VTK's XML writer: inline binary, zlib-compressed.
+
+    (pyvista's ``save`` writes this; gyrorod's frames up to the lean writer.)
+    """
+    import pyvista as pv
     from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
 
+    points = np.asarray(points, float)
+    n = points.shape[0]
+    cells = np.column_stack([np.full(n - 1, 2), np.arange(n - 1), np.arange(1, n)])
+    grid = pv.UnstructuredGrid(cells.ravel(), np.full(n - 1, pv.CellType.LINE, np.uint8), points)
+    for name, v in point_data.items():
+        grid.point_data[name] = v
+    for name, v in field_data.items():
+        grid.field_data[name] = np.array([float(v)])
     w = vtkXMLUnstructuredGridWriter()
     w.SetInputData(grid)
     w.SetDataModeToBinary()

@@ -110,6 +110,206 @@ def test_pvd_frames_carry_si_fields(tmp_path):
     np.testing.assert_allclose(mesh.point_data["tension"], -B / L**2)  # N_X along theta = 0
 
 
+def _frame_args(n: int, k: int = 0) -> tuple[tuple, dict]:
+    """A frame's arrays (dimensionless, as a solver gives them), different for each k."""
+    S = np.linspace(0.0, 1.0, n)
+    rng = np.random.default_rng(k)
+    th = 0.3 * np.sin(np.pi * S) + 1e-3 * rng.standard_normal(n)
+    kw = dict(
+        NX=rng.standard_normal(n),
+        NY=rng.standard_normal(n),
+        kappa=rng.standard_normal(n),
+        stiffness=1.0 + 0.1 * S,
+        kappa0=0.5 * S,
+        width=0.01,
+        thickness=0.002 * (1.0 - 0.2 * S),
+        omega=3.0 + k,
+        domega=-0.7,
+        phi=0.1 * k,
+    )
+    return (0.01 * k, S, S + 0.01 * th, 0.1 * th, th), kw
+
+
+@pytest.mark.parametrize("frame", ["rotating", "lab"])
+def test_lean_frames_hold_the_vtk_writers_content_bit_for_bit(tmp_path, frame):
+    # the lean writer's frames read back (meshio and pyvista/VTK) as exactly the arrays and
+    # field data VTK's own XML writer stores: same names, order, components, values, times
+    import meshio
+    import pyvista as pv
+
+    args, kw = _frame_args(17, 3)
+    paths = {}
+    for engine in ("lean", "vtk"):
+        (tmp_path / engine).mkdir()
+        w = PVDWriter(tmp_path / engine, 0.04, 0.35, 2e-5, frame=frame, engine=engine)
+        paths[engine] = w.write(*args, **kw)
+        w.close()
+    a, b = (meshio.read(paths[e]) for e in ("lean", "vtk"))
+    assert list(a.point_data) == list(b.point_data) and "tension" in a.point_data
+    assert ("displacement" in a.point_data) == (frame == "rotating")
+    for name in b.point_data:
+        np.testing.assert_array_equal(a.point_data[name], b.point_data[name])
+    assert list(a.field_data) == ["t", "TimeValue", "Omega", "dOmega", "phi"]
+    for name in b.field_data:
+        np.testing.assert_array_equal(a.field_data[name], b.field_data[name])
+    np.testing.assert_array_equal(a.points, b.points)
+    assert [c.type for c in a.cells] == ["line"]
+    np.testing.assert_array_equal(a.cells[0].data, b.cells[0].data)
+    pa, pb = (pv.read(paths[e]) for e in ("lean", "vtk"))
+    assert pa.active_scalars_name == pb.active_scalars_name == "theta"
+    assert list(pa.point_data) == list(pb.point_data)
+    for name in pb.point_data:
+        np.testing.assert_array_equal(pa.point_data[name], pb.point_data[name])
+    np.testing.assert_array_equal(pa.points, pb.points)
+    np.testing.assert_array_equal(pa.celltypes, pb.celltypes)
+    assert float(pa.field_data["TimeValue"][0]) == args[0]
+
+
+def test_lean_frame_is_plain_xml_with_the_given_arrays(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    from postprocess.vtu import vtu_bytes
+
+    pts = np.column_stack([np.arange(4.0), np.zeros(4), np.zeros(4)])
+    data = {"a": np.array([1.0, -2.5, np.pi, 1e-300]), "v": np.arange(12.0).reshape(4, 3)}
+    root = ET.fromstring(vtu_bytes(pts, data, {"TimeValue": 0.25}))
+    assert root.get("header_type") == "UInt64" and root.get("byte_order") == "LittleEndian"
+    piece = root.find("UnstructuredGrid/Piece")
+    assert piece.get("NumberOfPoints") == "4" and piece.get("NumberOfCells") == "3"
+    import meshio
+
+    (tmp_path / "f.vtu").write_bytes(vtu_bytes(pts, data, {"TimeValue": 0.25}))
+    m = meshio.read(tmp_path / "f.vtu")
+    np.testing.assert_array_equal(m.point_data["a"], data["a"])
+    np.testing.assert_array_equal(m.point_data["v"], data["v"])
+    np.testing.assert_array_equal(m.cells[0].data, [[0, 1], [1, 2], [2, 3]])
+
+
+def test_pvd_collection_cadence_lists_frames_up_to_the_last_flush(tmp_path):
+    from postprocess.background import WriterThread
+
+    with WriterThread(maxsize=2) as bg:
+        w = PVDWriter(tmp_path, 0.04, 0.35, 2e-5, background=bg, collection_every=3600.0)
+        for k in range(5):
+            args, kw = _frame_args(9, k)
+            w.write(*args, **kw)
+        bg.flush()
+        assert len(read_pvd(tmp_path)) == 1  # (the first frame's PVD; the next is an hour off)
+        assert len(list((tmp_path / "frames").glob("*.vtu"))) == 5
+        w.flush()  # what a caller does before a checkpoint
+        assert [t for t, _ in read_pvd(tmp_path)] == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04])
+        args, kw = _frame_args(9, 5)
+        w.write(*args, **kw)
+        w.close()
+    assert len(read_pvd(tmp_path)) == 6
+
+
+def test_writer_thread_reraises_a_failed_write_and_writes_nothing_after_it():
+    from postprocess.background import WriterThread
+
+    done = []
+
+    def fail():
+        raise OSError(28, "No space left on device")
+
+    bg = WriterThread(maxsize=4)
+    bg.submit(done.append, 1)
+    bg.submit(fail)
+    bg.submit(done.append, 2)  # (queued behind the failure: dropped)
+    with pytest.raises(OSError, match="No space left"):
+        bg.flush()
+    with pytest.raises(RuntimeError, match="earlier write failed"):
+        bg.submit(done.append, 3)
+    bg.close()  # (the error was raised already: closing does not raise it twice)
+    assert done == [1]
+    with pytest.raises(RuntimeError, match="closed"):
+        bg.submit(done.append, 4)
+
+
+def test_pvd_writer_raises_a_frame_write_error_in_the_caller(tmp_path):
+    import shutil
+
+    from postprocess.background import WriterThread
+
+    bg = WriterThread()
+    w = PVDWriter(tmp_path, 0.04, 0.35, 2e-5, background=bg)
+    args, kw = _frame_args(9)
+    w.write(*args, **kw)
+    w.flush()
+    shutil.rmtree(tmp_path / "frames")  # the next frame's file cannot be created
+    w.write(*args, **kw)
+    with pytest.raises(FileNotFoundError):
+        w.close()
+    bg.close()
+    assert len(read_pvd(tmp_path)) == 1  # (the PVD still lists the frame that exists)
+
+
+def test_cadence_is_due_first_then_every_interval():
+    from postprocess.background import Cadence
+
+    now = [0.0]
+    c = Cadence(2.0, clock=lambda: now[0])
+    assert c.due()
+    c.done()
+    now[0] = 1.9
+    assert not c.due()
+    now[0] = 2.0
+    assert c.due()
+    assert Cadence(0.0).due()
+    with pytest.raises(ValueError, match="non-negative"):
+        Cadence(-1.0)
+
+
+_KILLED_WRITER = """
+import sys, time
+import numpy as np
+from postprocess.background import WriterThread
+from postprocess.vtu import PVDWriter
+import tests.test_postprocess as tp
+
+out = sys.argv[1]
+bg = WriterThread(maxsize=64)
+w = PVDWriter(out, 0.04, 0.35, 2e-5, background=bg, collection_every=0.05)
+for k in range(100000):
+    args, kw = tp._frame_args(9, k % 7)
+    w.write(k * 1e-3, *args[1:], **kw)
+    bg.submit(time.sleep, 0.002)  # a slow disk: the queue fills
+    if k == 20:
+        w.flush()
+        print("flushed", flush=True)
+"""
+
+
+def test_a_kill_mid_queue_leaves_valid_files(tmp_path):
+    # SIGKILL while frames wait in the queue: the PVD lists frames that are all complete
+    # files (meshio reads each), at least those flushed, and no temporary file is listed
+    import os
+    import signal
+    import time
+
+    import meshio
+
+    p = subprocess.Popen(
+        [sys.executable, "-c", _KILLED_WRITER, str(tmp_path)],
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+    )
+    try:
+        assert p.stdout.readline().strip() == "flushed"
+        time.sleep(0.3)
+    finally:
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+    frames = read_pvd(tmp_path)
+    assert len(frames) >= 21
+    times = [t for t, _ in frames]
+    assert times == sorted(times) and times[:21] == pytest.approx(1e-3 * np.arange(21))
+    for _, path in frames:
+        m = meshio.read(path)
+        assert m.points.shape == (9, 3) and "TimeValue" in m.field_data
+
+
 # --- metrics ----------------------------------------------------------------------------------
 
 

@@ -1,0 +1,372 @@
+"""What a run's files cost: per VTU frame, per checkpoint, and in a whole run, before and after.
+
+    python -m runs.studies.output_cost [--scene cantilever_straight] [--repeats 3]
+                                       [--cadence 2.0] [--runs] [--paraview]
+
+Frames (always): the frames of the shipped scene (its RodStates at ``output.frame_interval``,
+from one solve) are written into fresh directories by each way of writing them, the ways
+alternated over ``--repeats`` rounds; reported per frame (median) and for the run's frames:
+
+- ``vtk``: VTK's XML writer through a pyvista grid, the PVD rewritten after every frame (what
+  gyrorod wrote up to the lean writer);
+- ``lean``: :func:`postprocess.vtu.vtu_bytes`, the PVD rewritten after every frame (the
+  writer's default);
+- ``lean+cadence``: the PVD rewritten at most every ``--cadence`` s of wall (and at close);
+- ``lean+cadence+thread``: the same on a :class:`postprocess.background.WriterThread` (the
+  caller's time: the ``write`` calls and the final flush).
+
+Rewriting a file in place (``os.replace`` over an existing name) costs ~1.4 ms on this ext4
+disk (the file system starts writing the new file back at once: ``auto_da_alloc``), where a new
+name costs 0.14 ms: a frame is a new file, the PVD and the checkpoint are rewrites.
+
+Checkpoints (always): the solver's checkpoint at a frame of the same run, written as the runner
+writes it (``runs.runner._write_checkpoint``, over the previous one), its parts timed: the
+solver's ``checkpoint()``, the digest, ``np.savez`` to memory, the atomic write. A run checkpoints
+at every frame (261 on the shipped scene); at a wall-time cadence of ``--cadence`` s it takes
+``ceil(wall / cadence)`` (plus one on a stop request).
+
+Runs (``--runs``): the whole scene in this process (``run_scene``, error estimate off, so the
+outputs are what differs), alternated: ``timeseries`` (``output.fields = ['timeseries']``: no
+frames, no checkpoints), ``today`` (the default outputs with VTK's writer and a checkpoint at
+every frame), ``lean`` (the default outputs as this checkout writes them: the lean writer,
+otherwise today's), ``prototype`` (the wiring this study proposes, by patching the runner:
+frames on a writer thread, the PVD at the cadence, checkpoints at the cadence, each preceded by
+a flush of the frames; :func:`prototype_outputs`). Reported: the run's wall and its outputs'
+cost over the ``timeseries`` run.
+
+``--paraview``: the lean frames and their PVD opened with ParaView's own readers (``pvpython``,
+when installed): the arrays, the field data and the time values it reports.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import math
+import shutil
+import statistics
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from postprocess.background import Cadence, Inline, WriterThread
+from postprocess.vtu import PVDWriter, read_pvd
+
+WAYS = {
+    "vtk": {"engine": "vtk"},
+    "lean": {},
+    "lean+cadence": {"collection_every": None},
+    "lean+cadence+thread": {"collection_every": None, "thread": True},
+}
+"""The ways of writing the frames (``collection_every`` None: the ``--cadence``)."""
+
+
+def frame_states(scene_name: str) -> tuple[object, list]:
+    """(scene, [(row, state)] at the frame times) of one solve of the scene, no files."""
+    from runs.runner import _row, make_solver, output_schedule
+    from runs.scene import load_scene, resolve_scene_path
+
+    scene = load_scene(resolve_scene_path(scene_name), ["discretization.error_estimate=false"])
+    from runs.estimate import initial_choice
+
+    scene = initial_choice(scene, "fe")
+    g, prog = scene.groups(), scene.program()
+    L, R = scene.geometry.length, scene.geometry.radius
+    t_out, is_frame = output_schedule(scene)
+    solver = make_solver(scene, "fe")
+    frames, cks = [], []
+    for k, T, state in solver.solve(t_out / g.t_star):
+        if is_frame[k]:
+            frames.append((_row(g, prog, L, R, float(t_out[k]), T, state), state))
+            if k < t_out.size - 1:
+                cks.append(solver.checkpoint())
+    return scene, frames, cks
+
+
+def write_frames(scene, frames, directory: Path, way: dict, cadence: float) -> float:
+    """Write every frame the way ``way`` says; the caller's wall time [s]."""
+    problem = scene.rod_problem()
+    L, R = scene.geometry.length, scene.geometry.radius
+    opts = {k: v for k, v in way.items() if k != "thread"}
+    if "collection_every" in opts:
+        opts["collection_every"] = cadence
+    t0 = time.perf_counter()
+    bg = WriterThread() if way.get("thread") else Inline()
+    w = PVDWriter(directory, L, R, scene.groups().EI, background=bg, **opts)
+    for row, st in frames:
+        w.write(
+            row["t"],
+            st.S,
+            st.X,
+            st.Y,
+            st.theta,
+            st.NX,
+            st.NY,
+            st.kappa,
+            problem.stiffness(st.S),
+            problem.kappa0(st.S),
+            width=scene.geometry.width,
+            thickness=scene.thickness_at(L * st.S),
+            omega=row["Omega"],
+            domega=row["dOmega"],
+            phi=row["phi"],
+        )
+    w.close()
+    bg.close()
+    return time.perf_counter() - t0
+
+
+def frames_study(scene, frames, repeats: int, cadence: float, work: Path) -> dict:
+    """{way: [wall per frame [s]]}, the ways alternated (module docstring)."""
+    res: dict[str, list] = {w: [] for w in WAYS}
+    for r in range(repeats):
+        for name, way in WAYS.items():
+            d = work / f"frames-{name}-{r}"
+            d.mkdir(parents=True)
+            res[name].append(write_frames(scene, frames, d, way, cadence) / len(frames))
+            assert len(read_pvd(d)) == len(frames)
+            shutil.rmtree(d)
+    return res
+
+
+def checkpoint_study(cks: list, repeats: int, work: Path) -> dict:
+    """Per checkpoint [s]: the whole write and its parts (module docstring), medians."""
+    from runs.runner import _arrays_digest, _write_checkpoint
+
+    path = work / "checkpoint.npz"
+    meta = {"k": 1, "t": 0.1, "scene_sha256": "0" * 64, "solver": "fe", "wall_time": 1.0}
+    parts: dict[str, list] = {"write": [], "digest": [], "savez": [], "atomic": []}
+    for _ in range(repeats):
+        for ck in cks:
+            t0 = time.perf_counter()
+            _write_checkpoint(path, ck, meta)
+            parts["write"].append(time.perf_counter() - t0)
+            arrays = {f"solver.{k}": np.asarray(v) for k, v in ck.items()}
+            t0 = time.perf_counter()
+            _arrays_digest(arrays)
+            parts["digest"].append(time.perf_counter() - t0)
+            buf = io.BytesIO()
+            t0 = time.perf_counter()
+            np.savez(buf, **arrays)
+            parts["savez"].append(time.perf_counter() - t0)
+            from postprocess.io import atomic_write_bytes
+
+            data = buf.getvalue()
+            t0 = time.perf_counter()
+            atomic_write_bytes(path, data)
+            parts["atomic"].append(time.perf_counter() - t0)
+    return {k: statistics.median(v) for k, v in parts.items()}
+
+
+# --- the prototype wiring -----------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def prototype_outputs(cadence: float = 2.0, thread: bool = True, engine: str = "lean"):
+    """The runner with the proposed wiring, by patching it (what the wiring helper writes).
+
+    ``runs.runner._Outputs`` gets a writer thread shared by its PVD writers, which rewrite the
+    PVD at most every ``cadence`` s; ``close`` closes them (the PVD lists every frame) and the
+    thread. ``runs.runner._write_checkpoint`` writes at most every ``cadence`` s of wall (and
+    always on a stop request), after flushing the frames so that the PVD lists every frame up
+    to the checkpoint. Yields a dict counting the checkpoints written and skipped.
+    """
+    import postprocess.vtu as vtu
+    import runs.runner as rr
+
+    count = {"written": 0, "skipped": 0}
+    state: dict = {}
+    orig_init, orig_close, orig_ck = rr._Outputs.__init__, rr._Outputs.close, rr._write_checkpoint
+    orig_writer = vtu.PVDWriter
+
+    def init(self, *a, **k):
+        self.background = WriterThread() if thread else Inline()
+
+        class Writer(orig_writer):
+            def __init__(w, *wa, **wk):
+                super().__init__(
+                    *wa, background=self.background, collection_every=cadence, engine=engine, **wk
+                )
+
+        vtu.PVDWriter = Writer
+        try:
+            orig_init(self, *a, **k)
+        finally:
+            vtu.PVDWriter = orig_writer
+        state.update(outputs=self, cadence=Cadence(cadence))
+
+    def close(self):
+        try:
+            for w in self.pvd:
+                w.close()
+        finally:
+            self.background.close()
+            orig_close(self)
+
+    def checkpoint(path, solver_ck, meta):
+        if not (state["cadence"].due() or rr._STOP["requested"]):
+            count["skipped"] += 1
+            return
+        for w in state["outputs"].pvd:
+            w.flush()
+        orig_ck(path, solver_ck, meta)
+        state["cadence"].done()
+        count["written"] += 1
+
+    rr._Outputs.__init__, rr._Outputs.close, rr._write_checkpoint = init, close, checkpoint
+    try:
+        yield count
+    finally:
+        rr._Outputs.__init__, rr._Outputs.close, rr._write_checkpoint = (
+            orig_init,
+            orig_close,
+            orig_ck,
+        )
+
+
+@contextlib.contextmanager
+def vtk_frames():
+    """The runner writing frames with VTK's XML writer (today's frames)."""
+    import postprocess.vtu as vtu
+
+    orig = vtu.PVDWriter
+
+    class Writer(orig):
+        def __init__(w, *a, **k):
+            super().__init__(*a, engine="vtk", **k)
+
+    vtu.PVDWriter = Writer
+    try:
+        yield {}
+    finally:
+        vtu.PVDWriter = orig
+
+
+def runs_study(scene_name: str, repeats: int, cadence: float, work: Path) -> dict:
+    """{variant: [(wall [s], CPU [s], checkpoints written)]} of whole runs (module docstring).
+
+    The CPU time (``time.process_time``: every thread of the process) is what a loaded
+    machine does not blur; a writer thread's work is in it.
+    """
+    from runs.runner import run_scene
+    from runs.scene import load_scene, resolve_scene_path
+
+    base = ["discretization.error_estimate=false"]
+    variants = {
+        "timeseries": (base + ["output.fields=['timeseries']"], contextlib.nullcontext),
+        "today": (base, vtk_frames),
+        "lean": (base, contextlib.nullcontext),
+        "prototype": (base, lambda: prototype_outputs(cadence)),
+    }
+    res: dict[str, list] = {v: [] for v in variants}
+    path = resolve_scene_path(scene_name)
+    run_scene(load_scene(path, variants["timeseries"][0]), quiet=True)  # (imports, JIT)
+    for _ in range(repeats):
+        for name, (sets, ctx) in variants.items():
+            scene = load_scene(path, sets)
+            with ctx() as count:
+                t0, c0 = time.perf_counter(), time.process_time()
+                res_ = run_scene(scene, out_dir=work / name, quiet=True, overwrite=True)
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            n_ck = (count or {}).get("written")
+            if name != "timeseries":  # (every frame listed, each a readable file)
+                frames = read_pvd(work / name)
+                assert len(frames) == res_.columns["t"][::10].size, len(frames)
+                assert all(p.exists() for _, p in frames)
+            res[name].append((wall, cpu, n_ck))
+    return res
+
+
+PARAVIEW_CHECK = """
+import sys
+from paraview.simple import PVDReader, servermanager
+from vtkmodules.numpy_interface import dataset_adapter as dsa
+r = PVDReader(FileName=sys.argv[1])
+times = list(r.TimestepValues)
+r.UpdatePipeline(times[-1])
+d = dsa.WrapDataObject(servermanager.Fetch(r))
+print(len(times), times[-1], d.GetNumberOfPoints(), d.GetNumberOfCells(),
+      ",".join(d.PointData.keys()), ",".join(d.FieldData.keys()),
+      float(d.FieldData["TimeValue"][0]))
+"""
+
+
+def paraview_check(scene, frames, work: Path) -> str | None:
+    """What ParaView's PVD reader sees in the lean frames (None without ``pvpython``)."""
+    exe = shutil.which("pvpython")
+    if exe is None:
+        return None
+    d = work / "paraview"
+    d.mkdir()
+    write_frames(scene, frames, d, {}, 0.0)
+    p = subprocess.run(
+        [exe, "-c", PARAVIEW_CHECK, str(d / "rod.pvd")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    return (p.stdout.strip().splitlines() or [p.stderr.strip()[-500:]])[-1]
+
+
+def main(argv=None):
+    """Run the study (module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="cantilever_straight")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--cadence", type=float, default=2.0, help="wall seconds between rewrites")
+    ap.add_argument("--runs", action="store_true", help="also whole runs in this process")
+    ap.add_argument("--paraview", action="store_true", help="open the frames with pvpython")
+    args = ap.parse_args(argv)
+    import os
+
+    print(f"load average at start: {os.getloadavg()[0]:.2f} (2 cores)")
+    scene, frames, cks = frame_states(args.scene)
+    with tempfile.TemporaryDirectory(prefix="gyrorod-output-cost-") as tmp:
+        work = Path(tmp)
+        res = frames_study(scene, frames, args.repeats, args.cadence, work)
+        base = statistics.median(res["vtk"])
+        print(f"frames: {len(frames)} of {frames[0][1].S.size} nodes; per frame [ms], median:")
+        for name, v in res.items():
+            m = statistics.median(v)
+            print(
+                f"  {name:22s} {1e3 * m:8.3f} ms  ({m * len(frames):6.3f} s for the run's frames, "
+                f"{base / m:5.1f}x faster than vtk)"
+            )
+        ck = checkpoint_study(cks, args.repeats, work)
+        walls = [1.0, 5.0, 60.0]
+        print(
+            f"checkpoint: {1e3 * ck['write']:.3f} ms each (digest {1e3 * ck['digest']:.3f}, savez "
+            f"{1e3 * ck['savez']:.3f}, atomic write over the last {1e3 * ck['atomic']:.3f} ms); "
+            f"{len(cks)} a run today = {len(cks) * ck['write']:.3f} s; at a {args.cadence:g} s "
+            "cadence, for a run of "
+            + ", ".join(f"{w:g} s: {math.ceil(w / args.cadence)}" for w in walls)
+        )
+        if args.paraview:
+            print(f"ParaView's PVD reader: {paraview_check(scene, frames, work)}")
+        if args.runs:
+            rr = runs_study(args.scene, args.repeats, args.cadence, work)
+            w_ts = statistics.median(w for w, _, _ in rr["timeseries"])
+            c_ts = statistics.median(c for _, c, _ in rr["timeseries"])
+            print(
+                "whole runs (error estimate off), medians [s]: wall, CPU, and the outputs' "
+                "share over the timeseries-only run"
+            )
+            for name, v in rr.items():
+                w = statistics.median(x for x, _, _ in v)
+                c = statistics.median(x for _, x, _ in v)
+                cks_ = v[0][2]
+                ck_ = f"  ({cks_} checkpoints)" if cks_ is not None else ""
+                print(
+                    f"  {name:12s} wall {w:7.3f} (+{w - w_ts:6.3f})  "
+                    f"CPU {c:7.3f} (+{c - c_ts:6.3f}){ck_}"
+                )
+    return res
+
+
+if __name__ == "__main__":
+    main()

@@ -32,7 +32,6 @@ import os
 import re
 from base64 import b64encode
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -44,6 +43,18 @@ from postprocess.io import (
     open_nofollow,
     real_directory,
 )
+
+
+def quoteattr(text: str) -> str:
+    """``text`` as a double-quoted XML attribute value (as ``xml.sax.saxutils.quoteattr``).
+
+    Here rather than imported: ``xml.sax.saxutils`` imports ``urllib.request`` (and with it
+    http, email, ssl), ~0.1 s of every command's start-up.
+    """
+    for a, b in (("&", "&amp;"), ("<", "&lt;"), (">", "&gt;"), ('"', "&quot;")):
+        text = text.replace(a, b)
+    return '"' + text.replace("\n", "&#10;").replace("\r", "&#13;").replace("\t", "&#9;") + '"'
+
 
 COLLECTIONS = {"rotating": ("rod", "frames"), "lab": ("rod_lab", "frames_lab")}
 """frame -> (PVD stem, folder of its VTU files)."""

@@ -7,7 +7,10 @@ cantilever
     The straight-cantilever protocol (case ``straight_alpha10``, 44 t*). Error: max over the run of
     |Ym(t) - Ym_ref(t)| at the outputs (every 0.01 s); reference: the stored MoL run
     ``tests/data/reference/straight_alpha10.csv`` of the source checkout (N = 100, rtol 1e-8) or,
-    with ``--reference fe``, FE 32 elements at dt = 1.25e-4 s. Families: FE fixed steps (32 P2
+    with ``--reference fe``, FE 32 elements at dt = 1.25e-4 s. Families: the default path
+(``fe_default``: ``run_scene`` at ``discretization.accuracy`` = 3e-3 ... 1e-4 with the keys left
+auto, as ``gyrorod run`` runs it: its wall includes the error estimate's companions and any
+refined run; ``runs.studies.work_precision.run_default``), FE fixed steps (32 P2
     elements, several dt; 16 and 64 elements; rho_inf = 0.5 and 1.0 beside the default 0.8), FE
     adaptive (several tolerances), FE Radau IIA (``fe_radau5``: 8 elements, steps of 80 to
     15 ms, 16 elements at 25 ms and 4 at 80 to 45 ms; ``fe_radau3``: 16 elements), MoL (N =
@@ -58,6 +61,7 @@ from runs.studies.work_precision import (
     ratios,
     reference,
     run,
+    run_default,
     scene,
 )
 
@@ -140,6 +144,10 @@ def cases(quick: bool, peer: bool = False):
                 f"N=16,dt={dt:g}",
                 lambda dt=dt: run(fe_sets(16, dt, integrator="radau3"), "fe"),
             )
+    # the default path: what `gyrorod run` does with the scene's accuracy target (the first
+    # choice, the error estimate's companions, a refinement if the estimate misses)
+    for acc in (1e-3, 1e-4) if quick else (3e-3, 1e-3, 3e-4, 1e-4):
+        yield "fe_default", f"accuracy={acc:g}", lambda acc=acc: run_default(acc)
     for n, rtol in mol:
         yield "mol", f"N={n},rtol={rtol:g}", lambda n=n, rtol=rtol: run(mol_sets(n, rtol), "mol")
     if not peer:
@@ -243,6 +251,7 @@ def _plot(rows, scene, target, out, ref_label):
         ("fe_adaptive", "s-"),
         ("fe_radau5", "v-"),
         ("fe_radau3", "<"),
+        ("fe_default", "P-"),
         ("mol", "^"),
         ("pyelastica", "D"),
         ("pyelastica_node_clamp", "x"),

@@ -34,6 +34,11 @@ frames on a writer thread, the PVD at the cadence, checkpoints at the cadence, e
 a flush of the frames; :func:`prototype_outputs`). Reported: the run's wall and its outputs'
 cost over the ``timeseries`` run.
 
+``--plots``: Ym.png in a fresh process per way (its imports included), alternated: ``pyplot``
+(``postprocess.plots.plot_midpoint_deflection`` as it is) and ``figure`` (the same plot drawn
+on a ``matplotlib.figure.Figure`` with the Agg canvas, without importing ``pyplot``:
+:data:`LEAN_PLOT`, the prototype of that change).
+
 ``--paraview``: the lean frames and their PVD opened with ParaView's own readers (``pvpython``,
 when installed): the arrays, the field data and the time values it reports.
 """
@@ -281,6 +286,62 @@ def runs_study(scene_name: str, repeats: int, cadence: float, work: Path) -> dic
     return res
 
 
+LEAN_PLOT = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from postprocess.metrics import ONSET_THRESHOLD
+t1 = time.perf_counter()
+cols = dict(np.load(PATH))
+fig = Figure(figsize=(9, 3.4), constrained_layout=True)
+FigureCanvasAgg(fig)
+a, b = fig.subplots(1, 2)
+a.plot(cols["Omega"], cols["Ym"], lw=1.2)
+a.set_xlabel(r"$\\Omega$ [rad/s]")
+a.set_ylabel(r"$Y_\\mathrm{m} = y(L/2)/L$")
+b.plot(cols["t"], cols["Ym"], lw=1.2)
+b.set_xlabel("t [s]")
+for ax in (a, b):
+    ax.axhline(ONSET_THRESHOLD, color="0.6", lw=0.6, ls=":")
+    ax.axhline(-ONSET_THRESHOLD, color="0.6", lw=0.6, ls=":")
+    ax.grid(alpha=0.3)
+fig.suptitle("title")
+fig.savefig(OUT, dpi=120)
+print(t1 - t0, time.perf_counter() - t1)
+"""
+PYPLOT = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+from postprocess.plots import plot_midpoint_deflection
+t1 = time.perf_counter()
+cols = dict(np.load(PATH))
+plot_midpoint_deflection(cols, OUT, "title", {})
+print(t1 - t0, time.perf_counter() - t1)
+"""
+
+
+def plots_study(repeats: int, work: Path) -> dict:
+    """{way: [(import [s], drawing [s])]}: Ym.png in fresh processes (module docstring)."""
+    import sys
+
+    t = np.linspace(0.0, 5.2, 2601)
+    cols = {"t": t, "Omega": 5.0 + 2.0 * t, "Ym": 0.3 * np.tanh(t - 3.0)}
+    path = work / "cols.npz"
+    np.savez(path, **cols)
+    res: dict[str, list] = {"pyplot": [], "figure": []}
+    for _ in range(repeats):
+        for name, code in (("pyplot", PYPLOT), ("figure", LEAN_PLOT)):
+            src = code.replace("PATH", repr(str(path))).replace("OUT", repr(str(work / "y.png")))
+            p = subprocess.run(
+                [sys.executable, "-c", src], capture_output=True, text=True, check=True
+            )
+            res[name].append(tuple(float(x) for x in p.stdout.split()))
+    return res
+
+
 PARAVIEW_CHECK = """
 import sys
 from paraview.simple import PVDReader, servermanager
@@ -321,6 +382,7 @@ def main(argv=None):
     ap.add_argument("--cadence", type=float, default=2.0, help="wall seconds between rewrites")
     ap.add_argument("--runs", action="store_true", help="also whole runs in this process")
     ap.add_argument("--paraview", action="store_true", help="open the frames with pvpython")
+    ap.add_argument("--plots", action="store_true", help="Ym.png: pyplot against Figure")
     args = ap.parse_args(argv)
     import os
 
@@ -346,6 +408,12 @@ def main(argv=None):
             "cadence, for a run of "
             + ", ".join(f"{w:g} s: {math.ceil(w / args.cadence)}" for w in walls)
         )
+        if args.plots:
+            pr = plots_study(args.repeats, work)
+            for name, v in pr.items():
+                imp = statistics.median(x for x, _ in v)
+                draw = statistics.median(x for _, x in v)
+                print(f"Ym.png by {name:6s}: import {imp:.3f} s, drawing {draw:.3f} s (medians)")
         if args.paraview:
             print(f"ParaView's PVD reader: {paraview_check(scene, frames, work)}")
         if args.runs:

@@ -53,6 +53,33 @@ def run(extra, solver, case=CASE, t_end=None):
     return t_out, ym, time.perf_counter() - wall0, dict(s.stats)
 
 
+def run_default(accuracy, case=CASE):
+    """The default path on the case: ``run_scene`` as ``gyrorod run`` runs it, without files.
+
+    The discretization left to ``discretization.accuracy`` (the first choice, the error
+    estimate's companions, a refined run where the estimate misses the target); the wall time
+    is all of it (``summary["wall_time_total"]``), the time series the last run's.
+
+    Returns:
+        (t [s], Ym, wall time with set-up and estimate [s], the last run's solver stats).
+    """
+    from runs.runner import run_scene
+
+    sc = scene(
+        [
+            f"discretization.accuracy={accuracy}",
+            "discretization.elements='auto'",
+            "discretization.time_step='auto'",
+            "output.fields=['timeseries']",
+        ],
+        case,
+    )
+    wall0 = time.perf_counter()
+    res = run_scene(sc, out_dir=None, quiet=True)
+    wall = time.perf_counter() - wall0
+    return res.columns["t"], res.columns["Ym"], wall, dict(res.summary.get("solver_stats", {}))
+
+
 def reference(kind: str, which: str = "cantilever"):
     """The reference (t, Ym) of a benchmark scene.
 

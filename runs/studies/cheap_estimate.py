@@ -43,6 +43,7 @@ them or of :data:`OWN` (others of h, L, R, kappa0, alpha).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import time
 from dataclasses import dataclass, replace
@@ -353,6 +354,52 @@ def check(sp, accuracy: float, schemes: list[str], integrator: str | None) -> li
                 }
             )
     return rows
+
+
+PROTOTYPE_SCHEMES = {
+    "generalized-alpha": "pair_2dt",
+    "radau3": "radau_finer",
+    "radau5": "radau_finer",
+}
+"""The scheme :func:`prototype_estimate` runs for each fixed-step integrator."""
+
+
+@contextlib.contextmanager
+def prototype_estimate(schemes: dict | None = None):
+    """``runs.runner.companion_step`` with lean companions (the wiring this study proposes).
+
+    Fixed-step FE runs of a cantilever get their estimate from :func:`run_scheme` (companions
+    that compute Ym only, the run's mesh on one solver) with the scheme of
+    :data:`PROTOTYPE_SCHEMES`; everything else (adaptive steps, arches, the MoL) keeps
+    today's companions. The returned estimate has the same keys, and its ``wall_time``.
+    """
+    import runs.runner as rr
+
+    schemes = {**PROTOTYPE_SCHEMES, **(schemes or {})}
+    orig = rr.companion_step
+
+    def companion_step(scene, kind, columns, summary, petsc_options=None):
+        d = scene.discretization
+        name = schemes.get(d.integrator)
+        if (
+            kind != "fe"
+            or d.adaptive
+            or not d.error_estimate
+            or scene.support.kind != "cantilever"
+            or name is None
+            or columns["t"].size < 2
+        ):
+            return orig(scene, kind, columns, summary, petsc_options)
+        t0 = time.perf_counter()
+        r = run_scheme(scene, columns, summary, SCHEMES[name], _solver(scene))
+        r["estimate"]["wall_time"] = time.perf_counter() - t0
+        return {"estimate": r["estimate"]}
+
+    rr.companion_step = companion_step
+    try:
+        yield
+    finally:
+        rr.companion_step = orig
 
 
 _WORKER = """

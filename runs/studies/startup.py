@@ -31,6 +31,10 @@ average. ``--same-process``: the scene run ``--repeats`` times in one process (`
 what a second run in the same process saves today (imports, JIT, forms) is the first run's
 wall minus the later ones'.
 
+``--prototype`` also runs every variant with this issue's pieces wired in by patching the
+runner (:func:`prototype`: lean frames on a writer thread, the PVD and checkpoints every
+:data:`CADENCE` s, the estimate's companions lean), in the columns ``<variant>+proto``.
+
 ``--baseline DIR`` also times the code of another source tree (e.g. ``git archive main | tar
 -x -C DIR``), alternated with this checkout's, in the columns ``<variant>@base``.
 
@@ -42,6 +46,7 @@ Variants (the issue's ladder): ``defaults`` (the shipped scene), ``timeseries``
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import os
@@ -254,6 +259,28 @@ def instrument() -> None:
             _instrument(sys.modules[name])
 
 
+PROTOTYPE_ENV = "GYROROD_STUDY_PROTOTYPE"
+"""Set in a child's environment: run with the proposed wiring patched in (:func:`prototype`)."""
+
+CADENCE = 2.0
+"""The prototype's PVD and checkpoint cadence [s of wall]."""
+
+
+@contextlib.contextmanager
+def prototype():
+    """The run with this issue's pieces wired in by patching (the wiring helper's target).
+
+    Frames on a writer thread, the PVD and the checkpoints at :data:`CADENCE`
+    (``runs.studies.output_cost.prototype_outputs``), the estimate's companions lean
+    (``runs.studies.cheap_estimate.prototype_estimate``).
+    """
+    from runs.studies.cheap_estimate import prototype_estimate
+    from runs.studies.output_cost import prototype_outputs
+
+    with prototype_outputs(CADENCE), prototype_estimate():
+        yield
+
+
 def child(scene: str, sets: list[str], out: Path, clock: str = "wall") -> dict:
     """One instrumented ``gyrorod run`` in this process: {phase: seconds, "total", "calls"}."""
     if clock == "cpu":
@@ -261,7 +288,14 @@ def child(scene: str, sets: list[str], out: Path, clock: str = "wall") -> dict:
     instrument()
     import runs.cli
 
-    code = runs.cli.main(run_args(scene, sets, out))
+    with contextlib.ExitStack() as stack:
+        if os.environ.get(PROTOTYPE_ENV):
+            stack.enter_context(prototype())
+            import runs.runner as rr  # (the patched functions, timed again)
+
+            _wrap(rr, "companion_step", "estimate")
+            _wrap(rr, "_write_checkpoint", "out_checkpoint")
+        code = runs.cli.main(run_args(scene, sets, out))
     totals = CLOCK.totals()
     return {"phases": totals, "calls": dict(CLOCK.calls), "exit": code}
 
@@ -272,11 +306,16 @@ def child(scene: str, sets: list[str], out: Path, clock: str = "wall") -> dict:
 def _env(source: Path | None) -> tuple[dict, Path]:
     """(environment, working directory) of a child running the code of ``source``.
 
-    None: this checkout. A directory (e.g. ``git archive <commit> | tar -x -C DIR``): its
-    packages come first on the path, ahead of the editable install's.
+    None: this checkout; ``"prototype"``: this checkout with :func:`prototype`. A directory
+    (e.g. ``git archive <commit> | tar -x -C DIR``): its packages come first on the path,
+    ahead of the editable install's.
     """
     env = dict(os.environ)
+    env.pop(PROTOTYPE_ENV, None)
     if source is None:
+        return env, ROOT
+    if source == "prototype":
+        env[PROTOTYPE_ENV] = "1"
         return env, ROOT
     env["PYTHONPATH"] = os.pathsep.join([str(source), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     return env, Path(source)
@@ -324,6 +363,16 @@ def phases(
     return res
 
 
+LAUNCH = """
+import sys
+import runs.cli
+from runs.studies.startup import prototype
+with prototype():
+    sys.exit(runs.cli.main(sys.argv[1:]))
+"""
+"""``gyrorod`` with :func:`prototype` (a whole process, nothing timed inside)."""
+
+
 def processes(scene: str, variants: list[str], repeats: int, work: Path, sources: dict) -> dict:
     """{label: [(process wall [s], load)]}: ``gyrorod run`` as a whole process, alternated."""
     exe = gyrorod_exe()
@@ -334,13 +383,10 @@ def processes(scene: str, variants: list[str], repeats: int, work: Path, sources
             env, cwd = _env(src)
             load = load_average()
             t0 = time.perf_counter()
-            subprocess.run(
-                [exe, *run_args(scene, VARIANTS[v], work / lab)],
-                check=True,
-                cwd=cwd,
-                env=env,
-                stdout=subprocess.DEVNULL,
-            )
+            cmd = [exe, *run_args(scene, VARIANTS[v], work / lab)]
+            if src == "prototype":
+                cmd = [sys.executable, "-c", LAUNCH, *cmd[1:]]
+            subprocess.run(cmd, check=True, cwd=cwd, env=env, stdout=subprocess.DEVNULL)
             res[lab].append((time.perf_counter() - t0, load))
     return res
 
@@ -436,6 +482,11 @@ def main(argv=None):
         help="phases in wall time (default) or in the child's CPU time (what a loaded "
         "machine blurs less)",
     )
+    ap.add_argument(
+        "--prototype",
+        action="store_true",
+        help="also run each variant with the proposed wiring patched in (columns +proto)",
+    )
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -446,6 +497,8 @@ def main(argv=None):
     sources = {"": None}
     if args.baseline is not None:
         sources = {"@base": args.baseline.resolve(), "": None}
+    if args.prototype:
+        sources["+proto"] = "prototype"
     with tempfile.TemporaryDirectory(prefix="gyrorod-startup-") as tmp:
         work = Path(args.out) if args.out else Path(tmp)
         work.mkdir(parents=True, exist_ok=True)

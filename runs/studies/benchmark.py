@@ -10,7 +10,10 @@ cantilever
     with ``--reference fe``, FE 32 elements at dt = 1.25e-4 s. Families: the default path
 (``fe_default``: ``run_scene`` at ``discretization.accuracy`` = 3e-3 ... 1e-4 with the keys left
 auto, as ``gyrorod run`` runs it: its wall includes the error estimate's companions and any
-refined run; ``runs.studies.work_precision.run_default``), FE fixed steps (32 P2
+refined run; ``runs.studies.work_precision.run_default``; with ``--prototype`` also
+``fe_default_proto``, the same with the lean estimate of ``runs.studies.cheap_estimate``, and
+``fe_pick_proto``, the integrator, mesh and step of ``runs.studies.cost_model.choose`` with
+the lean estimate), FE fixed steps (32 P2
     elements, several dt; 16 and 64 elements; rho_inf = 0.5 and 1.0 beside the default 0.8), FE
     adaptive (several tolerances), FE Radau IIA (``fe_radau5``: 8 elements, steps of 80 to
     15 ms, 16 elements at 25 ms and 4 at 80 to 45 ms; ``fe_radau3``: 16 elements), MoL (N =
@@ -86,8 +89,8 @@ def _peer_label(n, radius, clamp="staggered"):
     return f"n={n},r={radius * 1e3:.3g}mm,dt={dt * 1e6:.3g}us"
 
 
-def cases(quick: bool, peer: bool = False):
-    """(family, label, run) of the cantilever benchmark."""
+def cases(quick: bool, peer: bool = False, prototype: bool = False):
+    """(family, label, run) of the cantilever benchmark (``prototype``: the study families)."""
     dts = (1e-2, 4e-3, 1e-3) if quick else (1e-2, 6e-3, 4e-3, 2e-3, 1e-3, 5e-4)
     tols = (1e-3, 1e-4) if quick else (1e-3, 1e-4, 1e-5, 1e-6)
     mol = (
@@ -146,8 +149,19 @@ def cases(quick: bool, peer: bool = False):
             )
     # the default path: what `gyrorod run` does with the scene's accuracy target (the first
     # choice, the error estimate's companions, a refinement if the estimate misses)
-    for acc in (1e-3, 1e-4) if quick else (3e-3, 1e-3, 3e-4, 1e-4):
+    accs = (1e-3, 1e-4) if quick else (3e-3, 1e-3, 3e-4, 1e-4)
+    for acc in accs:
         yield "fe_default", f"accuracy={acc:g}", lambda acc=acc: run_default(acc)
+    if prototype:  # the default path with the pieces of the "fast by default" issue patched in
+        from runs.studies.cheap_estimate import prototype_estimate
+
+        def proto(acc, pick):
+            with prototype_estimate():
+                return run_default(acc, pick=pick)
+
+        for acc in accs:
+            yield "fe_default_proto", f"accuracy={acc:g}", lambda acc=acc: proto(acc, False)
+            yield "fe_pick_proto", f"accuracy={acc:g}", lambda acc=acc: proto(acc, True)
     for n, rtol in mol:
         yield "mol", f"N={n},rtol={rtol:g}", lambda n=n, rtol=rtol: run(mol_sets(n, rtol), "mol")
     if not peer:
@@ -252,6 +266,8 @@ def _plot(rows, scene, target, out, ref_label):
         ("fe_radau5", "v-"),
         ("fe_radau3", "<"),
         ("fe_default", "P-"),
+        ("fe_default_proto", "X-"),
+        ("fe_pick_proto", "*-"),
         ("mol", "^"),
         ("pyelastica", "D"),
         ("pyelastica_node_clamp", "x"),
@@ -291,6 +307,13 @@ def main(argv=None):
         "run",
     )
     ap.add_argument("--quick", action="store_true", help="fewer runs")
+    ap.add_argument(
+        "--prototype",
+        action="store_true",
+        help="also the default path with the lean estimate (fe_default_proto) and with the "
+        "cost model's pick of integrator, mesh and step (fe_pick_proto), patched in by the "
+        "studies (runs.studies.cheap_estimate, runs.studies.cost_model)",
+    )
     args = ap.parse_args(argv)
     if args.scene == "arrest":
         from runs.studies import arrest_benchmark
@@ -315,7 +338,7 @@ def main(argv=None):
             peer = _peer_available()
             if not peer:
                 print("pyelastica: skipped (PyElastica not installed; pip install 'gyrorod[peer]')")
-            these = _measure(which, cases(args.quick, peer), t_ref, ym_ref, others)
+            these = _measure(which, cases(args.quick, peer, args.prototype), t_ref, ym_ref, others)
             ref_label = args.reference
         else:
             t_ref, ym_ref = reference("fe", "arch")

@@ -98,24 +98,33 @@ class Choice:
     predicted_cost: float
 
 
-# fitted by ``python -m runs.studies.cost_model --fit`` (see the module docstring); placeholders
-# until the calibration has run: the constants of ``runs.accuracy`` (0.05 t* at 1e-3 for
-# generalized-alpha, radau3 3.5x, radau5 11x), costs of the benchmark's rows
-B_SPACE = 1e-3 * 12.0**4 * 0.2
-"""e_space = B_SPACE N^-4."""
+# fitted by ``python -m runs.studies.cost_model --calibrate`` then ``--fit DIR/calibration.csv
+# --estimate-factor ga=1.0 --estimate-factor radau3=3.5 --estimate-factor radau5=3.5
+# --estimate-factor ga_adaptive=1.0`` on the 6 calibration specimens (206 runs; CPU times on the
+# shared 2-core machine at a load of 10-16, which inflates them about 2x evenly); the estimate
+# factors are the companions' steps of the cheap schemes (generalized-alpha's coarse pair at
+# 2 dt: 0.5 + 0.5 of the run's steps; Radau's finer scheme: 2 + 1 + 0.5)
+B_SPACE = 0.08533
+"""e_space = B_SPACE N^-4 (the largest of the calibration's meshes 8-16; median 0.0396)."""
 
 FAMILIES = (
-    Family("ga", "generalized-alpha", False, 2.0, 1e-3 / 0.05**2 * 0.8, (0.03, 0.0),
-           (3e-4, 0.0), (1e-4, 0.0), 1.0),
-    Family("radau3", "radau3", False, 3.0, 1e-3 / 0.175**3 * 0.8, (0.04, 0.0), (1e-3, 0.0),
-           (1e-4, 0.0), 3.0),
-    Family("radau5", "radau5", False, 4.0, 1e-3 / 0.55**4 * 0.8, (0.05, 0.0), (1.5e-3, 0.0),
-           (1e-4, 0.0), 3.0),
+    Family("ga", "generalized-alpha", False, 1.915, 0.8441, (0.03791, 0.0), (7.282e-4, 0.0),
+           (6.921e-5, 2.789e-6), 1.0),
+    Family("radau3", "radau3", False, 2.530, 0.2005, (0.04525, 1.833e-4), (7.868e-4, 0.0),
+           (6.921e-5, 2.789e-6), 3.5),
+    Family("radau5", "radau5", False, 3.353, 0.03444, (0.05077, 1.130e-3), (1.185e-3, 1.050e-5),
+           (6.921e-5, 2.789e-6), 3.5),
+    Family("ga_adaptive", "generalized-alpha", True, 1.711, 0.7193, (0.03041, 4.799e-4),
+           (7.913e-4, 1.397e-5), (6.921e-5, 2.789e-6), 1.0, 0.4916),
 )  # fmt: skip
+"""The fitted families (negative cost slopes, within the fit's noise, set to 0)."""
 
 
-ELEMENTS = tuple(range(4, 68, 4))
-"""The meshes the choice considers (multiples of 4, as ``runs.accuracy`` chooses them)."""
+ELEMENTS = tuple(range(8, 68, 4))
+"""The meshes the choice considers (multiples of 4, as ``runs.accuracy`` chooses them; at
+least 8, so that the estimate's companion at N / 2 has 4 elements, where the spatial error
+is measured in its asymptotic range: 1.8e-4 at 4 elements, 9.9e-6 at 8 on the straight
+cantilever, a factor 18 for 2^4 = 16)."""
 
 
 def family_choice(
@@ -390,7 +399,16 @@ SPACE_FIT_ELEMENTS = (8, 12, 16)
 
 
 def fit(rows: list[dict], estimate_factor: dict[str, float]) -> tuple[float, tuple]:
-    """(B_SPACE, FAMILIES) from the calibration rows (module docstring)."""
+    """(B_SPACE, FAMILIES) from the calibration rows (module docstring).
+
+    Temporal part: per family, the order p_eff of a least-squares line through log e against
+    log x (x = h / t*, or the tolerance) of every calibration point whose error lies in
+    :data:`FIT_RANGE` (on the way into the asymptotic range, or to a plateau, the error falls
+    slower than the nominal order), and A the largest e / x^p_eff of those points (the upper
+    envelope: a pick meets its target on every calibration specimen). Spatial part: the
+    largest e N^4 of the mesh ladder. Costs: one least-squares fit over every run, CPU of the
+    solve = steps (c0 + c1 N) per family + rows (r0 + r1 N) shared; set-up s0 + s1 N per family.
+    """
     import numpy as np
 
     lo, hi = FIT_RANGE
@@ -401,40 +419,47 @@ def fit(rows: list[dict], estimate_factor: dict[str, float]) -> tuple[float, tup
     ]
     B = max(space)
     print(f"B_SPACE: max of {len(space)} = {B:.4g} (median {np.median(space):.4g})")
+    names = list(LADDERS)
+    # the costs, jointly: per family c0, c1; shared r0, r1
+    runs_ = [r for r in rows if r["family"] in LADDERS]
+    M = np.zeros((len(runs_), 2 * len(names) + 2))
+    y = np.array([r["solve_cpu"] for r in runs_])
+    for i, r in enumerate(runs_):
+        j = names.index(r["family"])
+        M[i, 2 * j], M[i, 2 * j + 1] = r["steps"], r["steps"] * r["elements"]
+        M[i, -2], M[i, -1] = r["rows"], r["rows"] * r["elements"]
+    coef = np.linalg.lstsq(M, y, rcond=None)[0]
+    rel = np.abs(M @ coef - y) / y
+    r0, r1 = float(coef[-2]), float(coef[-1])
+    print(
+        f"rows: {r0:.3g} + {r1:.3g} N s each (solve CPU fit within {100 * np.median(rel):.0f} % "
+        f"median, {100 * np.percentile(rel, 90):.0f} % at the 90th percentile, of {len(y)} runs)"
+    )
     fams = []
-    for name, (integ, adaptive, _) in LADDERS.items():
+    for j, (name, (integ, adaptive, _)) in enumerate(LADDERS.items()):
         mine = [r for r in rows if r["family"] == name]
-        p = {"ga": 2.0, "radau3": 3.0, "radau5": 4.0, "ga_adaptive": 2.0}[name]
-        As = []
+        pts = []
         for r in mine:
             if r["kind"] != "time" or r["error"] is None:
                 continue
             e_t = r["error"] - B * r["elements"] ** -SPACE_ORDER
-            if not (lo <= r["error"] <= hi) or e_t <= 0:
-                continue
-            x = r["h_or_tol"] ** (p / 3.0) if adaptive else r["h_or_tol"] ** p
-            As.append((e_t / x, r["specimen"], r["h_or_tol"]))
-        A, sp, x = max(As)
+            if lo <= r["error"] <= hi and e_t > 0:
+                pts.append((r["h_or_tol"], e_t, r["specimen"]))
+        lx = np.log([x for x, _, _ in pts])
+        le = np.log([e for _, e, _ in pts])
+        p_eff = float(np.polyfit(lx, le, 1)[0])
+        A_all = [(e / x**p_eff, sp, x) for x, e, sp in pts]
+        A, sp, x = max(A_all)
+        nominal = {"ga": 2.0, "radau3": 3.0, "radau5": 4.0, "ga_adaptive": 2.0 / 3.0}[name]
         print(
-            f"{name}: A max {A:.4g} ({sp}, {x:g}), median {np.median([a for a, _, _ in As]):.4g} "
-            f"of {len(As)}"
+            f"{name}: order {p_eff:.2f} (nominal {nominal:.3g}), A {A:.4g} (largest: {sp}, "
+            f"{x:g}; median {np.median([a for a, _, _ in A_all]):.4g} of {len(pts)})"
         )
-        # costs: set-up s0 + s1 N; solve = steps (c0 + c1 N) + rows (r0 + r1 N)
         N = np.array([r["elements"] for r in mine], float)
-        S = np.array([r["steps"] for r in mine], float)
-        Rw = np.array([r["rows"] for r in mine], float)
         su = np.array([r["setup_cpu"] for r in mine])
-        so = np.array([r["solve_cpu"] for r in mine])
         s0, s1 = np.linalg.lstsq(np.column_stack([np.ones_like(N), N]), su, rcond=None)[0]
-        M = np.column_stack([S, S * N, Rw, Rw * N])
-        c0, c1, r0, r1 = np.linalg.lstsq(M, so, rcond=None)[0]
-        pred = M @ np.array([c0, c1, r0, r1])
-        rel = np.abs(pred - so) / so
-        print(
-            f"  set-up {s0:.4g} + {s1:.3g} N; step {c0:.4g} + {c1:.3g} N; row {r0:.3g} + "
-            f"{r1:.3g} N (solve CPU fit within {100 * np.median(rel):.0f} % median, "
-            f"{100 * rel.max():.0f} % max)"
-        )
+        c0, c1 = float(coef[2 * j]), float(coef[2 * j + 1])
+        print(f"  set-up {s0:.4g} + {s1:.3g} N s; step {c0:.4g} + {c1:.3g} N s")
         k = 0.0
         if adaptive:
             ks = [
@@ -444,6 +469,8 @@ def fit(rows: list[dict], estimate_factor: dict[str, float]) -> tuple[float, tup
             ]
             k = float(np.median(ks))
             print(f"  steps per t* = {k:.4g} tol^(-1/3) (median of {len(ks)})")
+        # (adaptive: e = A tol^(p_eff); Family keeps p as the exponent of tol^(p / 3))
+        p = 3.0 * p_eff if adaptive else p_eff
         fams.append(
             Family(
                 name,
@@ -452,8 +479,8 @@ def fit(rows: list[dict], estimate_factor: dict[str, float]) -> tuple[float, tup
                 p,
                 float(A),
                 (float(s0), float(s1)),
-                (float(c0), float(c1)),
-                (float(r0), float(r1)),
+                (c0, c1),
+                (r0, r1),
                 estimate_factor.get(name, 1.0),
                 k,
             )

@@ -26,7 +26,8 @@ innermost phase active at each moment (so the phases add up to the child's wall)
 - ``other``: the rest (the CLI, the runner's rows and checks).
 
 ``--processes``: the wall of each variant as a whole process (``/usr/bin/time``'s measure:
-spawn to exit), alternated, median and min over ``--repeats``, with the 1-minute load
+spawn to exit) and its CPU time (user + system, ``getrusage`` of the children: what a loaded
+machine blurs least), alternated, median and min over ``--repeats``, with the 1-minute load
 average. ``--same-process``: the scene run ``--repeats`` times in one process (``run_scene``):
 what a second run in the same process saves today (imports, JIT, forms) is the first run's
 wall minus the later ones'.
@@ -373,8 +374,15 @@ with prototype():
 """``gyrorod`` with :func:`prototype` (a whole process, nothing timed inside)."""
 
 
+def _children_cpu() -> float:
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def processes(scene: str, variants: list[str], repeats: int, work: Path, sources: dict) -> dict:
-    """{label: [(process wall [s], load)]}: ``gyrorod run`` as a whole process, alternated."""
+    """{label: [(process wall [s], load, process CPU [s])]}: whole processes, alternated."""
     exe = gyrorod_exe()
     labels = _labels(variants, sources)
     res: dict[str, list] = {lab: [] for lab, _, _ in labels}
@@ -382,31 +390,36 @@ def processes(scene: str, variants: list[str], repeats: int, work: Path, sources
         for lab, v, src in labels:
             env, cwd = _env(src)
             load = load_average()
-            t0 = time.perf_counter()
             cmd = [exe, *run_args(scene, VARIANTS[v], work / lab)]
             if src == "prototype":
                 cmd = [sys.executable, "-c", LAUNCH, *cmd[1:]]
+            c0, t0 = _children_cpu(), time.perf_counter()
             subprocess.run(cmd, check=True, cwd=cwd, env=env, stdout=subprocess.DEVNULL)
-            res[lab].append((time.perf_counter() - t0, load))
+            res[lab].append((time.perf_counter() - t0, load, _children_cpu() - c0))
     return res
 
 
 def same_process(scene: str, repeats: int, work: Path, sets: list[str]) -> list[dict]:
-    """The scene run ``repeats`` times in this process: wall of each (imports in the first)."""
-    t0 = time.perf_counter()
+    """The scene run ``repeats`` times in this process: CPU and wall of each.
+
+    The first includes the imports of the runner and the scene model (later imports fall in
+    the runs themselves).
+    """
+    t0, c0 = time.perf_counter(), time.process_time()
     from runs.runner import run_scene
     from runs.scene import load_scene, resolve_scene_path
 
-    t_import = time.perf_counter() - t0
+    t_import, c_import = time.perf_counter() - t0, time.process_time() - c0
     out = []
     for i in range(repeats):
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         sc = load_scene(resolve_scene_path(scene), sets)
         res = run_scene(sc, out_dir=work / f"same{i}", quiet=True, overwrite=True)
         s = res.summary
         out.append(
             {
                 "run": i + 1,
+                "cpu": time.process_time() - c1 + (c_import if i == 0 else 0.0),
                 "wall": time.perf_counter() - t1 + (t_import if i == 0 else 0.0),
                 "solver_wall": s["wall_time"],
                 "setup_time": s["solver_stats"].get("setup_time"),
@@ -507,17 +520,25 @@ def main(argv=None):
             rows = same_process(args.scene, args.repeats, work, args.set)
             for r in rows:
                 print(
-                    f"run {r['run']}: wall {r['wall']:.3f} s (solver {r['solver_wall']:.3f} s, "
+                    f"run {r['run']}: CPU {r['cpu']:.3f} s, wall {r['wall']:.3f} s (solver "
+                    f"{r['solver_wall']:.3f} s, "
                     f"set-up {r['setup_time']:.3f} s, estimate {r['estimate'] or 0:.3f} s)"
                 )
             return rows
         if args.processes:
             res = processes(args.scene, variants, args.repeats, work, sources)
-            print(f"{'variant':14s} {'median':>8s} {'min':>8s}  load")
+            print(
+                f"{'variant':22s} {'wall med':>9s} {'wall min':>9s} {'CPU med':>8s} "
+                f"{'CPU min':>8s}  load"
+            )
             for v, rs in res.items():
-                walls = [w for w, _ in rs]
-                loads = " ".join(f"{x:.1f}" for _, x in rs)
-                print(f"{v:14s} {statistics.median(walls):8.3f} {min(walls):8.3f}  {loads}")
+                walls = [w for w, _, _ in rs]
+                cpus = [c for _, _, c in rs]
+                loads = " ".join(f"{x:.1f}" for _, x, _ in rs)
+                print(
+                    f"{v:22s} {statistics.median(walls):9.3f} {min(walls):9.3f} "
+                    f"{statistics.median(cpus):8.3f} {min(cpus):8.3f}  {loads}"
+                )
             return res
         res = phases(args.scene, variants, args.repeats, work, sources, args.clock)
         rows = _table(res)

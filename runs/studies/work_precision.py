@@ -53,28 +53,39 @@ def run(extra, solver, case=CASE, t_end=None):
     return t_out, ym, time.perf_counter() - wall0, dict(s.stats)
 
 
-def run_default(accuracy, case=CASE):
+def run_default(accuracy, case=CASE, pick=False):
     """The default path on the case: ``run_scene`` as ``gyrorod run`` runs it, without files.
 
     The discretization left to ``discretization.accuracy`` (the first choice, the error
     estimate's companions, a refined run where the estimate misses the target); the wall time
-    is all of it (``summary["wall_time_total"]``), the time series the last run's.
+    is all of it, the time series the last run's. ``pick``: the integrator, mesh and step
+    picked by ``runs.studies.cost_model.choose`` instead (then given explicitly: one run and
+    its estimate).
 
     Returns:
         (t [s], Ym, wall time with set-up and estimate [s], the last run's solver stats).
     """
     from runs.runner import run_scene
 
-    sc = scene(
-        [
-            f"discretization.accuracy={accuracy}",
-            "discretization.elements='auto'",
-            "discretization.time_step='auto'",
-            "output.fields=['timeseries']",
-        ],
-        case,
-    )
+    sets = [
+        f"discretization.accuracy={accuracy}",
+        "discretization.elements='auto'",
+        "discretization.time_step='auto'",
+        "output.fields=['timeseries']",
+    ]
     wall0 = time.perf_counter()
+    if pick:
+        from runs.studies.cost_model import choose
+
+        base = scene(sets, case)
+        t_out, _ = output_schedule(base)
+        c = choose(accuracy, "cantilever", base.groups().t_star, t_out[-1], t_out.size)
+        sets += [
+            f"discretization.integrator='{c.integrator}'",
+            f"discretization.elements={c.elements}",
+            f"discretization.time_step={c.time_step}",
+        ]
+    sc = scene(sets, case)
     res = run_scene(sc, out_dir=None, quiet=True)
     wall = time.perf_counter() - wall0
     return res.columns["t"], res.columns["Ym"], wall, dict(res.summary.get("solver_stats", {}))

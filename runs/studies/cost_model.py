@@ -9,10 +9,13 @@ The model (pure python, :func:`choose`; :data:`FAMILIES` holds the fitted consta
 for a cantilever's target max |dYm| over the run, each family's cheapest discretization and its
 cost, and picks the cheapest family:
 
-- error: e(N, h) = A (h / t*)^p + B N^-4 (N even: Ym at a vertex, order 4 of P2), the temporal
-  part per family (generalized-alpha p = 2, radau3 p = 3, radau5 p = 4; adaptive
-  generalized-alpha e = A tol^(2/3)), the spatial part shared; A and B are the largest values
-  measured on the calibration specimens (so that a pick meets its target on the first try);
+- error: e(N, h) = A r^k (h / t*)^p + B N^-4 (N even: Ym at a vertex, order 4 of P2), the
+  temporal part per family (orders p fitted: about 2, 2.5 and 3.4 for generalized-alpha, radau3
+  and radau5 in the targets' range; adaptive generalized-alpha e = A r^k tol^(p/3)), the
+  spatial part shared. r = t* / t_j (:func:`excitation`): the largest error of these protocols
+  is the ringing the pre-load's jerk (duration t_j) excites, larger the more abrupt the jerk is
+  for the rod; k is fitted across the calibration specimens, A and B are the largest values
+  measured on them (the upper envelope, so that a pick meets its target on the first try);
 - cost (CPU seconds): set-up s0 + s1 N, then per step c0 + c1 N (adaptive: the steps the
   tolerance takes, n = D / t* * k tol^(-1/3)), per output row r0 + r1 N, and the error
   estimate's companions as a multiple of the steps' cost (``estimate_factor``: measured by
@@ -22,9 +25,10 @@ cost, and picks the cheapest family:
   cheapest family. Arches are not modelled: their snap needs the adaptive generalized-alpha of
   the scene (``runs.accuracy.initial_choice``) and :func:`choose` returns that.
 
-Calibration (``--calibrate``): on each calibration specimen (the shipped cantilevers and
-others of ``runs.studies.estimate_check``), a reference (radau5, 48 elements, 0.05 t*; its own
-convergence against 32 elements at 0.075 t* is printed), each family's step ladder at 32
+Calibration (``--calibrate``): on each calibration specimen (the shipped cantilevers, others of
+``runs.studies.estimate_check`` and :data:`CALIBRATION_OWN`, of other jerk times), a reference
+(radau5, 48 elements, at min(0.05 t*, 5 ms); its own convergence against 32 elements at 1.5
+times the step is printed), each family's step ladder at 32
 elements, a mesh ladder (radau5 at 0.05 t*) and, on the first specimen, a cost ladder in N
 (4 to 64) of every family; every run as the runner makes it without files (set-up, steps, a
 full output per row), its CPU time split into set-up and solve. ``--fit`` fits the constants
@@ -63,6 +67,7 @@ class Family:
         step: (c0, c1): CPU per step [s] = c0 + c1 N.
         row: (r0, r1): CPU per output row [s] = r0 + r1 N.
         estimate_factor: the error estimate's companions, CPU over the run's steps' CPU.
+        k: A grows like (t* / t_j)^k, t_j the protocol's jerk time (:func:`excitation`).
     """
 
     name: str
@@ -75,6 +80,7 @@ class Family:
     row: tuple[float, float]
     estimate_factor: float
     steps_k: float = 0.0
+    k: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -127,6 +133,21 @@ is measured in its asymptotic range: 1.8e-4 at 4 elements, 9.9e-6 at 8 on the st
 cantilever, a factor 18 for 2^4 = 16)."""
 
 
+R_UNMODELLED = 4.0
+"""The excitation ratio assumed where the loading has no jerk time (a constant Omega switched
+on at once, a tabulated program): about the largest calibrated."""
+
+
+def excitation(t_star: float, loading) -> float:
+    """The ratio r = t* / t_j of a protocol (``loading``: a ``runs.scene.Loading``).
+
+    Other loadings: :data:`R_UNMODELLED`.
+    """
+    if getattr(loading, "kind", None) == "protocol" and loading.jerk_time > 0:
+        return t_star / loading.jerk_time
+    return R_UNMODELLED
+
+
 def family_choice(
     fam: Family,
     target: float,
@@ -135,6 +156,7 @@ def family_choice(
     rows: int,
     estimate: bool = True,
     space: float = B_SPACE,
+    excitation_ratio: float = 1.0,
 ) -> Choice | None:
     """The cheapest (N, h) of one family for ``target`` (None: no mesh leaves a time budget).
 
@@ -146,21 +168,23 @@ def family_choice(
         rows: output rows of the run.
         estimate: add the estimate's companions to the cost.
         space: B of the spatial part.
+        excitation_ratio: r = t* / t_j of the scene (:func:`excitation`).
     """
     best = None
     aim = SAFETY * target
+    A = fam.A * excitation_ratio**fam.k
     for n in ELEMENTS:
         e_s = space * n**-SPACE_ORDER
         budget = aim - e_s
         if budget <= 0.0:
             continue
         if fam.adaptive:
-            tol = (budget / fam.A) ** (3.0 / fam.p)
+            tol = (budget / A) ** (3.0 / fam.p)
             steps = duration / t_star * fam.steps_k * tol ** (-1.0 / 3.0)
-            h = 0.1 * t_star * (budget / fam.A) ** (1.0 / fam.p)  # (the first step)
+            h = 0.1 * t_star * (budget / A) ** (1.0 / fam.p)  # (the first step)
         else:
             tol = None
-            h = t_star * (budget / fam.A) ** (1.0 / fam.p)
+            h = t_star * (budget / A) ** (1.0 / fam.p)
             steps = math.ceil(duration / h)
         step_cpu = steps * (fam.step[0] + fam.step[1] * n)
         cost = (
@@ -185,6 +209,7 @@ def choose(
     families: tuple[Family, ...] = FAMILIES,
     estimate: bool = True,
     space: float = B_SPACE,
+    excitation_ratio: float = 1.0,
 ) -> Choice:
     """The cheapest family and its discretization for a target max |dYm| (module docstring).
 
@@ -198,6 +223,7 @@ def choose(
         families: the candidates.
         estimate: count the error estimate's companions in the cost (the default path).
         space: B of the spatial part.
+        excitation_ratio: r = t* / t_j (:func:`excitation`).
 
     Raises:
         ValueError: a target outside (0, 1), an unknown scene kind, no family can reach it.
@@ -211,7 +237,10 @@ def choose(
         )
     if scene_kind != "cantilever":
         raise ValueError(f"scene_kind: {scene_kind!r}; allowed 'cantilever', 'arch'")
-    picks = [family_choice(f, target, t_star, duration, rows, estimate, space) for f in families]
+    picks = [
+        family_choice(f, target, t_star, duration, rows, estimate, space, excitation_ratio)
+        for f in families
+    ]
     picks = [c for c in picks if c is not None]
     if not picks:
         raise ValueError(f"no family reaches max |dYm| = {target:g} within {ELEMENTS[-1]} elements")
@@ -229,6 +258,28 @@ CALIBRATION = [
     "straight_alpha1.5",
 ]
 """Specimens of ``runs.studies.estimate_check`` the constants are fitted on."""
+
+
+def _own(name: str, sets: list[str]):
+    from runs.studies.estimate_check import Specimen
+
+    return Specimen(name, "cantilever_straight", sets)
+
+
+CALIBRATION_OWN = {
+    "cal_straight_jerk0.03": ["loading.jerk_time=0.03"],
+    "cal_straight_jerk0.3": ["loading.jerk_time=0.3"],
+    "cal_long_jerk0.05": [
+        "geometry.length=0.06",
+        "geometry.thickness=0.002",
+        "geometry.radius=0.5",
+        "loading.omega_0=2.5",
+        "loading.omega_e=7.5",
+        "loading.alpha=2.0",
+        "loading.jerk_time=0.05",
+    ],
+}
+"""Calibration specimens of other jerk times (r = t* / t_j from 0.32 to 4)."""
 
 HOLDOUT = [
     "own_short_L30_h1.6",
@@ -248,8 +299,22 @@ LADDERS = {
 }
 """Each family's ladder: steps in t* (adaptive: tolerances)."""
 
-REFERENCE = (48, 0.05)
-REFERENCE_CHECK = (32, 0.075)
+REFERENCE = (48, 0.05, 5e-3)
+"""The reference: radau5, 48 elements, the step min(0.05 t*, 5 ms)."""
+REFERENCE_CHECK = (32, 1.5)
+"""Its check: 32 elements, 1.5 times the reference's step."""
+
+
+def _reference_runs(sp: str, t_star: float) -> tuple[dict, dict, float]:
+    """(reference, its check, the reference's step in t*)."""
+    n, x, cap = REFERENCE
+    x = min(x, cap / t_star)
+    ref = timed_run(_scene(sp, _sets("radau5", False, n, x, t_star)))
+    chk = timed_run(_scene(sp, _sets("radau5", False, REFERENCE_CHECK[0],
+                                     REFERENCE_CHECK[1] * x, t_star)))  # fmt: skip
+    return ref, chk, x
+
+
 LADDER_ELEMENTS = 32
 MESH_LADDER = (4, 8, 12, 16, 24)
 MESH_LADDER_STEP = 0.05
@@ -260,7 +325,7 @@ def _scene(specimen: str, sets: list[str]):
     from runs.studies.cheap_estimate import BY_NAME
     from runs.studies.estimate_check import SCENES_DIR, load_scene
 
-    sp = BY_NAME[specimen]
+    sp = BY_NAME.get(specimen) or _own(specimen, CALIBRATION_OWN[specimen])
     return load_scene(
         SCENES_DIR / f"{sp.scene}.toml",
         [
@@ -325,7 +390,7 @@ def calibrate(specimens: list[str], out: Path, cost_ladder: bool = True) -> list
     out.mkdir(parents=True, exist_ok=True)
     fields = [
         "specimen", "kind", "family", "elements", "h_or_tol", "error", "setup_cpu",
-        "solve_cpu", "steps", "rows", "t_star", "duration",
+        "solve_cpu", "steps", "rows", "t_star", "duration", "excitation",
     ]  # fmt: skip
     new = not path.exists()
     with open(path, "a", newline="") as fh:
@@ -347,6 +412,7 @@ def calibrate(specimens: list[str], out: Path, cost_ladder: bool = True) -> list
                 "rows": run["rows"],
                 "t_star": t_star,
                 "duration": dur,
+                "excitation": r_exc,
             }
             w.writerow(row)
             fh.flush()
@@ -360,10 +426,11 @@ def calibrate(specimens: list[str], out: Path, cost_ladder: bool = True) -> list
         for i, sp in enumerate(specimens):
             base = _scene(sp, [])
             t_star, dur = base.groups().t_star, base.program().duration
-            ref = timed_run(_scene(sp, _sets("radau5", False, *REFERENCE, t_star)))
-            chk = timed_run(_scene(sp, _sets("radau5", False, *REFERENCE_CHECK, t_star)))
-            record(sp, "reference", "radau5", REFERENCE[0], REFERENCE[1], ref, None, t_star, dur)
-            record(sp, "ref_check", "radau5", *REFERENCE_CHECK, chk, ref, t_star, dur)
+            r_exc = excitation(t_star, base.loading)
+            ref, chk, x_ref = _reference_runs(sp, t_star)
+            record(sp, "reference", "radau5", REFERENCE[0], x_ref, ref, None, t_star, dur)
+            record(sp, "ref_check", "radau5", REFERENCE_CHECK[0], REFERENCE_CHECK[1] * x_ref,
+                   chk, ref, t_star, dur)  # fmt: skip
             for fam, (integ, adaptive, xs) in LADDERS.items():
                 for x in xs:
                     run = timed_run(_scene(sp, _sets(integ, adaptive, LADDER_ELEMENTS, x, t_star)))
@@ -380,15 +447,24 @@ def calibrate(specimens: list[str], out: Path, cost_ladder: bool = True) -> list
     return rows
 
 
-def _read(path: Path) -> list[dict]:
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
+def _read(paths: list[Path]) -> list[dict]:
+    rows = []
+    for path in paths:
+        with open(path, newline="") as fh:
+            rows += list(csv.DictReader(fh))
+    ratio = {}
     for r in rows:
         for k in ("elements", "steps", "rows"):
             r[k] = int(r[k])
         for k in ("h_or_tol", "setup_cpu", "solve_cpu", "t_star", "duration"):
             r[k] = float(r[k])
         r["error"] = float(r["error"]) if r["error"] not in ("", None) else None
+        if r.get("excitation") in ("", None):  # (files written before the column)
+            sp = r["specimen"]
+            if sp not in ratio:
+                ratio[sp] = excitation(r["t_star"], _scene(sp, []).loading)
+            r["excitation"] = ratio[sp]
+        r["excitation"] = float(r["excitation"])
     return rows
 
 
@@ -444,31 +520,40 @@ def fit(rows: list[dict], estimate_factor: dict[str, float]) -> tuple[float, tup
                 continue
             e_t = r["error"] - B * r["elements"] ** -SPACE_ORDER
             if lo <= r["error"] <= hi and e_t > 0:
-                pts.append((r["h_or_tol"], e_t, r["specimen"]))
-        lx = np.log([x for x, _, _ in pts])
-        le = np.log([e for _, e, _ in pts])
-        p_eff = float(np.polyfit(lx, le, 1)[0])
-        A_all = [(e / x**p_eff, sp, x) for x, e, sp in pts]
+                pts.append((r["h_or_tol"], e_t, r["specimen"], r["excitation"]))
+        # log e = log A + k log r + p log x: the order within each specimen (its own
+        # intercept), then k from the specimens' intercepts, A the upper envelope
+        sps = sorted({sp for _, _, sp, _ in pts})
+        X = np.zeros((len(pts), len(sps) + 1))
+        for i, (x, _, sp, _) in enumerate(pts):
+            X[i, 0], X[i, 1 + sps.index(sp)] = math.log(x), 1.0
+        le = np.log([e for _, e, _, _ in pts])
+        sol = np.linalg.lstsq(X, le, rcond=None)[0]
+        p_eff, icpt = float(sol[0]), sol[1:]
+        lr = np.log([next(r for _, _, s_, r in pts if s_ == sp) for sp in sps])
+        k = float(np.polyfit(lr, icpt, 1)[0]) if np.ptp(lr) > 0 else 0.0
+        A_all = [(e / (x**p_eff * r**k), sp, x) for x, e, sp, r in pts]
         A, sp, x = max(A_all)
         nominal = {"ga": 2.0, "radau3": 3.0, "radau5": 4.0, "ga_adaptive": 2.0 / 3.0}[name]
         print(
-            f"{name}: order {p_eff:.2f} (nominal {nominal:.3g}), A {A:.4g} (largest: {sp}, "
-            f"{x:g}; median {np.median([a for a, _, _ in A_all]):.4g} of {len(pts)})"
+            f"{name}: order {p_eff:.2f} (nominal {nominal:.3g}), k {k:.2f}, A {A:.4g} (largest: "
+            f"{sp}, {x:g}; median {np.median([a for a, _, _ in A_all]):.4g} of {len(pts)} "
+            f"points on {len(sps)} specimens)"
         )
         N = np.array([r["elements"] for r in mine], float)
         su = np.array([r["setup_cpu"] for r in mine])
         s0, s1 = np.linalg.lstsq(np.column_stack([np.ones_like(N), N]), su, rcond=None)[0]
         c0, c1 = float(coef[2 * j]), float(coef[2 * j + 1])
         print(f"  set-up {s0:.4g} + {s1:.3g} N s; step {c0:.4g} + {c1:.3g} N s")
-        k = 0.0
+        steps_k = 0.0
         if adaptive:
             ks = [
                 r["steps"] / (r["duration"] / r["t_star"]) * r["h_or_tol"] ** (1.0 / 3.0)
                 for r in mine
                 if r["kind"] == "time"
             ]
-            k = float(np.median(ks))
-            print(f"  steps per t* = {k:.4g} tol^(-1/3) (median of {len(ks)})")
+            steps_k = float(np.median(ks))
+            print(f"  steps per t* = {steps_k:.4g} tol^(-1/3) (median of {len(ks)})")
         # (adaptive: e = A tol^(p_eff); Family keeps p as the exponent of tol^(p / 3))
         p = 3.0 * p_eff if adaptive else p_eff
         fams.append(
@@ -482,6 +567,7 @@ def fit(rows: list[dict], estimate_factor: dict[str, float]) -> tuple[float, tup
                 (c0, c1),
                 (r0, r1),
                 estimate_factor.get(name, 1.0),
+                steps_k,
                 k,
             )
         )
@@ -502,13 +588,16 @@ def holdout(
     for sp in specimens:
         base = _scene(sp, [])
         t_star, dur, n_rows = _scene_numbers(base)
-        ref = timed_run(_scene(sp, _sets("radau5", False, *REFERENCE, t_star)))
-        chk = timed_run(_scene(sp, _sets("radau5", False, *REFERENCE_CHECK, t_star)))
-        print(f"{sp}: reference converged to {_error(chk, ref):.2g} (32 el., 0.075 t*)")
+        ref, chk, x_ref = _reference_runs(sp, t_star)
+        r = excitation(t_star, base.loading)
+        print(
+            f"{sp}: t* = {t_star:.4g} s, r = {r:.3g}; reference (48 el., {x_ref:.3g} t*) within "
+            f"{_error(chk, ref):.2g} of its check"
+        )
         for acc in accuracies:
             picks = {}
             for fam in families:
-                c = family_choice(fam, acc, t_star, dur, n_rows, space=space)
+                c = family_choice(fam, acc, t_star, dur, n_rows, space=space, excitation_ratio=r)
                 if c is None:
                     continue
                 x = c.tolerance if fam.adaptive else c.time_step / t_star
@@ -570,7 +659,7 @@ def main(argv=None):
     """Run the calibration, the fit, the held-out check or a choice (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calibrate", action="store_true")
-    ap.add_argument("--fit", type=Path, help="a calibration.csv: fit the constants")
+    ap.add_argument("--fit", type=Path, nargs="+", help="calibration.csv files: fit the constants")
     ap.add_argument("--holdout", action="store_true")
     ap.add_argument("--choose", type=float, help="a target: print the choice for --scene")
     ap.add_argument("--scene", default="cantilever_straight")
@@ -590,7 +679,7 @@ def main(argv=None):
     factors.update({k: float(v) for k, v in (s.split("=") for s in args.estimate_factor)})
     families, space = FAMILIES, B_SPACE
     if args.calibrate:
-        calibrate(args.specimen or CALIBRATION, args.out)
+        calibrate(args.specimen or [*CALIBRATION, *CALIBRATION_OWN], args.out)
     if args.fit is not None:
         space, families = fit(_read(args.fit), factors)
         print(f"B_SPACE = {space!r}\nFAMILIES = (")
@@ -604,10 +693,16 @@ def main(argv=None):
 
         scene = load_scene(resolve_scene_path(args.scene), args.set)
         t_star, dur, n_rows = _scene_numbers(scene)
+        r = excitation(t_star, scene.loading)
         for f in families:
-            print(family_choice(f, args.choose, t_star, dur, n_rows, space=space))
+            print(family_choice(f, args.choose, t_star, dur, n_rows, space=space,
+                                excitation_ratio=r))  # fmt: skip
         kind = scene.support.kind
-        print("pick:", choose(args.choose, kind, t_star, dur, n_rows, families, space=space))
+        print(
+            "pick:",
+            choose(args.choose, kind, t_star, dur, n_rows, families, space=space,
+                   excitation_ratio=r),
+        )  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -52,8 +52,9 @@ from pathlib import Path
 import numpy as np
 
 from fem.fe import FESolver
+from fem.problem import SolverError
 from postprocess.io import write_csv
-from postprocess.metrics import onset
+from postprocess.metrics import classify_onset, onset
 from runs import estimate as est_
 from runs.runner import output_schedule, run_scene
 from runs.studies import estimate_check as ec
@@ -255,22 +256,25 @@ def run_scheme(scene, columns: dict, summary: dict, comps: list[Comp], shared: Y
         if c.mesh_div not in solvers:
             sc = replace(scene, discretization=replace(scene.discretization, elements=n_c))
             solvers[c.mesh_div] = _solver(sc)
-        ym = solvers[c.mesh_div].ym_at(T, c.k * dt)
-        cpu += time.process_time() - c0
-        cols = {**columns, "Ym": ym}
-        scal = onset(cols)
-        from postprocess.metrics import classify_onset
-
-        scal["onset"] = classify_onset(cols)["onset"]
-        runs_.append({"columns": cols, "summary": scal})
         what = f"dt x {c.k:g}" + (f", N {n_c}" if c.mesh_div > 1 else "")
+        try:
+            ym = solvers[c.mesh_div].ym_at(T, c.k * dt)
+        except SolverError as exc:  # (as runs.runner._companion_run: the estimate is unresolved)
+            cpu += time.process_time() - c0
+            runs_.append({"error": f"{what}: {exc}"})
+        else:
+            cpu += time.process_time() - c0
+            cols = {**columns, "Ym": ym}
+            scal = onset(cols)
+            scal["onset"] = classify_onset(cols)["onset"]
+            runs_.append({"columns": cols, "summary": scal})
         companions.append(
             est_.Companion({}, a_t, a_s if c.mesh_div > 1 else 1.0, what, order_check=c.check)
         )
     finer = any(c.k < 1 for c in comps)
     coarse_check = [i for i, c in enumerate(comps) if c.check and c.k > 1]
     extra = {}
-    if coarse_check:
+    if coarse_check and not any("error" in r for r in runs_):
         # the order from dt, 2 dt, 4 dt: max |Y_4 - Y| / max |Y_2 - Y| = 2^p + 1 in range
         (i4,) = coarse_check
         p = est_.TIME_ORDER[scene.discretization.integrator]

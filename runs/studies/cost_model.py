@@ -106,22 +106,23 @@ class Choice:
 
 # fitted by ``python -m runs.studies.cost_model --calibrate`` then ``--fit DIR/calibration.csv
 # --estimate-factor ga=1.0 --estimate-factor radau3=3.5 --estimate-factor radau5=3.5
-# --estimate-factor ga_adaptive=1.0`` on the 6 calibration specimens (206 runs; CPU times on the
-# shared 2-core machine at a load of 10-16, which inflates them about 2x evenly); the estimate
-# factors are the companions' steps of the cheap schemes (generalized-alpha's coarse pair at
-# 2 dt: 0.5 + 0.5 of the run's steps; Radau's finer scheme: 2 + 1 + 0.5)
-B_SPACE = 0.08533
-"""e_space = B_SPACE N^-4 (the largest of the calibration's meshes 8-16; median 0.0396)."""
+# --estimate-factor ga_adaptive=1.0`` on the 9 calibration specimens (319 runs; CPU times on the
+# shared 2-core machine at a load of 8-16, which inflates them about 2x evenly); the estimate
+# factors are the companions' steps of the lean schemes (``runs.studies.cheap_estimate``:
+# generalized-alpha's coarse pair at 2 dt, 0.5 + 0.5 of the run's steps; Radau's finer scheme,
+# 2 + 1 + 0.5)
+B_SPACE = 0.08370
+"""e_space = B_SPACE N^-4 (the largest of the calibration's meshes 8-16; median 0.0384)."""
 
 FAMILIES = (
-    Family("ga", "generalized-alpha", False, 1.915, 0.8441, (0.03791, 0.0), (7.282e-4, 0.0),
-           (6.921e-5, 2.789e-6), 1.0),
-    Family("radau3", "radau3", False, 2.530, 0.2005, (0.04525, 1.833e-4), (7.868e-4, 0.0),
-           (6.921e-5, 2.789e-6), 3.5),
-    Family("radau5", "radau5", False, 3.353, 0.03444, (0.05077, 1.130e-3), (1.185e-3, 1.050e-5),
-           (6.921e-5, 2.789e-6), 3.5),
-    Family("ga_adaptive", "generalized-alpha", True, 1.711, 0.7193, (0.03041, 4.799e-4),
-           (7.913e-4, 1.397e-5), (6.921e-5, 2.789e-6), 1.0, 0.4916),
+    Family("ga", "generalized-alpha", False, 1.865, 0.3576, (0.03394, 5.8e-6), (6.363e-4, 0.0),
+           (6.167e-5, 3.041e-6), 1.0, k=1.39),
+    Family("radau3", "radau3", False, 2.29, 0.128, (0.04662, 4.05e-5), (8.973e-4, 0.0),
+           (6.167e-5, 3.041e-6), 3.5, k=1.19),
+    Family("radau5", "radau5", False, 2.73, 0.02647, (0.05448, 7.47e-4), (1.129e-3, 1.00e-5),
+           (6.167e-5, 3.041e-6), 3.5, k=1.34),
+    Family("ga_adaptive", "generalized-alpha", True, 1.665, 0.6265, (0.03403, 2.67e-4),
+           (9.354e-4, 2.5e-6), (6.167e-5, 3.041e-6), 1.0, 0.5126, k=0.16),
 )  # fmt: skip
 """The fitted families (negative cost slopes, within the fit's noise, set to 0)."""
 
@@ -468,8 +469,9 @@ def _read(paths: list[Path]) -> list[dict]:
     return rows
 
 
-FIT_RANGE = (2e-5, 5e-3)
-"""Errors the constants are fitted on: the targets' range, above the reference's floor."""
+FIT_RANGE = (5e-5, 5e-3)
+"""Errors the constants are fitted on: the targets' range, above the references' own error
+(their checks differ from them by up to 3e-5 on the abrupt jerks)."""
 
 SPACE_FIT_ELEMENTS = (8, 12, 16)
 
@@ -488,11 +490,18 @@ def fit(rows: list[dict], estimate_factor: dict[str, float]) -> tuple[float, tup
     import numpy as np
 
     lo, hi = FIT_RANGE
-    space = [
-        r["error"] * r["elements"] ** SPACE_ORDER
-        for r in rows
-        if r["kind"] == "space" and r["elements"] in SPACE_FIT_ELEMENTS and r["error"]
-    ]
+    # the mesh ladder's errors less its finest mesh's (the floor: the ladder's own time error,
+    # which on the abrupt jerks is not below the finer meshes' spatial error)
+    space = []
+    for sp in sorted({r["specimen"] for r in rows if r["kind"] == "space"}):
+        ladder = {r["elements"]: r["error"] for r in rows if r["kind"] == "space" and
+                  r["specimen"] == sp}  # fmt: skip
+        floor = ladder[max(ladder)]
+        space += [
+            (e - floor) * n**SPACE_ORDER
+            for n, e in ladder.items()
+            if n in SPACE_FIT_ELEMENTS and e > floor
+        ]
     B = max(space)
     print(f"B_SPACE: max of {len(space)} = {B:.4g} (median {np.median(space):.4g})")
     names = list(LADDERS)

@@ -68,8 +68,11 @@ VARIANTS = {
         "discretization.error_estimate=false",
         "discretization.integrator='radau5'",
     ],
+    "radau5_defaults": ["discretization.integrator='radau5'"],
 }
-"""The issue's ladder of variants of the shipped scene: overrides (``--set``) of each."""
+"""The issue's ladder of variants of the shipped scene: overrides (``--set``) of each
+(``radau5_defaults``: the shipped defaults, outputs and estimate, with radau5: the default
+path once accuracy on demand picks the integrator)."""
 
 ROOT = Path(__file__).resolve().parents[2]
 

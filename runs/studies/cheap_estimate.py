@@ -272,7 +272,9 @@ def run_scheme(scene, columns: dict, summary: dict, comps: list[Comp], shared: Y
             est_.Companion({}, a_t, a_s if c.mesh_div > 1 else 1.0, what, order_check=c.check)
         )
     finer = any(c.k < 1 for c in comps)
-    coarse_check = [i for i, c in enumerate(comps) if c.check and c.k > 1]
+    # (a check coarser than the coarse pair's 2 dt; the finer scheme's check at 2 dt is the
+    # estimate's own, runs.estimate.time_order_check)
+    coarse_check = [i for i, c in enumerate(comps) if c.check and c.k > 2.0]
     extra = {}
     if coarse_check and not any("error" in r for r in runs_):
         # the order from dt, 2 dt, 4 dt: max |Y_4 - Y| / max |Y_2 - Y| = 2^p + 1 in range

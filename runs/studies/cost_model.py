@@ -35,7 +35,9 @@ full output per row), its CPU time split into set-up and solve. ``--fit`` fits t
 and prints them as :data:`FAMILIES`. ``--holdout`` runs, on specimens held out of the
 calibration (:data:`HOLDOUT`), each family's choice and the pick, against each specimen's
 reference: whether the pick meets the target on the first try and is the cheapest family that
-meets it.
+meets it. Each family's choice runs as the default path would (:func:`run_and_estimate`: the
+run and its estimate, both CPU-timed; the estimate's max |dYm| is compared with the true
+error too).
 """
 
 from __future__ import annotations
@@ -583,6 +585,35 @@ def fit(rows: list[dict], estimate_factor: dict[str, float]) -> tuple[float, tup
     return B, tuple(fams)
 
 
+def run_and_estimate(scene) -> dict:
+    """The run as the default path makes it (no files) and its estimate, each CPU-timed.
+
+    The run: ``runs.runner.solve_columns`` (set-up, steps, rows). The estimate: fixed steps,
+    the lean scheme of ``runs.studies.cheap_estimate.PROTOTYPE_SCHEMES`` (companions that
+    compute Ym only); adaptive steps, today's companions (``runs.runner.companion_step``).
+    """
+    from dataclasses import replace
+
+    from postprocess.metrics import classify_onset, onset
+    from runs.runner import companion_step, solve_columns
+    from runs.studies import cheap_estimate as ce
+
+    c0 = time.process_time()
+    cols = solve_columns(scene, "fe")
+    c1 = time.process_time()
+    summary = {**onset(cols), "onset": classify_onset(cols)["onset"]}
+    d = scene.discretization
+    if d.adaptive:
+        sc = replace(scene, discretization=replace(d, error_estimate=True))
+        e = companion_step(sc, "fe", cols, summary)["estimate"]
+    else:
+        scheme = ce.SCHEMES[ce.PROTOTYPE_SCHEMES[d.integrator]]
+        e = ce.run_scheme(scene, cols, summary, scheme, ce._solver(scene))["estimate"]
+    c2 = time.process_time()
+    return {"t": cols["t"], "Ym": cols["Ym"], "run_cpu": c1 - c0, "estimate_cpu": c2 - c1,
+            "estimate": e}  # fmt: skip
+
+
 def _scene_numbers(scene) -> tuple[float, float, int]:
     from runs.runner import output_schedule
 
@@ -610,11 +641,12 @@ def holdout(
                 if c is None:
                     continue
                 x = c.tolerance if fam.adaptive else c.time_step / t_star
-                run = timed_run(_scene(sp, _sets(fam.integrator, fam.adaptive, c.elements, x,
-                                                 t_star)))  # fmt: skip
+                run = run_and_estimate(
+                    _scene(sp, _sets(fam.integrator, fam.adaptive, c.elements, x, t_star))
+                )
                 err = _error(run, ref)
-                # what the default path pays: the run and its estimate (the factor's share)
-                cost = run["setup_cpu"] + run["solve_cpu"] * (1.0 + fam.estimate_factor)
+                cost = run["run_cpu"] + run["estimate_cpu"]  # (what the default path pays)
+                est = run["estimate"].get("max_dYm")
                 picks[fam.name] = (c, err, cost)
                 rows.append(
                     {
@@ -629,12 +661,17 @@ def holdout(
                         "met": err <= acc,
                         "predicted_cost": c.predicted_cost,
                         "cost": cost,
+                        "run_cpu": run["run_cpu"],
+                        "estimate_cpu": run["estimate_cpu"],
+                        "estimated_error": est,
                     }
                 )
+                ratio = f"{est / err:5.2f}" if est is not None and err > 0 else "  -  "
                 print(
                     f"  {acc:7.0e} {fam.name:12s} N={c.elements:3d} h={c.time_step / t_star:7.4f} "
-                    f"t* error {err:9.3g} (pred {c.predicted_error:9.3g}) "
-                    f"{'met' if err <= acc else 'MISSED':6s} cost {cost:7.3f} "
+                    f"t* error {err:9.3g} (pred {c.predicted_error:9.3g}, est/true {ratio}) "
+                    f"{'met' if err <= acc else 'MISSED':6s} cost {cost:7.3f} = run "
+                    f"{run['run_cpu']:.3f} + estimate {run['estimate_cpu']:.3f} "
                     f"(pred {c.predicted_cost:7.3f})",
                     flush=True,
                 )

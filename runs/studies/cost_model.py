@@ -1,7 +1,7 @@
 """A cost model for accuracy on demand that picks the method too: integrator, mesh and step.
 
     python -m runs.studies.cost_model --calibrate [--specimen NAME ...] [--out DIR]
-    python -m runs.studies.cost_model --fit DIR/calibration.csv
+    python -m runs.studies.cost_model --fit DIR/calibration.csv [...] [--estimate-factor ga=1.0]
     python -m runs.studies.cost_model --holdout [--accuracy 1e-3 ...] [--out DIR]
     python -m runs.studies.cost_model --choose 1e-4 --scene cantilever_straight [--set ...]
 
@@ -10,8 +10,9 @@ for a cantilever's target max |dYm| over the run, each family's cheapest discret
 cost, and picks the cheapest family:
 
 - error: e(N, h) = A r^k (h / t*)^p + B N^-4 (N even: Ym at a vertex, order 4 of P2), the
-  temporal part per family (orders p fitted: about 2, 2.5 and 3.4 for generalized-alpha, radau3
-  and radau5 in the targets' range; adaptive generalized-alpha e = A r^k tol^(p/3)), the
+  temporal part per family (orders p fitted in the targets' range: 1.87, 2.29 and 2.73 for
+  generalized-alpha, radau3 and radau5, below the nominal 2, 3, 4 where the abrupt jerks' ringing
+  is not yet resolved; adaptive generalized-alpha e = A r^k tol^(p/3)), the
   spatial part shared. r = t* / t_j (:func:`excitation`): the largest error of these protocols
   is the ringing the pre-load's jerk (duration t_j) excites, larger the more abrupt the jerk is
   for the rod; k is fitted across the calibration specimens, A and B are the largest values
@@ -23,7 +24,7 @@ cost, and picks the cheapest family:
 - the choice: for every even N (multiples of 4 as ``runs.accuracy`` makes them) the step that
   spends the target less the mesh's part (times ``SAFETY``), the cheapest (N, h) per family, the
   cheapest family. Arches are not modelled: their snap needs the adaptive generalized-alpha of
-  the scene (``runs.accuracy.initial_choice``) and :func:`choose` returns that.
+  the scene (``runs.accuracy.initial_choice``), and :func:`choose` refuses them.
 
 Calibration (``--calibrate``): on each calibration specimen (the shipped cantilevers, others of
 ``runs.studies.estimate_check`` and :data:`CALIBRATION_OWN`, of other jerk times), a reference

@@ -265,23 +265,16 @@ CALIBRATION = [
 
 
 def _own(name: str, sets: list[str]):
-    from runs.studies.estimate_check import Specimen
+    from runs.studies.estimate_check import LONG, Specimen
 
-    return Specimen(name, "cantilever_straight", sets)
+    return Specimen(name, "cantilever_straight", [*(LONG if "LONG" in sets else []),
+                                                   *(s for s in sets if s != "LONG")])  # fmt: skip
 
 
 CALIBRATION_OWN = {
     "cal_straight_jerk0.03": ["loading.jerk_time=0.03"],
     "cal_straight_jerk0.3": ["loading.jerk_time=0.3"],
-    "cal_long_jerk0.05": [
-        "geometry.length=0.06",
-        "geometry.thickness=0.002",
-        "geometry.radius=0.5",
-        "loading.omega_0=2.5",
-        "loading.omega_e=7.5",
-        "loading.alpha=2.0",
-        "loading.jerk_time=0.05",
-    ],
+    "cal_long_jerk0.05": ["LONG", "loading.jerk_time=0.05"],  # (estimate_check's LONG)
 }
 """Calibration specimens of other jerk times (r = t* / t_j from 0.32 to 4)."""
 

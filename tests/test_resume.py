@@ -1,6 +1,7 @@
 """Interrupted runs and `gyrorod run --resume DIR`.
 
-A run checkpoints the solver's state at every frame. Interrupted (a stop request as Ctrl-C or
+A run checkpoints the solver's state at a frame every output.checkpoint_interval s of wall
+(and at a stop request). Interrupted (a stop request as Ctrl-C or
 `kill` make, or a real SIGTERM), it leaves valid CSV / PVD / centreline files up to the last
 finished output and a summary marked incomplete; resumed, it must end with the same files as
 the uninterrupted run: bit for bit for the FE solver (fixed and adaptive steps, the stepping
@@ -144,6 +145,34 @@ def test_resume_refuses_what_it_cannot_continue(tmp_path):
     _interrupted(sc, "fe", tmp_path / "nock", 7)
     with pytest.raises(SceneError, match="no checkpoint.npz"):
         resume_run(tmp_path / "nock", quiet=True)
+
+
+@pytest.mark.parametrize("interval", [0.0, 1e6])
+def test_checkpoints_follow_their_wall_time_cadence(interval, tmp_path, monkeypatch):
+    """At every frame with output.checkpoint_interval = 0; with a long one, at the first frame
+    only. Each finds every frame so far on disk and listed in rod.pvd (a resume keeps only the
+    listed ones)."""
+    import runs.run.loop as loop
+
+    seen = []
+    write = loop.write_checkpoint
+
+    def recording(path, ck, run):
+        seen.append((run.t, [t for t, _ in read_pvd(path.parent)]))
+        write(path, ck, run)
+
+    monkeypatch.setattr(loop, "write_checkpoint", recording)
+    sc = load_scene(
+        ROOT / "runs" / "scenes" / "cantilever_straight.toml",
+        [*SHORT, f"output.checkpoint_interval={interval}"],
+    )
+    run_scene(sc, "fe", tmp_path / "run", quiet=True)
+    frames = [t for t, _ in read_pvd(tmp_path / "run")]
+    assert frames == pytest.approx(np.arange(0.0, 0.3 + 1e-9, 0.05))
+    expected = frames[:-1] if interval == 0.0 else frames[:1]
+    assert [t for t, _ in seen] == pytest.approx(expected)
+    for t, listed in seen:
+        assert listed == pytest.approx([f for f in frames if f <= t + 1e-12])
 
 
 def test_sigterm_then_resume_on_the_command_line(tmp_path):

@@ -1,8 +1,9 @@
 """One run of a scene: solve, write each output as it comes, record how the run ended.
 
 The solver yields ``(k, T, RodState)`` at the output times; each state becomes an SI row and,
-at frame times, a frame (``runs.run.outputs``), and the solver's state is checkpointed at every
-frame (``runs.run.checkpoint``). The summary is first written as unfinished; when the solve
+at frame times, a frame (``runs.run.outputs``), and the solver's state is checkpointed at a
+frame every ``output.checkpoint_interval`` s of wall and at a stop request
+(``runs.run.checkpoint``). The summary is first written as unfinished; when the solve
 ends, for whatever reason, the run records its end: its headline numbers, then (if it
 completed) its companion runs, then plots, the complete summary and, last, the checkpoint's
 removal. A kill at any moment therefore leaves a run that is either resumable (checkpoint,
@@ -21,6 +22,7 @@ import numpy as np
 import tomli_w
 
 from fem.problem import RodState, SolverError
+from postprocess.background import Cadence
 from postprocess.io import DamagedFileError, UnsafePathError, atomic_write_text, write_summary
 from runs.errors import SceneError
 from runs.run.accuracy import AccuracyTarget, accuracy_summary
@@ -236,6 +238,9 @@ def _solve(plan, files: RunFiles, loop: LoopState, record, solvers: Solvers, qui
     bar = progress_bar(scene, quiet, plan.t_done)
     stop.reset()
     loop.wall0 = time.perf_counter()
+    due = Cadence(scene.output.checkpoint_interval)
+    checkpoints = "checkpoint" in plan.fields
+    last = plan.t_out.size - 1
     try:
         loop.solver = solvers.factory(scene, plan.kind, solvers.petsc_options)
         for k, T, state in loop.solver.solve(plan.t_out / g.t_star, resume=plan.solver_state):
@@ -246,12 +251,10 @@ def _solve(plan, files: RunFiles, loop: LoopState, record, solvers: Solvers, qui
             for c, v in row.items():
                 loop.rows[c].append(v)
             files.write(row, state, bool(plan.is_frame[k]), loop.frames)
-            if (
-                (plan.is_frame[k] or stop.requested)
-                and "checkpoint" in plan.fields
-                and k < plan.t_out.size - 1
-            ):
+            if checkpoints and k < last and (stop.requested or (plan.is_frame[k] and due.due())):
+                files.flush()  # (what the checkpoint says is on disk is, and is listed)
                 _checkpoint(plan, files, loop, record, t)
+                due.done()
             if bar is not None:
                 bar.update(t - bar.n)
             if stop.requested:

@@ -1,8 +1,10 @@
 """What a run writes as it goes: the output schedule, the time-series rows, the files.
 
-Files are written as the run goes (rows flushed, PVD rewritten per frame, centreline frames
-streamed), so an interrupted or failed run leaves valid files up to its last good step; on
-resume the writers keep what is on disk up to the checkpoint and append after it.
+Files are written as the run goes (rows flushed, VTU frames written whole, centreline frames
+streamed), so an interrupted or failed run leaves valid files up to its last good step; the PVD
+collection, rewritten whole, lists the frames up to its last rewrite (every
+:data:`COLLECTION_INTERVAL` s of wall, before every checkpoint and at the end). On resume the
+writers keep what is on disk up to the checkpoint and append after it.
 """
 
 from __future__ import annotations
@@ -20,6 +22,10 @@ from postprocess.io import (
     TimeseriesWriter,
 )
 from runs.scene.model import Scene
+
+COLLECTION_INTERVAL = 2.0
+"""Wall time [s] between rewrites of rod.pvd while a run goes (a rewrite costs about as much
+as a frame, and more the longer the run; ParaView reloads it when the run ends)."""
 
 
 def output_schedule(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
@@ -68,7 +74,15 @@ class RunFiles:
             from postprocess.vtu import PVDWriter
 
             self.pvd = [
-                PVDWriter(out, self.L, self.R, g.EI, keep_until=t_done, frame=frame)
+                PVDWriter(
+                    out,
+                    self.L,
+                    self.R,
+                    g.EI,
+                    keep_until=t_done,
+                    frame=frame,
+                    collection_every=COLLECTION_INTERVAL,
+                )
                 for frame, key in (("rotating", "vtu"), ("lab", "vtu_lab"))
                 if key in fields_
             ]
@@ -113,11 +127,19 @@ class RunFiles:
                 phi=row["phi"],
             )
 
+    def flush(self) -> None:
+        """Everything written so far on disk and listed (before a checkpoint records it)."""
+        for writer in self.pvd:
+            writer.flush()
+
     def close(self) -> None:
-        """Close the streamed files (the centreline's part file becomes centreline.npz)."""
-        for w in (self.ts, self.cl):
-            if w is not None:
-                w.close()
+        """Close the files (the PVD lists every frame; centreline.part becomes .npz)."""
+        try:
+            self.flush()
+        finally:
+            for w in (self.ts, self.cl):
+                if w is not None:
+                    w.close()
 
 
 def check_kept(writer, expected) -> None:

@@ -305,13 +305,22 @@ class Output:
         "-",
         "outputs to write, any of timeseries, centreline, plots, vtu, vtu_lab "
         "(a second PVD, rod_lab.pvd, with the points at their lab-frame "
-        "positions), checkpoint (solver state at every frame for --resume; "
-        "removed when the run completes), energy (FE dynamic runs: kinetic and "
+        "positions), checkpoint (solver state at a frame every "
+        "output.checkpoint_interval for --resume; removed when the run "
+        "completes), energy (FE dynamic runs: kinetic and "
         "bending energy, the work of each load and the balance residual as "
         "timeseries columns, in J); summary.json and scene.toml are "
         "always written",
         kind="list",
         choices=("timeseries", "centreline", "plots", "vtu", "vtu_lab", "checkpoint", "energy"),
+    )
+    checkpoint_interval: float = key(
+        2.0,
+        "s",
+        "wall time between checkpoints (written at the first frame after it "
+        "has passed, and at a stop request; 0: at every frame); a run "
+        "killed outright resumes from its last one",
+        lo=0,
     )
 
 

@@ -47,6 +47,7 @@ NOT_FAST = (
     "test_radau5_estimate",
     "test_the_large_specimen",
     "test_a_companion_run_stops_at_its_end_time",
+    "test_lean_companions",
     "test_mpi_",
     "test_end_to_end_mol",
     "test_two_workers",

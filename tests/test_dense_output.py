@@ -75,3 +75,25 @@ def test_outputs_inside_steps_converge_at_second_order():
     assert e_in[0] > 1e-4  # the comparison means something
     assert observed_orders(hs, e_in) == pytest.approx([2.0, 2.0], abs=0.3)
     assert np.all(np.array(e_in) < 1.5 * np.array(e_on))
+
+
+@pytest.mark.parametrize(
+    "integrator, elements, dt",
+    [("generalized-alpha", 12, 0.02), ("radau5", 8, 0.15), ("radau3", 7, 0.08)],
+)
+def test_ym_alone_is_the_full_outputs_ym(integrator, elements, dt):
+    """fem.midpoint: Ym at every output from the steps' polynomials, at the solver's own step
+    and at another one, equals Ym of the full outputs to round-off (odd meshes: S = 1/2 is a
+    P2 midpoint node)."""
+    from fem.midpoint import midpoint_deflections
+
+    s = FESolver(ramp_problem(), elements=elements, time_step=dt, integrator=integrator)
+    T = np.linspace(0.0, 2.0, 201)
+    for step in (dt, 2 * dt):
+        s.time_step = step
+        full = np.array([st.midpoint_deflection() for _, _, st in s.solve(T)])
+        s.time_step = dt
+        lean = midpoint_deflections(s, T, time_step=step)
+        assert np.abs(full).max() > 1e-3  # (the rod moved)
+        assert np.abs(lean - full).max() <= 1e-13
+        assert s.time_step == dt  # (restored)

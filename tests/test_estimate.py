@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -515,3 +516,35 @@ def test_the_large_specimen_is_outside_radau5s_asymptotic_range_at_its_first_ste
     e82, e41, e21 = (float(cells[2]) for cells in rows)
     assert e82 / e41 < 4.0
     assert e41 / e21 > 8.0
+
+
+@pytest.mark.parametrize("integrator", ["generalized-alpha", "radau5"])
+def test_lean_companions_give_the_full_companions_estimate(integrator):
+    """Companions that compute Ym alone (the run's own solver where the mesh is the run's)
+    give the estimate of companions run in full, to round-off."""
+    from runs.run.companion_runs import Solvers, companion_step
+
+    sc = _scene(
+        "cantilever_straight",
+        f"discretization.integrator='{integrator}'",
+        "loading.duration=1.5",
+        "output.fields=['timeseries']",
+        "discretization.error_estimate=false",
+    )
+    res = run_scene(sc, "fe", out_dir=None, quiet=True)
+    run = choice.initial_choice(sc, "fe")
+    on = replace(run, discretization=replace(run.discretization, error_estimate=True))
+    from runs.run import make_solver
+
+    solver = make_solver(run, "fe")
+    list(solver.solve([0.0, 1e-3]))  # (a used solver: the companions restart it)
+    full = companion_step(on, "fe", res.columns, res.summary, Solvers()).estimate
+    lean = companion_step(on, "fe", res.columns, res.summary, Solvers(), solver).estimate
+    assert full is not None and lean is not None and full.max_dYm > 0
+    a, b = full.to_dict(), lean.to_dict()
+    assert a.keys() == b.keys()
+    for k, v in a.items():
+        if isinstance(v, float) and k != "wall_time":
+            assert b[k] == pytest.approx(v, rel=1e-9, abs=1e-15), k
+        elif k != "wall_time":
+            assert b[k] == v, k

@@ -313,6 +313,21 @@ class Stepper(ABC):
         """(r, v, theta, N physical) at T within the latest step (:func:`dense_output`)."""
         return dense_output(self.ends, T)
 
+    def step_polynomial(self, dofs: np.ndarray) -> tuple[float, float, np.ndarray]:
+        """The positions ``dofs`` over the latest step as a polynomial (``fem.midpoint``).
+
+        Returns (t_n, h, c) with r(t_n + x h)[dofs] = sum_k c[k] x^k, c of shape (degree + 1,
+        len(dofs)): here the cubic Hermite interpolant of :func:`dense_output`.
+        """
+        e0, e1 = self.ends[-2], self.ends[-1]
+        h = e1.t - e0.t
+        r0, r1, hv0, hv1 = e0.r[dofs], e1.r[dofs], h * e0.v[dofs], h * e1.v[dofs]
+        return (
+            e0.t,
+            h,
+            np.array([r0, hv0, 3 * (r1 - r0) - 2 * hv0 - hv1, 2 * (r0 - r1) + hv0 + hv1]),
+        )
+
     @contextmanager
     def interpolated(self, T: float) -> Iterator[np.ndarray]:
         """Within the block, ``disc.w`` holds the rod interpolated at T in the latest step.

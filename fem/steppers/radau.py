@@ -340,6 +340,14 @@ class RadauIIA(Stepper):
             N = N * x + cN[k]
         return r, v / hist.h, th, N
 
+    @override
+    def step_polynomial(self, dofs):
+        """The collocation polynomial of the latest step at the position ``dofs``."""
+        hist = self._stage_hist
+        assert hist is not None
+        c = self._vander_inv[0] @ np.array([hist.r[dofs], *[R[dofs] for R in hist.R]])
+        return hist.t, hist.h, c
+
     def _dense_coefficients(self, hist: StageHistory):
         """Monomial coefficients (in x = (T - t_n) / h, lowest first) of r, theta, N."""
         Vinv, VinvN = self._vander_inv

@@ -2,7 +2,10 @@
 
 With ``discretization.error_estimate`` the companions of ``runs.run.companions.companions``
 (FE: 2 dt, then 2 dt and N / 2; Radau IIA: dt / 2, then N / 2; MoL: N / 2) are run for their
-time series only (:func:`solve_columns`) and combined by ``runs.run.estimate.estimate``. Arches
+time series only (:func:`solve_columns`) and combined by ``runs.run.estimate.estimate``. The
+companions of a fixed-step FE cantilever compute Ym alone (:class:`LeanCompanions`: the run's
+own solver again where the mesh is the run's, ``fem.midpoint``), the same numbers to round-off
+at the cost of their steps only. Arches
 with ``discretization.outcome_check`` are rerun one level coarser in time, which decides
 whether the snap outcome is resolved (``runs.run.outcome.outcome_resolved``); for the FE that
 rerun is the estimate's first companion, run once. A companion that fails leaves the outcome
@@ -15,9 +18,11 @@ from __future__ import annotations
 import time
 from array import array
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from fem.callbacks import SolverCallback, StepInfo
 from fem.problem import SolverError
 from postprocess import metrics
 from postprocess.io import TIMESERIES_COLUMNS
@@ -38,6 +43,7 @@ from runs.run.sanity import check_finite, force_bound
 from runs.run.solver import SolverFactory, make_solver
 from runs.run.stop import StopState
 from runs.scene.model import Scene
+from runs.scene.validate import check_solver_limits
 
 
 @dataclass
@@ -107,6 +113,89 @@ def solve_columns(
     return {c: np.asarray(v, float) for c, v in rows.items()}
 
 
+LOADING_COLUMNS = ("t", "T", "Omega", "dOmega", "C", "E", "phi")
+"""The time-series columns that depend on the output time alone (the same in every companion)."""
+
+
+class _StopCheck(SolverCallback):
+    """Ends a companion's solve with KeyboardInterrupt once a stop is requested."""
+
+    def __init__(self, stop: StopState):
+        self.stop = stop
+
+    def on_step(self, info: StepInfo) -> None:
+        """Raise at the first step after the request."""
+        if self.stop.requested:
+            raise KeyboardInterrupt
+
+
+@dataclass
+class LeanCompanions:
+    """Companions that compute Ym alone: a fixed-step FE cantilever's (:func:`lean_companions`).
+
+    A companion on the run's mesh reruns the run's solver (no set-up: its forms, JIT modules and
+    matrices are the run's) at its own step; one on another mesh builds a solver once. Both
+    evaluate Ym at the run's output times from the steps' dense output (``fem.midpoint``); the
+    columns of the loading (:data:`LOADING_COLUMNS`) are the run's.
+
+    Attributes:
+        columns: the run's time series.
+        solver: the run's solver (finished).
+        solvers: the run's factory, options and stop request.
+        meshes: the solvers built so far, by elements.
+    """
+
+    columns: dict
+    solver: Any
+    solvers: Solvers
+    meshes: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if getattr(self.solver, "energy", None) is None:  # (an energy meter would slow it)
+            self.meshes[self.solver.elements] = self.solver
+
+    def run(self, scene: Scene) -> dict:
+        """The companion ``scene``'s columns (the loading's and Ym)."""
+        from fem.midpoint import midpoint_deflections
+
+        check_solver_limits(scene, "fe")
+        d = scene.discretization
+        solver = self.meshes.get(d.elements)
+        if solver is None:
+            solver = self.solvers.factory(scene, "fe", self.solvers.petsc_options)
+            self.meshes[d.elements] = solver
+        g = scene.groups()
+        assert d.time_step is not None
+        T = np.asarray(self.columns["t"], float) / g.t_star
+        ym = midpoint_deflections(
+            solver, T, time_step=d.time_step / g.t_star, callbacks=[_StopCheck(self.solvers.stop)]
+        )
+        out = {c: np.asarray(self.columns[c], float) for c in LOADING_COLUMNS if c in self.columns}
+        out["Ym"] = ym
+        return out
+
+
+def lean_companions(scene: Scene, kind: str, columns: dict, solver, solvers: Solvers):
+    """The :class:`LeanCompanions` of a run, or None where its companions run in full.
+
+    Lean: FE cantilevers with inertia at fixed steps, whose solver has a dynamic stepper with a
+    step polynomial (``fem.steppers.base.Stepper.step_polynomial``). Arches, adaptive steps, the
+    MoL and solvers of another kind (a factory's own) run their companions in full.
+    """
+    d = scene.discretization
+    stepper = getattr(solver, "stepper", None)
+    if (
+        kind != "fe"
+        or scene.support.kind != "cantilever"
+        or d.adaptive
+        or not scene.physics.inertia
+        or not hasattr(stepper, "step_polynomial")
+        or not hasattr(solver, "elements")
+    ):
+        return None
+    return LeanCompanions(columns, solver, solvers)
+
+
 def _scalars(scene: Scene, columns: dict) -> dict:
     """The headline scalars of a companion's time series (what the estimate compares)."""
     if scene.support.kind == "arch":
@@ -116,12 +205,16 @@ def _scalars(scene: Scene, columns: dict) -> dict:
     return out
 
 
-def _companion_run(scene: Scene, kind: str, what: str, solvers: Solvers) -> CompanionRun:
+def _companion_run(
+    scene: Scene, kind: str, what: str, solvers: Solvers, lean: LeanCompanions | None = None
+) -> CompanionRun:
     """A companion's columns, or why its solver or scene failed.
 
     (E.g. N / 2 below the MoL's minimum.) An interrupt propagates.
     """
     try:
+        if lean is not None:
+            return CompanionRun(columns=lean.run(scene))
         return CompanionRun(
             columns=solve_columns(
                 scene,
@@ -136,7 +229,12 @@ def _companion_run(scene: Scene, kind: str, what: str, solvers: Solvers) -> Comp
 
 
 def companion_step(
-    scene: Scene, kind: str, columns: dict, scalars: dict, solvers: Solvers | None = None
+    scene: Scene,
+    kind: str,
+    columns: dict,
+    scalars: dict,
+    solvers: Solvers | None = None,
+    run_solver=None,
 ) -> CompanionReport:
     """The companion runs of a finished run: its error estimate and (arches) outcome check.
 
@@ -147,6 +245,8 @@ def companion_step(
         scalars: its headline numbers (its summary's keys).
         solvers: how the companions are solved (the run's solver factory, PETSc options and
             stop request).
+        run_solver: the run's finished solver: its companions may reuse it
+            (:func:`lean_companions`; None: every companion builds its own and runs in full).
     """
     solvers = solvers or Solvers()
     d = scene.discretization
@@ -162,9 +262,10 @@ def companion_step(
         if i_check is None:  # (the MoL's, or without an estimate)
             jobs.insert(0, refined_scene(scene, kind, -1))
             i_check = 0
+    lean = lean_companions(scene, kind, columns, run_solver, solvers) if run_solver else None
     t0 = time.perf_counter()
     try:
-        results = [_companion_run(sc, kind, what, solvers) for sc, what in jobs]
+        results = [_companion_run(sc, kind, what, solvers, lean) for sc, what in jobs]
     except KeyboardInterrupt:  # (the run itself is complete and stays so)
         return CompanionReport(
             outcome_check=(

@@ -329,7 +329,9 @@ def _record_end(plan, record: RunSummary, loop: LoopState, columns, solvers: Sol
         headline(plan.scene, columns, solvers.factory),
     )
     if loop.error is None:  # (the summary on disk says "unfinished" until they are done too)
-        record.companions = companion_step(plan.scene, plan.kind, columns, record.metrics, solvers)
+        record.companions = companion_step(
+            plan.scene, plan.kind, columns, record.metrics, solvers, loop.solver
+        )
     if acc is not None:
         est = record.companions.estimate if record.companions is not None else None
         record.accuracy = accuracy_summary(est, record.wall_time, plan.scene, plan.kind, acc)

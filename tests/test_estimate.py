@@ -317,17 +317,52 @@ def test_explicit_keys_win_and_auto_keys_are_chosen_for_the_target():
         "cantilever_straight", "discretization.elements=40", "discretization.time_step=0.0007"
     )
     assert choice.auto_keys(explicit, "fe") == ()
+    assert explicit.discretization.integrator == "generalized-alpha"  # ("auto": no pick)
     auto = _scene("cantilever_straight", "discretization.accuracy=1e-3")
-    assert choice.auto_keys(auto, "fe") == ("elements", "time_step")
-    a3 = choice.initial_choice(auto, "fe").discretization
-    a4 = choice.initial_choice(
-        _scene("cantilever_straight", "discretization.accuracy=1e-4"), "fe"
-    ).discretization
-    assert a4.time_step == pytest.approx(a3.time_step / math.sqrt(10))  # second order in time
-    assert a4.elements > a3.elements and a4.elements % 4 == 0
+    assert auto.discretization.integrator == "auto"
+    assert choice.auto_keys(auto, "fe") == ("integrator", "elements", "time_step")
+    assert choice.auto_keys(auto, "mol") == ("elements",)
+    # one integrator given: its mesh and step from its family of the cost model
+    ga = [f"discretization.integrator='{choice.DEFAULT_INTEGRATOR}'"]
+    a3, a4 = (
+        choice.initial_choice(
+            _scene("cantilever_straight", *ga, f"discretization.accuracy={acc}"), "fe"
+        ).discretization
+        for acc in (1e-3, 1e-4)
+    )
+    assert a3.integrator == a4.integrator == "generalized-alpha"
+    assert a4.time_step < a3.time_step / 10 ** (1 / 2.0) and a4.elements >= a3.elements
+    assert a3.elements % 4 == 0 and a4.elements % 4 == 0
     half = _scene("cantilever_straight", "discretization.elements=24")
-    assert choice.auto_keys(half, "fe") == ("time_step",)
+    assert choice.auto_keys(half, "fe") == ("integrator", "time_step")
     assert choice.initial_choice(half, "fe").discretization.elements == 24
+    # adaptive steps: generalized-alpha (the only integrator with a local error estimate)
+    adaptive = _scene("cantilever_straight", "discretization.adaptive=true")
+    assert adaptive.discretization.integrator == "generalized-alpha"
+    assert choice.auto_keys(adaptive, "fe") == ("elements", "time_step", "tolerance")
+
+
+def test_the_cost_model_picks_the_integrator_mesh_and_step():
+    """ "auto" on a fixed-step cantilever: the cheapest family of runs.scene.cost_model."""
+    from runs.scene import cost_model
+
+    for acc in (3e-3, 1e-3, 1e-4):
+        sc = _scene("cantilever_straight", f"discretization.accuracy={acc}")
+        d = choice.initial_choice(sc, "fe").discretization
+        g = sc.groups()
+        pick = cost_model.choose(
+            acc,
+            g.t_star,
+            sc.program().duration,
+            int(sc.program().duration / sc.output.interval) + 2,
+            cost_model.excitation(g.t_star, sc.loading),
+        )
+        assert (d.integrator, d.elements, d.time_step) == (
+            pick.integrator,
+            pick.elements,
+            pytest.approx(pick.time_step),
+        )
+        assert pick.predicted_error <= cost_model.SAFETY * acc * (1 + 1e-12)
 
 
 def test_the_shipped_arch_keeps_its_explicit_discretization():
@@ -336,6 +371,7 @@ def test_the_shipped_arch_keeps_its_explicit_discretization():
     assert None not in (d.elements, d.time_step, d.tolerance)
     assert choice.auto_keys(arch, "fe") == ()
     assert choice.initial_choice(arch, "fe") is arch
+    assert d.integrator == "generalized-alpha" and d.adaptive  # ("auto": what the snap needs)
 
 
 def test_shipped_cantilevers_leave_their_discretization_to_the_accuracy():
@@ -367,7 +403,9 @@ def test_bad_accuracy_settings_are_refused_with_the_allowed_range(value, words):
 
 
 def test_a_missed_target_refines_the_part_that_is_too_large():
-    sc = choice.initial_choice(_scene("cantilever_straight", "discretization.accuracy=1e-3"), "fe")
+    sc = choice.initial_choice(
+        _scene("cantilever_straight", "discretization.integrator='generalized-alpha'"), "fe"
+    )
     d = sc.discretization
     missed = Estimate([], max_dYm=2e-3, solved=True, max_dYm_time=1.9e-3, max_dYm_space=1e-4)
     nxt = accuracy.refine_choice(sc, "fe", missed, ("elements", "time_step"))

@@ -3,14 +3,15 @@
 The files go into ``DIR.partial`` under the lock ``DIR.lock`` and become ``DIR`` when the run is
 complete (``runs.run.rundir``), so a failure never touches the previous result in ``DIR``; an
 interrupted run leaves valid files up to its last good step there, and ``gyrorod run --resume
-DIR`` continues it from its checkpoint (written at every frame while ``checkpoint`` is among
-``output.fields``), appending to its files. Keys of ``[discretization]`` left auto are first
-chosen for ``discretization.accuracy`` (``runs.scene.choice.initial_choice``); after the run its
-companion runs give the error estimate and, if it misses the target, the run is repeated with a
-finer choice (``runs.run.accuracy.refine_choice``, at most ``MAX_ATTEMPTS`` runs). scene.toml
-holds the discretization actually used, so a rerun of it repeats the last run. A run that
-writes streams its frames to centreline.npz and the VTU frames, so its memory does not grow
-with its length.
+DIR`` continues it from its checkpoint (written every ``output.checkpoint_interval`` while
+``checkpoint`` is among ``output.fields``), appending to its files. Keys of
+``[discretization]`` left auto (and an "auto" integrator) are first chosen for
+``discretization.accuracy`` (``runs.scene.choice.initial_choice``); after the run its companion
+runs give the error estimate and, if it misses the target, the run is repeated with a finer
+choice (``runs.run.accuracy.refine_choice``, at most ``MAX_ATTEMPTS`` runs). scene.toml holds
+the discretization actually used, so a rerun of it repeats the last run. A run that writes
+streams its frames to centreline.npz and the VTU frames, so its memory does not grow with its
+length.
 """
 
 from __future__ import annotations
@@ -94,7 +95,7 @@ def run_scene(
     stop = stop if stop is not None else StopState()
     solvers = Solvers(solver_factory, petsc_options, stop)
     auto = () if resume else auto_keys(scene, kind)
-    first = initial_choice(scene, kind) if auto else scene
+    first = scene if resume else initial_choice(scene, kind)  # (also an "auto" integrator)
     # before anything is written: the solver's limits and the run's size, the options
     check_solver_limits(first, kind, writes=out_dir is not None)
     check_command_line_options(petsc_options, kind, scene.solver.petsc)

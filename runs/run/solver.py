@@ -12,7 +12,7 @@ from collections.abc import Callable
 from typing import Any
 
 from runs.errors import SceneError
-from runs.scene.choice import auto_keys, initial_choice
+from runs.scene.choice import initial_choice
 from runs.scene.model import Scene
 from runs.scene.petsc_options import check_scene_options
 from runs.scene.validate import check_solver_limits
@@ -30,8 +30,8 @@ def make_solver(
     ``controller``, ``error_norm``, ``newton`` or ``max_step`` of :class:`fem.fe.FESolver`).
     """
     kind = kind or scene.solver.kind
-    if auto_keys(scene, kind):  # (run_scene resolves them before; a direct caller gets this)
-        scene = initial_choice(scene, kind)
+    # (run_scene resolves the auto keys and the integrator before; a direct caller gets this)
+    scene = initial_choice(scene, kind)
     check_solver_limits(scene, kind)
     problem = scene.rod_problem()
     d = scene.discretization

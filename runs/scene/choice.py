@@ -1,9 +1,14 @@
 """The first choice of a discretization for a target accuracy (keys left "auto").
 
 What accuracy on demand (``runs.run.accuracy``) refines and the scene's size checks need before
-a run: the orders of the errors, the first guesses calibrated on the shipped scenes, and
-:func:`initial_choice`. It imports nothing of the scene model (which imports it), so it takes
-any scene-like object with ``discretization``, ``support.kind`` and ``groups().t_star``.
+a run: the orders of the errors, the first guesses, and :func:`initial_choice`. A fixed-step FE
+cantilever whose time step is left auto gets its integrator (when ``discretization.integrator``
+is "auto", the default), mesh and step from the cost model (``runs.scene.cost_model``: the
+cheapest that meets the target); anywhere else "auto" is generalized-alpha (arches: their snap
+needs its adaptive steps) and the first guesses are those calibrated on the shipped scenes. It
+imports nothing of the scene model (which imports it), so it takes any scene-like object with
+``discretization``, ``support.kind``, ``physics.inertia``, ``loading``, ``output.interval``,
+``groups().t_star`` and ``program().duration``.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ import math
 from dataclasses import replace
 
 from fem.steppers.registry import INTEGRATORS
+from runs.scene import cost_model
 
 TIME_ORDER = {name: entry.order for name, entry in INTEGRATORS.items()}
 """Global temporal order of the positions of each FE integrator (see the docs: verification;
@@ -25,7 +31,15 @@ MOL_SPACE_ORDER = 2
 """The MoL's centred differences and trapezium rule."""
 
 AUTO_KEYS = ("elements", "time_step", "tolerance")
-"""The keys ``discretization.accuracy`` may choose."""
+"""The keys ``discretization.accuracy`` may choose when left auto (and the integrator, when it
+is "auto" on a fixed-step FE cantilever: :func:`picks_integrator`)."""
+
+AUTO_INTEGRATOR = "auto"
+"""``discretization.integrator`` left to the accuracy target (the key's default)."""
+
+DEFAULT_INTEGRATOR = "generalized-alpha"
+"""What "auto" is where the cost model does not pick (arches, adaptive or explicit steps, the
+MoL, quasi-static scenes)."""
 
 GUESS_ELEMENTS = {
     ("cantilever", "fe"): 12,
@@ -51,6 +65,23 @@ TOLERANCE_AT_1E3 = 4e-4
 """Adaptive FE: the local tolerance whose global error is about 1e-3 (benchmark)."""
 
 
+def picks_integrator(scene, kind: str) -> bool:
+    """Whether the accuracy target picks the integrator (the cost model).
+
+    Where ``discretization.integrator`` is "auto" on an FE cantilever with inertia at fixed
+    steps whose time step is left auto too.
+    """
+    d = scene.discretization
+    return (
+        kind == "fe"
+        and d.integrator == AUTO_INTEGRATOR
+        and scene.support.kind == "cantilever"
+        and not d.adaptive
+        and d.time_step is None
+        and scene.physics.inertia
+    )
+
+
 def auto_keys(scene, kind: str) -> tuple[str, ...]:
     """The discretization keys of the scene that are left to the accuracy target."""
     d = scene.discretization
@@ -61,7 +92,21 @@ def auto_keys(scene, kind: str) -> tuple[str, ...]:
         keys = [k for k in keys if k != "time_step"] if d.time_step is not None else keys
     else:
         keys = [k for k in keys if k != "tolerance"]
+    if picks_integrator(scene, kind):
+        keys.insert(0, "integrator")
     return tuple(keys)
+
+
+def resolve_integrator(scene, kind: str = "fe"):
+    """The scene with an "auto" integrator that the cost model does not pick as the default.
+
+    Scenes are built so (``runs.scene.validate.scene_from_dict``): only a cantilever whose
+    integrator is then still "auto" has it picked, with its step (:func:`initial_choice`).
+    """
+    d = scene.discretization
+    if d.integrator != AUTO_INTEGRATOR or picks_integrator(scene, kind):
+        return scene
+    return replace(scene, discretization=replace(d, integrator=DEFAULT_INTEGRATOR))
 
 
 def _mult4(n: float) -> int:
@@ -69,12 +114,30 @@ def _mult4(n: float) -> int:
 
 
 def initial_choice(scene, kind: str):
-    """The scene with its auto keys filled in from the target and the known orders.
+    """The scene with its auto keys filled in from the target (the scene itself if none).
 
-    Elements a multiple of 4 (so that the run and its N / 2 companion both have a vertex at
-    S = 1/2). Keys that do not apply to the solver (a MoL time step) get harmless values.
+    A fixed-step FE cantilever's step, with its integrator and mesh where those are auto too,
+    from the cost model (:func:`_modelled`); elsewhere from the known orders and the first
+    guesses. Elements a multiple of 4 (so that the run and its N / 2 companion both have a
+    vertex at S = 1/2). Keys that do not apply to the solver (a MoL time step, a fixed step's
+    tolerance) get harmless values.
     """
+    scene = resolve_integrator(scene, kind)
     d = scene.discretization
+    if (
+        kind == "fe"
+        and d.time_step is None
+        and not d.adaptive
+        and scene.support.kind == "cantilever"
+        and scene.physics.inertia
+        and (d.integrator == AUTO_INTEGRATOR or cost_model.family(d.integrator) is not None)
+    ):
+        modelled = _modelled(scene)
+        if modelled is not None:
+            return modelled
+        if d.integrator == AUTO_INTEGRATOR:  # (no pick: the first guesses' integrator)
+            scene = replace(scene, discretization=replace(d, integrator=DEFAULT_INTEGRATOR))
+            d = scene.discretization
     A = d.accuracy
     support = scene.support.kind
     n1 = GUESS_ELEMENTS[(support, kind)]
@@ -94,3 +157,38 @@ def initial_choice(scene, kind: str):
     if kind != "mol" and d.tolerance is None:
         sets["tolerance"] = TOLERANCE_AT_1E3 * (A / 1e-3) ** 1.5
     return replace(scene, discretization=replace(d, **sets)) if sets else scene
+
+
+def _modelled(scene):
+    """The cost model's integrator (if "auto"), mesh (if auto) and step for the target.
+
+    None where it has no pick (a target that the given mesh's spatial error alone exceeds, or
+    that no mesh up to ``cost_model.ELEMENTS`` reaches): the first guesses then apply.
+    """
+    d = scene.discretization
+    g = scene.groups()
+    duration = scene.program().duration
+    rows = int(math.floor(duration / scene.output.interval + 1e-9)) + 2
+    fams = cost_model.FAMILIES
+    if d.integrator != AUTO_INTEGRATOR:
+        fam = cost_model.family(d.integrator)
+        assert fam is not None, "initial_choice asks only for a modelled integrator"
+        fams = (fam,)
+    try:
+        c = cost_model.choose(
+            d.accuracy,
+            g.t_star,
+            duration,
+            rows,
+            cost_model.excitation(g.t_star, scene.loading),
+            fams,
+            cost_model.ELEMENTS if d.elements is None else (d.elements,),
+        )
+    except ValueError:
+        return None
+    sets: dict = {"integrator": c.integrator, "time_step": c.time_step}
+    if d.elements is None:
+        sets["elements"] = c.elements
+    if d.tolerance is None:
+        sets["tolerance"] = TOLERANCE_AT_1E3 * (d.accuracy / 1e-3) ** 1.5
+    return replace(scene, discretization=replace(d, **sets))

@@ -13,6 +13,7 @@ from typing import Any
 
 from fem.steppers.registry import ERROR_MODES, SCENE_INTEGRATORS
 from forms.physics import SWITCHES
+from runs.scene.choice import AUTO_INTEGRATOR
 from runs.scene.keys import key, table
 
 _MEANING = {sw.name: sw.meaning for sw in SWITCHES}
@@ -236,14 +237,17 @@ class Discretization:
         hi=1,
     )
     integrator: str = key(
-        "generalized-alpha",
+        "auto",
         "-",
-        "FE: time integrator: generalized-alpha "
-        "(one-leg form, the default), midpoint (generalized-alpha at rho_inf = 1), "
-        "radau3, radau5 (Radau IIA with 2 and 3 stages, stiffly accurate, "
-        "orders 3 and 4 in the positions; fixed steps only)",
+        "FE: time integrator: auto (fixed-step cantilevers whose time_step is "
+        "auto: the cheapest of generalized-alpha, radau3, radau5 for "
+        "discretization.accuracy, from a cost model; elsewhere "
+        "generalized-alpha), generalized-alpha (one-leg form), midpoint "
+        "(generalized-alpha at rho_inf = 1), radau3, radau5 (Radau IIA with 2 "
+        "and 3 stages, stiffly accurate, orders 3 and 4 in the positions; "
+        "fixed steps only)",
         kind="str",
-        choices=SCENE_INTEGRATORS,
+        choices=(AUTO_INTEGRATOR, *SCENE_INTEGRATORS),
     )
     error_modes: str = key(
         "acoustic",

@@ -16,7 +16,7 @@ import numpy as np
 
 from fem.steppers.registry import FIXED_STEP_INTEGRATORS, SCENE_INTEGRATORS
 from runs.errors import SceneError
-from runs.scene.choice import initial_choice
+from runs.scene.choice import initial_choice, resolve_integrator
 from runs.scene.keys import AUTO, KeySpec
 from runs.scene.limits import check_groups, check_run_size
 from runs.scene.model import Scene
@@ -180,7 +180,7 @@ def scene_from_dict(data: dict, name: str = "scene") -> Scene:
             k: check_value(f"{sec_name}.{k}", raw[k], names[k].metadata["key"], length) for k in raw
         }
         built[sec_name] = cls(**kw)
-    scene = Scene(**built, name=name)
+    scene = resolve_integrator(Scene(**built, name=name))
     _check_consistency(scene)
     return scene
 

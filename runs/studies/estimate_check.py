@@ -80,6 +80,34 @@ SPECIMENS = [
     ),
     Specimen("large_L80_h2.3_R700_kappa-2", "cantilever_straight", LARGE),
     Specimen("fast_alpha20_transient", "cantilever_straight", ["loading.alpha=20.0"]),
+    # others of h, L, R, kappa0, alpha and jerk time, none of them in the cost model's fit
+    Specimen(
+        "own_short_L30_h1.6",
+        "cantilever_straight",
+        ["geometry.length=0.03", "geometry.thickness=0.0016", "geometry.radius=0.4"],
+    ),
+    Specimen(
+        "own_curved_kappa2_alpha3",
+        "cantilever_straight",
+        ["geometry.natural_curvature=2.0", "loading.alpha=3.0", "geometry.radius=0.6"],
+    ),
+    Specimen(
+        "own_L70_h2.1_alpha12",
+        "cantilever_straight",
+        [
+            "geometry.length=0.07",
+            "geometry.thickness=0.0021",
+            "geometry.radius=0.55",
+            "loading.omega_0=2.0",
+            "loading.omega_e=8.0",
+            "loading.alpha=12.0",
+        ],
+    ),
+    Specimen(
+        "own_tapered_jerk0.04_kappa-1",
+        "cantilever_tapered",
+        ["loading.jerk_time=0.04", "geometry.natural_curvature=-1.0", "loading.alpha=6.0"],
+    ),
     Specimen("arch_nosnap", "arch", ["loading.alpha=5.0", *ARCH_SHORT]),
     Specimen("arch_snap", "arch", ["loading.alpha=20.0", *ARCH_SHORT]),
     Specimen(
@@ -151,7 +179,12 @@ def reference_columns(scene, d: dict, time_factor: float = 8.0) -> dict:
     Twice the elements and the time step / ``time_factor`` (adaptive: the tolerance /
     time_factor^2, the same factor in the global error).
     """
-    sets = dict(elements=2 * d["elements"], error_estimate=False, outcome_check=False)
+    sets = dict(
+        elements=2 * d["elements"],
+        integrator=d["integrator"],  # (an "auto" one with a step given would not be the run's)
+        error_estimate=False,
+        outcome_check=False,
+    )
     if d["adaptive"]:
         sets["tolerance"] = d["tolerance"] / time_factor**2
     else:
@@ -251,6 +284,7 @@ def sampling_check(sp: Specimen, accuracy: float = 1e-3, dense: float = 1e-4) ->
             f"output.frame_interval={dense}",
             f"discretization.elements={d['elements']}",
             f"discretization.time_step={d['time_step']}",
+            f"discretization.integrator='{d['integrator']}'",
             "discretization.error_estimate=false",
         ],
     )

@@ -25,11 +25,13 @@ from tests.support.processes import start
 from tests.support.runs import SHORT, FailsAt, data_files, digest, stand_in, stopping_solver
 
 ROOT = Path(__file__).resolve().parents[1]
-CLI_SHORT = [a for s in SHORT for a in ("--set", s)]
+EVERY_FILE = "output.fields=['timeseries', 'centreline', 'plots', 'vtu', 'checkpoint']"
+"""The default outputs and Ym.png (the plot is asked for: the finishing window draws it)."""
+CLI_SHORT = [a for s in [*SHORT, EVERY_FILE] for a in ("--set", s)]
 
 
 def scene(*extra):
-    return load_scene(SCENES_DIR / "cantilever_straight.toml", [*SHORT, *extra])
+    return load_scene(SCENES_DIR / "cantilever_straight.toml", [*SHORT, EVERY_FILE, *extra])
 
 
 @pytest.fixture(scope="module")

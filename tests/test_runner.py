@@ -46,10 +46,10 @@ def test_run_writes_every_output_and_vtu_matches_centreline(solver, tmp_path):
         "summary.json",
         "centreline.npz",
         "scene.toml",
-        "Ym.png",
         "rod.pvd",
     ):
         assert (out / name).exists(), name
+    assert not (out / "Ym.png").exists()  # (plots: asked for, not by default)
     ts = read_timeseries(out)
     assert set(TIMESERIES_COLUMNS) <= set(ts)
     assert np.allclose(np.diff(ts["t"]), 0.01)

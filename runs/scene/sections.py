@@ -305,9 +305,10 @@ class Output:
         lo_open=True,
     )
     fields: list = key(
-        ["timeseries", "centreline", "plots", "vtu", "checkpoint"],
+        ["timeseries", "centreline", "vtu", "checkpoint"],
         "-",
-        "outputs to write, any of timeseries, centreline, plots, vtu, vtu_lab "
+        "outputs to write, any of timeseries, centreline, plots (Ym.png, not by "
+        "default: matplotlib costs a third of a short run), vtu, vtu_lab "
         "(a second PVD, rod_lab.pvd, with the points at their lab-frame "
         "positions), checkpoint (solver state at a frame every "
         "output.checkpoint_interval for --resume; removed when the run "

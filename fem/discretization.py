@@ -217,8 +217,6 @@ class RodDiscretization:
         vectors of that dof in every third cell (cells two apart share no dof) are evaluated
         on those cells, 3 x 7 evaluations for P2-P2-DG1 whatever the mesh.
         """
-        from scipy.sparse import coo_matrix
-
         w = fem.Function(self.W)
         _, th, Nt = ufl.split(w)
         expr = fem.Expression(
@@ -250,11 +248,9 @@ class RodDiscretization:
                         rows.append(f * n_nodes + rank[node])
                         cols.append(dofs[cells, loc][nz[0]])
                         vals.append(val[nz] / counts[node])
-        M = coo_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(3 * n_nodes, self.w.x.array.size),
+        return SparseRows(
+            np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), 3 * n_nodes
         )
-        return M.tocsr()
 
     def state(self, T: float, n_scale: float = 1.0, extra: dict | None = None) -> RodState:
         """The current unknown as a RodState at time T, with N = N~ / n_scale."""
@@ -282,3 +278,17 @@ class RodDiscretization:
         th = fem.Function(self.V_X)
         th.interpolate(self.w.sub(1))
         return th.x.array[self.order]
+
+
+class SparseRows:
+    """A sparse matrix as (row, column, value) triples: ``M @ x`` sums value * x[column] by row.
+
+    (numpy's ``bincount`` does the sums: scipy.sparse is not imported for one product per
+    output.)
+    """
+
+    def __init__(self, rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n_rows: int):
+        self.rows, self.cols, self.vals, self.n_rows = rows, cols, vals, n_rows
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        return np.bincount(self.rows, weights=self.vals * x[self.cols], minlength=self.n_rows)

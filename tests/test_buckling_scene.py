@@ -26,6 +26,18 @@ def test_general_shooting_is_the_weakly_nonlinear_threshold_for_a_uniform_rod(de
     )
 
 
+@pytest.mark.parametrize("delta", [0.0, 0.1143, 1.38])
+@pytest.mark.parametrize("inner", [1.0, 0.4])
+def test_the_numpy_propagator_is_the_scipy_shooting(delta, inner):
+    """fem.threshold (what a run's onset uses: no scipy) against fem.references (DOP853)."""
+    from fem import threshold as numpy_shooting
+
+    h = lambda S: inner + (1.0 - inner) * S  # noqa: E731
+    sections = {} if inner == 1.0 else {"b": lambda S: h(S) ** 3, "m": h}
+    got = numpy_shooting.cantilever_threshold(delta, **sections)
+    assert got == pytest.approx(cantilever_threshold(delta, **sections), rel=1e-10)
+
+
 def test_tapered_scene_against_the_tapered_column_threshold():
     sc = scene("cantilever_tapered")
     row = scene_buckling(sc, elements=16)

@@ -65,7 +65,11 @@ def check_has_threshold(scene: Scene) -> None:
 @functools.lru_cache(maxsize=64)
 def _shooting(delta: float, kind: str, values: tuple, nodes: tuple) -> float:
     from fem.profile import Profile
-    from fem.references import cantilever_threshold
+
+    if kind in ("constant", "linear"):  # smooth sections: numpy's propagator, no scipy
+        from fem.threshold import cantilever_threshold
+    else:  # (a table's kinks are met by the adaptive integrator's steps)
+        from fem.references import cantilever_threshold  # type: ignore[assignment]
 
     tr = Profile(kind, values, nodes)
     if tr.is_constant and tr.values[0] == 1.0:
@@ -76,7 +80,9 @@ def _shooting(delta: float, kind: str, values: tuple, nodes: tuple) -> float:
 def threshold(scene: Scene) -> float | None:
     """C* of the scene's rod made straight and unloaded, by shooting (None if it has none).
 
-    Cached per (delta, thickness profile): a sweep's points share it. ~0.1 s the first time.
+    Cached per (delta, thickness profile): a sweep's points share it. Uniform and linearly
+    tapered sections: ``fem.threshold`` (numpy, ~0.03 s); tabulated ones and callables:
+    ``fem.references`` (scipy's DOP853, ~0.1 s after scipy's import).
     """
     try:
         check_has_threshold(scene)

@@ -22,11 +22,10 @@ permissions), 130 interrupted (Ctrl-C, SIGTERM), 141 stdout closed early.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
-from importlib.metadata import version as _version
 
-from runs.cli import branch, buckling, convergence, keys, render, run, sweep
 from runs.cli.common import os_error
 from runs.errors import SceneError
 
@@ -44,29 +43,59 @@ EXIT_CODES = {
 """Every exit status of ``gyrorod`` and what it means (the docs' table of exit status)."""
 
 
-def _parser() -> argparse.ArgumentParser:
+SUBCOMMANDS = {
+    "run": "run",
+    "convergence": "convergence",
+    "buckling": "buckling",
+    "sweep": "sweep",
+    "branch": "branch",
+    "render": "render",
+    "keys": "keys",
+    "scenes": "keys",
+}
+"""Each subcommand and its module in ``runs.cli`` (imported when it is needed: a command
+builds its own parser only, so ``gyrorod run`` imports nothing of the others)."""
+
+
+class _Version(argparse.Action):
+    """``--version``: the installed version, looked up only when asked for."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kw):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib.metadata import version
+
+        print(f"gyrorod {version('gyrorod')}")  # (on stdout, as argparse's own action)
+        parser.exit()
+
+
+def _parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of ``gyrorod``: every subcommand's, or ``command``'s only."""
     ap = argparse.ArgumentParser(
         prog="gyrorod",
         description="Slender elastic rods on unsteadily rotating frames (FE and MoL solvers).",
     )
-    ap.add_argument("--version", action="version", version=f"gyrorod {_version('gyrorod')}")
+    ap.add_argument("--version", action=_Version, help="show the version and exit")
     sub = ap.add_subparsers(dest="command", required=True)
-    for command in (run, convergence, buckling, sweep, branch, render):
-        command.add_parser(sub)
-    keys.add_parsers(sub)
+    names = [SUBCOMMANDS[command]] if command in SUBCOMMANDS else SUBCOMMANDS.values()
+    for name in dict.fromkeys(names):
+        module = importlib.import_module(f"runs.cli.{name}")
+        if name == "keys":
+            module.add_parsers(sub)
+        else:
+            module.add_parser(sub)
     return ap
 
 
-COMMANDS = {
-    "convergence": convergence.cmd,
-    "buckling": buckling.cmd,
-    "sweep": sweep.cmd,
-    "branch": branch.cmd,
-    "render": render.cmd,
-    "keys": lambda args: keys.cmd_keys(),
-    "scenes": lambda args: keys.cmd_scenes(),
-}
-"""Each subcommand (but ``run``, which also takes PETSc options) and what runs it."""
+def _command(name: str, args) -> int:
+    """Run subcommand ``name`` (but ``run``, which also takes PETSc options)."""
+    module = importlib.import_module(f"runs.cli.{SUBCOMMANDS[name]}")
+    if name == "keys":
+        return module.cmd_keys()
+    if name == "scenes":
+        return module.cmd_scenes()
+    return module.cmd(args)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -88,14 +117,16 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    ap = _parser()
+    ap = _parser(argv[0] if argv else None)
     args, extra = ap.parse_known_args(argv)
     try:
         if args.command == "run":
+            from runs.cli import run
+
             return run.cmd(args, extra)
         if extra:
             ap.error(f"unrecognized arguments: {' '.join(extra)}")
-        return COMMANDS[args.command](args)
+        return _command(args.command, args)
     except SceneError as exc:
         print(f"gyrorod: error: {exc}", file=sys.stderr)
         return 2

@@ -19,20 +19,18 @@ Rewriting a file in place (``os.replace`` over an existing name) costs ~1.4 ms o
 disk (the file system starts writing the new file back at once: ``auto_da_alloc``), where a new
 name costs 0.14 ms: a frame is a new file, the PVD and the checkpoint are rewrites.
 
-Checkpoints (always): the solver's checkpoint at a frame of the same run, written as the runner
-writes it (``runs.runner._write_checkpoint``, over the previous one), its parts timed: the
-solver's ``checkpoint()``, the digest, ``np.savez`` to memory, the atomic write. A run checkpoints
-at every frame (261 on the shipped scene); at a wall-time cadence of ``--cadence`` s it takes
-``ceil(wall / cadence)`` (plus one on a stop request).
+Checkpoints (always): the solver's checkpoint at a frame of the same run, written as a run
+writes it (``runs.run.checkpoint.write_checkpoint``, over the previous one), its parts timed:
+the digest, ``np.savez`` to memory, the atomic write. A run checkpoints every
+``output.checkpoint_interval`` s of wall (default 2 s; at every frame up to it: 261 on the
+shipped scene).
 
 Runs (``--runs``): the whole scene in this process (``run_scene``, error estimate off, so the
 outputs are what differs), alternated: ``timeseries`` (``output.fields = ['timeseries']``: no
-frames, no checkpoints), ``today`` (the default outputs with VTK's writer and a checkpoint at
-every frame), ``lean`` (the default outputs as this checkout writes them: the lean writer,
-otherwise today's), ``prototype`` (the wiring this study proposes, by patching the runner:
-frames on a writer thread, the PVD at the cadence, checkpoints at the cadence, each preceded by
-a flush of the frames; :func:`prototype_outputs`). Reported: the run's wall and its outputs'
-cost over the ``timeseries`` run.
+frames, no checkpoints), ``every_frame`` (the default outputs, a checkpoint and the PVD at
+every frame: ``output.checkpoint_interval = 0`` and ``--cadence 0``) and ``defaults`` (the
+default outputs as a run writes them). Reported: the run's wall and CPU and its outputs' cost
+over the ``timeseries`` run.
 
 ``--plots``: Ym.png in a fresh process per way (its imports included), alternated: ``pyplot``
 (``postprocess.plots.plot_midpoint_deflection`` as it is) and ``figure`` (the same plot drawn
@@ -46,7 +44,6 @@ when installed): the arrays, the field data and the time values it reports.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import io
 import math
 import shutil
@@ -58,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from postprocess.background import Cadence, Inline, WriterThread
+from postprocess.background import Inline, WriterThread
 from postprocess.vtu import PVDWriter, read_pvd
 
 WAYS = {
@@ -70,14 +67,14 @@ WAYS = {
 """The ways of writing the frames (``collection_every`` None: the ``--cadence``)."""
 
 
-def frame_states(scene_name: str) -> tuple[object, list]:
-    """(scene, [(row, state)] at the frame times) of one solve of the scene, no files."""
-    from runs.runner import _row, make_solver, output_schedule
+def frame_states(scene_name: str) -> tuple[object, list, list]:
+    """(scene, [(row, state)] at the frame times, checkpoints) of one solve, no files."""
+    from runs.run import make_solver, output_schedule
+    from runs.run.outputs import output_row
     from runs.scene import load_scene, resolve_scene_path
+    from runs.scene.choice import initial_choice
 
     scene = load_scene(resolve_scene_path(scene_name), ["discretization.error_estimate=false"])
-    from runs.estimate import initial_choice
-
     scene = initial_choice(scene, "fe")
     g, prog = scene.groups(), scene.program()
     L, R = scene.geometry.length, scene.geometry.radius
@@ -86,7 +83,7 @@ def frame_states(scene_name: str) -> tuple[object, list]:
     frames, cks = [], []
     for k, T, state in solver.solve(t_out / g.t_star):
         if is_frame[k]:
-            frames.append((_row(g, prog, L, R, float(t_out[k]), T, state), state))
+            frames.append((output_row(g, prog, L, R, float(t_out[k]), T, state), state))
             if k < t_out.size - 1:
                 cks.append(solver.checkpoint())
     return scene, frames, cks
@@ -140,19 +137,19 @@ def frames_study(scene, frames, repeats: int, cadence: float, work: Path) -> dic
 
 def checkpoint_study(cks: list, repeats: int, work: Path) -> dict:
     """Per checkpoint [s]: the whole write and its parts (module docstring), medians."""
-    from runs.runner import _arrays_digest, _write_checkpoint
+    from runs.run.checkpoint import RunCheckpoint, arrays_digest, write_checkpoint
 
     path = work / "checkpoint.npz"
-    meta = {"k": 1, "t": 0.1, "scene_sha256": "0" * 64, "solver": "fe", "wall_time": 1.0}
+    meta = RunCheckpoint(k=1, t=0.1, scene_sha256="0" * 64, solver="fe", wall_time=1.0)
     parts: dict[str, list] = {"write": [], "digest": [], "savez": [], "atomic": []}
     for _ in range(repeats):
         for ck in cks:
             t0 = time.perf_counter()
-            _write_checkpoint(path, ck, meta)
+            write_checkpoint(path, ck, meta)
             parts["write"].append(time.perf_counter() - t0)
             arrays = {f"solver.{k}": np.asarray(v) for k, v in ck.items()}
             t0 = time.perf_counter()
-            _arrays_digest(arrays)
+            arrays_digest(arrays)
             parts["digest"].append(time.perf_counter() - t0)
             buf = io.BytesIO()
             t0 = time.perf_counter()
@@ -167,122 +164,49 @@ def checkpoint_study(cks: list, repeats: int, work: Path) -> dict:
     return {k: statistics.median(v) for k, v in parts.items()}
 
 
-# --- the prototype wiring -----------------------------------------------------------------------
-
-
-@contextlib.contextmanager
-def prototype_outputs(cadence: float = 2.0, thread: bool = True, engine: str = "lean"):
-    """The runner with the proposed wiring, by patching it (what the wiring helper writes).
-
-    ``runs.runner._Outputs`` gets a writer thread shared by its PVD writers, which rewrite the
-    PVD at most every ``cadence`` s; ``close`` closes them (the PVD lists every frame) and the
-    thread. ``runs.runner._write_checkpoint`` writes at most every ``cadence`` s of wall (and
-    always on a stop request), after flushing the frames so that the PVD lists every frame up
-    to the checkpoint. Yields a dict counting the checkpoints written and skipped.
-    """
-    import postprocess.vtu as vtu
-    import runs.runner as rr
-
-    count = {"written": 0, "skipped": 0}
-    state: dict = {}
-    orig_init, orig_close, orig_ck = rr._Outputs.__init__, rr._Outputs.close, rr._write_checkpoint
-    orig_writer = vtu.PVDWriter
-
-    def init(self, *a, **k):
-        self.background = WriterThread() if thread else Inline()
-
-        class Writer(orig_writer):
-            def __init__(w, *wa, **wk):
-                super().__init__(
-                    *wa, background=self.background, collection_every=cadence, engine=engine, **wk
-                )
-
-        vtu.PVDWriter = Writer
-        try:
-            orig_init(self, *a, **k)
-        finally:
-            vtu.PVDWriter = orig_writer
-        state.update(outputs=self, cadence=Cadence(cadence))
-
-    def close(self):
-        try:
-            for w in self.pvd:
-                w.close()
-        finally:
-            self.background.close()
-            orig_close(self)
-
-    def checkpoint(path, solver_ck, meta):
-        if not (state["cadence"].due() or rr._STOP["requested"]):
-            count["skipped"] += 1
-            return
-        for w in state["outputs"].pvd:
-            w.flush()
-        orig_ck(path, solver_ck, meta)
-        state["cadence"].done()
-        count["written"] += 1
-
-    rr._Outputs.__init__, rr._Outputs.close, rr._write_checkpoint = init, close, checkpoint
-    try:
-        yield count
-    finally:
-        rr._Outputs.__init__, rr._Outputs.close, rr._write_checkpoint = (
-            orig_init,
-            orig_close,
-            orig_ck,
-        )
-
-
-@contextlib.contextmanager
-def vtk_frames():
-    """The runner writing frames with VTK's XML writer (today's frames)."""
-    import postprocess.vtu as vtu
-
-    orig = vtu.PVDWriter
-
-    class Writer(orig):
-        def __init__(w, *a, **k):
-            super().__init__(*a, engine="vtk", **k)
-
-    vtu.PVDWriter = Writer
-    try:
-        yield {}
-    finally:
-        vtu.PVDWriter = orig
-
-
-def runs_study(scene_name: str, repeats: int, cadence: float, work: Path) -> dict:
+def runs_study(scene_name: str, repeats: int, work: Path) -> dict:
     """{variant: [(wall [s], CPU [s], checkpoints written)]} of whole runs (module docstring).
 
-    The CPU time (``time.process_time``: every thread of the process) is what a loaded
-    machine does not blur; a writer thread's work is in it.
+    The CPU time (``time.process_time``) is what a loaded machine does not blur.
     """
-    from runs.runner import run_scene
+    import runs.run.loop as loop
+    import runs.run.outputs as outputs
+    from runs.run import run_scene
     from runs.scene import load_scene, resolve_scene_path
 
     base = ["discretization.error_estimate=false"]
     variants = {
-        "timeseries": (base + ["output.fields=['timeseries']"], contextlib.nullcontext),
-        "today": (base, vtk_frames),
-        "lean": (base, contextlib.nullcontext),
-        "prototype": (base, lambda: prototype_outputs(cadence)),
+        "timeseries": ([*base, "output.fields=['timeseries']"], outputs.COLLECTION_INTERVAL),
+        "every_frame": ([*base, "output.checkpoint_interval=0"], 0.0),
+        "defaults": (base, outputs.COLLECTION_INTERVAL),
     }
     res: dict[str, list] = {v: [] for v in variants}
     path = resolve_scene_path(scene_name)
     run_scene(load_scene(path, variants["timeseries"][0]), quiet=True)  # (imports, JIT)
-    for _ in range(repeats):
-        for name, (sets, ctx) in variants.items():
-            scene = load_scene(path, sets)
-            with ctx() as count:
+    count = [0]
+    write = loop.write_checkpoint
+
+    def counted(*a):
+        count[0] += 1
+        write(*a)
+
+    keep = outputs.COLLECTION_INTERVAL
+    loop.write_checkpoint = counted
+    try:
+        for r in range(repeats):
+            for name, (sets, pvd_every) in variants.items():
+                scene, count[0] = load_scene(path, sets), 0
+                outputs.COLLECTION_INTERVAL = pvd_every
                 t0, c0 = time.perf_counter(), time.process_time()
-                res_ = run_scene(scene, out_dir=work / name, quiet=True, overwrite=True)
+                res_ = run_scene(scene, out_dir=work / f"{name}-{r}", quiet=True)
                 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-            n_ck = (count or {}).get("written")
-            if name != "timeseries":  # (every frame listed, each a readable file)
-                frames = read_pvd(work / name)
-                assert len(frames) == res_.columns["t"][::10].size, len(frames)
-                assert all(p.exists() for _, p in frames)
-            res[name].append((wall, cpu, n_ck))
+                if name != "timeseries":  # (every frame listed, each a readable file)
+                    frames = read_pvd(work / f"{name}-{r}")
+                    assert len(frames) == res_.columns["t"][::10].size, len(frames)
+                    assert all(p.exists() for _, p in frames)
+                res[name].append((wall, cpu, count[0]))
+    finally:
+        loop.write_checkpoint, outputs.COLLECTION_INTERVAL = write, keep
     return res
 
 
@@ -404,7 +328,7 @@ def main(argv=None):
         print(
             f"checkpoint: {1e3 * ck['write']:.3f} ms each (digest {1e3 * ck['digest']:.3f}, savez "
             f"{1e3 * ck['savez']:.3f}, atomic write over the last {1e3 * ck['atomic']:.3f} ms); "
-            f"{len(cks)} a run today = {len(cks) * ck['write']:.3f} s; at a {args.cadence:g} s "
+            f"{len(cks)} at every frame = {len(cks) * ck['write']:.3f} s; at a {args.cadence:g} s "
             "cadence, for a run of "
             + ", ".join(f"{w:g} s: {math.ceil(w / args.cadence)}" for w in walls)
         )
@@ -417,7 +341,7 @@ def main(argv=None):
         if args.paraview:
             print(f"ParaView's PVD reader: {paraview_check(scene, frames, work)}")
         if args.runs:
-            rr = runs_study(args.scene, args.repeats, args.cadence, work)
+            rr = runs_study(args.scene, args.repeats, work)
             w_ts = statistics.median(w for w, _, _ in rr["timeseries"])
             c_ts = statistics.median(c for _, c, _ in rr["timeseries"])
             print(
@@ -427,8 +351,7 @@ def main(argv=None):
             for name, v in rr.items():
                 w = statistics.median(x for x, _, _ in v)
                 c = statistics.median(x for _, x, _ in v)
-                cks_ = v[0][2]
-                ck_ = f"  ({cks_} checkpoints)" if cks_ is not None else ""
+                ck_ = f"  ({v[0][2]} checkpoints)"
                 print(
                     f"  {name:12s} wall {w:7.3f} (+{w - w_ts:6.3f})  "
                     f"CPU {c:7.3f} (+{c - c_ts:6.3f}){ck_}"

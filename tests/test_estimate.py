@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -316,17 +317,52 @@ def test_explicit_keys_win_and_auto_keys_are_chosen_for_the_target():
         "cantilever_straight", "discretization.elements=40", "discretization.time_step=0.0007"
     )
     assert choice.auto_keys(explicit, "fe") == ()
+    assert explicit.discretization.integrator == "generalized-alpha"  # ("auto": no pick)
     auto = _scene("cantilever_straight", "discretization.accuracy=1e-3")
-    assert choice.auto_keys(auto, "fe") == ("elements", "time_step")
-    a3 = choice.initial_choice(auto, "fe").discretization
-    a4 = choice.initial_choice(
-        _scene("cantilever_straight", "discretization.accuracy=1e-4"), "fe"
-    ).discretization
-    assert a4.time_step == pytest.approx(a3.time_step / math.sqrt(10))  # second order in time
-    assert a4.elements > a3.elements and a4.elements % 4 == 0
+    assert auto.discretization.integrator == "auto"
+    assert choice.auto_keys(auto, "fe") == ("integrator", "elements", "time_step")
+    assert choice.auto_keys(auto, "mol") == ("elements",)
+    # one integrator given: its mesh and step from its family of the cost model
+    ga = [f"discretization.integrator='{choice.DEFAULT_INTEGRATOR}'"]
+    a3, a4 = (
+        choice.initial_choice(
+            _scene("cantilever_straight", *ga, f"discretization.accuracy={acc}"), "fe"
+        ).discretization
+        for acc in (1e-3, 1e-4)
+    )
+    assert a3.integrator == a4.integrator == "generalized-alpha"
+    assert a4.time_step < a3.time_step / 10 ** (1 / 2.0) and a4.elements >= a3.elements
+    assert a3.elements % 4 == 0 and a4.elements % 4 == 0
     half = _scene("cantilever_straight", "discretization.elements=24")
-    assert choice.auto_keys(half, "fe") == ("time_step",)
+    assert choice.auto_keys(half, "fe") == ("integrator", "time_step")
     assert choice.initial_choice(half, "fe").discretization.elements == 24
+    # adaptive steps: generalized-alpha (the only integrator with a local error estimate)
+    adaptive = _scene("cantilever_straight", "discretization.adaptive=true")
+    assert adaptive.discretization.integrator == "generalized-alpha"
+    assert choice.auto_keys(adaptive, "fe") == ("elements", "time_step", "tolerance")
+
+
+def test_the_cost_model_picks_the_integrator_mesh_and_step():
+    """ "auto" on a fixed-step cantilever: the cheapest family of runs.scene.cost_model."""
+    from runs.scene import cost_model
+
+    for acc in (3e-3, 1e-3, 1e-4):
+        sc = _scene("cantilever_straight", f"discretization.accuracy={acc}")
+        d = choice.initial_choice(sc, "fe").discretization
+        g = sc.groups()
+        pick = cost_model.choose(
+            acc,
+            g.t_star,
+            sc.program().duration,
+            int(sc.program().duration / sc.output.interval) + 2,
+            cost_model.excitation(g.t_star, sc.loading),
+        )
+        assert (d.integrator, d.elements, d.time_step) == (
+            pick.integrator,
+            pick.elements,
+            pytest.approx(pick.time_step),
+        )
+        assert pick.predicted_error <= cost_model.SAFETY * acc * (1 + 1e-12)
 
 
 def test_the_shipped_arch_keeps_its_explicit_discretization():
@@ -335,6 +371,7 @@ def test_the_shipped_arch_keeps_its_explicit_discretization():
     assert None not in (d.elements, d.time_step, d.tolerance)
     assert choice.auto_keys(arch, "fe") == ()
     assert choice.initial_choice(arch, "fe") is arch
+    assert d.integrator == "generalized-alpha" and d.adaptive  # ("auto": what the snap needs)
 
 
 def test_shipped_cantilevers_leave_their_discretization_to_the_accuracy():
@@ -366,7 +403,9 @@ def test_bad_accuracy_settings_are_refused_with_the_allowed_range(value, words):
 
 
 def test_a_missed_target_refines_the_part_that_is_too_large():
-    sc = choice.initial_choice(_scene("cantilever_straight", "discretization.accuracy=1e-3"), "fe")
+    sc = choice.initial_choice(
+        _scene("cantilever_straight", "discretization.integrator='generalized-alpha'"), "fe"
+    )
     d = sc.discretization
     missed = Estimate([], max_dYm=2e-3, solved=True, max_dYm_time=1.9e-3, max_dYm_space=1e-4)
     nxt = accuracy.refine_choice(sc, "fe", missed, ("elements", "time_step"))
@@ -528,3 +567,35 @@ def test_the_large_specimen_is_outside_radau5s_asymptotic_range_at_its_first_ste
     e82, e41, e21 = (float(cells[2]) for cells in rows)
     assert e82 / e41 < 4.0
     assert e41 / e21 > 8.0
+
+
+@pytest.mark.parametrize("integrator", ["generalized-alpha", "radau5"])
+def test_lean_companions_give_the_full_companions_estimate(integrator):
+    """Companions that compute Ym alone (the run's own solver where the mesh is the run's)
+    give the estimate of companions run in full, to round-off."""
+    from runs.run.companion_runs import Solvers, companion_step
+
+    sc = _scene(
+        "cantilever_straight",
+        f"discretization.integrator='{integrator}'",
+        "loading.duration=1.5",
+        "output.fields=['timeseries']",
+        "discretization.error_estimate=false",
+    )
+    res = run_scene(sc, "fe", out_dir=None, quiet=True)
+    run = choice.initial_choice(sc, "fe")
+    on = replace(run, discretization=replace(run.discretization, error_estimate=True))
+    from runs.run import make_solver
+
+    solver = make_solver(run, "fe")
+    list(solver.solve([0.0, 1e-3]))  # (a used solver: the companions restart it)
+    full = companion_step(on, "fe", res.columns, res.summary, Solvers()).estimate
+    lean = companion_step(on, "fe", res.columns, res.summary, Solvers(), solver).estimate
+    assert full is not None and lean is not None and full.max_dYm > 0
+    a, b = full.to_dict(), lean.to_dict()
+    assert a.keys() == b.keys()
+    for k, v in a.items():
+        if isinstance(v, float) and k != "wall_time":
+            assert b[k] == pytest.approx(v, rel=1e-9, abs=1e-15), k
+        elif k != "wall_time":
+            assert b[k] == v, k

@@ -2,7 +2,10 @@
 
 With ``discretization.error_estimate`` the companions of ``runs.run.companions.companions``
 (FE: 2 dt, then 2 dt and N / 2; Radau IIA: dt / 2, then N / 2; MoL: N / 2) are run for their
-time series only (:func:`solve_columns`) and combined by ``runs.run.estimate.estimate``. Arches
+time series only (:func:`solve_columns`) and combined by ``runs.run.estimate.estimate``. The
+companions of a fixed-step FE cantilever compute Ym alone (:class:`LeanCompanions`: the run's
+own solver again where the mesh is the run's, ``fem.midpoint``), the same numbers to round-off
+at the cost of their steps only. Arches
 with ``discretization.outcome_check`` are rerun one level coarser in time, which decides
 whether the snap outcome is resolved (``runs.run.outcome.outcome_resolved``); for the FE that
 rerun is the estimate's first companion, run once. A companion that fails leaves the outcome
@@ -15,9 +18,11 @@ from __future__ import annotations
 import time
 from array import array
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from fem.callbacks import SolverCallback, StepInfo
 from fem.problem import SolverError
 from postprocess import metrics
 from postprocess.io import TIMESERIES_COLUMNS
@@ -39,6 +44,7 @@ from runs.run.sanity import check_finite, force_bound
 from runs.run.solver import SolverFactory, make_solver
 from runs.run.stop import StopState
 from runs.scene.model import Scene
+from runs.scene.validate import check_solver_limits
 
 
 @dataclass
@@ -119,6 +125,102 @@ def solve_columns(
     return {c: np.asarray(v, float) for c, v in rows.items()}
 
 
+LOADING_COLUMNS = ("t", "T", "Omega", "dOmega", "C", "E", "phi")
+"""The time-series columns that depend on the output time alone (the same in every companion)."""
+
+
+class _StopCheck(SolverCallback):
+    """Shows a companion's progress; ends its solve (KeyboardInterrupt) once a stop is requested.
+
+    ``t_star``: the scene's time scale [s] (the progress counts simulated seconds).
+    """
+
+    def __init__(self, stop: StopState, progress: Progress | None = None, t_star: float = 1.0):
+        self.stop, self.progress, self.t_star = stop, progress, t_star
+
+    def on_step(self, info: StepInfo) -> None:
+        """Raise at the first step after the request."""
+        if self.stop.requested:
+            raise KeyboardInterrupt
+        if self.progress is not None:
+            self.progress.update(info.T * self.t_star)
+
+
+@dataclass
+class LeanCompanions:
+    """Companions that compute Ym alone: a fixed-step FE cantilever's (:func:`lean_companions`).
+
+    A companion on the run's mesh reruns the run's solver (no set-up: its forms, JIT modules and
+    matrices are the run's) at its own step; one on another mesh builds a solver once. Both
+    evaluate Ym at the run's output times from the steps' dense output (``fem.midpoint``); the
+    columns of the loading (:data:`LOADING_COLUMNS`) are the run's.
+
+    Attributes:
+        columns: the run's time series.
+        solver: the run's solver (finished).
+        solvers: the run's factory, options and stop request.
+        meshes: the solvers built so far, by elements.
+    """
+
+    columns: dict
+    solver: Any
+    solvers: Solvers
+    meshes: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if getattr(self.solver, "energy", None) is None:  # (an energy meter would slow it)
+            self.meshes[self.solver.elements] = self.solver
+
+    def run(self, scene: Scene, progress: Progress | None = None) -> dict:
+        """The companion ``scene``'s columns (the loading's and Ym).
+
+        ``progress`` is told each step's time and closed at the end.
+        """
+        from fem.midpoint import midpoint_deflections
+
+        check_solver_limits(scene, "fe")
+        d = scene.discretization
+        solver = self.meshes.get(d.elements)
+        if solver is None:
+            solver = self.solvers.factory(scene, "fe", self.solvers.petsc_options)
+            self.meshes[d.elements] = solver
+        g = scene.groups()
+        assert d.time_step is not None
+        T = np.asarray(self.columns["t"], float) / g.t_star
+        check = _StopCheck(self.solvers.stop, progress, g.t_star)
+        try:
+            ym = midpoint_deflections(
+                solver, T, time_step=d.time_step / g.t_star, callbacks=[check]
+            )
+        finally:
+            if progress is not None:
+                progress.close()
+        out = {c: np.asarray(self.columns[c], float) for c in LOADING_COLUMNS if c in self.columns}
+        out["Ym"] = ym
+        return out
+
+
+def lean_companions(scene: Scene, kind: str, columns: dict, solver, solvers: Solvers):
+    """The :class:`LeanCompanions` of a run, or None where its companions run in full.
+
+    Lean: FE cantilevers with inertia at fixed steps, whose solver has a dynamic stepper with a
+    step polynomial (``fem.steppers.base.Stepper.step_polynomial``). Arches, adaptive steps, the
+    MoL and solvers of another kind (a factory's own) run their companions in full.
+    """
+    d = scene.discretization
+    stepper = getattr(solver, "stepper", None)
+    if (
+        kind != "fe"
+        or scene.support.kind != "cantilever"
+        or d.adaptive
+        or not scene.physics.inertia
+        or not hasattr(stepper, "step_polynomial")
+        or not hasattr(solver, "elements")
+    ):
+        return None
+    return LeanCompanions(columns, solver, solvers)
+
+
 def _scalars(scene: Scene, columns: dict) -> dict:
     """The headline scalars of a companion's time series (what the estimate compares)."""
     if scene.support.kind == "arch":
@@ -129,7 +231,12 @@ def _scalars(scene: Scene, columns: dict) -> dict:
 
 
 def _companion_run(
-    scene: Scene, kind: str, what: str, solvers: Solvers, label: str = "companion"
+    scene: Scene,
+    kind: str,
+    what: str,
+    solvers: Solvers,
+    label: str = "companion",
+    lean: LeanCompanions | None = None,
 ) -> CompanionRun:
     """A companion's columns, or why its solver or scene failed.
 
@@ -138,6 +245,8 @@ def _companion_run(
     """
     progress = run_progress(float(scene.program().duration), solvers.quiet, f"{label} ({what})")
     try:
+        if lean is not None:
+            return CompanionRun(columns=lean.run(scene, progress))
         return CompanionRun(
             columns=solve_columns(
                 scene,
@@ -153,7 +262,12 @@ def _companion_run(
 
 
 def companion_step(
-    scene: Scene, kind: str, columns: dict, scalars: dict, solvers: Solvers | None = None
+    scene: Scene,
+    kind: str,
+    columns: dict,
+    scalars: dict,
+    solvers: Solvers | None = None,
+    run_solver=None,
 ) -> CompanionReport:
     """The companion runs of a finished run: its error estimate and (arches) outcome check.
 
@@ -164,6 +278,8 @@ def companion_step(
         scalars: its headline numbers (its summary's keys).
         solvers: how the companions are solved (the run's solver factory, PETSc options and
             stop request).
+        run_solver: the run's finished solver: its companions may reuse it
+            (:func:`lean_companions`; None: every companion builds its own and runs in full).
     """
     solvers = solvers or Solvers()
     d = scene.discretization
@@ -171,19 +287,14 @@ def companion_step(
     if not (d.error_estimate or check) or columns["t"].size < 2:
         return CompanionReport()
     comps = companions(scene, kind) if d.error_estimate else []
-    jobs = [(companion_scene(scene, c), c.what) for c in comps]
-    i_check = None
-    if check:
-        sets = refinement(scene, kind, -1)
-        i_check = next((i for i, c in enumerate(comps) if c.sets == sets), None)
-        if i_check is None:  # (the MoL's, or without an estimate)
-            jobs.insert(0, refined_scene(scene, kind, -1))
-            i_check = 0
+    jobs, i_check = _jobs(scene, kind, comps, check)
     labels = _labels(scene, kind, len(jobs), len(comps), i_check)
+    lean = lean_companions(scene, kind, columns, run_solver, solvers) if run_solver else None
     t0 = time.perf_counter()
     try:
         results = [
-            _companion_run(sc, kind, what, solvers, labels[i]) for i, (sc, what) in enumerate(jobs)
+            _companion_run(sc, kind, what, solvers, labels[i], lean)
+            for i, (sc, what) in enumerate(jobs)
         ]
     except KeyboardInterrupt:  # (the run itself is complete and stays so)
         return CompanionReport(
@@ -205,6 +316,19 @@ def companion_step(
         e.wall_time = (e.wall_time or 0.0) + wall
         report.estimate = e
     return report
+
+
+def _jobs(scene: Scene, kind: str, comps: list, check: bool) -> tuple[list, int | None]:
+    """([(scene, what)] of the companion runs, the index of the outcome check's or None)."""
+    jobs = [(companion_scene(scene, c), c.what) for c in comps]
+    if not check:
+        return jobs, None
+    sets = refinement(scene, kind, -1)
+    i_check = next((i for i, c in enumerate(comps) if c.sets == sets), None)
+    if i_check is None:  # (the MoL's, or without an estimate)
+        jobs.insert(0, refined_scene(scene, kind, -1))
+        i_check = 0
+    return jobs, i_check
 
 
 def _labels(scene: Scene, kind: str, n_jobs: int, n_comps: int, i_check) -> list[str]:

@@ -13,6 +13,7 @@ from typing import Any
 
 from fem.steppers.registry import ERROR_MODES, SCENE_INTEGRATORS
 from forms.physics import SWITCHES
+from runs.scene.choice import AUTO_INTEGRATOR
 from runs.scene.keys import key, table
 
 _MEANING = {sw.name: sw.meaning for sw in SWITCHES}
@@ -236,14 +237,17 @@ class Discretization:
         hi=1,
     )
     integrator: str = key(
-        "generalized-alpha",
+        "auto",
         "-",
-        "FE: time integrator: generalized-alpha "
-        "(one-leg form, the default), midpoint (generalized-alpha at rho_inf = 1), "
-        "radau3, radau5 (Radau IIA with 2 and 3 stages, stiffly accurate, "
-        "orders 3 and 4 in the positions; fixed steps only)",
+        "FE: time integrator: auto (fixed-step cantilevers whose time_step is "
+        "auto: the cheapest of generalized-alpha, radau3, radau5 for "
+        "discretization.accuracy, from a cost model; elsewhere "
+        "generalized-alpha), generalized-alpha (one-leg form), midpoint "
+        "(generalized-alpha at rho_inf = 1), radau3, radau5 (Radau IIA with 2 "
+        "and 3 stages, stiffly accurate, orders 3 and 4 in the positions; "
+        "fixed steps only)",
         kind="str",
-        choices=SCENE_INTEGRATORS,
+        choices=(AUTO_INTEGRATOR, *SCENE_INTEGRATORS),
     )
     error_modes: str = key(
         "acoustic",
@@ -301,17 +305,27 @@ class Output:
         lo_open=True,
     )
     fields: list = key(
-        ["timeseries", "centreline", "plots", "vtu", "checkpoint"],
+        ["timeseries", "centreline", "vtu", "checkpoint"],
         "-",
-        "outputs to write, any of timeseries, centreline, plots, vtu, vtu_lab "
+        "outputs to write, any of timeseries, centreline, plots (Ym.png, not by "
+        "default: matplotlib costs a third of a short run), vtu, vtu_lab "
         "(a second PVD, rod_lab.pvd, with the points at their lab-frame "
-        "positions), checkpoint (solver state at every frame for --resume; "
-        "removed when the run completes), energy (FE dynamic runs: kinetic and "
+        "positions), checkpoint (solver state at a frame every "
+        "output.checkpoint_interval for --resume; removed when the run "
+        "completes), energy (FE dynamic runs: kinetic and "
         "bending energy, the work of each load and the balance residual as "
         "timeseries columns, in J); summary.json and scene.toml are "
         "always written",
         kind="list",
         choices=("timeseries", "centreline", "plots", "vtu", "vtu_lab", "checkpoint", "energy"),
+    )
+    checkpoint_interval: float = key(
+        2.0,
+        "s",
+        "wall time between checkpoints (written at the first frame after it "
+        "has passed, and at a stop request; 0: at every frame); a run "
+        "killed outright resumes from its last one",
+        lo=0,
     )
 
 

@@ -1,13 +1,12 @@
 """ParaView itself opens a run: pvpython renders ``open_in_paraview.py``'s view, checked by pixels.
 
-Skipped, saying why, where pvpython cannot run (not installed, or no display and no xvfb-run):
+Skipped, saying why, where pvpython cannot run (not installed, or no display and no Xvfb):
 ``.ci/run`` installs Debian's ``paraview`` and ``xvfb``. The rod's pixels are the difference
 between the view and the same view without the rod, so colours and lighting do not matter.
 """
 
 import json
 import math
-import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -19,7 +18,13 @@ import tomli_w
 from render_runs import short_run
 
 from postprocess.io import write_summary
-from postprocess.paraview import SCRIPT_NAME, pvpython, run_script, write_paraview_script
+from postprocess.paraview import (
+    SCRIPT_NAME,
+    pvpython,
+    run_script,
+    virtual_display,
+    write_paraview_script,
+)
 from postprocess.vtu import PVDWriter, read_pvd
 
 PV, WHY = pvpython()
@@ -28,6 +33,15 @@ HELPER = Path(__file__).with_name("paraview_pixels.py")
 L, R, B_WIDTH, H, EI = 0.04, 0.35, 0.01, 0.00185, 1e-5
 CURLS = (0.0, 1.0, 2.0, 3.0, 4.0)  # the tangent turns by this much [rad] from the clamp
 SIZE = (480, 272)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def display():
+    """One private X server for the module's ParaView processes (none where DISPLAY is set):
+    ``xvfb-run -a`` per process races with concurrent ones for a display number."""
+    with virtual_display() as name, pytest.MonkeyPatch.context() as mp:
+        mp.setenv("DISPLAY", name)
+        yield name
 
 
 def curling_run(d: Path, support: str = "cantilever") -> Path:
@@ -234,9 +248,8 @@ def test_the_gui_runs_the_script(real_run, tmp_path):
         "import os\n"
         "os._exit(0)\n"
     )
-    xvfb = [] if os.environ.get("DISPLAY") else ["xvfb-run", "-a", "-s", "-screen 0 1280x1024x24"]
     proc = subprocess.run(
-        [*xvfb, shutil.which("paraview"), "--dr", f"--script={wrapper}"],
+        [shutil.which("paraview"), "--dr", f"--script={wrapper}"],
         capture_output=True,
         text=True,
         timeout=300,

@@ -14,7 +14,7 @@ Numerics (the FE solver, P2 elements). Cantilevers: ``discretization.elements = 
 alpha = 5 straight protocol (with a 0.5 s hold): max |Delta Ym| over the whole run 1.2e-4, C_c
 7.78788 vs 7.78790 (2e-5), at half the cost (2.6 s vs 5.1 s). Arches: the arch scene's own
 discretization (adaptive steps at a local error of 1e-5 per step, 32 elements, rho_inf = 0.8, the
-outcome check on: README, "Time integration and snap-through") with ``loading.hold_time = 0.3``
+outcome check on; docs: the integrators' theory page) with ``loading.hold_time = 0.3``
 s and without the error estimate's companion runs (the figures read the snap outcome, whose
 resolution the outcome check decides; :data:`ARCH_SETS`); until gyrorod 0.2 they ran at fixed
 5e-4 s, rho_inf = 0.5, which got violent snaps' outcome wrong.

@@ -250,7 +250,7 @@ def check_scene_options(options: dict, where: str = "solver.petsc") -> dict:
             hint = f"; did you mean {near[0]!r}?" if near else ""
             raise SceneError(
                 f"{path}: not an option a scene file may set{hint} (the allowed "
-                "families are listed in the README; the command line may give "
+                "families: docs/user-guide/petsc-options.md; the command line may give "
                 f"any option: -rod_{name} ...)"
             )
         bad = check(v)

@@ -353,13 +353,18 @@ def plot_convergence(
     _convergence_axes(ax, x, ys, spatial, quantity, unit)
     ax.legend(fontsize=8, loc="upper right" if spatial else "upper left")
     _fitted_title(fig, ax, [line for line in (title, note) if line])
-    paths = save(fig, out)
+    shown = {"files": save(fig, out), **_shown_texts(fig, ax)}
+    plt.close(fig)
+    return shown
+
+
+def _shown_texts(fig, ax) -> dict:
+    """What a convergence plot shows in text: legend, tick labels, their overlap, title, layout."""
     fig.canvas.draw()
     r = fig.canvas.get_renderer()
     labels = [t for t in ax.get_xticklabels() + ax.get_yticklabels() if t.get_text()]
     boxes = [t.get_window_extent(r) for t in labels]
-    shown = {
-        "files": paths,
+    return {
         "legend": [t.get_text() for t in ax.get_legend().get_texts()],
         "xticklabels": [t.get_text() for t in ax.get_xticklabels() if t.get_text()],
         "yticklabels": [t.get_text() for t in ax.get_yticklabels() if t.get_text()],
@@ -367,8 +372,6 @@ def plot_convergence(
         "title": fig.get_suptitle(),
         "layout": layout_problems(fig),
     }
-    plt.close(fig)
-    return shown
 
 
 def _fit_and_guide(ax, x, err, p: float, spatial: bool) -> np.ndarray:

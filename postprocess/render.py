@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -286,23 +286,9 @@ def render_run(
             outside the run, or a file that exists (without ``overwrite``).
         KeyboardInterrupt: passed on, after removing the partly written files.
     """
-    opts = RenderOptions(
-        field=field,
-        frame=frame,
-        fps=fps,
-        every=every,
-        size=tuple(size),
-        trail=trail,
-        panel=panel,
-        tilt=tilt,
-        snapshots=tuple(snapshots or ()),
-        movie=movie,
-        overwrite=overwrite,
-        stamp=stamp,
-        scale_bar=scale_bar,
-        inset=inset,
-        quiet=quiet,
-    )
+    given = locals()  # (the keyword arguments only: nothing else is bound yet)
+    opts = RenderOptions(**{f.name: given[f.name] for f in fields(RenderOptions)})
+    opts = replace(opts, size=tuple(opts.size), snapshots=tuple(opts.snapshots or ()))
     return _render(run_dir, out, opts)
 
 

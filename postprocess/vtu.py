@@ -180,13 +180,7 @@ class PVDWriter:
         if not lab:
             data["displacement"] = cur - ref
         if kappa is not None:
-            k = np.asarray(kappa, float)
-            b = np.ones(n) if stiffness is None else np.asarray(stiffness, float)
-            k0 = np.zeros(n) if kappa0 is None else np.asarray(kappa0, float)
-            data["curvature"] = k / L
-            data["bending_moment"] = B / L * b * (k - k0)
-            if thickness is not None:  # |kappa - kappa0| h / 2: how far from small strains
-                data["surface_strain"] = surface_strain((k - k0) / L, thickness)
+            data.update(self._bending(kappa, stiffness, kappa0, thickness, n))
         if NX is not None and NY is not None:
             fx, fy = B / L**2 * np.asarray(NX, float), B / L**2 * np.asarray(NY, float)
             th = np.asarray(theta, float)
@@ -208,6 +202,17 @@ class PVDWriter:
         if self._cadence.due():
             self._submit_pvd()
         return self.dir / name
+
+    def _bending(self, kappa, stiffness, kappa0, thickness, n: int) -> dict:
+        """Curvature [1/m], bending moment [N m] and (given h) surface strain at the nodes."""
+        L = self.L
+        k = np.asarray(kappa, float)
+        b = np.ones(n) if stiffness is None else np.asarray(stiffness, float)
+        k0 = np.zeros(n) if kappa0 is None else np.asarray(kappa0, float)
+        out = {"curvature": k / L, "bending_moment": self.B / L * b * (k - k0)}
+        if thickness is not None:  # |kappa - kappa0| h / 2: how far from small strains
+            out["surface_strain"] = surface_strain((k - k0) / L, thickness)
+        return out
 
     def _write_frame(self, path: Path, points, data: dict, fields: dict) -> None:
         encode = vtu_bytes if self.engine == "lean" else vtk_vtu_bytes

@@ -49,19 +49,28 @@ def test_an_element_ladder_alone_holds_the_auto_time_step(tmp_path, capsys):
     argv = ["convergence", "cantilever_straight", "--elements", "4,8", "--out", str(out)]
     assert main([*argv, *(a for s in CONSTANT for a in ("--set", s))]) == 0
     text = capsys.readouterr().out
-    dt = initial_choice(load_scene("cantilever_straight", CONSTANT), "fe").discretization.time_step
+    chosen = initial_choice(load_scene("cantilever_straight", CONSTANT), "fe").discretization
+    dt = chosen.time_step
     rows = list(csv.DictReader((out / "convergence.csv").open()))
     assert [float(r["time_step_s"]) for r in rows] == pytest.approx([dt, dt])
-    assert f"held: time_step = {dt:.4g} s (auto" in text
+    assert f"held: time_step = {dt:.4g} s, integrator = {chosen.integrator} (auto" in text
     assert float(rows[0]["error_Ym"]) > 0
+
+
+def test_a_step_given_with_the_ladder_is_not_said_to_be_auto():
+    scene = load_scene("cantilever_straight", CONSTANT)
+    study = convergence_study(scene, [4, 8], time_steps=[0.01])
+    assert [lv.time_step for lv in study.levels] == [0.01, 0.01]
+    assert "time_step" not in study.resolved and "integrator = " in study.resolved
 
 
 def test_a_time_step_ladder_alone_holds_the_auto_elements():
     scene = load_scene("cantilever_straight", CONSTANT)
     study = convergence_study(scene, time_steps=[0.01, 0.005])
-    n = initial_choice(scene, "fe").discretization.elements
+    chosen = initial_choice(scene, "fe").discretization
+    n = chosen.elements
     assert [lv.elements for lv in study.levels] == [n, n]
-    assert study.resolved.startswith(f"held: elements = {n} (auto")
+    assert study.resolved.startswith(f"held: elements = {n}, integrator = {chosen.integrator} (")
     assert study.levels[0].error > 0 and not study.spatial
 
 

@@ -76,6 +76,8 @@ def held_discretization(scene: Scene, kind: str) -> tuple[Scene, dict]:
         resolved["elements"] = dc.elements
     if kind == "fe" and d.time_step is None:
         resolved["time_step"] = dc.time_step
+    if kind == "fe" and d.integrator == "auto":
+        resolved["integrator"] = dc.integrator
     return chosen, resolved
 
 
@@ -204,6 +206,7 @@ def convergence_study(
     """
     kind = solver or scene.solver.kind
     held, resolved = held_discretization(scene, kind)
+    given = {"elements": elements, "time_step": time_steps}  # (given keys are not auto's)
     hd = held.discretization
     elements = list(elements or [hd.elements])
     if kind == "mol":
@@ -227,6 +230,7 @@ def convergence_study(
     order = np.argsort(-h)
     levels = [levels[i] for i in order]
     fit, p_rich = _errors_and_orders(levels, h[order], reference)
+    resolved = {k: v for k, v in resolved.items() if not given.get(k)}
     said = _resolved_text(scene, resolved, "elements" if spatial else "time_step")
     if kind == "mol":
         said = (

@@ -24,8 +24,11 @@ result files only (``postprocess.rundata``: ``DIR`` or ``DIR.partial``); never i
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import signal
+import threading
 import time
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -348,6 +351,32 @@ def _publish(tmp: Path, path: Path, overwrite: bool) -> None:
     os.unlink(tmp)
 
 
+@contextlib.contextmanager
+def _whole_frame():
+    """A Ctrl-C while a frame goes to the encoder is delivered after it.
+
+    The encoder reads frames from a pipe; one cut in two makes it print errors about a corrupt
+    packet, where an interrupted render says one line.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list = []
+
+    def later(*_):
+        if caught:  # (a second Ctrl-C: the encoder may be stuck, do not wait for it)
+            raise KeyboardInterrupt
+        caught.append(True)
+
+    previous = signal.signal(signal.SIGINT, later)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if caught:
+            signal.raise_signal(signal.SIGINT)  # (to the handler it would have reached)
+
+
 def _write_movie(scene: RodScene, path: Path, indices, o: RenderOptions) -> None:
     """Every frame of ``indices`` into ``path``, through a temporary file."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -363,7 +392,8 @@ def _write_movie(scene: RodScene, path: Path, indices, o: RenderOptions) -> None
             indices, disable=o.quiet, delay=1.0, leave=False, unit="frame", desc="render"
         ):
             scene.draw(k)
-            pl.write_frame()
+            with _whole_frame():
+                pl.write_frame()
         pl.mwriter.close()
         pl.mwriter = None
         _publish(tmp, path, o.overwrite)

@@ -285,6 +285,7 @@ def test_end_to_end_mol_matches_run_scene_and_two_workers_match_one(tmp_path):
         "scene.toml",
         "summary.json",
         "timeseries.csv",
+        "timeseries.csv-metadata.json",
     ]
     # points are named by their resolved scene: kappa0 = 0 (the base value) is the same point
     # whether or not it is a grid axis

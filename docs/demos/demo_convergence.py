@@ -37,8 +37,11 @@ OUT = Path(os.environ.get("GYROROD_DEMO_OUT", "results/demos")) / "convergence"
 # itself. The quick mode shortens the 2 s hold to 0.2 s and the ramp's end to 12 rad/s, which
 # still buckles the beam (at about 10 rad/s), and uses coarser ladders.
 
+# The shipped scene leaves the integrator to accuracy on demand (`auto`); this study is of
+# generalized-α, so it names it.
+
 # %%
-sets = ["loading.alpha=10"]
+sets = ["loading.alpha=10", "discretization.integrator='generalized-alpha'"]
 if QUICK:
     sets += ["loading.hold_time=0.2", "loading.omega_e=12"]
 scene = runs.load_scene(runs.SCENES_DIR / "cantilever_straight.toml", sets)

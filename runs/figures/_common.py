@@ -210,6 +210,14 @@ def series(rec: dict) -> dict[str, np.ndarray]:
     return {k: np.asarray(v, float) for k, v in s.items()}
 
 
+def series_rows(s: dict[str, np.ndarray], **fixed) -> list[dict]:
+    """A run's series as data-table rows: ``fixed`` (e.g. alpha, E) then t, Omega, C, Ym."""
+    return [
+        {**fixed, "t": s["t"][j], "Omega": s["Omega"][j], "C": s["C"][j], "Ym": s["Ym"][j]}
+        for j in range(s["t"].size)
+    ]
+
+
 def groups(scene_name: str, sets=()) -> "object":
     """Scene.groups() of a shipped scene with overrides."""
     return load_scene(resolve_scene_path(scene_name), list(sets)).groups()

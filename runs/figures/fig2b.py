@@ -75,7 +75,75 @@ def equilibrium_overlay(out: Path, mode: str = "auto", quick: bool = False):
     ]
 
 
+SERIES_COLUMNS = ["alpha", "E", "t", "Omega", "C", "Ym"]
+ONSET_COLUMNS = [
+    "alpha",
+    "E",
+    "Omega_c",
+    "Omega_c_error",
+    "C_c",
+    "C_c_error",
+    "direction",
+    "onset",
+    "C_c_buckling",
+    "Ym_final",
+]
+
+
+def onset_row(a: float, k: float, res: dict) -> dict:
+    """A run's onset (``fig2b_onset.csv``): Omega_c and C_c with their error bars."""
+    return {
+        "alpha": a,
+        "E": k * a,
+        "Omega_c": res.get("Omega_c"),
+        "Omega_c_error": common.estimated(res, "Omega_c"),
+        "C_c": res.get("C_c"),
+        "C_c_error": common.estimated(res, "C_c"),
+        "direction": res.get("direction"),
+        "onset": res.get("onset"),
+        "C_c_buckling": res.get("C_c_buckling"),
+        "Ym_final": res.get("Ym_final"),
+    }
+
+
+def plot_run(ax, a: float, k: float, s: dict, res: dict, color: str) -> None:
+    """One alpha's Ym(Omega) and its onset star."""
+    ax.plot(
+        s["Omega"],
+        s["Ym"],
+        color=color,
+        label=rf"$\alpha$ = {a:g} rad/s$^2$ ($\mathcal{{E}}$ = {k * a:.3f})",
+    )
+    common.mark_onsets(ax, res, "Omega", lambda d: 0.15 * d, color, ms=12, mec="k", zorder=5)
+
+
+def plot_equilibrium(ax, eq) -> None:
+    """The perfect beam's equilibrium branches, stable solid, unstable dashed."""
+    from postprocess.plots import plot_stability
+
+    for n, (_, om, ym, st) in enumerate(eq):
+        labels = (r"equilibrium, perfect beam ($\alpha$ = 0): stable", "equilibrium: unstable")
+        plot_stability(ax, om, ym, st, labels if n == 0 else (None, None), color="k", lw=1)
+
+
+def style(ax) -> None:
+    """The onset threshold |Ym| = 0.15, labels, limits, legend."""
+    ax.axhline(0.15, color="0.8", lw=0.6, ls=":")
+    ax.axhline(-0.15, color="0.8", lw=0.6, ls=":")
+    ax.set_xlabel(r"$\Omega$ [rad/s]")
+    ax.set_ylabel(r"$Y_\mathrm{m} = y_\mathrm{m}/L$")
+    ax.set_xlim(5, 15)
+    ax.set_title("Fig. 2(b): straight cantilever, FE simulation", fontsize=9)
+    ax.legend(fontsize=6.5, loc="upper left")
+    ax.set_ylim(-0.5, 0.5)
+
+
 def write(recs, k, out: Path, branch_mode="auto", quick: bool = False) -> dict:
+    """Draw ``fig2b.png/.pdf`` from the runs' records, write ``fig2b.csv``, ``fig2b_onset.csv``.
+
+    Returns:
+        ``{"onset": the onset rows, "equilibrium_overlaid": bool}``.
+    """
     rows, onset = [], []
     plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 3.8))
@@ -86,72 +154,17 @@ def write(recs, k, out: Path, branch_mode="auto", quick: bool = False) -> dict:
         if not s:
             print(f"fig2b: alpha = {a}: run {rec['status']}: {rec.get('error')}", file=sys.stderr)
             continue
-        for j in range(s["t"].size):
-            rows.append(
-                {
-                    "alpha": a,
-                    "E": k * a,
-                    "t": s["t"][j],
-                    "Omega": s["Omega"][j],
-                    "C": s["C"][j],
-                    "Ym": s["Ym"][j],
-                }
-            )
-        ax.plot(
-            s["Omega"],
-            s["Ym"],
-            color=f"C{i}",
-            label=rf"$\alpha$ = {a:g} rad/s$^2$ ($\mathcal{{E}}$ = {k * a:.3f})",
-        )
-        onset.append(
-            {
-                "alpha": a,
-                "E": k * a,
-                "Omega_c": res.get("Omega_c"),
-                "Omega_c_error": common.estimated(res, "Omega_c"),
-                "C_c": res.get("C_c"),
-                "C_c_error": common.estimated(res, "C_c"),
-                "direction": res.get("direction"),
-                "onset": res.get("onset"),
-                "C_c_buckling": res.get("C_c_buckling"),
-                "Ym_final": res.get("Ym_final"),
-            }
-        )
-        common.mark_onsets(ax, res, "Omega", lambda d: 0.15 * d, f"C{i}", ms=12, mec="k", zorder=5)
+        rows += common.series_rows(s, alpha=a, E=k * a)
+        onset.append(onset_row(a, k, res))
+        plot_run(ax, a, k, s, res, f"C{i}")
     eq = equilibrium_overlay(out, branch_mode, quick)
-    from postprocess.plots import plot_stability
-
-    for n, (_, om, ym, st) in enumerate(eq):
-        labels = (r"equilibrium, perfect beam ($\alpha$ = 0): stable", "equilibrium: unstable")
-        plot_stability(ax, om, ym, st, labels if n == 0 else (None, None), color="k", lw=1)
-    ax.axhline(0.15, color="0.8", lw=0.6, ls=":")
-    ax.axhline(-0.15, color="0.8", lw=0.6, ls=":")
-    ax.set_xlabel(r"$\Omega$ [rad/s]")
-    ax.set_ylabel(r"$Y_\mathrm{m} = y_\mathrm{m}/L$")
-    ax.set_xlim(5, 15)
-    ax.set_title("Fig. 2(b): straight cantilever, FE simulation", fontsize=9)
-    ax.legend(fontsize=6.5, loc="upper left")
-    ax.set_ylim(-0.5, 0.5)
+    plot_equilibrium(ax, eq)
+    style(ax)
     fig.tight_layout()
     common.save(fig, out, "fig2b")
     plt.close(fig)
-    common.write_csv(out / "fig2b.csv", ["alpha", "E", "t", "Omega", "C", "Ym"], rows)
-    common.write_csv(
-        out / "fig2b_onset.csv",
-        [
-            "alpha",
-            "E",
-            "Omega_c",
-            "Omega_c_error",
-            "C_c",
-            "C_c_error",
-            "direction",
-            "onset",
-            "C_c_buckling",
-            "Ym_final",
-        ],
-        onset,
-    )
+    common.write_csv(out / "fig2b.csv", SERIES_COLUMNS, rows)
+    common.write_csv(out / "fig2b_onset.csv", ONSET_COLUMNS, onset)
     return {"onset": onset, "equilibrium_overlaid": bool(eq)}
 
 

@@ -84,7 +84,26 @@ def c_star(delta: float) -> float | None:
         return None
 
 
-def write(recs, k, delta, out: Path) -> list[dict]:
+COLUMNS = [
+    "model",
+    "alpha",
+    "E",
+    "C_c",
+    "C_c_error",
+    "onset",
+    "C_c_buckling",
+    "C_c_quasistatic",
+    "Omega_c",
+    "direction",
+    "complete",
+    "error",
+]
+MARKS = {"full": ("s", "C0"), "quasistatic": ("^", "C1"), "no_euler": ("o", "C2")}
+"""Marker and colour of each model's curve."""
+
+
+def onset_rows(recs, k) -> list[dict]:
+    """One row of ``fig2d.csv`` per run of every model, in the records' order."""
     rows = []
     for m, rs in recs.items():
         for rec in rs:
@@ -106,25 +125,39 @@ def write(recs, k, delta, out: Path) -> list[dict]:
                     "error": res.get("error") or rec.get("error"),
                 }
             )
+    return rows
+
+
+def plot_model(ax, m: str, label: str, rows: list[dict]) -> None:
+    """A model's buckling onsets C_c(E) as a curve, its transient first crossings apart."""
+    mine = [r for r in rows if r["model"] == m]
+    pts = [(r["E"], r["C_c_buckling"]) for r in mine if r["C_c_buckling"] is not None]
+    mk, col = MARKS[m]
+    if pts:
+        e, c = zip(*pts, strict=True)
+        ax.plot(
+            e, c, mk + "-", color=col, mfc="none" if m == "no_euler" else col, label=label, lw=0.8
+        )
+    for r in mine:  # the transient first crossings, apart from the curve
+        if r["onset"] != "transient":
+            continue
+        if r["C_c_buckling"] is not None:
+            ax.plot([r["E"], r["E"]], [r["C_c"], r["C_c_buckling"]], color="C3", lw=0.5, ls=":")
+        common.mark_transient(ax, r["E"], r["C_c"], ms=7)
+
+
+def write(recs, k, delta, out: Path) -> list[dict]:
+    """Draw ``fig2d.png/.pdf`` from the three models' records and write ``fig2d.csv``.
+
+    Returns:
+        The rows of ``fig2d.csv``.
+    """
+    rows = onset_rows(recs, k)
     cs = c_star(delta)
     plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 5.0), layout="constrained")
-    marks = {"full": ("s", "C0"), "quasistatic": ("^", "C1"), "no_euler": ("o", "C2")}
     for m, (_, lab) in MODELS.items():
-        mine = [r for r in rows if r["model"] == m]
-        pts = [(r["E"], r["C_c_buckling"]) for r in mine if r["C_c_buckling"] is not None]
-        mk, col = marks[m]
-        if pts:
-            e, c = zip(*pts, strict=True)
-            ax.plot(
-                e, c, mk + "-", color=col, mfc="none" if m == "no_euler" else col, label=lab, lw=0.8
-            )
-        for r in mine:  # the transient first crossings, apart from the curve
-            if r["onset"] != "transient":
-                continue
-            if r["C_c_buckling"] is not None:
-                ax.plot([r["E"], r["E"]], [r["C_c"], r["C_c_buckling"]], color="C3", lw=0.5, ls=":")
-            common.mark_transient(ax, r["E"], r["C_c"], ms=7)
+        plot_model(ax, m, lab, rows)
     if cs is not None:
         ax.axhline(
             cs,
@@ -139,24 +172,7 @@ def write(recs, k, delta, out: Path) -> list[dict]:
     fig.legend(fontsize=6.5, loc="outside lower center")
     common.save(fig, out, "fig2d")
     plt.close(fig)
-    common.write_csv(
-        out / "fig2d.csv",
-        [
-            "model",
-            "alpha",
-            "E",
-            "C_c",
-            "C_c_error",
-            "onset",
-            "C_c_buckling",
-            "C_c_quasistatic",
-            "Omega_c",
-            "direction",
-            "complete",
-            "error",
-        ],
-        rows,
-    )
+    common.write_csv(out / "fig2d.csv", COLUMNS, rows)
     return rows
 
 

@@ -42,7 +42,63 @@ def compute(out: Path, quick: bool = False, workers: int = 2):
     return recs, k
 
 
+SERIES_COLUMNS = ["panel", "alpha", "kappa0", "E", "t", "Omega", "C", "Ym"]
+SUMMARY_COLUMNS = [
+    "panel",
+    "alpha",
+    "kappa0",
+    "E",
+    "C_c",
+    "C_c_error",
+    "direction",
+    "onset",
+    "Ym_final",
+    "Ym_C15",
+    "Ym_error",
+]
+
+
+def summary_row(p: str, a: float, k0: float, k: float, s: dict, res: dict) -> dict:
+    """A run's onset and its Ym at C = 15 (``fig3ab_summary.csv``), with error bars."""
+    return {
+        "panel": p,
+        "alpha": a,
+        "kappa0": k0,
+        "E": k * a,
+        "C_c": res.get("C_c"),
+        "C_c_error": common.estimated(res, "C_c"),
+        "direction": res.get("direction"),
+        "onset": res.get("onset"),
+        "Ym_final": res.get("Ym_final"),
+        "Ym_C15": value_at(s["C"], s["Ym"], 15.0),
+        "Ym_error": common.estimated(res, "max_dYm"),
+    }
+
+
+def plot_run(ax, p: str, a: float, k0: float, k: float, s: dict, res: dict) -> None:
+    """One beam's Ym(C) and its onset in its panel (the panel titled by its alpha)."""
+    col = "C4" if k0 > 0 else "C0"
+    ax.plot(s["C"], s["Ym"], color=col, label=rf"$\kappa_0$ = {k0:+g} m$^{{-1}}$")
+    common.mark_onsets(ax, res, "C", lambda d: 0.15 * d, col, ms=11, mec="k")
+    ax.set_title(rf"({p}) $\alpha$ = {a:g} rad/s$^2$, $\mathcal{{E}}$ = {k * a:.3f}", fontsize=9)
+
+
+def style(axs, k: float) -> None:
+    """Both panels' zero line, labels, left limit (C at Omega = 5 rad/s) and legends."""
+    for ax in axs:
+        ax.axhline(0, color="0.85", lw=0.6)
+        ax.set_xlabel(r"$\mathcal{C}$")
+        ax.set_xlim(left=k * 25.0)
+        ax.legend(fontsize=7)
+    axs[0].set_ylabel(r"$Y_\mathrm{m}$")
+
+
 def write(recs, k, out: Path) -> list[dict]:
+    """Draw ``fig3ab.png/.pdf`` from the runs' records, write ``fig3ab.csv`` and the summary.
+
+    Returns:
+        The rows of ``fig3ab_summary.csv``.
+    """
     plt = common.pyplot()
     fig, axs = plt.subplots(1, 2, figsize=(8, 3.4), sharey=True)
     rows, summ = [], []
@@ -59,71 +115,15 @@ def write(recs, k, out: Path) -> list[dict]:
                 file=sys.stderr,
             )
             continue
-        for j in range(s["t"].size):
-            rows.append(
-                {
-                    "panel": p,
-                    "alpha": a,
-                    "kappa0": k0,
-                    "E": k * a,
-                    "t": s["t"][j],
-                    "Omega": s["Omega"][j],
-                    "C": s["C"][j],
-                    "Ym": s["Ym"][j],
-                }
-            )
-        ym15 = value_at(s["C"], s["Ym"], 15.0)
-        summ.append(
-            {
-                "panel": p,
-                "alpha": a,
-                "kappa0": k0,
-                "E": k * a,
-                "C_c": res.get("C_c"),
-                "C_c_error": common.estimated(res, "C_c"),
-                "direction": res.get("direction"),
-                "onset": res.get("onset"),
-                "Ym_final": res.get("Ym_final"),
-                "Ym_C15": ym15,
-                "Ym_error": common.estimated(res, "max_dYm"),
-            }
-        )
-        ax = axs[i]
-        col = "C4" if k0 > 0 else "C0"
-        ax.plot(s["C"], s["Ym"], color=col, label=rf"$\kappa_0$ = {k0:+g} m$^{{-1}}$")
-        common.mark_onsets(ax, res, "C", lambda d: 0.15 * d, col, ms=11, mec="k")
-        ax.set_title(
-            rf"({p}) $\alpha$ = {a:g} rad/s$^2$, $\mathcal{{E}}$ = {k * a:.3f}", fontsize=9
-        )
-    for ax in axs:
-        ax.axhline(0, color="0.85", lw=0.6)
-        ax.set_xlabel(r"$\mathcal{C}$")
-        ax.set_xlim(left=k * 25.0)
-        ax.legend(fontsize=7)
-    axs[0].set_ylabel(r"$Y_\mathrm{m}$")
+        rows += common.series_rows(s, panel=p, alpha=a, kappa0=k0, E=k * a)
+        summ.append(summary_row(p, a, k0, k, s, res))
+        plot_run(axs[i], p, a, k0, k, s, res)
+    style(axs, k)
     fig.tight_layout()
     common.save(fig, out, "fig3ab")
     plt.close(fig)
-    common.write_csv(
-        out / "fig3ab.csv", ["panel", "alpha", "kappa0", "E", "t", "Omega", "C", "Ym"], rows
-    )
-    common.write_csv(
-        out / "fig3ab_summary.csv",
-        [
-            "panel",
-            "alpha",
-            "kappa0",
-            "E",
-            "C_c",
-            "C_c_error",
-            "direction",
-            "onset",
-            "Ym_final",
-            "Ym_C15",
-            "Ym_error",
-        ],
-        summ,
-    )
+    common.write_csv(out / "fig3ab.csv", SERIES_COLUMNS, rows)
+    common.write_csv(out / "fig3ab_summary.csv", SUMMARY_COLUMNS, summ)
     return summ
 
 

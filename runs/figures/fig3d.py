@@ -90,9 +90,26 @@ def compute(out: Path, quick: bool = False, workers: int = 2, tol: float | None 
     return rows, {"delta": g.delta, "c1_delta": c1_d, "c1_0": c1_0, "k": k}
 
 
-def write(rows, info, out: Path):
-    plt = common.pyplot()
-    fig, ax = plt.subplots(figsize=(5.2, 3.8))
+COLUMNS = [
+    "kappa0_hat",
+    "E_c",
+    "E_lo",
+    "E_hi",
+    "alpha_c",
+    "status",
+    "n_runs",
+    "changes",
+    "E_cross_C15",
+    "E_wnl_delta",
+    "E_wnl_0",
+    "ratio_to_wnl_delta",
+    "ratio_to_wnl_0",
+    "error",
+]
+
+
+def plot_simulation(ax, rows: list[dict]) -> None:
+    """The bisected E_c with their brackets, and Fig. 3(c)'s sign changes of Ym(C = 15)."""
     ok = [r for r in rows if r["E_c"] is not None]
     if ok:
         kh = np.array([r["kappa0_hat"] for r in ok])
@@ -115,6 +132,10 @@ def write(rows, info, out: Path):
             color="C3",
             label=r"sign change of $Y_\mathrm{m}(\mathcal{C}=15)$",
         )
+
+
+def plot_weakly_nonlinear(ax, info: dict) -> None:
+    """The weakly-nonlinear boundaries E_c = kappa0_hat / c1 at the scene's delta and at 0."""
     x = np.linspace(0, 0.22, 50)
     ax.plot(
         x,
@@ -132,6 +153,10 @@ def write(rows, info, out: Path):
         lw=1,
         label=rf"weakly nonlinear, $\delta$ = 0: {1 / info['c1_0']:.2f} $\hat\kappa_0$",
     )
+
+
+def style(ax) -> None:
+    """Limits, labels, the two regions' names and the legend."""
     ax.set_xlim(0, 0.22)
     ax.set_ylim(bottom=0)
     ax.set_xlabel(r"$\hat\kappa_0 = \kappa_0 L$")
@@ -146,29 +171,19 @@ def write(rows, info, out: Path):
     ax.text(0.55, 0.08, "buckles with its curvature", transform=ax.transAxes, fontsize=7)
     ax.set_title("Fig. 3(d): direction-switch boundary", fontsize=9)
     ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(0.0, 0.88))
+
+
+def write(rows, info, out: Path):
+    """Draw ``fig3d.png/.pdf`` from the bisection rows and write them to ``fig3d.csv``."""
+    plt = common.pyplot()
+    fig, ax = plt.subplots(figsize=(5.2, 3.8))
+    plot_simulation(ax, rows)
+    plot_weakly_nonlinear(ax, info)
+    style(ax)
     fig.tight_layout()
     common.save(fig, out, "fig3d")
     plt.close(fig)
-    common.write_csv(
-        out / "fig3d.csv",
-        [
-            "kappa0_hat",
-            "E_c",
-            "E_lo",
-            "E_hi",
-            "alpha_c",
-            "status",
-            "n_runs",
-            "changes",
-            "E_cross_C15",
-            "E_wnl_delta",
-            "E_wnl_0",
-            "ratio_to_wnl_delta",
-            "ratio_to_wnl_0",
-            "error",
-        ],
-        rows,
-    )
+    common.write_csv(out / "fig3d.csv", COLUMNS, rows)
 
 
 def _g(v) -> str:

@@ -182,26 +182,40 @@ def final_points(pts: list[dict]) -> list[dict]:
     return list(best.values())
 
 
-def write(pts, crit, A, prof, out: Path):
-    plt = common.pyplot()
-    fig, axs = plt.subplots(1, 3, figsize=(11, 3.6), gridspec_kw={"width_ratios": [1.3, 1, 1]})
-    ax = axs[0]
-    # the settled reading decides filled/open; a snap that came back (first passage only) is
-    # half filled, so both readings are on the figure
-    kinds = (
-        ("snapped (settled)", lambda q: q["snapped"] is True, "full"),
-        (
-            "snapped, came back",
-            lambda q: q["snapped"] is False and q.get("snapped_first_passage") is True,
-            "left",
-        ),
-        (
-            "no snap",
-            lambda q: q["snapped"] is False and q.get("snapped_first_passage") is not True,
-            "none",
-        ),
-    )
-    for label, which, fill in kinds:
+OUTCOMES = (
+    ("snapped (settled)", lambda q: q["snapped"] is True, "full"),
+    (
+        "snapped, came back",
+        lambda q: q["snapped"] is False and q.get("snapped_first_passage") is True,
+        "left",
+    ),
+    (
+        "no snap",
+        lambda q: q["snapped"] is False and q.get("snapped_first_passage") is not True,
+        "none",
+    ),
+)
+"""Panel (a)'s markers: (label, which points, fill style). The settled reading decides filled
+or open; a snap that came back (first passage only) is half filled, so both readings show."""
+POINT_COLUMNS = [
+    "chi",
+    "alpha",
+    "E",
+    "snapped",
+    "snapped_first_passage",
+    "outcome_resolved",
+    "refined",
+    "Ym_final",
+    "status",
+    "error",
+]
+CRITICAL_COLUMNS = ["chi", "E_c", "E_lo", "E_hi", "status", "n_runs", "A_fit", "error"]
+PROFILE_COLUMNS = ["chi", "state", "Omega", "S", "X", "Y"]
+
+
+def plot_outcomes(ax, pts: list[dict]) -> None:
+    """Every evaluated (E, chi) by its outcome, and the failed runs."""
+    for label, which, fill in OUTCOMES:
         p = [(q["E"], q["chi"]) for q in final_points(pts) if which(q)]
         if p:
             ax.plot(
@@ -210,6 +224,10 @@ def write(pts, crit, A, prof, out: Path):
     f = [(q["E"], q["chi"]) for q in pts if q["snapped"] is None]
     if f:
         ax.plot(*zip(*f, strict=True), "kx", label="run failed")
+
+
+def plot_boundary(ax, crit: list[dict], A) -> None:
+    """The bisected E_c(chi) with their brackets, and the fitted E = A chi^(1/2)."""
     g = [c for c in crit if c["E_c"] is not None]
     if g:
         ax.errorbar(
@@ -230,55 +248,44 @@ def write(pts, crit, A, prof, out: Path):
             lw=1,
             label=rf"$\mathcal{{E}} = {A:.0f}\,\chi^{{1/2}}$ (fit)",
         )
+
+
+def plot_phase_diagram(ax, pts: list[dict], crit: list[dict], A) -> None:
+    """Panel (a): the snapping phase diagram in (E, chi)."""
+    plot_outcomes(ax, pts)
+    plot_boundary(ax, crit, A)
     ax.set_xlabel(r"$\mathcal{E}$")
     ax.set_ylabel(r"$\chi$")
     ax.set_title(r"(a) snapping, $\mathcal{C}_e$ = 373", fontsize=9)
     ax.set_ylim(0.005, 0.14)  # room above the largest chi for the legend
     ax.legend(fontsize=6.5, loc="upper left", ncol=2)
-    for j, chi in enumerate(PROFILE_CHIS):
-        ax = axs[1 + j]
-        for p in prof:
-            if p["chi"] != chi:
-                continue
-            rest = p["state"] == "rest"
-            ax.plot(
-                p["X"],
-                p["Y"],
-                color="0.25" if rest else "0.65",
-                lw=2,
-                label="at rest"
-                if rest
-                else rf"$\Omega$ = {p['Omega']:.0f} rad/s" + (" (snapped)" if p["snapped"] else ""),
-            )
-        ax.set_ylim(-0.01, 0.2)  # y exaggerated ~3x against x
-        ax.set_xlabel(r"$X$ = x/L (rotating frame, outer clamp at 1)")
-        ax.set_title(rf"(c{j + 1}) $\chi$ = {chi:.3f}", fontsize=9)
-        ax.legend(fontsize=7, loc="upper left")
-    axs[1].set_ylabel(r"$Y$ = y/L (scale exaggerated)")
-    fig.tight_layout()
-    common.save(fig, out, "fig4")
-    plt.close(fig)
-    common.write_csv(
-        out / "fig4a.csv",
-        [
-            "chi",
-            "alpha",
-            "E",
-            "snapped",
-            "snapped_first_passage",
-            "outcome_resolved",
-            "refined",
-            "Ym_final",
-            "status",
-            "error",
-        ],
-        pts,
-    )
-    common.write_csv(
-        out / "fig4a_critical.csv",
-        ["chi", "E_c", "E_lo", "E_hi", "status", "n_runs", "A_fit", "error"],
-        crit,
-    )
+
+
+def plot_profiles(ax, prof: list[dict], chi: float, title: str) -> None:
+    """A panel (c): one chi's centreline at rest and rotating."""
+    for p in prof:
+        if p["chi"] != chi:
+            continue
+        rest = p["state"] == "rest"
+        ax.plot(
+            p["X"],
+            p["Y"],
+            color="0.25" if rest else "0.65",
+            lw=2,
+            label="at rest"
+            if rest
+            else rf"$\Omega$ = {p['Omega']:.0f} rad/s" + (" (snapped)" if p["snapped"] else ""),
+        )
+    ax.set_ylim(-0.01, 0.2)  # y exaggerated ~3x against x
+    ax.set_xlabel(r"$X$ = x/L (rotating frame, outer clamp at 1)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper left")
+
+
+def write_csvs(pts: list[dict], crit: list[dict], prof: list[dict], out: Path) -> None:
+    """``fig4a.csv`` (every run), ``fig4a_critical.csv``, ``fig4c.csv`` (one row per node)."""
+    common.write_csv(out / "fig4a.csv", POINT_COLUMNS, pts)
+    common.write_csv(out / "fig4a_critical.csv", CRITICAL_COLUMNS, crit)
     rows = [
         {
             "chi": p["chi"],
@@ -291,7 +298,21 @@ def write(pts, crit, A, prof, out: Path):
         for p in prof
         for s, x, y in zip(p["S"], p["X"], p["Y"], strict=True)
     ]
-    common.write_csv(out / "fig4c.csv", ["chi", "state", "Omega", "S", "X", "Y"], rows)
+    common.write_csv(out / "fig4c.csv", PROFILE_COLUMNS, rows)
+
+
+def write(pts, crit, A, prof, out: Path):
+    """Draw ``fig4.png/.pdf`` (panels a, c1, c2) and write its three CSVs."""
+    plt = common.pyplot()
+    fig, axs = plt.subplots(1, 3, figsize=(11, 3.6), gridspec_kw={"width_ratios": [1.3, 1, 1]})
+    plot_phase_diagram(axs[0], pts, crit, A)
+    for j, chi in enumerate(PROFILE_CHIS):
+        plot_profiles(axs[1 + j], prof, chi, rf"(c{j + 1}) $\chi$ = {chi:.3f}")
+    axs[1].set_ylabel(r"$Y$ = y/L (scale exaggerated)")
+    fig.tight_layout()
+    common.save(fig, out, "fig4")
+    plt.close(fig)
+    write_csvs(pts, crit, prof, out)
 
 
 def main(argv=None) -> int:

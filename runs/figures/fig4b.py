@@ -139,41 +139,61 @@ def name(protocol: str) -> str:
     return "fig4b" if protocol == "paper" else f"fig4b_{protocol}"
 
 
+COLUMNS = [
+    "protocol",
+    "C_e",
+    "Omega_e",
+    "Omega_0",
+    "chi",
+    "E_c",
+    "E_lo",
+    "E_hi",
+    "E_c_mean",
+    "E_lo_mean",
+    "E_hi_mean",
+    "status",
+    "n_runs",
+]
+PANELS = (
+    ("", r"(b1) $\mathcal{E} = k\,\alpha$ (ramp plateau)"),
+    ("_mean", r"(b2) $\mathcal{E} = k\,\overline{\dot\Omega}$ (ramp mean)"),
+)
+"""The two readings of E: (column suffix, panel title)."""
+
+
+def plot_panel(ax, rows: list[dict], suffix: str, title: str, cmap) -> None:
+    """One reading's E_c(chi), a line per C_e coloured by C_e, with the brackets as error bars."""
+    ces = sorted({r["C_e"] for r in rows})
+    for i, ce in enumerate(ces):
+        # every chi of the C_e, NaN where no threshold was found: the line breaks there
+        g = sorted((r for r in rows if r["C_e"] == ce), key=lambda r: r["chi"])
+        if not any(r["E_c" + suffix] is not None for r in g):
+            continue
+        col = {
+            k: np.array([np.nan if r[k + suffix] is None else r[k + suffix] for r in g])
+            for k in ("E_c", "E_lo", "E_hi")
+        }
+        ec = col["E_c"]
+        ax.errorbar(
+            [r["chi"] for r in g],
+            ec,
+            yerr=[ec - col["E_lo"], col["E_hi"] - ec],
+            fmt="o-",
+            ms=4,
+            capsize=2,
+            color=cmap(i / max(len(ces) - 1, 1)),
+            label=rf"$\mathcal{{C}}_e$ = {ce:.0f}",
+        )
+    ax.set_xlabel(r"$\chi$")
+    ax.set_title(title, fontsize=9)
+
+
 def write(rows: list[dict], out: Path, protocol: str = "paper") -> None:
+    """Draw ``<stem>.png/.pdf`` (both readings of E) and write ``<stem>.csv`` (:func:`name`)."""
     plt = common.pyplot()
     fig, axs = plt.subplots(1, 2, figsize=(8.4, 3.6), sharey=True)
-    ces = sorted({r["C_e"] for r in rows})
-    cmap = plt.get_cmap("viridis")
-    for ax, suffix, what in (
-        (axs[0], "", r"(b1) $\mathcal{E} = k\,\alpha$ (ramp plateau)"),
-        (
-            axs[1],
-            "_mean",
-            r"(b2) $\mathcal{E} = k\,\overline{\dot\Omega}$ "
-            "(ramp mean)",
-        ),
-    ):
-        for i, ce in enumerate(ces):
-            # every chi of the C_e, NaN where no threshold was found: the line breaks there
-            g = sorted((r for r in rows if r["C_e"] == ce), key=lambda r: r["chi"])
-            if any(r["E_c" + suffix] is not None for r in g):
-                col = {
-                    k: np.array([np.nan if r[k + suffix] is None else r[k + suffix] for r in g])
-                    for k in ("E_c", "E_lo", "E_hi")
-                }
-                ec = col["E_c"]
-                ax.errorbar(
-                    [r["chi"] for r in g],
-                    ec,
-                    yerr=[ec - col["E_lo"], col["E_hi"] - ec],
-                    fmt="o-",
-                    ms=4,
-                    capsize=2,
-                    color=cmap(i / max(len(ces) - 1, 1)),
-                    label=rf"$\mathcal{{C}}_e$ = {ce:.0f}",
-                )
-        ax.set_xlabel(r"$\chi$")
-        ax.set_title(what, fontsize=9)
+    for ax, (suffix, title) in zip(axs, PANELS, strict=True):
+        plot_panel(ax, rows, suffix, title, plt.get_cmap("viridis"))
     axs[0].set_ylabel(r"$\mathcal{E}_c$ (snapping, settled reading)")
     axs[0].legend(fontsize=6.5, ncol=2)
     fig.suptitle(
@@ -185,25 +205,7 @@ def write(rows: list[dict], out: Path, protocol: str = "paper") -> None:
     stem = name(protocol)
     common.save(fig, out, stem)
     plt.close(fig)
-    common.write_csv(
-        out / f"{stem}.csv",
-        [
-            "protocol",
-            "C_e",
-            "Omega_e",
-            "Omega_0",
-            "chi",
-            "E_c",
-            "E_lo",
-            "E_hi",
-            "E_c_mean",
-            "E_lo_mean",
-            "E_hi_mean",
-            "status",
-            "n_runs",
-        ],
-        rows,
-    )
+    common.write_csv(out / f"{stem}.csv", COLUMNS, rows)
 
 
 def _floats(text: str) -> tuple[float, ...]:

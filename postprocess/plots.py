@@ -147,7 +147,11 @@ def _data_paths(ax):
             continue
         if isinstance(c, LineCollection):  # error bars
             for seg in c.get_segments():
-                yield c.get_label(), ax.transData.transform(np.asarray(seg, float)), True
+                yield (
+                    c.get_label(),
+                    ax.transData.transform(np.asarray(seg, float).reshape(-1, 2)),
+                    True,
+                )
         elif isinstance(c, PathCollection):  # scatter
             yield c.get_label(), ax.transData.transform(np.asarray(c.get_offsets(), float)), False
 

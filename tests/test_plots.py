@@ -59,6 +59,17 @@ def test_layout_problems_reports_overlaps_cut_texts_and_covered_data():
     plt.close("all")
 
 
+def test_layout_check_takes_an_error_bar_with_a_gap():
+    """A NaN point (no threshold found there) leaves an empty error-bar segment."""
+    plt = plots.pyplot()
+    fig, ax = plt.subplots(figsize=(4, 3))
+    nan = float("nan")
+    ax.errorbar([1, 2], [nan, 3], yerr=[[nan, 1], [nan, 1]], fmt="o-", label="x")
+    ax.legend(loc="lower right")
+    assert plots.layout_problems(fig) == []
+    plt.close(fig)
+
+
 @pytest.mark.parametrize(
     "value, error, text",
     [

@@ -112,5 +112,8 @@ def short_mol_run(tmp_path_factory):
     from runs.run import run_scene
 
     out = tmp_path_factory.mktemp("short_mol_run")
-    scene = load_scene(SCENES_DIR / "cantilever_straight.toml", SHORT_CANTILEVER)
+    # (no estimate: its readers need the files, and the MoL's companions of this sudden start
+    # cost several times the run)
+    sets = [*SHORT_CANTILEVER, "discretization.error_estimate=false"]
+    scene = load_scene(SCENES_DIR / "cantilever_straight.toml", sets)
     return out, run_scene(scene, solver="mol", out_dir=out, quiet=True)

@@ -18,6 +18,9 @@ SNAP = [
     "loading.final_hold=0.0",
     "loading.alpha=20",
     "output.fields=['timeseries','energy']",
+    # (the balance is the run's own: no companion runs)
+    "discretization.error_estimate=false",
+    "discretization.outcome_check=false",
 ]
 
 
@@ -71,7 +74,13 @@ def test_energy_columns_are_in_joules_and_only_when_asked(tmp_path):
     assert U0 == pytest.approx(4 * np.pi**2 * 0.05 * g["EI"] / 0.0963526, rel=0.06)
     assert r.summary["energy_balance"]["relative"] < 1e-3
     plain = run_scene(
-        load_scene(SCENES_DIR / "arch.toml", [*SNAP[:-1], "discretization.time_step=1e-3"]),
+        load_scene(
+            SCENES_DIR / "arch.toml",
+            [
+                *(k for k in SNAP if not k.startswith("output.fields")),
+                "discretization.time_step=1e-3",
+            ],
+        ),
         solver="fe",
         quiet=True,
     )

@@ -58,7 +58,17 @@ CASES = {
         [*SHORT, "discretization.integrator='radau5'", "discretization.time_step=7e-3"],
         0.0,
     ),
-    "mol": ([*SHORT, "discretization.rtol=1e-8", "discretization.atol=1e-10"], 1e-6),
+    # (no estimate: the MoL's companions at this tolerance cost minutes; the FE cases check
+    # that the accuracy survives a resume, through the same code)
+    "mol": (
+        [
+            *SHORT,
+            "discretization.rtol=1e-8",
+            "discretization.atol=1e-10",
+            "discretization.error_estimate=false",
+        ],
+        1e-6,
+    ),
 }
 
 
@@ -117,6 +127,8 @@ def test_resumed_run_matches_the_uninterrupted_run(case, tmp_path):
     assert res.summary["C_c"] == full.summary["C_c"] or tol > 0
     # the accuracy target survives the interruption: resumed, the run still says what was
     # asked, what its estimate found and whether that meets it (and one attempt, not two)
+    if case == "mol":
+        return
     acc_a, acc_b = full.summary["accuracy"], s["accuracy"]
     assert acc_b["target"] == acc_a["target"] and acc_b["met"] == acc_a["met"] is not None
     assert acc_b["estimated_error"] == pytest.approx(acc_a["estimated_error"], rel=1e-3)

@@ -23,6 +23,7 @@ import stat
 import struct
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 import zipfile
@@ -107,10 +108,22 @@ class Outcome:
         )
 
 
-def environment(home: Path, **extra) -> dict:
-    """The environment of a probed process: one thread, no display, HOME in its directory.
+CACHE = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+"""The caller's cache (DOLFINx's compiled forms): shared, so no probed process compiles again."""
 
-    PETSc variables of the caller's environment are dropped (a case sets its own).
+
+def _probe_home() -> Path:
+    home = Path(tempfile.gettempdir()) / f"gyrorod-probe-home-{os.getuid()}"
+    home.mkdir(exist_ok=True)
+    return home
+
+
+def environment(home: Path | None = None, **extra) -> dict:
+    """The environment of a probed process: one thread, no display, a HOME of its own.
+
+    HOME is an empty folder outside the case's directory (no ~/.petscrc of the caller), the
+    cache the caller's. PETSc variables of the caller's environment are dropped (a case sets
+    its own).
     """
     env = {
         k: v
@@ -118,7 +131,9 @@ def environment(home: Path, **extra) -> dict:
         if not k.startswith("PETSC_OPTIONS") and k not in ("DISPLAY", "PYTEST_CURRENT_TEST")
     }
     env.update(
-        HOME=str(home),
+        HOME=str(home or _probe_home()),
+        XDG_CACHE_HOME=str(CACHE),
+        MPLCONFIGDIR=str(CACHE / "gyrorod-probe-matplotlib"),
         OPENBLAS_NUM_THREADS="1",
         OMP_NUM_THREADS="1",
         MPLBACKEND="Agg",
@@ -153,7 +168,7 @@ def start(
     return subprocess.Popen(
         cmd,
         cwd=cwd,
-        env=env if env is not None else environment(cwd),
+        env=env if env is not None else environment(),
         stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

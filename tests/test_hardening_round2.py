@@ -157,7 +157,7 @@ def test_a_petscrc_cannot_run_python(tmp_path):
     )
     scratch = tmp_path / "scratch"
     scratch.mkdir()
-    env = sp.environment(tmp_path, TMPDIR=scratch)
+    env = sp.environment(TMPDIR=scratch)
     o = sp.gyrorod(*tiny_args(), cwd=tmp_path, env=env, timeout=PYTEST_TIMEOUT)
     assert not os.listdir(scratch), f"the .petscrc ran tempfile.mkdtemp: {os.listdir(scratch)}"
     assert o.rc == 0, str(o)
@@ -171,7 +171,7 @@ def test_the_command_line_pre_check_runs_no_python_before_refusing(tmp_path):
     """``tempfile.mkdtemp`` is not a preconditioner: refused, and not called to find that out."""
     scratch = tmp_path / "scratch"
     scratch.mkdir()
-    env = sp.environment(tmp_path, TMPDIR=scratch)
+    env = sp.environment(TMPDIR=scratch)
     o = sp.gyrorod(
         *tiny_args("-rod_pc_type", "python", "-rod_pc_python_type", "tempfile.mkdtemp"),
         cwd=tmp_path,

@@ -201,6 +201,25 @@ def test_the_probe_reports_an_option_petsc_never_read():
         check_command_line_options({"snes_rtoll": "1e-9"}, "fe")
 
 
+@PETSC_UNUSED
+def test_mumps_controls_reach_the_runs_factorisation(tmp_path):
+    """Found here: fem.discretization.configure_snes deletes the options right after
+    setFromOptions, before the factorisation reads them, so ``-rod_mat_mumps_icntl_4 3``
+    (MUMPS' verbosity) is applied in the 2 x 2 pre-check only, never in the run."""
+    o = sp.gyrorod(
+        *tiny_args("-rod_pc_factor_mat_solver_type", "mumps", "-rod_mat_mumps_icntl_4", "3"),
+        cwd=tmp_path,
+        timeout=PYTEST_TIMEOUT,
+    )
+    assert o.rc == 0, str(o)
+    sizes = [
+        int(ln.split("=")[-1].split()[1])  # (JOB, N, NNZ)
+        for ln in o.out.splitlines()
+        if "Entering DMUMPS" in ln and "N, NNZ" in ln
+    ]
+    assert any(n > 2 for n in sizes), f"MUMPS printed only for the pre-check's 2 x 2: {sizes}"
+
+
 def test_the_options_a_run_reads_pass_the_probe(capfd):
     """The other side of 3: what PETSc does read must not be refused (today's behaviour)."""
     from runs.petsc_options import check_command_line_options

@@ -666,25 +666,7 @@ def fuzz_run_files(t: Tally, cases: int, seed: int = 25, timeout: float = 90.0) 
 def fuzz_sweep_points(t: Tally, cases: int, seed: int = 7, timeout: float = 90.0) -> None:
     """Damage a stored point record, rerun the sweep."""
     rng = random.Random(seed)
-    sweep = [
-        "sweep",
-        "cantilever_straight",
-        "--solver",
-        "mol",
-        *sp.sets(
-            [
-                "loading.kind='constant'",
-                "loading.duration=0.05",
-                "discretization.elements=6",
-                "output.fields=['timeseries']",
-            ]
-        ),
-        "--grid",
-        "loading.omega=5,6",
-        "--quiet",
-        "--out",
-        "S",
-    ]
+    sweep = sp.mol_sweep("--out", "S")
     with tempfile.TemporaryDirectory(prefix="gyrorod-fuzz-sweep-") as store:
         store = Path(store)
         o = sp.gyrorod(*sweep, cwd=store, timeout=timeout)

@@ -63,6 +63,30 @@ TINY = (
 )
 """A 0.1 s run (20 steps, the time series only): for cases about what happens around a run."""
 
+MOL_SWEEP_SETS = (
+    "loading.kind='constant'",
+    "loading.duration=0.05",
+    "discretization.elements=6",
+    "output.fields=['timeseries']",
+)
+"""A two-point MoL sweep of a 0.05 s run (seconds): for cases about the sweep's files."""
+
+
+def mol_sweep(*extra) -> list[str]:
+    """``gyrorod sweep`` arguments of the two-point MoL sweep, then ``extra``."""
+    return [
+        "sweep",
+        "cantilever_straight",
+        "--solver",
+        "mol",
+        *sets(MOL_SWEEP_SETS),
+        "--grid",
+        "loading.omega=5,6",
+        "--quiet",
+        *extra,
+    ]
+
+
 DOCUMENTED = (0, 1, 2, 3, 4, 130, 141)
 """The exit codes of the README's table (runs.cli.EXIT_CODES)."""
 

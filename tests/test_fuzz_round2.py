@@ -29,30 +29,26 @@ def run(name: str, default: int) -> fz.Tally:
     return t
 
 
-@pytest.mark.xfail(strict=True, reason="issue 25: numbers parsed without limits; non-string keys")
-def test_scene_trees():
-    check(run("scene-trees", 60))
+FAMILIES = [
+    ("scene-trees", 60, "numbers parsed without magnitude/digit limits; non-string keys"),
+    ("set-strings", 60, "numbers parsed without magnitude/digit limits"),
+    ("api-replace", 40, "API objects not revalidated (dataclasses.replace)"),
+    ("api-program", 40, "API objects not revalidated (with_program)"),
+    ("cli-set", 3, "numbers parsed without magnitude/digit limits"),
+]
+"""(family, cases in the default suite, the cause its first cases still find)."""
 
 
-@pytest.mark.xfail(strict=True, reason="issue 25: numbers parsed without magnitude/digit limits")
-def test_set_strings():
-    check(run("set-strings", 60))
-
-
-@pytest.mark.xfail(strict=True, reason="issue 25: API objects not revalidated (replace)")
-def test_api_replace():
-    check(run("api-replace", 40))
-
-
-@pytest.mark.xfail(strict=True, reason="issue 25: API objects not revalidated (with_program)")
-def test_api_program():
-    check(run("api-program", 40))
-
-
-@pytest.mark.xfail(strict=True, reason="issue 25: numbers parsed without magnitude/digit limits")
-def test_cli_set():
-    """Three runs of a short scene with one fuzzed --set each (gyrorod in a fresh process)."""
-    check(run("cli-set", 3))
+@pytest.mark.parametrize(
+    "family, cases",
+    [
+        pytest.param(f, n, marks=pytest.mark.xfail(strict=True, reason=f"issue 25: {why}"), id=f)
+        for f, n, why in FAMILIES
+    ],
+)
+def test_a_few_dozen_cases(family, cases):
+    """In-process families: dozens of cases in seconds; cli-set: three runs of a short scene."""
+    check(run(family, cases))
 
 
 def test_the_properties_catch_what_they_are_meant_to():

@@ -409,31 +409,10 @@ def test_render_refuses_a_pvd_that_lists_missing_frames(finished, tmp_path):
     sp.assert_refused(o, "rod_000003.vtu")
 
 
-def _mol_sweep(*extra):
-    return [
-        "sweep",
-        "cantilever_straight",
-        "--solver",
-        "mol",
-        *sets(
-            [
-                "loading.kind='constant'",
-                "loading.duration=0.05",
-                "discretization.elements=6",
-                "output.fields=['timeseries']",
-            ]
-        ),
-        "--grid",
-        "loading.omega=5,6",
-        "--quiet",
-        *extra,
-    ]
-
-
 @MANIFEST
 def test_sweep_out_empty_is_refused_and_writes_nothing_in_the_working_directory(tmp_path):
     before = sp.tree(tmp_path)
-    o = sp.gyrorod(*_mol_sweep("--out", ""), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
+    o = sp.gyrorod(*sp.mol_sweep("--out", ""), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
     sp.assert_refused(o, "--out")
     assert not sp.differences(before, sp.tree(tmp_path))
 
@@ -444,20 +423,20 @@ def test_sweep_out_into_a_folder_of_the_users_files_is_refused(tmp_path):
     mine.mkdir()
     (mine / "chapter3.tex").write_text("results go here\n")
     before = sp.tree(tmp_path)
-    o = sp.gyrorod(*_mol_sweep("--out", "thesis"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
+    o = sp.gyrorod(*sp.mol_sweep("--out", "thesis"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
     sp.assert_refused(o, "thesis")
     assert not sp.differences(before, sp.tree(tmp_path))
 
 
 @MANIFEST
 def test_an_edited_sweep_point_is_not_reported_as_computed(tmp_path):
-    o = sp.gyrorod(*_mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
+    o = sp.gyrorod(*sp.mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
     assert o.rc == 0, str(o)
     p = sorted((tmp_path / "S" / "points").glob("*.json"))[0]
     rec = sp.read_json(p)
     rec["result"]["Ym_final"] = -999.0
     p.write_text(__import__("json").dumps(rec))
-    o = sp.gyrorod(*_mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
+    o = sp.gyrorod(*sp.mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
     sp.assert_handled(o, codes=(0, 1, 2))
     assert "-999" not in (tmp_path / "S" / "sweep.csv").read_text(), "an edited record believed"
 
@@ -613,11 +592,11 @@ def test_resume_refuses_a_checkpoint_with_deeply_nested_strings(interrupted, tmp
 
 @RECURSION
 def test_a_sweep_handles_a_deeply_nested_point_record(tmp_path):
-    o = sp.gyrorod(*_mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
+    o = sp.gyrorod(*sp.mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
     assert o.rc == 0, str(o)
     p = sorted((tmp_path / "S" / "points").glob("*.json"))[0]
     p.write_text(sp.deep_json())
-    o = sp.gyrorod(*_mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
+    o = sp.gyrorod(*sp.mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
     sp.assert_handled(o, codes=(0, 1, 2), lines=1)
 
 
@@ -1093,7 +1072,7 @@ def test_a_missing_timeseries_on_resume_is_bad_input(interrupted, tmp_path):
 
 @EXITS
 def test_workers_are_not_more_than_the_cores(tmp_path):
-    o = sp.gyrorod(*_mol_sweep("--workers", "64", "--out", "S"), cwd=tmp_path, timeout=120)
+    o = sp.gyrorod(*sp.mol_sweep("--workers", "64", "--out", "S"), cwd=tmp_path, timeout=120)
     if o.rc == 2:
         sp.assert_refused(o, "--workers")
         return

@@ -586,7 +586,7 @@ def _damage(p: Path, how: str, rng: random.Random, victim: Path) -> None:
         if key is not None:
             s[key] = rng.choice([None, -999.0, float("nan"), "x" * 10000, [[]], 10**400, True])
         p.write_text(json.dumps(s))
-    elif how in ("npz edit", "JSON edit") and p.suffix == ".npz":
+    elif how in ("npz edit", "JSON edit") and p.suffix == ".npz" and _loads(p):
         a = sp.npz_arrays(p)
         key = rng.choice(sorted(k for k in a if k != "digest"))
         v = np.array(a[key])
@@ -619,6 +619,14 @@ def _damage(p: Path, how: str, rng: random.Random, victim: Path) -> None:
         _damage(p, "flip bytes", rng, victim)
 
 
+def _loads(p: Path) -> bool:
+    try:
+        sp.npz_arrays(p)
+        return True
+    except (OSError, ValueError, EOFError, KeyError):
+        return False
+
+
 def fuzz_run_files(t: Tally, cases: int, seed: int = 25, timeout: float = 90.0) -> None:
     """Damage one file of an interrupted (resume) or finished (render) run; judge the outcome."""
     rng = random.Random(seed)
@@ -644,7 +652,11 @@ def fuzz_run_files(t: Tally, cases: int, seed: int = 25, timeout: float = 90.0) 
                 if not os.path.lexists(target):
                     target.parent.mkdir(parents=True, exist_ok=True)
                     target.write_bytes(b"")
-                _damage(target, how, rng, victim)
+                try:
+                    _damage(target, how, rng, victim)
+                except Exception as exc:  # noqa: BLE001 - the harness's: not a case
+                    t.notes.append(f"harness: {how} of {name}: {type(exc).__name__}: {exc}")
+                    continue
                 before = sp.tree(tmp, skip=("D", "D.partial", "D.lock"))
                 if action == "resume":
                     args = ["run", "--resume", "D", "--quiet"]
@@ -681,7 +693,11 @@ def fuzz_sweep_points(t: Tally, cases: int, seed: int = 7, timeout: float = 90.0
                 victim.mkdir()
                 (victim / "keep.txt").write_text("the user's\n")
                 p = sorted((tmp / "S" / "points").glob("*.json"))[rng.randrange(2)]
-                _damage(p, how, rng, victim)
+                try:
+                    _damage(p, how, rng, victim)
+                except Exception as exc:  # noqa: BLE001 - the harness's: not a case
+                    t.notes.append(f"harness: {how} of {p.name}: {type(exc).__name__}: {exc}")
+                    continue
                 before = sp.tree(tmp, skip=("S",))
                 o = sp.gyrorod(*sweep, cwd=tmp, timeout=timeout)
                 outcome, note = _judge(o, tmp, before, skip=("S",))
@@ -715,16 +731,21 @@ CAMPAIGN = {
 """Cases per family of the long campaign (python tests/fuzz_round2.py)."""
 
 
-def campaign(sizes: dict[str, int]) -> list[Tally]:
-    """Run the families with the given numbers of cases; their tallies."""
+def campaign(sizes: dict[str, int], save: Callable | None = None) -> list[Tally]:
+    """Run the families with the given numbers of cases; their tallies (``save``d after each)."""
     out = []
     for name, n in sizes.items():
         t = Tally(name)
         t0 = time.perf_counter()
-        FAMILIES[name](t, n)
+        try:
+            FAMILIES[name](t, n)
+        except Exception as exc:  # noqa: BLE001 - the harness's own failure: report, go on
+            t.notes.append(f"HARNESS ERROR after {t.tried} cases: {type(exc).__name__}: {exc}")
         t.seconds = time.perf_counter() - t0
         out.append(t)
         print(t.row(), f"({t.seconds:.0f} s)", flush=True)
+        if save is not None:
+            save(out)
     return out
 
 
@@ -752,21 +773,20 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     names = args.only or list(FAMILIES)
     sizes = {n: args.examples or CAMPAIGN[n] for n in names}
-    tallies = campaign(sizes)
+
+    def save(tallies):
+        if args.json:
+            rows = [
+                {"family": t.family, **t.counts, "seconds": t.seconds, "notes": t.notes}
+                for t in tallies
+            ]
+            Path(args.json).write_text(json.dumps(rows, indent=1))
+
+    tallies = campaign(sizes, save)
     print(table(tallies))
     for t in tallies:
         for note in t.notes[:8]:
             print(f"  {t.family}: {note[:400]}", file=sys.stderr)
-    if args.json:
-        Path(args.json).write_text(
-            json.dumps(
-                [
-                    {"family": t.family, **t.counts, "seconds": t.seconds, "notes": t.notes}
-                    for t in tallies
-                ],
-                indent=1,
-            )
-        )
     return (
         0
         if all(t.counts["traceback"] + t.counts["hang"] + t.counts["lost"] == 0 for t in tallies)

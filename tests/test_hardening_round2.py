@@ -122,32 +122,36 @@ def tiny_args(*extra, out="D"):
 
 
 PETSC_SOURCES = {
-    ".petscrc in the working directory": lambda d, opts: (d / ".petscrc").write_text(opts),
-    "petscrc in the working directory": lambda d, opts: (d / "petscrc").write_text(opts),
-    "~/.petscrc": lambda d, opts: (d / "home" / ".petscrc").write_text(opts),
-    "PETSC_OPTIONS": None,
+    ".petscrc in the working directory": ("snes_monitor", ".petscrc"),
+    "petscrc in the working directory": ("ksp_monitor", "petscrc"),
+    "~/.petscrc": ("snes_converged_reason", "home/.petscrc"),
+    "PETSC_OPTIONS": ("ksp_converged_reason", None),
 }
+"""Every source PETSc reads at initialisation -> (a monitor it sets, the file it is in)."""
 
 
 @PETSC_ENV
-@pytest.mark.parametrize("source", list(PETSC_SOURCES))
-def test_petsc_reads_no_options_but_the_users_command_line(source, tmp_path):
+def test_petsc_reads_no_options_but_the_users_command_line(tmp_path):
     """A scene bundle unpacked and run from its own folder must not be able to write files.
 
-    (The same file with ``-rod_pc_type python -rod_pc_python_type tempfile.mkdtemp`` ran Python.)
+    Each source sets a different monitor writing to its own file (one run tries all four).
+    (The same files with ``-rod_pc_type python -rod_pc_python_type tempfile.mkdtemp`` ran
+    Python.)
     """
     (tmp_path / "home").mkdir()
-    monitor = tmp_path / "monitor.txt"
-    opts = f"-rod_snes_monitor ascii:{monitor}\n"
-    extra = {}
-    if PETSC_SOURCES[source] is None:
-        extra["PETSC_OPTIONS"] = opts.strip()
-    else:
-        PETSC_SOURCES[source](tmp_path, opts)
-    env = sp.environment(tmp_path / "home", **extra)
+    written = {src: tmp_path / f"{i}.txt" for i, src in enumerate(PETSC_SOURCES)}
+    env_opts = ""
+    for src, (option, where) in PETSC_SOURCES.items():
+        line = f"-rod_{option} ascii:{written[src]}\n"
+        if where is None:
+            env_opts += line.strip() + " "
+        else:
+            (tmp_path / where).write_text(line)
+    env = sp.environment(tmp_path / "home", PETSC_OPTIONS=env_opts.strip())
     o = sp.gyrorod(*tiny_args(), cwd=tmp_path, env=env, timeout=PYTEST_TIMEOUT)
     assert o.rc == 0, str(o)
-    assert not monitor.exists(), f"{source} was read by PETSc: it wrote {monitor}"
+    read = [src for src, f in written.items() if f.exists()]
+    assert not read, f"PETSc read {read}: their monitors wrote files"
 
 
 @PETSC_ENV

@@ -296,6 +296,10 @@ def programs():
     return st.tuples(kinds, amp, st.booleans(), dur, bps)
 
 
+class UserCallableError(RuntimeError):
+    """What a fuzzed program's own callable raises (its propagation is not a finding)."""
+
+
 def _program(kind, a, consistent):
     """(omega, domega) of a kind; ``consistent``: domega is omega's derivative."""
 
@@ -321,7 +325,7 @@ def _program(kind, a, consistent):
     if kind == "raise":
 
         def boom(t):
-            raise RuntimeError("user's callable failed")
+            raise UserCallableError("the user's callable failed")
 
         return boom, boom
     return (lambda t: np.zeros(3)), (lambda t: np.zeros(3))
@@ -341,6 +345,8 @@ def _api_outcome(call, note: str, seconds: int = 20) -> tuple[str, str]:
         return ("handled", "") if one_line(text) else ("traceback", f"unreadable: {text[:300]!r}")
     except _Alarm:
         return "hang", f"no answer in {seconds} s <- {note}"
+    except UserCallableError:
+        return "handled", ""  # (the user's own callable raised: theirs to see, unchanged)
     except Exception as exc:  # noqa: BLE001 - the finding
         return "traceback", f"{type(exc).__name__}: {str(exc)[:200]} <- {note}"
 

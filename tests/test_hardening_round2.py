@@ -34,6 +34,8 @@ The cases are grouped by cause (the issue asks for fixes at the cause, one per g
 18. User text echoed raw, and no suggestion for a misspelled scene name.
 19. Warnings leak to stderr (VTK's X server line).
 20. Exit codes (a missing timeseries.csv on resume: 4, not 2; --workers beyond the cores).
+21. Found by the fuzz campaign, beyond the issue: render's reader does not guard its reads
+    (a damaged timeseries.csv, scene.toml or summary.json: tracebacks).
 
 Every case runs in a fresh process (``tests/support_probe.py``: timeout, memory limit, its own
 directory) unless it is about the Python API or about files a run left (then the library is
@@ -83,6 +85,7 @@ BLAME = xfail("wrong key blamed")
 ECHO = xfail("user text echoed raw; no suggestion for a scene name")
 WARNINGS = xfail("warnings leaking to stderr")
 EXITS = xfail("exit codes")
+READER = xfail("render's run reader does not guard its reads (found by the fuzz)")
 
 
 @pytest.fixture(scope="module")
@@ -919,6 +922,28 @@ def test_a_fifo_as_scene_file_is_refused_without_blocking(tmp_path):
     sp.assert_refused(o, "scene.toml")
 
 
+@UNBOUNDED
+def test_render_does_not_block_on_a_fifo_scene(finished, tmp_path):
+    """Found by the fuzz: render read scene.toml with read_text (blocks on a FIFO)."""
+    d = sp.copy_run(finished, tmp_path / "D")
+    (d / "scene.toml").unlink()
+    os.mkfifo(d / "scene.toml")
+    o = sp.gyrorod("render", "D", "--no-movie", "--quiet", cwd=tmp_path, timeout=15)
+    sp.assert_refused(o, "scene.toml")
+
+
+@UNBOUNDED
+def test_a_sweep_does_not_block_on_a_fifo_point_record(tmp_path):
+    """Found by the fuzz: PointStore.get read the record with read_text (blocks on a FIFO)."""
+    o = sp.gyrorod(*sp.mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
+    assert o.rc == 0, str(o)
+    p = sorted((tmp_path / "S" / "points").glob("*.json"))[0]
+    p.unlink()
+    os.mkfifo(p)
+    o = sp.gyrorod(*sp.mol_sweep("--out", "S"), cwd=tmp_path, timeout=20)
+    sp.assert_handled(o, codes=(0, 1, 2), lines=1)
+
+
 # --- 16. signals outside the step loop -------------------------------------------------------
 
 
@@ -1083,3 +1108,25 @@ def test_workers_are_not_more_than_the_cores(tmp_path):
     assert o.rc == 0, str(o)
     used = sp.read_json(tmp_path / "S" / "sweep.json")["workers"]
     assert used <= (os.cpu_count() or 1), f"{used} workers on {os.cpu_count()} cores"
+
+
+# --- 21. render's reader does not guard its reads (found by the fuzz) ------------------------
+
+
+RENDER_DAMAGE = {
+    "timeseries.csv random bytes": ("timeseries.csv", lambda b: os.urandom(3000)),
+    "timeseries.csv cut short": ("timeseries.csv", lambda b: b[:500]),
+    "scene.toml not UTF-8": ("scene.toml", lambda b: b"\xff\xfe" + b),
+    "summary.json not UTF-8": ("summary.json", lambda b: b"\xf2" + b),
+}
+
+
+@READER
+@pytest.mark.parametrize("case", list(RENDER_DAMAGE))
+def test_render_refuses_a_damaged_run_file_in_one_line(case, finished, tmp_path):
+    """ValueError (genfromtxt) and UnicodeDecodeError (read_text) tracebacks."""
+    name, damage = RENDER_DAMAGE[case]
+    d = sp.copy_run(finished, tmp_path / "D")
+    (d / name).write_bytes(damage((d / name).read_bytes()))
+    o = sp.gyrorod("render", "D", "--no-movie", "--quiet", cwd=tmp_path, timeout=PYTEST_TIMEOUT)
+    sp.assert_refused(o, name)

@@ -29,7 +29,7 @@ import sys
 import tempfile
 
 from runs.errors import SceneError
-from runs.petsc_options import ALLOWED
+from runs.scene.petsc_options import ALLOWED
 
 _PROBES = [0]
 

@@ -389,7 +389,7 @@ def fuzz_api_replace(t: Tally, examples: int) -> None:
     """``run_scene`` refuses what ``scene_from_dict`` refuses, before making a solver."""
     from hypothesis import given
 
-    from runs import runner
+    from runs.run import run_scene
     from runs.scene import SceneError, scene_from_dict
 
     base = sp.scene(*sp.TINY)
@@ -412,10 +412,8 @@ def fuzz_api_replace(t: Tally, examples: int) -> None:
         except Exception as exc:  # noqa: BLE001 - the reference itself failed
             t.add("traceback", f"scene_from_dict: {type(exc).__name__}: {exc} <- {note}")
             return
-        real = runner.make_solver
-        runner.make_solver = reached
         try:
-            _bounded(lambda: runner.run_scene(sc, "fe", None, quiet=True), 20)
+            _bounded(lambda: run_scene(sc, "fe", None, quiet=True, solver_factory=reached), 20)
             t.add("lost", f"run_scene returned without a solver <- {note}")
         except _Reached:
             if valid:
@@ -428,8 +426,6 @@ def fuzz_api_replace(t: Tally, examples: int) -> None:
             t.add("hang", f"run_scene set-up did not end <- {note}")
         except Exception as exc:  # noqa: BLE001 - the finding
             t.add("traceback", f"{type(exc).__name__}: {str(exc)[:200]} <- {note}")
-        finally:
-            runner.make_solver = real
 
     case()
 

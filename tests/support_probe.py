@@ -341,14 +341,12 @@ def scene(*overrides):
 
 
 class _StopAfter:
-    """A ``make_solver`` whose solvers ask the run to stop after output ``k`` (as SIGTERM does)."""
+    """A solver factory whose solvers ask the run to stop after output ``k`` (as SIGTERM does)."""
 
-    def __init__(self, real, k):
-        self.real, self.k = real, k
+    def __init__(self, real, k, stop):
+        self.real, self.k, self.stop = real, k, stop
 
     def __call__(self, *a, **kw):
-        from runs import runner
-
         s = self.real(*a, **kw)
         solve = s.solve
 
@@ -356,7 +354,7 @@ class _StopAfter:
             for item in solve(times, resume=resume):
                 yield item
                 if item[0] == self.k:
-                    runner.request_stop()
+                    self.stop.request()
 
         s.solve = cut
         return s
@@ -367,17 +365,20 @@ def interrupted_run(d: Path, overrides=B, solver: str = "fe", k_stop: int = 30) 
 
     In this process, through the library (no import cost per case).
     """
-    from runs import runner
+    from runs.run import StopState, make_solver, run_scene
 
-    sc = scene(*overrides)
-    real = runner.make_solver
-    runner.make_solver = _StopAfter(real, k_stop)
+    stop = StopState()
     try:
-        runner.run_scene(sc, solver, d, quiet=True)
+        run_scene(
+            scene(*overrides),
+            solver,
+            d,
+            quiet=True,
+            solver_factory=_StopAfter(make_solver, k_stop, stop),
+            stop=stop,
+        )
     except KeyboardInterrupt:
         pass
-    finally:
-        runner.make_solver = real
     part = Path(str(d) + ".partial")
     assert (part / "checkpoint.npz").exists(), sorted(os.listdir(part))
     return part
@@ -385,9 +386,9 @@ def interrupted_run(d: Path, overrides=B, solver: str = "fe", k_stop: int = 30) 
 
 def finished_run(d: Path, overrides=B, solver: str = "fe") -> Path:
     """A finished run in ``d`` (in this process)."""
-    from runs import runner
+    from runs.run import run_scene
 
-    runner.run_scene(scene(*overrides), solver, d, quiet=True)
+    run_scene(scene(*overrides), solver, d, quiet=True)
     return d
 
 

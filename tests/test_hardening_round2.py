@@ -78,7 +78,6 @@ API = xfail("API objects not revalidated (dataclasses.replace, with_program)")
 RESTORE = xfail("restored checkpoint not checked for physical sense")
 MET = xfail("convergence reported met when not converged")
 AUTO = xfail("auto discretization keys used as numbers by derived commands")
-BUFFER = xfail("numpy view of a growing array (BufferError)")
 UNBOUNDED = xfail("iterations without a bound after the steps; a blocking open")
 SIGNALS = xfail("signals outside the step loop")
 BLAME = xfail("wrong key blamed")
@@ -201,7 +200,7 @@ def test_a_misspelled_petsc_option_is_refused_naming_it(tmp_path):
 
 @PETSC_UNUSED
 def test_the_probe_reports_an_option_petsc_never_read():
-    from runs.petsc_options import check_command_line_options
+    from runs.scene.petsc_options import check_command_line_options
     from runs.scene import SceneError
 
     with pytest.raises(SceneError, match="snes_rtoll"):
@@ -229,7 +228,7 @@ def test_mumps_controls_reach_the_runs_factorisation(tmp_path):
 
 def test_the_options_a_run_reads_pass_the_probe(capfd):
     """The other side of 3: what PETSc does read must not be refused (today's behaviour)."""
-    from runs.petsc_options import check_command_line_options
+    from runs.scene.petsc_options import check_command_line_options
 
     check_command_line_options(
         {"snes_rtol": "1e-9", "ksp_type": "gmres", "pc_type": "lu", "snes_max_it": "20"}, "fe"
@@ -360,7 +359,7 @@ def test_a_decompression_bomb_as_centreline_is_refused_on_resume(interrupted, tm
 @MANIFEST
 def test_a_folder_that_only_looks_like_a_run_is_not_replaced(tmp_path):
     """Only top-level names were checked: frames/holiday.jpg, render/final_cut.mp4, gone."""
-    from runs.runner import run_scene
+    from runs.run import run_scene
     from runs.scene import SceneError
 
     d = tmp_path / "D"
@@ -378,7 +377,7 @@ def test_a_folder_that_only_looks_like_a_run_is_not_replaced(tmp_path):
 
 @MANIFEST
 def test_a_folder_named_like_the_replaced_run_is_not_deleted(finished, tmp_path):
-    from runs.runner import run_scene
+    from runs.run import run_scene
 
     d = sp.copy_run(finished, tmp_path / "D")
     mine = tmp_path / ".D.replaced"
@@ -393,7 +392,7 @@ def test_a_resume_after_frames_were_deleted_does_not_end_complete_with_missing_f
     interrupted, tmp_path
 ):
     from postprocess.vtu import read_pvd
-    from runs.runner import resume_run
+    from runs.run import resume_run
     from runs.scene import SceneError
 
     d, part = partial_copy(interrupted, tmp_path)
@@ -453,7 +452,7 @@ def test_an_edited_sweep_point_is_not_reported_as_computed(tmp_path):
 
 @LINKS
 def test_resume_does_not_write_the_plot_through_a_planted_link(interrupted, tmp_path):
-    from runs.runner import resume_run
+    from runs.run import resume_run
     from runs.scene import SceneError
 
     d, part = partial_copy(interrupted, tmp_path)
@@ -468,8 +467,13 @@ def test_resume_does_not_write_the_plot_through_a_planted_link(interrupted, tmp_
     assert victim.read_bytes() == b"the user's own picture", "Ym.png written through a link"
 
 
-@LINKS
-@pytest.mark.parametrize("what", ["render/ a link to another folder", "the movie a link to a file"])
+@pytest.mark.parametrize(
+    "what",
+    [
+        pytest.param("render/ a link to another folder", marks=LINKS),
+        "the movie a link to a file",
+    ],
+)
 def test_render_writes_nothing_through_links(what, finished, tmp_path):
     d = sp.copy_run(finished, tmp_path / "D")
     elsewhere = tmp_path / "elsewhere"
@@ -554,7 +558,6 @@ def test_an_absurd_natural_curvature_is_refused_by_buckling(tmp_path):
     sp.assert_refused(o, "geometry.natural_curvature")
 
 
-@NUMBERS
 def test_a_snapshot_beyond_the_run_is_refused_or_drawn_at_the_end(finished, tmp_path):
     """--snapshot 1e17 drew t = 0 (|t - 1e17| is the same for every frame in floating point)."""
     d = sp.copy_run(finished, tmp_path / "D")
@@ -653,7 +656,7 @@ REPLACED = {
     [pytest.param(c, marks=[] if c == "NaN time step" else API) for c in REPLACED],
 )
 def test_run_scene_validates_a_scene_edited_with_dataclasses_replace(case):
-    from runs.runner import run_scene
+    from runs.run import run_scene
 
     sec, key, value = REPLACED[case]
     sc = sp.scene(*TINY)
@@ -717,7 +720,7 @@ def test_a_nan_curvature_callable_is_refused_quickly(tmp_path):
         sc = load_scene(SCENES_DIR / "cantilever_straight.toml", sys.argv[1:])
         g = dataclasses.replace(sc.geometry, natural_curvature=lambda s: np.nan * np.asarray(s))
         try:
-            from runs.runner import run_scene
+            from runs.run import run_scene
             run_scene(dataclasses.replace(sc, geometry=g), "fe", None, quiet=True)
         except SceneError as exc:
             print("refused:", exc)
@@ -861,12 +864,11 @@ def test_a_convergence_study_of_a_quantity_the_solver_has_not_is_refused(tmp_pat
 # --- 14. numpy views of a growing array ---------------------------------------------------
 
 
-@BUFFER
 @pytest.mark.parametrize("solver", ["fe", "mol"])
 def test_a_checkpoint_without_timeseries_runs(solver, tmp_path):
     """``output.fields=['checkpoint']``: BufferError at the second checkpoint, a resumable
     .partial left that blocks the next run."""
-    from runs.runner import run_scene
+    from runs.run import run_scene
 
     d = tmp_path / "D"
     short = [*TINY, "output.fields=['checkpoint']"] + (
@@ -876,9 +878,8 @@ def test_a_checkpoint_without_timeseries_runs(solver, tmp_path):
     assert res.summary["complete"] is True
 
 
-@BUFFER
 def test_a_checkpoint_only_run_resumes(tmp_path):
-    from runs.runner import resume_run
+    from runs.run import resume_run
 
     d = tmp_path / "D"
     sp.interrupted_run(d, [*B, "output.fields=['checkpoint']"], k_stop=30)
@@ -986,14 +987,15 @@ def test_sigterm_after_the_summary_is_not_death_by_signal(tmp_path):
         """
         import os, signal, sys
         from runs import cli
+        from runs.cli import run
 
-        real = cli.report_line
+        real = run.report_line
 
         def report_then_sigterm(s):
             os.kill(os.getpid(), signal.SIGTERM)  # as a kill at that moment
             return real(s)
 
-        cli.report_line = report_then_sigterm
+        run.report_line = report_then_sigterm
         sys.exit(cli.main(sys.argv[1:]))
         """,
         *[a for a in run_args() if a != "--quiet"],
@@ -1020,7 +1022,6 @@ def test_two_sigterms_in_the_onset_summary_stop_the_run(tmp_path):
     sp.assert_handled(o, codes=(130,), lines=2)
 
 
-@SIGNALS
 def test_ctrl_c_during_render_is_one_line_and_leaves_no_truncated_movie(finished, tmp_path):
     sp.copy_run(finished, tmp_path / "D")
     p = sp.start("render", "D", "--out", "movie.gif", "--size", "320x240", "--quiet", cwd=tmp_path)
@@ -1079,7 +1080,6 @@ def test_an_unknown_key_with_a_newline_is_shown_on_one_line(tmp_path):
 # --- 19. warnings leaking to stderr --------------------------------------------------------
 
 
-@WARNINGS
 def test_render_prints_nothing_but_its_result(finished, tmp_path):
     """VTK's "bad X server connection" line reached stderr."""
     sp.copy_run(finished, tmp_path / "D")

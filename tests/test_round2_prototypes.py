@@ -304,7 +304,7 @@ def test_a_point_record_digest_detects_an_edit():
 
 def _check(part: Path, overrides):
     from runs.restore_check import check_restored
-    from runs.runner import read_checkpoint
+    from runs.run.checkpoint import read_checkpoint
 
     sc = sp.scene(*overrides)
     g = sc.groups()

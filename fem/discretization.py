@@ -11,8 +11,7 @@ their forms on it; their SNES are set up by ``fem.newton``.
 
 from __future__ import annotations
 
-import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
-from petsc4py import PETSc
+from fem.petsc_init import PETSc
 
 import numpy as np
 import ufl

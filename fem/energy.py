@@ -22,7 +22,7 @@ Every quantity here is dimensionless (energies in units of B_ref / L); the runne
 
 from __future__ import annotations
 
-import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import ufl

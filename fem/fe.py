@@ -62,7 +62,7 @@ import math
 import time
 from collections.abc import Iterable, Iterator
 
-import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 

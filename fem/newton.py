@@ -1,8 +1,8 @@
 """The Newton solves of the FE rod: SNES set-up, the lean callbacks, and one solve with fallbacks.
 
 PETSc options: prefix ``rod_``. Defaults (:data:`DEFAULT_PETSC_OPTIONS`) < the options dict
-given (keys without the prefix, the scene's ``[solver.petsc]``) < anything already in the PETSc
-options database, e.g. ``-rod_snes_monitor`` on the command line through ``petsc4py.init``.
+given (keys without the prefix: the scene's ``[solver.petsc]``, then the command line's
+``-rod_*``). PETSc reads no other source (``fem.petsc_init``).
 
 :class:`NewtonPolicy` says how the steps reuse their Newton matrix (a constructor argument of
 the FE solver, not a module setting); :class:`JacobianPolicy` is the state the lean Jacobian
@@ -12,11 +12,11 @@ on (MUMPS after a failed factorization, a fresh matrix after a failure with a re
 
 from __future__ import annotations
 
+import atexit
 import time
 from dataclasses import dataclass
 
-import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
-from petsc4py import PETSc
+from fem.petsc_init import PETSc
 
 from fem.problem import SolverError
 
@@ -62,22 +62,46 @@ def _option_value(v):
     return str(v)
 
 
+_LEFT: dict[str, list[str]] = {}
+"""The options :func:`configure_snes` left in PETSc's database, by options prefix."""
+
+
+@atexit.register
+def release_options() -> None:
+    """Remove every option :func:`configure_snes` left (before PETSc finalizes).
+
+    PETSc lists the options left unused when it finalizes (a debug build does by default);
+    those are gyrorod's own defaults that a solver did not need (a line search under
+    ``ksponly``), not the user's mistakes.
+    """
+    opts = PETSc.Options()
+    for names in _LEFT.values():
+        for name in names:
+            opts.delValue(name)
+    _LEFT.clear()
+
+
 def configure_snes(snes, options: dict | None) -> None:
-    """Apply defaults and ``options`` under the SNES prefix; existing database entries win."""
+    """Apply the defaults and ``options`` (without the prefix) under the SNES's prefix.
+
+    The options stay in PETSc's database until the next SNES of the same prefix is configured
+    (then they are replaced as a whole, so nothing of one solver's options reaches another):
+    some are read only when the SNES first solves, after this call (the factorization's own,
+    such as MUMPS' ``mat_mumps_icntl_*``, when it first factors).
+    """
     opts = PETSc.Options()
     prefix = snes.getOptionsPrefix() or ""
+    for name in _LEFT.pop(prefix, []):
+        opts.delValue(name)
     merged = dict(DEFAULT_PETSC_OPTIONS)
     merged.update(options or {})
-    mine = []
+    names = []
     for k, v in merged.items():
         name = prefix + str(k).lstrip("-")
-        if opts.hasName(name):
-            continue
         opts[name] = _option_value(v)
-        mine.append(name)
+        names.append(name)
     snes.setFromOptions()
-    for name in mine:
-        opts.delValue(name)
+    _LEFT[prefix] = names
 
 
 @dataclass(frozen=True)
@@ -249,7 +273,6 @@ class NewtonSolve:
                 pc.getType() == "lu"
                 and pc.getFactorSolverType() == "petsc"
                 and "pc_factor_mat_solver_type" not in self.petsc_options
-                and not PETSc.Options().hasName(OPTIONS_PREFIX + "pc_factor_mat_solver_type")
             )
             self._fallback_ok[snes.handle] = ok
         return ok

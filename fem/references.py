@@ -255,6 +255,8 @@ def between_nodes_error(solver, ref, points=(0.1127016654, 0.3, 0.5, 0.7, 0.8872
     Returns:
         (max |r - r_ref|, max |theta - theta_ref|) over those points of every cell.
     """
+    from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
+
     import ufl
     from dolfinx import fem
 

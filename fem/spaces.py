@@ -54,6 +54,7 @@ def recommended_pair(degree: int = 2) -> ElementPair:
 
 def interval_mesh(elements: int, comm=None):
     """The reference configuration S in [0, 1] with ``elements`` uniform cells."""
+    from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
     from mpi4py import MPI
 
     from dolfinx import mesh
@@ -63,6 +64,8 @@ def interval_mesh(elements: int, comm=None):
 
 def mixed_space(msh, pair: ElementPair):
     """The mixed space positions (vector) x theta x N (vector)."""
+    from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
+
     import basix.ufl
     from dolfinx import fem
 

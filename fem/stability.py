@@ -36,8 +36,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
-from petsc4py import PETSc
+from fem.petsc_init import PETSc
 
 import numpy as np
 import scipy.sparse as sp

@@ -18,7 +18,7 @@ The eigenproblems built on it (buckling, stability) are in ``fem.stability``.
 
 from __future__ import annotations
 
-import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import scipy.sparse as sp

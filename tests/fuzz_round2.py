@@ -583,28 +583,9 @@ def _damage(p: Path, how: str, rng: random.Random, victim: Path) -> None:
     elif how == "deep JSON":
         p.write_text(sp.deep_json(rng.choice([1000, 100_000])))
     elif how == "JSON edit" and p.suffix == ".json":
-        s = json.loads(data)
-        key = rng.choice(sorted(s)) if isinstance(s, dict) and s else None
-        if key is not None:
-            s[key] = rng.choice([None, -999.0, float("nan"), "x" * 10000, [[]], 10**400, True])
-        p.write_text(json.dumps(s))
+        _edit_json(p, data, rng)
     elif how in ("npz edit", "JSON edit") and p.suffix == ".npz" and _loads(p):
-        a = sp.npz_arrays(p)
-        key = rng.choice(sorted(k for k in a if k != "digest"))
-        v = np.array(a[key])
-        if v.dtype.kind == "f" and v.size:
-            v.flat[rng.randrange(v.size)] = rng.choice([0.0, -1.0, -1e300, 1e300, float("nan")])
-        elif v.dtype.kind in "iub" and v.size:
-            v = v.astype(np.int64)
-            v.flat[rng.randrange(v.size)] = rng.choice([0, -1, -3, 10**6, -(10**9)])
-        elif v.dtype.kind == "U":
-            v = np.asarray(rng.choice(["", "[", sp.deep_json(100_000), "{}", "x" * 10000]))
-        a[key] = v
-        a.pop("digest", None)
-        a["digest"] = np.asarray(sp.arrays_digest(a))
-        p.unlink()
-        with open(p, "wb") as f:
-            np.savez(f, **a)
+        _edit_npz(p, rng)
     elif how == "npz bomb":
         p.unlink(missing_ok=True)
         sp.write_npz_bomb(p, "X" if p.name == "centreline.npz" else "solver.w")
@@ -619,6 +600,35 @@ def _damage(p: Path, how: str, rng: random.Random, victim: Path) -> None:
         p.mkdir()
     else:  # (an edit that does not apply to this file: a byte flip instead)
         _damage(p, "flip bytes", rng, victim)
+
+
+def _edit_json(p: Path, data: bytes, rng: random.Random) -> None:
+    """One entry of a JSON object set to an odd value."""
+    s = json.loads(data)
+    key = rng.choice(sorted(s)) if isinstance(s, dict) and s else None
+    if key is not None:
+        s[key] = rng.choice([None, -999.0, float("nan"), "x" * 10000, [[]], 10**400, True])
+    p.write_text(json.dumps(s))
+
+
+def _edit_npz(p: Path, rng: random.Random) -> None:
+    """One value of one array of an .npz changed, and its digest recomputed (crafted)."""
+    a = sp.npz_arrays(p)
+    key = rng.choice(sorted(k for k in a if k != "digest"))
+    v = np.array(a[key])
+    if v.dtype.kind == "f" and v.size:
+        v.flat[rng.randrange(v.size)] = rng.choice([0.0, -1.0, -1e300, 1e300, float("nan")])
+    elif v.dtype.kind in "iub" and v.size:
+        v = v.astype(np.int64)
+        v.flat[rng.randrange(v.size)] = rng.choice([0, -1, -3, 10**6, -(10**9)])
+    elif v.dtype.kind == "U":
+        v = np.asarray(rng.choice(["", "[", sp.deep_json(100_000), "{}", "x" * 10000]))
+    a[key] = v
+    a.pop("digest", None)
+    a["digest"] = np.asarray(sp.arrays_digest(a))
+    p.unlink()
+    with open(p, "wb") as f:
+        np.savez(f, **a)
 
 
 def _loads(p: Path) -> bool:

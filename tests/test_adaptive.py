@@ -6,7 +6,7 @@ below the coarsest one compared, so only the time-discretization error is measur
 
 import math
 
-import dolfinx_solver  # noqa: F401
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import pytest

@@ -4,7 +4,7 @@ The weakly-nonlinear constants come from the independent shooting code (fem.weak
 amplitude alpha = theta(0) (phi0(0) = 1).
 """
 
-import dolfinx_solver  # noqa: F401
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import pytest

@@ -5,7 +5,7 @@ solver with outputs in the middle of its steps: their error converges at the sch
 order and is no larger than at the step ends, so the output cadence no longer limits the step.
 """
 
-import dolfinx_solver  # noqa: F401
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import pytest

@@ -4,7 +4,7 @@ K + U - K_0 - U_0 = W_centrifugal + W_Euler + W_Coriolis - W_damping must close 
 order where the motion is resolved, through an arch's snap too; the Coriolis force does no work.
 """
 
-import dolfinx_solver  # noqa: F401
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import pytest

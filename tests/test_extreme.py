@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 
-import dolfinx_solver  # noqa: F401  (before petsc4py)
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import pytest

@@ -8,8 +8,7 @@ paper's theta-only integro-differential equation by finite differences and Radau
 
 import math
 
-import dolfinx_solver  # noqa: F401
-from petsc4py import PETSc
+from fem.petsc_init import PETSc
 
 import numpy as np
 import pytest
@@ -171,22 +170,20 @@ def test_solver_error_carries_step_time_reason_and_earlier_states_stay_valid():
 
 
 def test_petsc_options_precedence():
-    opts = PETSc.Options()
-    opts["rod_snes_max_it"] = 7  # as if given on the command line: wins
-    try:
-        s = FESolver(
-            problem(C=1.0), elements=4, petsc_options={"snes_max_it": 3, "snes_rtol": 1e-9}
-        )
-        rtol, atol, stol, max_it = s.stepper.problem.solver.getTolerances()[:4]
-        assert max_it == 7
-        assert rtol == pytest.approx(1e-9)  # the dict beats the default
-        assert stol == pytest.approx(DEFAULT_PETSC_OPTIONS["snes_stol"])  # default
-        assert s.stepper.problem.solver.getKSP().getPC().getType() == "lu"
-        # our entries are removed again, the command-line one is left alone
-        assert not opts.hasName("rod_snes_rtol")
-        assert opts.getInt("rod_snes_max_it") == 7
-    finally:
-        opts.delValue("rod_snes_max_it")
+    """The dict over the defaults; a solver's options never reach the next solver's SNES."""
+    s = FESolver(problem(C=1.0), elements=4, petsc_options={"snes_max_it": 3, "snes_rtol": 1e-9})
+    rtol, atol, stol, max_it = s.stepper.problem.solver.getTolerances()[:4]
+    assert max_it == 3 and rtol == pytest.approx(1e-9)  # the dict beats the default
+    assert stol == pytest.approx(DEFAULT_PETSC_OPTIONS["snes_stol"])  # default
+    assert s.stepper.problem.solver.getKSP().getPC().getType() == "lu"
+    other = FESolver(problem(C=1.0), elements=4)
+    rtol, _, _, max_it = other.stepper.problem.solver.getTolerances()[:4]
+    assert rtol == pytest.approx(DEFAULT_PETSC_OPTIONS["snes_rtol"])
+    assert max_it == DEFAULT_PETSC_OPTIONS["snes_max_it"]
+    # (left in the database for the first factorization, replaced by the next solver's)
+    assert PETSc.Options().getReal("rod_snes_rtol") == pytest.approx(
+        DEFAULT_PETSC_OPTIONS["snes_rtol"]
+    )
 
 
 # --- conservation: the Jacobi integral of the rotating frame --------------------------------------

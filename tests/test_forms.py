@@ -9,7 +9,7 @@ is also checked on its own, by zeroing the other coefficients (Constants: no rec
 The energies beside the terms are checked against them: each term is its energy's derivative.
 """
 
-import dolfinx_solver  # noqa: F401  (before dolfinx)
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 from mpi4py import MPI
 
 import numpy as np

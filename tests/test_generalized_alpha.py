@@ -6,7 +6,7 @@ numbers here and through UFL and SNES below (the same methods build the stepper'
 endpoint placement (``EndpointScheme``, study-only) likewise.
 """
 
-import dolfinx_solver  # noqa: F401  (before dolfinx / petsc4py)
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import pytest

@@ -65,9 +65,6 @@ def xfail(cause: str):
     return pytest.mark.xfail(strict=True, reason=f"issue 25: {cause}")
 
 
-PETSC_ENV = xfail("PETSc reads options files and the environment")
-PETSC_PY = xfail("the command-line pre-check runs the user's Python preconditioner")
-PETSC_UNUSED = xfail("unused PETSc options silently ignored")
 SIZES = xfail("sizes driven by input not bounded before work")
 NPZ = xfail("npz arrays decompressed without a bound")
 MANIFEST = xfail("directory replacement trusts top-level names (no manifest)")
@@ -132,7 +129,6 @@ PETSC_SOURCES = {
 """Every source PETSc reads at initialisation -> (a monitor it sets, the file it is in)."""
 
 
-@PETSC_ENV
 def test_petsc_reads_no_options_but_the_users_command_line(tmp_path):
     """A scene bundle unpacked and run from its own folder must not be able to write files.
 
@@ -156,7 +152,6 @@ def test_petsc_reads_no_options_but_the_users_command_line(tmp_path):
     assert not read, f"PETSc read {read}: their monitors wrote files"
 
 
-@PETSC_ENV
 def test_a_petscrc_cannot_run_python(tmp_path):
     (tmp_path / ".petscrc").write_text(
         "-rod_pc_type python\n-rod_pc_python_type tempfile.mkdtemp\n"
@@ -172,7 +167,6 @@ def test_a_petscrc_cannot_run_python(tmp_path):
 # --- 2. the pre-check runs the user's Python preconditioner ------------------------------------
 
 
-@PETSC_PY
 def test_the_command_line_pre_check_runs_no_python_before_refusing(tmp_path):
     """``tempfile.mkdtemp`` is not a preconditioner: refused, and not called to find that out."""
     scratch = tmp_path / "scratch"
@@ -191,23 +185,20 @@ def test_the_command_line_pre_check_runs_no_python_before_refusing(tmp_path):
 # --- 3. unused PETSc options ---------------------------------------------------------------
 
 
-@PETSC_UNUSED
 def test_a_misspelled_petsc_option_is_refused_naming_it(tmp_path):
     o = sp.gyrorod(*tiny_args("-rod_snes_rtoll", "1e-9"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
     sp.assert_refused(o, "-rod_snes_rtoll")
     assert not (tmp_path / "D.partial").exists(), "refused after writing"
 
 
-@PETSC_UNUSED
 def test_the_probe_reports_an_option_petsc_never_read():
-    from runs.scene.petsc_options import check_command_line_options
     from runs.scene import SceneError
+    from runs.scene.petsc_command_line import check_command_line_options
 
     with pytest.raises(SceneError, match="snes_rtoll"):
         check_command_line_options({"snes_rtoll": "1e-9"}, "fe")
 
 
-@PETSC_UNUSED
 def test_mumps_controls_reach_the_runs_factorisation(tmp_path):
     """Found here: fem.discretization.configure_snes deletes the options right after
     setFromOptions, before the factorisation reads them, so ``-rod_mat_mumps_icntl_4 3``
@@ -228,7 +219,7 @@ def test_mumps_controls_reach_the_runs_factorisation(tmp_path):
 
 def test_the_options_a_run_reads_pass_the_probe(capfd):
     """The other side of 3: what PETSc does read must not be refused (today's behaviour)."""
-    from runs.scene.petsc_options import check_command_line_options
+    from runs.scene.petsc_command_line import check_command_line_options
 
     check_command_line_options(
         {"snes_rtol": "1e-9", "ksp_type": "gmres", "pc_type": "lu", "snes_max_it": "20"}, "fe"

@@ -224,3 +224,58 @@ def test_importing_the_mol_side_needs_no_dolfinx(import_time_graph, module):
             todo.extend(d for d in g.get(m, ()) if d in g)
     heavy = {(m, d) for m in seen for d in g[m] if d in DOLFINX_STACK}
     assert not heavy, heavy
+
+
+PETSC_STARTERS = ("dolfinx", "petsc4py", "slepc4py")
+"""Importing any of these starts PETSc (DOLFINx and SLEPc import petsc4py.PETSc)."""
+
+
+def _scopes(tree: ast.AST):
+    """The module and every function of a parsed file, each with its own statements."""
+    yield tree
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            yield node
+
+
+def _own_imports(scope) -> list[tuple[int, str]]:
+    """(line, module) of the imports directly in ``scope`` (not in nested functions)."""
+    out, todo = [], list(ast.iter_child_nodes(scope))
+    while todo:
+        n = todo.pop()
+        if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef, ast.Lambda)):
+            continue
+        if isinstance(n, ast.Import):
+            out += [(n.lineno, a.name) for a in n.names]
+        elif isinstance(n, ast.ImportFrom) and n.module and not n.level:
+            out.append((n.lineno, n.module))
+        todo.extend(ast.iter_child_nodes(n))
+    return sorted(out)
+
+
+def _petsc_started_elsewhere(path: Path) -> list[str]:
+    """Imports of dolfinx/petsc4py/slepc4py not preceded by ``fem.petsc_init`` in their scope.
+
+    The module's own imports run before any of its functions, so an import of
+    ``fem.petsc_init`` at module level covers the functions too.
+    """
+    tree = ast.parse(path.read_text())
+    module_level = _own_imports(tree)
+    covered_everywhere = any(m == "fem.petsc_init" for _, m in module_level)
+    bad = []
+    for scope in _scopes(tree):
+        started = covered_everywhere and scope is not tree
+        for line, m in _own_imports(scope):
+            if m == "fem.petsc_init":
+                started = True
+            elif m.split(".")[0] in PETSC_STARTERS and not started:
+                bad.append(f"{path.relative_to(ROOT)}:{line} imports {m}")
+    return bad
+
+
+def test_petsc_is_started_only_by_fem_petsc_init():
+    """PETSc reads no options file or PETSC_OPTIONS: every import that starts it comes after
+    ``fem.petsc_init`` (``-skip_petscrc``), in the library and in the tests alike."""
+    files = [p for d in (*PACKAGES, "tests") for p in (ROOT / d).rglob("*.py")]
+    bad = [b for p in files if p.name != "petsc_init.py" for b in _petsc_started_elsewhere(p)]
+    assert not bad, bad

@@ -1,5 +1,6 @@
 """PETSc options: scene files through the allow-list (a test per refused family), the command
-line free but tried before the run (runs.scene.petsc_options)."""
+line free but tried before the run (runs.scene.petsc_command_line): refused if PETSc refuses
+an option or never reads it, a Python type checked without being called."""
 
 from __future__ import annotations
 
@@ -7,12 +8,8 @@ import pytest
 
 from runs.cli import main
 from runs.scene import SceneError, scene_from_dict
-from runs.scene.petsc_options import (
-    ALLOWED,
-    REFUSED,
-    check_command_line_options,
-    check_scene_options,
-)
+from runs.scene.petsc_command_line import check_command_line_options, check_python_types
+from runs.scene.petsc_options import ALLOWED, REFUSED, check_scene_options
 
 
 def scene_with(options: dict):
@@ -124,3 +121,51 @@ def test_the_command_line_stays_free(tmp_path):
     with pytest.raises(SceneError, match="FE solver only"):
         check_command_line_options({"snes_monitor": ""}, "mol")
     check_command_line_options({}, "mol")
+
+
+def test_an_option_petsc_never_reads_is_refused_with_a_suggestion():
+    with pytest.raises(SceneError, match=r"-rod_snes_rtoll: .*did you mean -rod_snes_rtol\?"):
+        check_command_line_options({"snes_rtoll": "1e-9"}, "fe")
+
+
+def test_the_options_a_run_reads_are_not_refused():
+    check_command_line_options(
+        {
+            "snes_rtol": "1e-9",
+            "snes_monitor": "",
+            "snes_view": "",
+            "snes_converged_reason": "",
+            "ksp_view": "",
+            "ksp_monitor": "",
+            "snes_linesearch_monitor": "",
+            "snes_max_it": "20",
+            "pc_factor_shift_type": "nonzero",
+        },
+        "fe",
+    )
+
+
+def test_mumps_controls_are_read_only_when_mumps_factors():
+    check_command_line_options(
+        {"pc_factor_mat_solver_type": "mumps", "mat_mumps_icntl_14": "50"}, "fe"
+    )
+    with pytest.raises(SceneError, match="MUMPS controls need"):
+        check_command_line_options({"mat_mumps_icntl_14": "50"}, "fe")
+    # (the scene's own options count: MUMPS chosen there, the control on the command line)
+    check_command_line_options(
+        {"mat_mumps_icntl_14": "50"}, "fe", {"pc_factor_mat_solver_type": "mumps"}
+    )
+
+
+def test_a_python_type_is_checked_without_being_called(tmp_path, monkeypatch):
+    import os
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    with pytest.raises(SceneError, match="pc_python_type tempfile.mkdtemp: is a function"):
+        check_python_types({"pc_type": "python", "pc_python_type": "tempfile.mkdtemp"})
+    assert not os.listdir(tmp_path), "mkdtemp was called"
+    with pytest.raises(SceneError, match="cannot find it"):
+        check_python_types({"pc_type": "python", "pc_python_type": "no_such_module.PC"})
+    rest = check_python_types({"pc_type": "python", "pc_python_type": "fractions.Fraction"})
+    assert rest == {}  # (the probe runs without the Python context)

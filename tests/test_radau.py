@@ -9,7 +9,7 @@ path to the SNES tolerance, not the answer. Alone, on a linear oscillator, the c
 formulas (``fem.steppers.collocation``) show the ODE orders 3 and 5 and L-stability.
 """
 
-import dolfinx_solver  # noqa: F401
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import pytest

@@ -8,168 +8,12 @@ fail (the same input through today's path does the harm).
 
 from __future__ import annotations
 
-import os
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 import support_probe as sp
-
-# --- fem.petsc_init: PETSc started without options files or environment ------------------------
-
-PETSC_SCRIPT = """
-import sys
-mode, monitor = sys.argv[1], sys.argv[2]
-if mode == "start":
-    from fem.petsc_init import start_petsc
-    PETSc = start_petsc()
-else:
-    import dolfinx_solver  # noqa: F401
-    from petsc4py import PETSc
-opts = PETSc.Options()
-# a SNES under the solver's prefix, as fem.discretization.configure_snes makes it
-A = PETSc.Mat().createAIJ([2, 2], nnz=1, comm=PETSc.COMM_SELF)
-A.setValue(0, 0, 2.0); A.setValue(1, 1, 3.0); A.assemble()
-b, x, r = A.createVecLeft(), A.createVecRight(), A.createVecLeft()
-b.set(1.0)
-def F(s, x, f):
-    A.mult(x, f); f.axpy(-1.0, b)
-snes = PETSc.SNES().create(PETSc.COMM_SELF)
-snes.setOptionsPrefix("rod_")
-snes.setFunction(F, r); snes.setJacobian(lambda *a: None, A, A)
-snes.setFromOptions(); snes.solve(None, x)
-print(sorted(opts.getAll()))
-"""
-
-
-@pytest.fixture(scope="module")
-def petsc_sources(tmp_path_factory):
-    """A folder holding every options source PETSc reads, each setting a monitor to a file."""
-    d = tmp_path_factory.mktemp("petscrc")
-    (d / "home").mkdir()
-    files = {name: d / f"{name}.txt" for name in ("dot", "plain", "home", "env")}
-    (d / ".petscrc").write_text(f"-rod_snes_monitor ascii:{files['dot']}\n-from_dot 1\n")
-    (d / "petscrc").write_text(f"-rod_ksp_monitor ascii:{files['plain']}\n-from_plain 1\n")
-    (d / "home" / ".petscrc").write_text(
-        f"-rod_snes_converged_reason ascii:{files['home']}\n-from_home 1\n"
-    )
-    env = sp.environment(
-        d / "home",
-        PETSC_OPTIONS=f"-rod_ksp_converged_reason ascii:{files['env']} -from_env 1",
-    )
-    return d, files, env
-
-
-def test_a_bare_petsc_import_reads_every_source(petsc_sources):
-    """The control: today's ``from petsc4py import PETSc`` reads all four."""
-    d, files, env = petsc_sources
-    for f in files.values():
-        f.unlink(missing_ok=True)
-    o = sp.python(PETSC_SCRIPT, "bare", "-", cwd=d, env=env, timeout=60)
-    assert o.rc == 0, str(o)
-    for name in ("from_dot", "from_plain", "from_home", "from_env"):
-        assert name in o.out, o.out
-    assert all(f.exists() for f in files.values()), {k: f.exists() for k, f in files.items()}
-
-
-def test_start_petsc_reads_none_of_them(petsc_sources):
-    d, files, env = petsc_sources
-    for f in files.values():
-        f.unlink(missing_ok=True)
-    o = sp.python(PETSC_SCRIPT, "start", "-", cwd=d, env=env, timeout=60)
-    assert o.rc == 0, str(o)
-    assert o.out.strip() == "['skip_petscrc']", o.out
-    assert not any(f.exists() for f in files.values()), {k: f.exists() for k, f in files.items()}
-
-
-def test_start_petsc_refuses_to_pretend_after_a_bare_import(tmp_path):
-    o = sp.python(
-        """
-        import dolfinx_solver
-        from petsc4py import PETSc
-        from fem.petsc_init import PETScStartError, start_petsc
-        try:
-            start_petsc()
-        except PETScStartError as exc:
-            print("refused:", exc)
-        """,
-        cwd=tmp_path,
-        timeout=60,
-    )
-    assert o.rc == 0 and "refused:" in o.out, str(o)
-
-
-def test_start_petsc_keeps_the_command_line_options(tmp_path):
-    """What gyrorod sets itself (configure_snes) still reaches PETSc."""
-    o = sp.python(
-        """
-        from fem.petsc_init import start_petsc
-        PETSc = start_petsc()
-        opts = PETSc.Options()
-        opts["rod_snes_rtol"] = "1e-9"
-        snes = PETSc.SNES().create(PETSc.COMM_SELF)
-        snes.setOptionsPrefix("rod_")
-        snes.setFromOptions()
-        print(snes.getTolerances()[0])
-        """,
-        cwd=tmp_path,
-        timeout=60,
-    )
-    assert o.rc == 0 and float(o.out.split()[-1]) == 1e-9, str(o)
-
-
-# --- runs.petsc_probe: unused options, Python types ----------------------------------------------
-
-
-def test_unused_options_finds_a_misspelling_and_nothing_else():
-    from fem.discretization import DEFAULT_PETSC_OPTIONS
-    from runs.petsc_probe import unused_options
-
-    base = DEFAULT_PETSC_OPTIONS
-    assert unused_options({"snes_rtoll": "1e-9"}, base) == ["snes_rtoll"]
-    used = {
-        "snes_rtol": "1e-9",
-        "snes_monitor": "",
-        "snes_view": "",
-        "snes_converged_reason": "",
-        "ksp_view": "",
-        "ksp_monitor": "",
-        "snes_linesearch_monitor": "",
-        "snes_max_it": "20",
-        "pc_factor_shift_type": "nonzero",
-    }
-    assert unused_options(used, base) == []
-    # MUMPS controls are read only when MUMPS factors (not with the default LU)
-    mumps = {"pc_factor_mat_solver_type": "mumps", "mat_mumps_icntl_14": "50"}
-    assert unused_options(mumps, base) == []
-    assert unused_options({"mat_mumps_icntl_14": "50"}, base) == ["mat_mumps_icntl_14"]
-
-
-def test_check_used_names_the_option_and_suggests_the_right_one():
-    from fem.discretization import DEFAULT_PETSC_OPTIONS
-    from runs.petsc_probe import check_used
-    from runs.scene import SceneError
-
-    with pytest.raises(SceneError, match=r"-rod_snes_rtoll: .*did you mean -rod_snes_rtol\?"):
-        check_used({"snes_rtoll": "1e-9"}, DEFAULT_PETSC_OPTIONS)
-
-
-def test_a_python_type_is_checked_without_being_called(tmp_path, monkeypatch):
-    import tempfile
-
-    from runs.petsc_probe import check_python_types
-    from runs.scene import SceneError
-
-    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
-    with pytest.raises(SceneError, match="pc_python_type tempfile.mkdtemp: is a function"):
-        check_python_types({"pc_type": "python", "pc_python_type": "tempfile.mkdtemp"})
-    assert not os.listdir(tmp_path), "mkdtemp was called"
-    with pytest.raises(SceneError, match="cannot find it"):
-        check_python_types({"pc_type": "python", "pc_python_type": "no_such_module.PC"})
-    rest = check_python_types({"pc_type": "python", "pc_python_type": "fractions.Fraction"})
-    assert rest == {}  # (the probe runs without the Python context)
-
 
 # --- postprocess.safe_npz: bounded npz loading -------------------------------------------------
 
@@ -303,8 +147,8 @@ def test_a_point_record_digest_detects_an_edit():
 
 
 def _check(part: Path, overrides):
-    from runs.restore_check import check_restored
     from runs.run.checkpoint import read_checkpoint
+    from runs.run.restore_check import check_restored
 
     sc = sp.scene(*overrides)
     g = sc.groups()

@@ -8,7 +8,7 @@ arrest is resolved step by step, no alternation at any rho_inf. The study behind
 solver callback.
 """
 
-import dolfinx_solver  # noqa: F401
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import pytest

@@ -6,7 +6,7 @@ Euler-Bernoulli clamped-free frequency omega_1^2 = beta_1^4 (beta_1 = 1.8751...:
 1 + cos b cosh b = 0) for the unloaded cantilever.
 """
 
-import dolfinx_solver  # noqa: F401
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import pytest

@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import override
 
-import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
+from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
 
 import numpy as np
 import ufl

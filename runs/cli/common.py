@@ -42,8 +42,7 @@ def petsc_without_signal_handler() -> None:
     buckling SCENE | head`` would end in MPI_Abort instead of quietly); Python's own handling
     (KeyboardInterrupt, BrokenPipeError, ours for SIGTERM) is what the commands rely on.
     """
-    import dolfinx_solver  # noqa: F401  (before petsc4py)
-    from petsc4py import PETSc
+    from fem.petsc_init import PETSc
 
     PETSc.Sys.popSignalHandler()
 

@@ -185,8 +185,7 @@ def _petsc_without_signal_handler() -> None:
     stored) when it initialises.
     """
     try:
-        import dolfinx_solver  # noqa: F401  (before petsc4py)
-        from petsc4py import PETSc
+        from fem.petsc_init import PETSc
 
         PETSc.Sys.popSignalHandler()
     except ImportError:

@@ -30,7 +30,7 @@ from runs.scene.choice import auto_keys, initial_choice
 from runs.scene.files import load_scene
 from runs.scene.limits import check_disk
 from runs.scene.model import Scene
-from runs.scene.petsc_options import check_command_line_options
+from runs.scene.petsc_command_line import check_command_line_options
 from runs.scene.sections import SOLVER_KINDS
 from runs.scene.validate import check_solver_limits
 

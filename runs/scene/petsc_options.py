@@ -1,4 +1,4 @@
-"""PETSc options for the FE solver: an allow-list for scene files, a dry run for the command line.
+"""PETSc options for the FE solver: the allow-list of what a scene file may set.
 
 Scene files are shared between people, so the options in a scene's ``[solver.petsc]`` table
 must not run code or write files. They pass :func:`check_scene_options` when the scene is read
@@ -18,22 +18,15 @@ each with its own message:
 - ``shell`` types (they need code set from Python) and every other name, with a suggestion
   when it looks like an allowed one.
 
-The command line (``-rod_...``) is the user's own and stays free. Its options (with the scene's
-and the solver's defaults) are tried on a 2 x 2 system before the run
-(:func:`check_command_line_options`), so an unknown type, a malformed number or a viewer that
-cannot be opened is one line and exit status 2 before anything is written, not a PETSc
-traceback in the middle of a run.
+The command line (``-rod_...``) is the user's own and stays free; its options are tried before
+the run (``runs.scene.petsc_command_line``).
 """
 
 from __future__ import annotations
 
 import difflib
-import io
 import math
-import os
 import re
-import sys
-import tempfile
 from collections.abc import Callable
 
 from runs.errors import SceneError
@@ -258,124 +251,3 @@ def check_scene_options(options: dict, where: str = "solver.petsc") -> dict:
             raise SceneError(f"{path}: {_value_text(v)} is not allowed; allowed {bad}")
         out[name] = v
     return out
-
-
-def _option_text(v) -> str:
-    if v is True:
-        return ""
-    if v is False:
-        return "false"
-    return str(v)
-
-
-def check_command_line_options(
-    options: dict | None, kind: str, scene_options: dict | None = None
-) -> None:
-    """Try the FE solver's PETSc options on a 2 x 2 linear system before the run.
-
-    ``options`` (the command line's, free) over ``scene_options`` over the solver's defaults
-    are set under a private prefix, a SNES and its KSP/PC are configured from them and one
-    linear solve is done, with PETSc's error output captured. No-op without options.
-
-    Raises:
-        SceneError: options given to the MoL solver (it has no PETSc), or the first option
-            PETSc refuses, with PETSc's own reason (e.g. ``Unable to find requested PC type
-            nonexistent``).
-    """
-    options = dict(options or {})
-    if not options:
-        return
-    if kind != "fe":
-        raise SceneError(
-            f"-rod_{next(iter(options))}: PETSc options apply to the FE solver only, not {kind!r}"
-        )
-    reason = _probe({**(scene_options or {}), **options})
-    if reason is None:
-        return
-    # name the option at fault: the first one that fails on its own
-    for name, value in options.items():
-        alone = _probe({**(scene_options or {}), name: value})
-        if alone is not None:
-            text = f"-rod_{name}" + (f" {_option_text(value)}" if _option_text(value) else "")
-            raise SceneError(f"{text}: refused by PETSc: {alone}")
-    raise SceneError(
-        f"PETSc options {' '.join(f'-rod_{k}' for k in options)}: refused by "
-        f"PETSc together: {reason}"
-    )
-
-
-_PROBES = [0]
-
-
-def _probe(options: dict) -> str | None:
-    """None if PETSc takes ``options`` (plus the FE defaults), else its last error line."""
-    import dolfinx_solver  # noqa: F401  (before petsc4py: sets up the MPI libraries)
-    from petsc4py import PETSc
-
-    from fem.fe import DEFAULT_PETSC_OPTIONS
-
-    _PROBES[0] += 1
-    prefix = f"gyrorodprobe{_PROBES[0]}_"
-    opts = PETSc.Options()
-    merged = {**DEFAULT_PETSC_OPTIONS, **options}
-    names = []
-    for k, v in merged.items():
-        opts[prefix + str(k).lstrip("-")] = _option_text(v)
-        names.append(prefix + str(k).lstrip("-"))
-    A = PETSc.Mat().createAIJ([2, 2], nnz=1, comm=PETSc.COMM_SELF)
-    A.setValue(0, 0, 2.0)
-    A.setValue(1, 1, 3.0)
-    A.assemble()
-    snes = PETSc.SNES().create(PETSc.COMM_SELF)
-    snes.setOptionsPrefix(prefix)
-    with tempfile.TemporaryFile() as err:
-        # PETSc prints its error stack to fd 2, or (petsc4py, when sys.stderr is not the
-        # process's) to sys.stderr: capture both and keep the message
-        saved, py_err = os.dup(2), sys.stderr
-        os.dup2(err.fileno(), 2)
-        sys.stderr = py_buf = io.StringIO()
-        PETSc.Sys.pushErrorHandler("traceback")  # (petsc4py's own handler prints nothing)
-        try:
-            snes.setFromOptions()
-            ksp = snes.getKSP()
-            ksp.setOperators(A)
-            ksp.setUp()
-            b, x = A.createVecLeft(), A.createVecRight()
-            b.set(1.0)
-            ksp.solve(b, x)
-            failed = None
-        except PETSc.Error as exc:
-            failed = exc
-        finally:
-            PETSc.Sys.popErrorHandler()
-            sys.stderr = py_err
-            os.dup2(saved, 2)
-            os.close(saved)
-            snes.destroy()
-            A.destroy()
-            for n in names:
-                opts.delValue(n)
-        if failed is None:
-            return None
-        err.seek(0)
-        text = err.read().decode(errors="replace") + "\n" + py_buf.getvalue()
-    message = _last_message(text)
-    text = message if message is not None else f"PETSc error code {failed.ierr}"
-    return text.replace(prefix, "")
-
-
-def _last_message(text: str) -> str | None:
-    """The last message line of a PETSc error traceback (None if there is none).
-
-    PETSc's traceback: a header, the general then the specific message, then "See .../faq".
-    """
-    msg, inside = [], False
-    for ln in text.splitlines():
-        ln = re.sub(r"^\[\d+\]PETSC ERROR:\s*", "", ln.strip())
-        if "Error Message" in ln and "End of" not in ln:
-            inside = True
-        elif "release/faq" in ln or ln.startswith(("#", "---", "WARNING!")):
-            inside = False
-        elif inside and ln and not ln.startswith(("See https", "*")):
-            msg.append(re.sub(r",? call one of$", "", ln))
-    return msg[-1] if msg else None

@@ -46,8 +46,7 @@ import json
 import time
 from pathlib import Path
 
-import dolfinx_solver  # noqa: F401  (must come before dolfinx / petsc4py)
-from petsc4py import PETSc
+from fem.petsc_init import PETSc
 
 import basix.ufl
 import numpy as np

@@ -33,8 +33,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import dolfinx_solver  # noqa: F401  (before petsc4py)
-from petsc4py import PETSc
+from fem.petsc_init import PETSc
 
 from fem.callbacks import SolverCallback
 from runs.run import make_solver, output_schedule, run_scene

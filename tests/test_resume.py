@@ -1,6 +1,7 @@
 """Interrupted runs and `gyrorod run --resume DIR`.
 
-A run checkpoints the solver's state at every frame. Interrupted (a stop request as Ctrl-C or
+A run checkpoints the solver's state at a frame every output.checkpoint_interval s of wall
+(and at a stop request). Interrupted (a stop request as Ctrl-C or
 `kill` make, or a real SIGTERM), it leaves valid CSV / PVD / centreline files up to the last
 finished output and a summary marked incomplete; resumed, it must end with the same files as
 the uninterrupted run: bit for bit for the FE solver (fixed and adaptive steps, the stepping
@@ -22,6 +23,7 @@ from fem.problem import RodState, SolverError
 from postprocess.io import read_centreline, read_summary, read_timeseries
 from postprocess.vtu import read_pvd
 from runs.cli import main
+from runs.cli.report import report_line
 from runs.run import StopState, partial_dir, resume_run, run_scene
 from runs.scene import SceneError, load_scene
 from tests.support.runs import StandIn, stand_in, stopping_solver
@@ -113,6 +115,13 @@ def test_resumed_run_matches_the_uninterrupted_run(case, tmp_path):
     )
     assert len(list((out / "frames").glob("*.vtu"))) == len(read_pvd(out))
     assert res.summary["C_c"] == full.summary["C_c"] or tol > 0
+    # the accuracy target survives the interruption: resumed, the run still says what was
+    # asked, what its estimate found and whether that meets it (and one attempt, not two)
+    acc_a, acc_b = full.summary["accuracy"], s["accuracy"]
+    assert acc_b["target"] == acc_a["target"] and acc_b["met"] == acc_a["met"] is not None
+    assert acc_b["estimated_error"] == pytest.approx(acc_a["estimated_error"], rel=1e-3)
+    assert len(acc_b["attempts"]) == len(acc_a["attempts"]) == 1
+    assert "target" in report_line(s) and s["estimate"]["max_dYm"] is not None
     if kind == "fe":
         st_a, st_b = full.summary["solver_stats"], s["solver_stats"]
         assert st_b["steps"] == st_a["steps"]  # steps before + after the cut add up
@@ -144,6 +153,34 @@ def test_resume_refuses_what_it_cannot_continue(tmp_path):
     _interrupted(sc, "fe", tmp_path / "nock", 7)
     with pytest.raises(SceneError, match="no checkpoint.npz"):
         resume_run(tmp_path / "nock", quiet=True)
+
+
+@pytest.mark.parametrize("interval", [0.0, 1e6])
+def test_checkpoints_follow_their_wall_time_cadence(interval, tmp_path, monkeypatch):
+    """At every frame with output.checkpoint_interval = 0; with a long one, at the first frame
+    only. Each finds every frame so far on disk and listed in rod.pvd (a resume keeps only the
+    listed ones)."""
+    import runs.run.loop as loop
+
+    seen = []
+    write = loop.write_checkpoint
+
+    def recording(path, ck, run):
+        seen.append((run.t, [t for t, _ in read_pvd(path.parent)]))
+        write(path, ck, run)
+
+    monkeypatch.setattr(loop, "write_checkpoint", recording)
+    sc = load_scene(
+        ROOT / "runs" / "scenes" / "cantilever_straight.toml",
+        [*SHORT, f"output.checkpoint_interval={interval}"],
+    )
+    run_scene(sc, "fe", tmp_path / "run", quiet=True)
+    frames = [t for t, _ in read_pvd(tmp_path / "run")]
+    assert frames == pytest.approx(np.arange(0.0, 0.3 + 1e-9, 0.05))
+    expected = frames[:-1] if interval == 0.0 else frames[:1]
+    assert [t for t, _ in seen] == pytest.approx(expected)
+    for t, listed in seen:
+        assert listed == pytest.approx([f for f in frames if f <= t + 1e-12])
 
 
 def test_sigterm_then_resume_on_the_command_line(tmp_path):

@@ -46,10 +46,10 @@ def test_run_writes_every_output_and_vtu_matches_centreline(solver, tmp_path):
         "summary.json",
         "centreline.npz",
         "scene.toml",
-        "Ym.png",
         "rod.pvd",
     ):
         assert (out / name).exists(), name
+    assert not (out / "Ym.png").exists()  # (plots: asked for, not by default)
     ts = read_timeseries(out)
     assert set(TIMESERIES_COLUMNS) <= set(ts)
     assert np.allclose(np.diff(ts["t"]), 0.01)
@@ -139,7 +139,12 @@ def test_outputs_not_asked_for_are_not_written(tmp_path):
         ]
     )
     assert rc == 0
-    assert sorted(p.name for p in out.iterdir()) == ["scene.toml", "summary.json", "timeseries.csv"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "scene.toml",
+        "summary.json",
+        "timeseries.csv",
+        "timeseries.csv-metadata.json",  # (its units: part of the time series)
+    ]
 
 
 def test_resolved_scene_reruns_identically(tmp_path):

@@ -2,7 +2,10 @@
 
 With ``discretization.error_estimate`` the companions of ``runs.run.companions.companions``
 (FE: 2 dt, then 2 dt and N / 2; Radau IIA: dt / 2, then N / 2; MoL: N / 2) are run for their
-time series only (:func:`solve_columns`) and combined by ``runs.run.estimate.estimate``. Arches
+time series only (:func:`solve_columns`) and combined by ``runs.run.estimate.estimate``. The
+companions of a fixed-step FE cantilever compute Ym alone (:class:`LeanCompanions`: the run's
+own solver again where the mesh is the run's, ``fem.midpoint``), the same numbers to round-off
+at the cost of their steps only. Arches
 with ``discretization.outcome_check`` are rerun one level coarser in time, which decides
 whether the snap outcome is resolved (``runs.run.outcome.outcome_resolved``); for the FE that
 rerun is the estimate's first companion, run once. A companion that fails leaves the outcome
@@ -15,9 +18,11 @@ from __future__ import annotations
 import time
 from array import array
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from fem.callbacks import SolverCallback, StepInfo
 from fem.problem import SolverError
 from postprocess import metrics
 from postprocess.io import TIMESERIES_COLUMNS
@@ -34,10 +39,12 @@ from runs.run.companions import (
 from runs.run.estimate import CompanionRun, Estimate, estimate, interrupted
 from runs.run.outcome import outcome_resolved, snap_summary
 from runs.run.outputs import output_row, output_schedule
+from runs.run.progress import Progress, run_progress
 from runs.run.sanity import check_finite, force_bound
 from runs.run.solver import SolverFactory, make_solver
 from runs.run.stop import StopState
 from runs.scene.model import Scene
+from runs.scene.validate import check_solver_limits
 
 
 @dataclass
@@ -67,11 +74,15 @@ class CompanionReport:
 
 @dataclass(frozen=True)
 class Solvers:
-    """How a run's companions are solved: the run's factory, options and stop request."""
+    """How a run's companions are solved: the run's factory, options and stop request.
+
+    ``quiet``: no progress display of the companions (``runs.run.progress``).
+    """
 
     factory: SolverFactory = make_solver
     petsc_options: dict | None = None
     stop: StopState = field(default_factory=StopState)
+    quiet: bool = True
 
 
 def solve_columns(
@@ -82,12 +93,13 @@ def solve_columns(
     *,
     solver_factory: SolverFactory = make_solver,
     stop: StopState | None = None,
+    progress: Progress | None = None,
 ) -> dict:
     """Run a scene for its time series only (no files, no summary, no companions of its own).
 
     ``t_end`` [s]: stop after the first output at or after it (default: the whole protocol).
     A request on ``stop`` (Ctrl-C, SIGTERM) ends it with KeyboardInterrupt after the current
-    output.
+    output. ``progress`` is told each output time (and closed at the end).
     """
     g, prog = scene.groups(), scene.program()
     L, R = scene.geometry.length, scene.geometry.radius
@@ -95,16 +107,118 @@ def solve_columns(
     if t_end is not None:
         t_out = t_out[: max(int(np.searchsorted(t_out, t_end)) + 1, 2)]
     rows: dict[str, array] = {c: array("d") for c in TIMESERIES_COLUMNS}
-    solver = solver_factory(scene, kind, petsc_options)
-    for k, T, state in solver.solve(t_out / g.t_star):
-        t = float(t_out[k])
-        check_finite(state, k, float(T), force_bound(g, prog, t))
-        for c, v in output_row(g, prog, L, R, t, T, state).items():
-            if c in rows:
-                rows[c].append(v)
-        if stop is not None and stop.requested:
-            raise KeyboardInterrupt
+    try:
+        solver = solver_factory(scene, kind, petsc_options)
+        for k, T, state in solver.solve(t_out / g.t_star):
+            t = float(t_out[k])
+            check_finite(state, k, float(T), force_bound(g, prog, t))
+            for c, v in output_row(g, prog, L, R, t, T, state).items():
+                if c in rows:
+                    rows[c].append(v)
+            if progress is not None:
+                progress.update(t)
+            if stop is not None and stop.requested:
+                raise KeyboardInterrupt
+    finally:
+        if progress is not None:
+            progress.close()
     return {c: np.asarray(v, float) for c, v in rows.items()}
+
+
+LOADING_COLUMNS = ("t", "T", "Omega", "dOmega", "C", "E", "phi")
+"""The time-series columns that depend on the output time alone (the same in every companion)."""
+
+
+class _StopCheck(SolverCallback):
+    """Shows a companion's progress; ends its solve (KeyboardInterrupt) once a stop is requested.
+
+    ``t_star``: the scene's time scale [s] (the progress counts simulated seconds).
+    """
+
+    def __init__(self, stop: StopState, progress: Progress | None = None, t_star: float = 1.0):
+        self.stop, self.progress, self.t_star = stop, progress, t_star
+
+    def on_step(self, info: StepInfo) -> None:
+        """Raise at the first step after the request."""
+        if self.stop.requested:
+            raise KeyboardInterrupt
+        if self.progress is not None:
+            self.progress.update(info.T * self.t_star)
+
+
+@dataclass
+class LeanCompanions:
+    """Companions that compute Ym alone: a fixed-step FE cantilever's (:func:`lean_companions`).
+
+    A companion on the run's mesh reruns the run's solver (no set-up: its forms, JIT modules and
+    matrices are the run's) at its own step; one on another mesh builds a solver once. Both
+    evaluate Ym at the run's output times from the steps' dense output (``fem.midpoint``); the
+    columns of the loading (:data:`LOADING_COLUMNS`) are the run's.
+
+    Attributes:
+        columns: the run's time series.
+        solver: the run's solver (finished).
+        solvers: the run's factory, options and stop request.
+        meshes: the solvers built so far, by elements.
+    """
+
+    columns: dict
+    solver: Any
+    solvers: Solvers
+    meshes: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if getattr(self.solver, "energy", None) is None:  # (an energy meter would slow it)
+            self.meshes[self.solver.elements] = self.solver
+
+    def run(self, scene: Scene, progress: Progress | None = None) -> dict:
+        """The companion ``scene``'s columns (the loading's and Ym).
+
+        ``progress`` is told each step's time and closed at the end.
+        """
+        from fem.midpoint import midpoint_deflections
+
+        check_solver_limits(scene, "fe")
+        d = scene.discretization
+        solver = self.meshes.get(d.elements)
+        if solver is None:
+            solver = self.solvers.factory(scene, "fe", self.solvers.petsc_options)
+            self.meshes[d.elements] = solver
+        g = scene.groups()
+        assert d.time_step is not None
+        T = np.asarray(self.columns["t"], float) / g.t_star
+        check = _StopCheck(self.solvers.stop, progress, g.t_star)
+        try:
+            ym = midpoint_deflections(
+                solver, T, time_step=d.time_step / g.t_star, callbacks=[check]
+            )
+        finally:
+            if progress is not None:
+                progress.close()
+        out = {c: np.asarray(self.columns[c], float) for c in LOADING_COLUMNS if c in self.columns}
+        out["Ym"] = ym
+        return out
+
+
+def lean_companions(scene: Scene, kind: str, columns: dict, solver, solvers: Solvers):
+    """The :class:`LeanCompanions` of a run, or None where its companions run in full.
+
+    Lean: FE cantilevers with inertia at fixed steps, whose solver has a dynamic stepper with a
+    step polynomial (``fem.steppers.base.Stepper.step_polynomial``). Arches, adaptive steps, the
+    MoL and solvers of another kind (a factory's own) run their companions in full.
+    """
+    d = scene.discretization
+    stepper = getattr(solver, "stepper", None)
+    if (
+        kind != "fe"
+        or scene.support.kind != "cantilever"
+        or d.adaptive
+        or not scene.physics.inertia
+        or not hasattr(stepper, "step_polynomial")
+        or not hasattr(solver, "elements")
+    ):
+        return None
+    return LeanCompanions(columns, solver, solvers)
 
 
 def _scalars(scene: Scene, columns: dict) -> dict:
@@ -116,12 +230,23 @@ def _scalars(scene: Scene, columns: dict) -> dict:
     return out
 
 
-def _companion_run(scene: Scene, kind: str, what: str, solvers: Solvers) -> CompanionRun:
+def _companion_run(
+    scene: Scene,
+    kind: str,
+    what: str,
+    solvers: Solvers,
+    label: str = "companion",
+    lean: LeanCompanions | None = None,
+) -> CompanionRun:
     """A companion's columns, or why its solver or scene failed.
 
-    (E.g. N / 2 below the MoL's minimum.) An interrupt propagates.
+    (E.g. N / 2 below the MoL's minimum.) An interrupt propagates. ``label``: what its
+    progress display calls it.
     """
+    progress = run_progress(float(scene.program().duration), solvers.quiet, f"{label} ({what})")
     try:
+        if lean is not None:
+            return CompanionRun(columns=lean.run(scene, progress))
         return CompanionRun(
             columns=solve_columns(
                 scene,
@@ -129,6 +254,7 @@ def _companion_run(scene: Scene, kind: str, what: str, solvers: Solvers) -> Comp
                 solvers.petsc_options,
                 solver_factory=solvers.factory,
                 stop=solvers.stop,
+                progress=progress,
             )
         )
     except (SolverError, SceneError) as exc:
@@ -136,7 +262,12 @@ def _companion_run(scene: Scene, kind: str, what: str, solvers: Solvers) -> Comp
 
 
 def companion_step(
-    scene: Scene, kind: str, columns: dict, scalars: dict, solvers: Solvers | None = None
+    scene: Scene,
+    kind: str,
+    columns: dict,
+    scalars: dict,
+    solvers: Solvers | None = None,
+    run_solver=None,
 ) -> CompanionReport:
     """The companion runs of a finished run: its error estimate and (arches) outcome check.
 
@@ -147,6 +278,8 @@ def companion_step(
         scalars: its headline numbers (its summary's keys).
         solvers: how the companions are solved (the run's solver factory, PETSc options and
             stop request).
+        run_solver: the run's finished solver: its companions may reuse it
+            (:func:`lean_companions`; None: every companion builds its own and runs in full).
     """
     solvers = solvers or Solvers()
     d = scene.discretization
@@ -154,17 +287,15 @@ def companion_step(
     if not (d.error_estimate or check) or columns["t"].size < 2:
         return CompanionReport()
     comps = companions(scene, kind) if d.error_estimate else []
-    jobs = [(companion_scene(scene, c), c.what) for c in comps]
-    i_check = None
-    if check:
-        sets = refinement(scene, kind, -1)
-        i_check = next((i for i, c in enumerate(comps) if c.sets == sets), None)
-        if i_check is None:  # (the MoL's, or without an estimate)
-            jobs.insert(0, refined_scene(scene, kind, -1))
-            i_check = 0
+    jobs, i_check = _jobs(scene, kind, comps, check)
+    labels = _labels(scene, kind, len(jobs), len(comps), i_check)
+    lean = lean_companions(scene, kind, columns, run_solver, solvers) if run_solver else None
     t0 = time.perf_counter()
     try:
-        results = [_companion_run(sc, kind, what, solvers) for sc, what in jobs]
+        results = [
+            _companion_run(sc, kind, what, solvers, labels[i], lean)
+            for i, (sc, what) in enumerate(jobs)
+        ]
     except KeyboardInterrupt:  # (the run itself is complete and stays so)
         return CompanionReport(
             outcome_check=(
@@ -181,10 +312,42 @@ def companion_step(
         window = _outcome(report, scene, columns, results[i_check], jobs[i_check][1], wall)
     if d.error_estimate:
         runs = results[len(results) - len(comps) :]
-        e = _estimate(scene, kind, columns, scalars, comps, runs, window, solvers)
+        e = _estimate(scene, kind, columns, scalars, comps, runs, window, solvers, labels[-1])
         e.wall_time = (e.wall_time or 0.0) + wall
         report.estimate = e
     return report
+
+
+def _jobs(scene: Scene, kind: str, comps: list, check: bool) -> tuple[list, int | None]:
+    """([(scene, what)] of the companion runs, the index of the outcome check's or None)."""
+    jobs = [(companion_scene(scene, c), c.what) for c in comps]
+    if not check:
+        return jobs, None
+    sets = refinement(scene, kind, -1)
+    i_check = next((i for i, c in enumerate(comps) if c.sets == sets), None)
+    if i_check is None:  # (the MoL's, or without an estimate)
+        jobs.insert(0, refined_scene(scene, kind, -1))
+        i_check = 0
+    return jobs, i_check
+
+
+def _labels(scene: Scene, kind: str, n_jobs: int, n_comps: int, i_check) -> list[str]:
+    """What the progress display calls each companion run (and the decision companion last).
+
+    ``estimate: companion 1/3``, with ``, outcome check`` on the one that is both; a check that
+    is no companion of the estimate (the MoL's, or without an estimate) is ``outcome check``.
+    """
+    extra = n_jobs - n_comps  # (0, or 1: the check inserted first)
+    n_est = n_comps + (n_comps > 0 and decision_companion(scene, kind) is not None)
+    out = []
+    for i in range(n_jobs):
+        if i < extra:
+            out.append("outcome check")
+            continue
+        label = f"estimate: companion {i - extra + 1}/{n_est}"
+        out.append(label + (", outcome check" if i == i_check else ""))
+    out.append(f"estimate: companion {n_est}/{n_est}, to the snap")
+    return out
 
 
 def _outcome(report: CompanionReport, scene, columns, run: CompanionRun, what: str, wall):
@@ -201,12 +364,12 @@ def _outcome(report: CompanionReport, scene, columns, run: CompanionRun, what: s
 
 
 def _estimate(
-    scene, kind, columns, scalars, comps: list[Companion], runs, window, solvers: Solvers
+    scene, kind, columns, scalars, comps: list[Companion], runs, window, solvers: Solvers, label
 ) -> Estimate:
     """The estimate from the companions' runs.
 
-    For an adaptive FE arch the decision companion is run here too; the estimate's
-    ``wall_time`` is its wall time.
+    For an adaptive FE arch the decision companion is run here too (``label``: what its
+    progress display calls it); the estimate's ``wall_time`` is its wall time.
     """
     for r in runs:
         if r.columns is not None:
@@ -216,7 +379,7 @@ def _estimate(
     t1 = time.perf_counter()
     if fine is not None:
         try:
-            run = _companion_run(companion_scene(scene, fine), kind, fine.what, solvers)
+            run = _companion_run(companion_scene(scene, fine), kind, fine.what, solvers, label)
             if run.columns is not None:
                 run.scalars = _scalars(scene, run.columns)
         except KeyboardInterrupt:

@@ -1,8 +1,9 @@
 """One run of a scene: solve, write each output as it comes, record how the run ended.
 
 The solver yields ``(k, T, RodState)`` at the output times; each state becomes an SI row and,
-at frame times, a frame (``runs.run.outputs``), and the solver's state is checkpointed at every
-frame (``runs.run.checkpoint``). The summary is first written as unfinished; when the solve
+at frame times, a frame (``runs.run.outputs``), and the solver's state is checkpointed at a
+frame every ``output.checkpoint_interval`` s of wall and at a stop request
+(``runs.run.checkpoint``). The summary is first written as unfinished; when the solve
 ends, for whatever reason, the run records its end: its headline numbers, then (if it
 completed) its companion runs, then plots, the complete summary and, last, the checkpoint's
 removal. A kill at any moment therefore leaves a run that is either resumable (checkpoint,
@@ -21,9 +22,10 @@ import numpy as np
 import tomli_w
 
 from fem.problem import RodState, SolverError
+from postprocess.background import Cadence
 from postprocess.io import DamagedFileError, UnsafePathError, atomic_write_text, write_summary
 from runs.errors import SceneError
-from runs.run.accuracy import AccuracyTarget, accuracy_summary
+from runs.run.accuracy import AccuracyTarget, accuracy_summary, pending_summary
 from runs.run.checkpoint import CHECKPOINT, RunCheckpoint, scene_digest, write_checkpoint
 from runs.run.companion_runs import Solvers, companion_step
 from runs.run.outputs import (
@@ -31,12 +33,13 @@ from runs.run.outputs import (
     check_kept,
     output_row,
     output_schedule,
-    progress_bar,
     timeseries_columns,
 )
+from runs.run.progress import run_progress
 from runs.run.resume import resume_state, resumed_columns
 from runs.run.sanity import check_finite, force_bound
 from runs.run.stop import StopState
+from runs.run.strain import StrainGauge
 from runs.run.summary import RunSummary, groups_summary, headline, stats_after
 from runs.scene.model import Scene
 
@@ -135,7 +138,7 @@ def run_once(
         The error that ended the run (after its files and summary say so).
     """
     plan = _plan(scene, kind, out, resume, acc)
-    record = _start_summary(plan)
+    record = _start_summary(plan, acc)
     try:
         files = RunFiles(scene, out, set(plan.fields), plan.k_done, plan.t_done)
         if plan.resumed is not None:
@@ -193,10 +196,11 @@ def _plan(scene: Scene, kind: str, out: Path | None, resume: bool, acc) -> RunPl
     return RunPlan(scene, kind, out, fields_, t_out, is_frame, scene_text, ck, solver_ck)
 
 
-def _start_summary(plan: RunPlan) -> RunSummary:
+def _start_summary(plan: RunPlan, acc: AccuracyTarget | None = None) -> RunSummary:
     """The run's summary, written as unfinished until the run records its end.
 
-    That is all a SIGKILL leaves ("error": null would read as "no error").
+    That is all a SIGKILL leaves ("error": null would read as "no error"); with the accuracy
+    target (``acc``), so that a resumed run keeps it.
     """
     record = RunSummary(
         scene=plan.scene.name,
@@ -206,6 +210,8 @@ def _start_summary(plan: RunPlan) -> RunSummary:
     )
     if plan.resumed is not None:
         record.resumed_from = [*plan.resumed.resumed_from, plan.t_done]
+    if acc is not None:
+        record.accuracy = pending_summary(acc)
     if plan.out is not None:
         write_summary(plan.out / "summary.json", record.to_dict())
     record.error = None
@@ -233,27 +239,29 @@ def _solve(plan, files: RunFiles, loop: LoopState, record, solvers: Solvers, qui
     scene, stop = plan.scene, solvers.stop
     g, prog = scene.groups(), scene.program()
     L, R = scene.geometry.length, scene.geometry.radius
-    bar = progress_bar(scene, quiet, plan.t_done)
+    gauge = StrainGauge.of(scene)
+    bar = run_progress(float(plan.t_out[-1]), quiet, initial=plan.t_done)
     stop.reset()
     loop.wall0 = time.perf_counter()
+    due = Cadence(scene.output.checkpoint_interval)
+    checkpoints = "checkpoint" in plan.fields
+    last = plan.t_out.size - 1
     try:
         loop.solver = solvers.factory(scene, plan.kind, solvers.petsc_options)
         for k, T, state in loop.solver.solve(plan.t_out / g.t_star, resume=plan.solver_state):
             loop.k = k
             t = float(plan.t_out[k])
             check_finite(state, k, float(T), force_bound(g, prog, t))
-            row = output_row(g, prog, L, R, t, T, state)
+            row = output_row(g, prog, L, R, t, T, state, gauge)
             for c, v in row.items():
                 loop.rows[c].append(v)
             files.write(row, state, bool(plan.is_frame[k]), loop.frames)
-            if (
-                (plan.is_frame[k] or stop.requested)
-                and "checkpoint" in plan.fields
-                and k < plan.t_out.size - 1
-            ):
+            if checkpoints and k < last and (stop.requested or (plan.is_frame[k] and due.due())):
+                files.flush()  # (what the checkpoint says is on disk is, and is listed)
                 _checkpoint(plan, files, loop, record, t)
+                due.done()
             if bar is not None:
-                bar.update(t - bar.n)
+                bar.update(t)
             if stop.requested:
                 raise KeyboardInterrupt
     except BaseException as exc:  # noqa: B036 - recorded in the summary, raised again below
@@ -326,7 +334,9 @@ def _record_end(plan, record: RunSummary, loop: LoopState, columns, solvers: Sol
         headline(plan.scene, columns, solvers.factory),
     )
     if loop.error is None:  # (the summary on disk says "unfinished" until they are done too)
-        record.companions = companion_step(plan.scene, plan.kind, columns, record.metrics, solvers)
+        record.companions = companion_step(
+            plan.scene, plan.kind, columns, record.metrics, solvers, loop.solver
+        )
     if acc is not None:
         est = record.companions.estimate if record.companions is not None else None
         record.accuracy = accuracy_summary(est, record.wall_time, plan.scene, plan.kind, acc)

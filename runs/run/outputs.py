@@ -1,8 +1,10 @@
 """What a run writes as it goes: the output schedule, the time-series rows, the files.
 
-Files are written as the run goes (rows flushed, PVD rewritten per frame, centreline frames
-streamed), so an interrupted or failed run leaves valid files up to its last good step; on
-resume the writers keep what is on disk up to the checkpoint and append after it.
+Files are written as the run goes (rows flushed, VTU frames written whole, centreline frames
+streamed), so an interrupted or failed run leaves valid files up to its last good step; the PVD
+collection, rewritten whole, lists the frames up to its last rewrite (every
+:data:`COLLECTION_INTERVAL` s of wall, before every checkpoint and at the end). On resume the
+writers keep what is on disk up to the checkpoint and append after it.
 """
 
 from __future__ import annotations
@@ -18,8 +20,13 @@ from postprocess.io import (
     CentrelineWriter,
     DamagedFileError,
     TimeseriesWriter,
+    write_columns_metadata,
 )
 from runs.scene.model import Scene
+
+COLLECTION_INTERVAL = 2.0
+"""Wall time [s] between rewrites of rod.pvd while a run goes (a rewrite costs about as much
+as a frame, and more the longer the run; ParaView reloads it when the run ends)."""
 
 
 def output_schedule(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
@@ -62,13 +69,23 @@ class RunFiles:
             if out is not None and "timeseries" in fields_
             else None
         )
+        if out is not None and self.ts is not None:  # (the columns' units, beside the CSV)
+            write_columns_metadata(out / "timeseries.csv", self.columns)
         self.width, self.thickness = scene.geometry.width, scene.thickness_at
         self.pvd = []  # rod.pvd and, if asked, rod_lab.pvd
         if out is not None and fields_ & {"vtu", "vtu_lab"}:
             from postprocess.vtu import PVDWriter
 
             self.pvd = [
-                PVDWriter(out, self.L, self.R, g.EI, keep_until=t_done, frame=frame)
+                PVDWriter(
+                    out,
+                    self.L,
+                    self.R,
+                    g.EI,
+                    keep_until=t_done,
+                    frame=frame,
+                    collection_every=COLLECTION_INTERVAL,
+                )
                 for frame, key in (("rotating", "vtu"), ("lab", "vtu_lab"))
                 if key in fields_
             ]
@@ -113,11 +130,19 @@ class RunFiles:
                 phi=row["phi"],
             )
 
+    def flush(self) -> None:
+        """Everything written so far on disk and listed (before a checkpoint records it)."""
+        for writer in self.pvd:
+            writer.flush()
+
     def close(self) -> None:
-        """Close the streamed files (the centreline's part file becomes centreline.npz)."""
-        for w in (self.ts, self.cl):
-            if w is not None:
-                w.close()
+        """Close the files (the PVD lists every frame; centreline.part becomes .npz)."""
+        try:
+            self.flush()
+        finally:
+            for w in (self.ts, self.cl):
+                if w is not None:
+                    w.close()
 
 
 def check_kept(writer, expected) -> None:
@@ -142,11 +167,14 @@ def timeseries_columns(scene: Scene) -> tuple[str, ...]:
     return (*TIMESERIES_COLUMNS, *COLUMNS)
 
 
-def output_row(g, prog, L: float, R: float, t: float, T: float, state: RodState) -> dict:
+def output_row(
+    g, prog, L: float, R: float, t: float, T: float, state: RodState, gauge=None
+) -> dict:
     """The SI time-series row of one output (see :func:`timeseries_columns`).
 
     ``g``, ``prog``: the scene's groups and Omega(t) program; L, R: length and radius in m.
-    Energies (``state.extra["energy"]``, dimensionless, in units of B/L) become J.
+    Energies (``state.extra["energy"]``, dimensionless, in units of B/L) become J. ``gauge``
+    (a ``runs.run.strain.StrainGauge``) gives ``max_surface_strain`` (nan without one).
     """
     force = g.EI / L**2
     w, dw = float(prog.omega(t)), float(prog.domega(t))
@@ -165,21 +193,6 @@ def output_row(g, prog, L: float, R: float, t: float, T: float, state: RodState)
         "N_clamp_x": np.nan if state.NX is None else force * float(state.NX[-1]),
         "N_clamp_y": np.nan if state.NY is None else force * float(state.NY[-1]),
         "phi": float(prog.phi(t)),
+        "max_surface_strain": np.nan if gauge is None else gauge.largest(state),
         **{k: v * g.EI / L for k, v in state.extra.get("energy", {}).items()},
     }
-
-
-def progress_bar(scene: Scene, quiet: bool, t_done: float | None):
-    """A tqdm bar of the simulated time (None when ``quiet``), shown after 1 s."""
-    if quiet:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(
-        total=float(scene.program().duration),
-        unit="s",
-        delay=1.0,
-        leave=False,
-        initial=0.0 if t_done is None else t_done,
-        bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s simulated [{elapsed}<{remaining}]",
-    )

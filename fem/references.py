@@ -207,22 +207,34 @@ def cantilever_threshold(
     raise RuntimeError(f"no buckling threshold below C = {C_max} (delta = {float(delta)})")
 
 
+class _NotFinite(ArithmeticError):
+    """A shot's right-hand side is not finite (a vanishing section, an overflow)."""
+
+
 def _buckling_determinant(delta, bf, mf):
     """C -> the 2x2 determinant of the two shots' end values (theta(1), Y(1))."""
 
     def rhs(S, y, C):
         # (theta, mu, Y, P) for the two shots, then G
         bS, mS, G = float(bf(S)), float(mf(S)), y[8]
+        if not (bS > 0.0 and math.isfinite(bS) and math.isfinite(mS)):
+            # (a section that vanishes: the step control would chase NaN for ever)
+            raise _NotFinite(f"b = {bS:.3g}, m = {mS:.3g} at S = {S:.6g}")
         out = np.empty(9)
         for k in (0, 4):
             th, mu, Y, P = y[k : k + 4]
             out[k : k + 4] = (mu / bS, -C * G * th + delta * C * P, th, mS * Y)
         out[8] = mS * (1.0 - delta + delta * S)
+        if not np.all(np.isfinite(out)):
+            raise _NotFinite(f"the shot overflows at S = {S:.6g}")
         return out
 
     def det(C):
         y0 = np.array([1.0, 0, 0, 0, 0, 0, 1.0, 0, 0])
-        sol = solve_ivp(rhs, (0.0, 1.0), y0, args=(C,), method="DOP853", rtol=1e-12, atol=1e-13)
+        try:
+            sol = solve_ivp(rhs, (0.0, 1.0), y0, args=(C,), method="DOP853", rtol=1e-12, atol=1e-13)
+        except _NotFinite as exc:
+            raise RuntimeError(f"solve_ivp failed at C = {C}: {exc}") from None
         if not sol.success:
             raise RuntimeError(f"solve_ivp failed at C = {C}: {sol.message}")
         e = sol.y[:, -1]

@@ -15,18 +15,26 @@ a planted ``*.tmp`` name cannot redirect a write either.
 from __future__ import annotations
 
 import csv
-import errno
 import hashlib
 import io
 import json
+import math
 import os
-import stat
 import tempfile
 import zipfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
+
+from postprocess.safe_io import (
+    DamagedFileError,
+    ParseError,
+    load_npz,
+    loads_json,
+    open_nofollow,
+    read_regular_file,
+)
 
 TIMESERIES_COLUMNS = (
     "t",
@@ -126,80 +134,6 @@ def read_units(path) -> dict[str, str]:
         return {c["name"]: c["schema:unitText"] for c in meta["tableSchema"]["columns"]}
     except (OSError, ValueError, KeyError, TypeError):
         return {}
-
-
-class UnsafePathError(OSError):
-    """A run-directory path is a symbolic link (or not a regular file / directory)."""
-
-
-class DamagedFileError(ValueError):
-    """A result file that cannot be continued or read back (torn, edited, not ours)."""
-
-
-_FLAGS = {
-    "r": os.O_RDONLY,
-    "w": os.O_WRONLY | os.O_CREAT | os.O_TRUNC,
-    "a": os.O_WRONLY | os.O_CREAT | os.O_APPEND,
-    "x": os.O_WRONLY | os.O_CREAT | os.O_EXCL,
-}
-
-
-def open_nofollow(path, mode: str = "r", **kw):
-    """``open(path, mode)`` that refuses a symbolic link and anything but a regular file.
-
-    ``mode`` is one of r, w, a, x with an optional b; ``kw`` go to :func:`os.fdopen` (e.g.
-    ``encoding``). The last path component is opened with ``O_NOFOLLOW`` (a link raises
-    :class:`UnsafePathError`) and ``O_NONBLOCK`` (a FIFO planted in its place cannot block the
-    open; the flag is cleared again for a regular file).
-
-    Raises:
-        UnsafePathError: the path is a symbolic link, a FIFO, a device or a directory.
-        OSError: as ``open`` (missing file, permissions, disk full, ...).
-    """
-    flags = _FLAGS[mode.replace("b", "")] | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK
-    try:
-        fd = os.open(path, flags, 0o666)
-    except OSError as exc:
-        if exc.errno == errno.ELOOP:
-            raise UnsafePathError(
-                errno.ELOOP,
-                "is a symbolic link (refused: run files are never read or written through links)",
-                str(path),
-            ) from None
-        raise
-    try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise UnsafePathError(errno.EINVAL, "is not a regular file", str(path))
-        os.set_blocking(fd, True)
-        return os.fdopen(fd, mode, **kw)
-    except BaseException:
-        os.close(fd)
-        raise
-
-
-def real_directory(path, create: bool = True) -> Path:
-    """``path`` as a directory that is not a symbolic link (created if missing and ``create``).
-
-    Raises:
-        UnsafePathError: the path is a symbolic link or not a directory.
-    """
-    path = Path(path)
-    if create:
-        try:
-            path.mkdir()
-        except FileExistsError:
-            pass
-    st = os.lstat(path)
-    if stat.S_ISLNK(st.st_mode):
-        raise UnsafePathError(
-            errno.ELOOP,
-            "is a symbolic link (refused: run directories are never entered through links)",
-            str(path),
-        )
-    if not stat.S_ISDIR(st.st_mode):
-        raise UnsafePathError(errno.ENOTDIR, "is not a directory", str(path))
-    return path
 
 
 def _read_umask() -> int:
@@ -355,13 +289,24 @@ def write_summary(path: Path, summary: dict) -> None:
     atomic_write_text(Path(path), json.dumps(summary, indent=2, default=json_default) + "\n")
 
 
-def read_summary(path) -> dict:
-    """summary.json (or a run directory's) as a dict."""
+MAX_SUMMARY_BYTES = 16 * 2**20
+"""summary.json is a few kB; anything beyond this is not one gyrorod wrote."""
+
+
+def read_summary(path):
+    """summary.json (or a run directory's), parsed (a dict, if gyrorod wrote it).
+
+    Raises:
+        ParseError: not JSON, nested too deeply, or larger than :data:`MAX_SUMMARY_BYTES`.
+        OSError: unreadable (UnsafePathError: a link, a FIFO).
+    """
     path = Path(path)
     if path.is_dir():
         path = path / "summary.json"
-    with open_nofollow(path, "r", errors="replace") as f:
-        return json.loads(f.read())
+    data = read_regular_file(path, MAX_SUMMARY_BYTES, follow=False)
+    if data is None:
+        raise ParseError(f"{path.name}: larger than {MAX_SUMMARY_BYTES // 2**20} MB")
+    return loads_json(data, path.name)
 
 
 def json_default(v):
@@ -389,28 +334,45 @@ def write_centreline(path: Path, S, t, T, X, Y, theta, length: float, radius: fl
     )
 
 
+MAX_FRAMES = 10**5
+"""The most frames a run writes (``runs.scene.limits`` refuses a run with more)."""
+
+
+def centreline_bound(nodes: int, frames: int = MAX_FRAMES + 1) -> float:
+    """The most bytes centreline.npz (or .part) holds for ``frames`` frames of ``nodes`` nodes."""
+    return 8.0 * (frames * (2 + 3 * nodes) + nodes) + 2**16
+
+
 class CentrelineWriter:
     """Streams centreline frames to ``centreline.part`` (raw float64 rows t, T, X, Y, theta).
 
     It turns them into ``centreline.npz`` on ``close()``, so a long run holds no frames in
     memory. ``keep_until``: resume, keeping the frames with t <= keep_until from an existing
-    ``centreline.part`` or ``centreline.npz`` and dropping later ones.
+    ``centreline.part`` or ``centreline.npz`` and dropping later ones; ``max_frames``: the
+    frames the run can have (a kept file holding more is refused unread).
     """
 
     def __init__(
-        self, directory: Path, S, length: float, radius: float, keep_until: float | None = None
+        self,
+        directory: Path,
+        S,
+        length: float,
+        radius: float,
+        keep_until: float | None = None,
+        max_frames: int = MAX_FRAMES + 1,
     ):
         self.dir = Path(directory)
         self.S = np.asarray(S, float)
         self.L, self.R = length, radius
         self.part = self.dir / "centreline.part"
+        self.max_bytes = centreline_bound(self.S.size, max_frames)
         kept = np.zeros((0, 2 + 3 * self.S.size))
         if keep_until is not None:
             try:
                 if os.path.lexists(self.part):
                     kept = self._read_part()
                 elif os.path.lexists(self.dir / "centreline.npz"):
-                    c = read_centreline(self.dir)
+                    c = read_centreline(self.dir, self.max_bytes)
                     if np.asarray(c["S"]).size == self.S.size:
                         kept = np.column_stack([c["t"], c["T"], c["X"], c["Y"], c["theta"]])
             except DamagedFileError:
@@ -431,8 +393,9 @@ class CentrelineWriter:
     def _read_part(self) -> np.ndarray:
         """(frames, 2 + 3 nodes) rows of centreline.part; a torn last row is dropped."""
         width = 2 + 3 * self.S.size
-        with open_nofollow(self.part, "rb") as f:
-            raw = f.read()
+        raw = read_regular_file(self.part, int(self.max_bytes), follow=False)
+        if raw is None:
+            raise DamagedFileError(f"{self.part}: larger than the run's frames can be")
         data = np.frombuffer(raw[: len(raw) // 8 * 8], dtype=np.float64)
         data = data[: data.size // width * width].reshape(-1, width)
         t = data[:, 0]
@@ -474,10 +437,27 @@ class CentrelineWriter:
         self.part.unlink()
 
 
-def read_centreline(path) -> dict[str, np.ndarray]:
-    """centreline.npz (or a run directory's) -> {S, t, T, X, Y, theta, length, radius}."""
+def read_centreline(path, max_bytes: float = math.inf) -> dict[str, np.ndarray]:
+    """centreline.npz (or a run directory's) -> {S, t, T, X, Y, theta, length, radius}.
+
+    ``max_bytes``: the most its arrays may hold (:func:`centreline_bound`), checked from the
+    archive's headers before any array is read; X, Y, theta must be (frames, nodes).
+
+    Raises:
+        DamagedFileError: not a readable .npz, too large, or arrays of other shapes.
+        OSError: unreadable (UnsafePathError: a link, a FIFO).
+    """
     path = Path(path)
     if path.is_dir():
         path = path / "centreline.npz"
-    with open_nofollow(path, "rb") as fh, np.load(fh, allow_pickle=False) as f:
-        return {k: f[k] for k in f.files}
+
+    def frames_by_nodes(m):
+        return (m["t"].shape[0] if "t" in m and m["t"].shape else -1, _nodes(m))
+
+    shapes = {"X": frames_by_nodes, "Y": frames_by_nodes, "theta": frames_by_nodes}
+    return load_npz(path, max_bytes, shapes)
+
+
+def _nodes(members) -> int:
+    S = members.get("S")
+    return S.shape[0] if S is not None and len(S.shape) == 1 else -1

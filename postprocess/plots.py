@@ -9,12 +9,14 @@ by the figure's edge (the figure tests hold every figure to it).
 
 from __future__ import annotations
 
+import io
 import itertools
 import math
 from pathlib import Path
 
 import numpy as np
 
+from postprocess.io import atomic_write_bytes
 from postprocess.metrics import ONSET_THRESHOLD
 
 STABLE = {"ls": "-"}
@@ -226,11 +228,17 @@ def value_with_error(value, error, unit: str = "") -> str:
 def plot_midpoint_deflection(
     columns: dict, path: Path, title: str = "", onset: dict | None = None
 ) -> Path:
-    """Write ``path`` (a PNG): :func:`midpoint_deflection_figure` of the run."""
+    """Write ``path`` (a PNG): :func:`midpoint_deflection_figure` of the run.
+
+    Rendered in memory and written atomically: a link planted at ``path`` in a run directory
+    is replaced, never written through.
+    """
     plt = pyplot()
     fig = midpoint_deflection_figure(columns, title, onset)
-    fig.savefig(path, dpi=120)
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=120, format="png")
     plt.close(fig)
+    atomic_write_bytes(Path(path), buf.getvalue())
     return Path(path)
 
 

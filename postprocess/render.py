@@ -32,9 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
+from postprocess import manifest
 from postprocess.render_scene import RodScene
 from postprocess.render_view import ViewMapping, strip_points  # noqa: F401 (the public API)
 from postprocess.rundata import FIELDS, RunData, RunDataError, load_run, run_directory
+from postprocess.safe_io import real_directory
 
 FRAMES = ("rotating", "lab")
 PANELS = ("t", "Omega")
@@ -316,16 +318,23 @@ def _render(run_dir, out, o: RenderOptions) -> RenderResult:
     for p in snap_paths:
         _check_free(p, o.overwrite)
     indices = list(range(0, run.t.size, o.every))
+    for p in [movie_path, *snap_paths]:
+        if p is not None:
+            _output_folder(p.parent, run_dir)
     wall0 = time.perf_counter()
     scene = RodScene(run, o)
+    written: list[Path] = []
     try:
         if movie_path is not None:
             _write_movie(scene, movie_path, indices, o)
+            written.append(movie_path)
         for k, path in zip(snap_frames, snap_paths, strict=True):
             _write_snapshot(scene, k, path, o.overwrite)
+            written.append(path)
         captions = [c.box(o.size[1]) for c in scene.captions]
     finally:
         scene.plotter.close()
+        _record(run_dir, written)
     return RenderResult(
         movie=movie_path,
         snapshots=snap_paths,
@@ -338,6 +347,43 @@ def _render(run_dir, out, o: RenderOptions) -> RenderResult:
         simulated_seconds=float(run.t[indices[-1]] - run.t[indices[0]]),
         captions=captions,
     )
+
+
+def _inside(path: Path, run_dir: Path) -> Path | None:
+    """``path`` relative to ``run_dir`` if it lies inside it (by name, links not followed)."""
+    try:
+        return Path(os.path.abspath(path)).relative_to(os.path.abspath(run_dir))
+    except ValueError:
+        return None
+
+
+def _output_folder(folder: Path, run_dir: Path) -> None:
+    """Create the folder of an output; inside the run directory, never through a link.
+
+    A ``render/`` planted as a link in a run directory would make the movie land elsewhere;
+    outside it, the folder is the user's own choice (links followed as usual).
+    """
+    rel = _inside(folder, run_dir)
+    if rel is None:
+        folder.mkdir(parents=True, exist_ok=True)
+        return
+    here = Path(run_dir)
+    for part in rel.parts:
+        here = here / part
+        try:
+            real_directory(here)
+        except OSError as exc:
+            raise RenderError(f"--out: {str(here)!r} {exc.strerror}; refused") from None
+
+
+def _record(run_dir: Path, written: list[Path]) -> None:
+    """Add the files written inside the run directory to its manifest (they are gyrorod's)."""
+    inside = [p for p in written if _inside(p, run_dir) is not None and p.exists()]
+    if inside:
+        try:
+            manifest.add(run_dir, inside, "gyrorod render")
+        except OSError:
+            pass  # (a read-only run directory: the files stay unrecorded, i.e. the user's)
 
 
 def _temporary(path: Path) -> Path:
@@ -364,7 +410,6 @@ def _publish(tmp: Path, path: Path, overwrite: bool) -> None:
 
 def _write_movie(scene: RodScene, path: Path, indices, o: RenderOptions) -> None:
     """Every frame of ``indices`` into ``path``, through a temporary file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp, pl = _temporary(path), scene.plotter
     try:
         if path.suffix.lower() == ".gif":
@@ -392,7 +437,6 @@ def _write_movie(scene: RodScene, path: Path, indices, o: RenderOptions) -> None
 
 
 def _write_snapshot(scene: RodScene, k: int, path: Path, overwrite: bool) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _temporary(path)
     try:
         scene.draw(k)

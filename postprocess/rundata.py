@@ -10,12 +10,22 @@ the frames it wrote.
 
 from __future__ import annotations
 
-import json
-import tomllib
+import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from postprocess.io import centreline_bound, read_centreline, read_timeseries
+from postprocess.safe_io import (
+    ParseError,
+    finite_float,
+    loads_json,
+    loads_toml,
+    read_regular_file,
+    real_directory,
+)
 
 FIELDS = {
     "tension": ("tension", "N"),
@@ -133,21 +143,11 @@ def load_run(directory, need_phi: bool = False) -> RunData:
     """
     d = run_directory(directory)
     scene, summary = _read_scene_and_summary(d)
-    geo = scene.get("geometry", {})
-    L, R, b = (
-        float(geo.get("length", 0.04)),
-        float(geo.get("radius", 0.35)),
-        float(geo.get("width", 0.01)),
-    )
-    series = None
-    if (d / "timeseries.csv").exists():
-        from postprocess.io import read_timeseries
-
-        series = read_timeseries(d)
-        if series["t"].size == 0:
-            series = None
-    t, xy, theta, s, fields, h, loads = _frames_of(d, L, R)
+    L, R, b = _geometry(d, scene)
+    series = _read_series(d)
+    t, xy, theta, s, fields, h, loads = _frames_of(d, L, R, _centreline_bound(scene, summary))
     if h is None:
+        geo = scene.get("geometry", {})
         h = thickness_profile(geo.get("thickness", 0.00185), s, L)
     run = RunData(
         directory=d,
@@ -157,7 +157,7 @@ def load_run(directory, need_phi: bool = False) -> RunData:
         length=L,
         radius=R,
         width=b,
-        support=scene.get("support", {}).get("kind", "cantilever"),
+        support=str((scene.get("support") or {}).get("kind", "cantilever")),
         t=t,
         xy=xy,
         theta=theta,
@@ -177,35 +177,118 @@ def load_run(directory, need_phi: bool = False) -> RunData:
     return run
 
 
+MAX_SCENE_BYTES = 16 * 2**20
+"""A run's scene.toml holds at most a sampled program (~6 MB); summary.json a few kB."""
+
+
+def _read_text(d: Path, name: str) -> str | None:
+    """A run file's UTF-8 text (None if missing), or a RunDataError naming it.
+
+    Opened without following a link or blocking on a FIFO, and at most
+    :data:`MAX_SCENE_BYTES`.
+    """
+    where = f"RUN_DIR {str(d)!r}: its {name}"
+    if not os.path.lexists(d / name):
+        return None
+    try:
+        data = read_regular_file(d / name, MAX_SCENE_BYTES, follow=False)
+    except OSError as exc:
+        raise RunDataError(f"{where} cannot be read ({exc.strerror or exc})") from None
+    if data is None:
+        raise RunDataError(f"{where} is larger than {MAX_SCENE_BYTES // 2**20} MB (damaged?)")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RunDataError(
+            f"{where} is not UTF-8 text (byte {exc.start}; damaged or not gyrorod's)"
+        ) from None
+
+
 def _read_scene_and_summary(d: Path) -> tuple[dict, dict]:
-    """The run's scene.toml tables and its summary ({} if unreadable), or a RunDataError."""
+    """The run's scene.toml tables and its summary ({} if it has none), or a RunDataError."""
     if not d.is_dir():
         raise RunDataError(f"RUN_DIR {str(d)!r}: no such directory")
-    if not (d / "scene.toml").exists():
+    text = _read_text(d, "scene.toml")
+    if text is None:
         hint = " (it has summary.json but no scene.toml)" if (d / "summary.json").exists() else ""
         raise RunDataError(
             f"RUN_DIR {str(d)!r}: not a gyrorod run directory (no scene.toml"
             f"{hint}); give the directory `gyrorod run --out` wrote"
         )
     try:
-        scene = tomllib.loads((d / "scene.toml").read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise RunDataError(f"RUN_DIR {str(d)!r}: scene.toml is malformed ({exc})") from None
-    summary = {}
-    if (d / "summary.json").exists():
-        try:
-            summary = json.loads((d / "summary.json").read_text())
-        except json.JSONDecodeError:
-            summary = {}
+        scene = loads_toml(text, f"RUN_DIR {str(d)!r}: its scene.toml")
+        summary_text = _read_text(d, "summary.json")
+        summary = {} if summary_text is None else loads_json(summary_text, "summary.json")
+    except ParseError as exc:
+        raise RunDataError(f"RUN_DIR {str(d)!r}: {exc}") from None
+    if not isinstance(summary, dict):
+        raise RunDataError(f"RUN_DIR {str(d)!r}: its summary.json is not a gyrorod summary")
     return scene, summary
 
 
-def _frames_of(d: Path, L: float, R: float):
+def _geometry(d: Path, scene: dict) -> tuple[float, float, float]:
+    """(L, R, b) in m from scene.toml (positive finite numbers), or a RunDataError."""
+    geo = scene.get("geometry", {})
+    geo = geo if isinstance(geo, dict) else {}
+    out = []
+    for key, default in (("length", 0.04), ("radius", 0.35), ("width", 0.01)):
+        v = finite_float(geo.get(key, default))
+        if v is None or v <= 0:
+            raise RunDataError(
+                f"RUN_DIR {str(d)!r}: its scene.toml has geometry.{key} = "
+                f"{str(geo.get(key))[:40]!r}, not a positive number (damaged?)"
+            )
+        out.append(v)
+    return out[0], out[1], out[2]
+
+
+def _centreline_bound(scene: dict, summary: dict) -> float:
+    """The most bytes the run's centreline.npz can hold: its nodes, at most MAX_FRAMES frames."""
+    disc = scene.get("discretization", {})
+    n = disc.get("elements") if isinstance(disc, dict) else None
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 10**6:
+        n = 10**4  # (a run of the FE's most elements a memory limit allows)
+    nodes = n + 1 if summary.get("solver") == "mol" else 2 * n + 1
+    return centreline_bound(nodes)
+
+
+def _why(exc: BaseException) -> str:
+    """An exception's message on one line, cut to 200 characters."""
+    return " ".join(str(exc).split())[:200]
+
+
+def _read_series(d: Path) -> dict | None:
+    """timeseries.csv's columns (None if missing or empty), or a RunDataError."""
+    if not os.path.lexists(d / "timeseries.csv"):
+        return None
+    try:
+        series = read_timeseries(d)
+        if series["t"].size == 0:
+            return None
+        for c in ("t", "Omega", "dOmega"):
+            if not np.all(np.isfinite(series[c])):
+                raise ValueError(f"column {c} is not finite everywhere")
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+        raise RunDataError(
+            f"RUN_DIR {str(d)!r}: its timeseries.csv cannot be read "
+            f"({type(exc).__name__}: {_why(exc)}; damaged?)"
+        ) from None
+    return series
+
+
+def _frames_of(d: Path, L: float, R: float, max_bytes: float):
     """The run's frames (:func:`_read_frames`), or a RunDataError saying why there are none."""
     try:
-        frames = _read_frames(d, L, R)
-    except (OSError, ValueError, KeyError, EOFError) as exc:  # (PVDError, DamagedFileError, ...)
-        raise RunDataError(f"RUN_DIR {str(d)!r}: its frames cannot be read ({exc})") from None
+        frames = _read_frames(d, L, R, max_bytes)
+    except RunDataError:
+        raise
+    except (OSError, ValueError, KeyError, EOFError, IndexError, TypeError, SyntaxError) as exc:
+        # (PVDError, DamagedFileError, meshio's ReadError, an XML ParseError, ...)
+        raise RunDataError(f"RUN_DIR {str(d)!r}: its frames cannot be read ({_why(exc)})") from None
+    except Exception as exc:  # noqa: BLE001 - meshio.ReadError and zlib.error are bare
+        if type(exc).__module__.split(".")[0] not in ("meshio", "zlib"):
+            raise
+        raise RunDataError(f"RUN_DIR {str(d)!r}: its frames cannot be read ({_why(exc)})") from None
     if frames is None:
         raise RunDataError(
             f"RUN_DIR {str(d)!r}: no frames to render: neither rod.pvd with "
@@ -215,16 +298,46 @@ def _frames_of(d: Path, L: float, R: float):
     return frames
 
 
-def _read_frames(d: Path, L: float, R: float):
+def _read_vtu_frames(d: Path):
+    """The VTU frames rod.pvd lists: [(t, meshio mesh)], every one present and not a link."""
+    import meshio
+
+    from postprocess.vtu import read_pvd
+
+    entries = read_pvd(d)
+    missing = [p for _, p in entries if not os.path.lexists(p)]
+    if missing:
+        raise RunDataError(
+            f"RUN_DIR {str(d)!r}: rod.pvd lists {missing[0].relative_to(d)} (and "
+            f"{len(missing) - 1} more) but it is missing; the run's frames were removed or "
+            "moved: run it again (or render its centreline.npz: remove rod.pvd)"
+        )
+    for folder in {p.parent for _, p in entries}:
+        try:
+            real_directory(folder, create=False)
+        except OSError as exc:
+            raise RunDataError(
+                f"RUN_DIR {str(d)!r}: its {folder.relative_to(d)} {exc.strerror or exc}"
+            ) from None
+    out = []
+    for t, p in entries:
+        st = os.lstat(p)
+        if not stat.S_ISREG(st.st_mode):  # (meshio opens by name: checked first)
+            what = "is a symbolic link" if stat.S_ISLNK(st.st_mode) else "is not a regular file"
+            raise RunDataError(
+                f"RUN_DIR {str(d)!r}: its frame {p.relative_to(d)} {what} (refused: run files "
+                "are never read through links)"
+            )
+        out.append((t, meshio.read(p, file_format="vtu")))
+    return out
+
+
+def _read_frames(d: Path, L: float, R: float, max_bytes: float):
     """(t, xy, theta, s, fields, thickness or None, loads or None) from VTU or NPZ, or None."""
-    if (d / "rod.pvd").exists():
-        import meshio
-
-        from postprocess.vtu import read_pvd
-
-        entries = [(t, p) for t, p in read_pvd(d) if p.exists()]
+    if os.path.lexists(d / "rod.pvd"):
+        entries = _read_vtu_frames(d)
         if entries:
-            meshes = [meshio.read(p) for _, p in entries]
+            meshes = [m for _, m in entries]
             pd0 = meshes[0].point_data
             xy = np.stack([(m.points + m.point_data["displacement"])[:, :2] for m in meshes])
             names = [f for f in FIELDS if f in pd0]
@@ -243,10 +356,8 @@ def _read_frames(d: Path, L: float, R: float):
                 h,
                 loads,
             )
-    if (d / "centreline.npz").exists():
-        from postprocess.io import read_centreline
-
-        c = read_centreline(d)
+    if os.path.lexists(d / "centreline.npz"):
+        c = read_centreline(d, max_bytes)
         if c["t"].size == 0:
             return None
         s = L * np.asarray(c["S"], float)

@@ -31,20 +31,16 @@ from __future__ import annotations
 
 import os
 import re
+import stat
 from base64 import b64encode
 from pathlib import Path
 
 import numpy as np
 
 from postprocess.background import Cadence, Inline
-from postprocess.io import (
-    DamagedFileError,
-    atomic_write_bytes,
-    atomic_write_text,
-    open_nofollow,
-    real_directory,
-)
+from postprocess.io import atomic_write_bytes, atomic_write_text
 from postprocess.metrics import surface_strain
+from postprocess.safe_io import DamagedFileError, open_nofollow, real_directory
 
 
 def quoteattr(text: str) -> str:
@@ -75,6 +71,15 @@ def rotate_z(phi: float, xyz) -> np.ndarray:
     c, s = np.cos(phi), np.sin(phi)
     v = np.asarray(xyz, dtype=float)
     return np.column_stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1], v[:, 2]])
+
+
+def _is_frame_file(path: Path) -> bool:
+    """A frame file as the writer left it: a regular, non-empty file (not a link)."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return False
+    return stat.S_ISREG(st.st_mode) and st.st_size > 0
 
 
 class PVDWriter:
@@ -130,6 +135,11 @@ class PVDWriter:
             tol = 1e-12 * max(1.0, abs(keep_until))
             for t, path in read_pvd(pvd, names=(self.folder, self.stem)):
                 if t <= keep_until + tol:
+                    if not _is_frame_file(path):  # (the collection would list a hole)
+                        raise DamagedFileError(
+                            f"{pvd.name} lists {self.folder}/{path.name}, which is missing "
+                            "or not a regular file"
+                        )
                     self.entries.append((t, f"{self.folder}/{path.name}"))
             self._write_pvd()
         keep = {name for _, name in self.entries}  # (a fresh run removes stale frames)

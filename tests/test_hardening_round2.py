@@ -65,12 +65,6 @@ def xfail(cause: str):
     return pytest.mark.xfail(strict=True, reason=f"issue 25: {cause}")
 
 
-SIZES = xfail("sizes driven by input not bounded before work")
-NPZ = xfail("npz arrays decompressed without a bound")
-MANIFEST = xfail("directory replacement trusts top-level names (no manifest)")
-LINKS = xfail("symlinks followed on write and read")
-NUMBERS = xfail("numbers parsed without magnitude/digit limits")
-RECURSION = xfail("JSON parsed with unbounded recursion")
 API = xfail("API objects not revalidated (dataclasses.replace, with_program)")
 RESTORE = xfail("restored checkpoint not checked for physical sense")
 MET = xfail("convergence reported met when not converged")
@@ -78,10 +72,9 @@ AUTO = xfail("auto discretization keys used as numbers by derived commands")
 UNBOUNDED = xfail("iterations without a bound after the steps; a blocking open")
 SIGNALS = xfail("signals outside the step loop")
 BLAME = xfail("wrong key blamed")
-ECHO = xfail("user text echoed raw; no suggestion for a scene name")
+SCENE_NAME = xfail("no suggestion for a misspelled scene name (issue 21's helper fixes it)")
 WARNINGS = xfail("warnings leaking to stderr")
 EXITS = xfail("exit codes")
-READER = xfail("render's run reader does not guard its reads (found by the fuzz)")
 
 
 @pytest.fixture(scope="module")
@@ -269,7 +262,6 @@ SIZE_CASES = {
 """case -> (the flag to name, the command): each grew memory or never started."""
 
 
-@SIZES
 @pytest.mark.parametrize("case", list(SIZE_CASES))
 def test_sizes_are_bounded_before_work(case, tmp_path):
     flag, args = SIZE_CASES[case]
@@ -279,7 +271,6 @@ def test_sizes_are_bounded_before_work(case, tmp_path):
     assert not os.listdir(tmp_path), f"written before the refusal: {os.listdir(tmp_path)}"
 
 
-@SIZES
 def test_a_dense_preconditioner_on_a_large_mesh_is_refused_before_it_runs(tmp_path):
     """pc_type = svd (allowed in scene files) at 2000 elements grew ~200 MB/s."""
     (tmp_path / "big.toml").write_text(
@@ -308,7 +299,6 @@ def test_a_dense_preconditioner_on_a_large_mesh_is_refused_before_it_runs(tmp_pa
 # --- 5. npz arrays decompressed without a bound ---------------------------------------------
 
 
-@NPZ
 def test_a_decompression_bomb_as_checkpoint_is_refused_within_memory(interrupted, tmp_path):
     """A 4 MB checkpoint.npz holding a 4 GiB array: refused from its headers, not allocated."""
     d, part = partial_copy(interrupted, tmp_path)
@@ -321,7 +311,6 @@ def test_a_decompression_bomb_as_checkpoint_is_refused_within_memory(interrupted
     sp.assert_refused(o, "checkpoint.npz")
 
 
-@NPZ
 def test_a_decompression_bomb_as_centreline_is_refused_by_render(finished, tmp_path):
     d = sp.copy_run(finished, tmp_path / "D")
     for p in ("rod.pvd", "frames", "open_in_paraview.py"):
@@ -333,7 +322,6 @@ def test_a_decompression_bomb_as_centreline_is_refused_by_render(finished, tmp_p
     sp.assert_refused(o, "centreline.npz")
 
 
-@NPZ
 def test_a_decompression_bomb_as_centreline_is_refused_on_resume(interrupted, tmp_path):
     """An interrupted run whose frames are in centreline.npz (no centreline.part)."""
     d, part = partial_copy(interrupted, tmp_path)
@@ -347,7 +335,6 @@ def test_a_decompression_bomb_as_centreline_is_refused_on_resume(interrupted, tm
 # --- 6. run directories recognised by top-level names ----------------------------------------
 
 
-@MANIFEST
 def test_a_folder_that_only_looks_like_a_run_is_not_replaced(tmp_path):
     """Only top-level names were checked: frames/holiday.jpg, render/final_cut.mp4, gone."""
     from runs.run import run_scene
@@ -366,7 +353,6 @@ def test_a_folder_that_only_looks_like_a_run_is_not_replaced(tmp_path):
     assert not sp.differences(before, sp.tree(tmp_path, skip=("D.lock",)))
 
 
-@MANIFEST
 def test_a_folder_named_like_the_replaced_run_is_not_deleted(finished, tmp_path):
     from runs.run import run_scene
 
@@ -378,7 +364,6 @@ def test_a_folder_named_like_the_replaced_run_is_not_deleted(finished, tmp_path)
     assert (mine / "thesis.tex").exists(), "a folder gyrorod did not write was deleted"
 
 
-@MANIFEST
 def test_a_resume_after_frames_were_deleted_does_not_end_complete_with_missing_frames(
     interrupted, tmp_path
 ):
@@ -397,7 +382,6 @@ def test_a_resume_after_frames_were_deleted_does_not_end_complete_with_missing_f
     assert not missing, f"complete run whose rod.pvd lists missing frames: {missing}"
 
 
-@MANIFEST
 def test_render_refuses_a_pvd_that_lists_missing_frames(finished, tmp_path):
     """It silently showed other times instead."""
     d = sp.copy_run(finished, tmp_path / "D")
@@ -406,7 +390,6 @@ def test_render_refuses_a_pvd_that_lists_missing_frames(finished, tmp_path):
     sp.assert_refused(o, "rod_000003.vtu")
 
 
-@MANIFEST
 def test_sweep_out_empty_is_refused_and_writes_nothing_in_the_working_directory(tmp_path):
     before = sp.tree(tmp_path)
     o = sp.gyrorod(*sp.mol_sweep("--out", ""), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
@@ -414,7 +397,6 @@ def test_sweep_out_empty_is_refused_and_writes_nothing_in_the_working_directory(
     assert not sp.differences(before, sp.tree(tmp_path))
 
 
-@MANIFEST
 def test_sweep_out_into_a_folder_of_the_users_files_is_refused(tmp_path):
     mine = tmp_path / "thesis"
     mine.mkdir()
@@ -425,7 +407,6 @@ def test_sweep_out_into_a_folder_of_the_users_files_is_refused(tmp_path):
     assert not sp.differences(before, sp.tree(tmp_path))
 
 
-@MANIFEST
 def test_an_edited_sweep_point_is_not_reported_as_computed(tmp_path):
     o = sp.gyrorod(*sp.mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
     assert o.rc == 0, str(o)
@@ -441,7 +422,6 @@ def test_an_edited_sweep_point_is_not_reported_as_computed(tmp_path):
 # --- 7. symlinks followed on write and read -------------------------------------------------
 
 
-@LINKS
 def test_resume_does_not_write_the_plot_through_a_planted_link(interrupted, tmp_path):
     from runs.run import resume_run
     from runs.scene import SceneError
@@ -461,7 +441,7 @@ def test_resume_does_not_write_the_plot_through_a_planted_link(interrupted, tmp_
 @pytest.mark.parametrize(
     "what",
     [
-        pytest.param("render/ a link to another folder", marks=LINKS),
+        "render/ a link to another folder",
         "the movie a link to a file",
     ],
 )
@@ -495,7 +475,6 @@ def test_render_writes_nothing_through_links(what, finished, tmp_path):
     assert not sp.differences(before, sp.tree(elsewhere)), "render wrote through a link"
 
 
-@LINKS
 def test_render_does_not_read_a_frame_through_a_link(finished, tmp_path):
     d = sp.copy_run(finished, tmp_path / "D")
     outside = tmp_path / "outside.vtu"
@@ -520,7 +499,6 @@ NUMBER_CASES = {
 }
 
 
-@NUMBERS
 @pytest.mark.parametrize("case", list(NUMBER_CASES))
 def test_extreme_numbers_are_refused_naming_the_key(case, tmp_path):
     overrides = NUMBER_CASES[case]
@@ -528,14 +506,12 @@ def test_extreme_numbers_are_refused_naming_the_key(case, tmp_path):
     sp.assert_refused(o, overrides[0].split("=")[0])
 
 
-@NUMBERS
 def test_a_5000_digit_integer_in_a_scene_file_is_refused(tmp_path):
     (tmp_path / "s.toml").write_text("[discretization]\nelements = " + "7" * 5000 + "\n")
     o = sp.gyrorod("run", "s.toml", cwd=tmp_path, timeout=30)
     sp.assert_refused(o, "discretization.elements")
 
 
-@NUMBERS
 def test_an_absurd_natural_curvature_is_refused_by_buckling(tmp_path):
     """kappa0 = 1e308 1/m printed "alpha = inf" and exited 0."""
     o = sp.gyrorod(
@@ -566,7 +542,6 @@ def test_a_snapshot_beyond_the_run_is_refused_or_drawn_at_the_end(finished, tmp_
 # --- 9. JSON parsed with unbounded recursion ---------------------------------------------------
 
 
-@RECURSION
 def test_resume_refuses_a_deeply_nested_summary(interrupted, tmp_path):
     d, part = partial_copy(interrupted, tmp_path)
     (part / "summary.json").write_text(sp.deep_json())
@@ -574,7 +549,6 @@ def test_resume_refuses_a_deeply_nested_summary(interrupted, tmp_path):
     sp.assert_refused(o, "summary.json")
 
 
-@RECURSION
 def test_render_handles_a_deeply_nested_summary(finished, tmp_path):
     d = sp.copy_run(finished, tmp_path / "D")
     (d / "summary.json").write_text(sp.deep_json())
@@ -582,7 +556,6 @@ def test_render_handles_a_deeply_nested_summary(finished, tmp_path):
     sp.assert_handled(o, codes=(0, 2), lines=1)
 
 
-@RECURSION
 def test_resume_refuses_a_checkpoint_with_deeply_nested_strings(interrupted, tmp_path):
     """The digest recomputed (anyone can): the strings inside must still be parsed safely."""
     d, part = partial_copy(interrupted, tmp_path)
@@ -591,7 +564,6 @@ def test_resume_refuses_a_checkpoint_with_deeply_nested_strings(interrupted, tmp
     sp.assert_refused(o, "checkpoint.npz")
 
 
-@RECURSION
 def test_a_sweep_handles_a_deeply_nested_point_record(tmp_path):
     o = sp.gyrorod(*sp.mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
     assert o.rc == 0, str(o)
@@ -623,8 +595,8 @@ def _refused_by_the_api(call, *names):
 @pytest.mark.parametrize(
     "tree",
     [
-        pytest.param({1: {}}, marks=API, id="a section"),
-        pytest.param({"geometry": {1: 2}}, marks=API, id="a key"),
+        pytest.param({1: {}}, id="a section"),
+        pytest.param({"geometry": {1: 2}}, id="a key"),
         pytest.param({"solver": {"petsc": {1: 2}}}, id="a PETSc option (already refused)"),
     ],
 )
@@ -746,7 +718,6 @@ def test_a_crafted_checkpoint_with_a_digest_is_checked_for_sense(case, interrupt
 # --- 12. not converged, reported met ----------------------------------------------------
 
 
-@MET
 def test_a_curvature_the_rod_cannot_have_is_refused():
     """kappa0 = 1e6 1/m: a radius of 1 um on a 1.85 mm thick rod (6366 turns in 40 mm)."""
     from runs.scene import SceneError
@@ -755,7 +726,6 @@ def test_a_curvature_the_rod_cannot_have_is_refused():
         sp.scene("geometry.natural_curvature=1e6")
 
 
-@MET
 @pytest.mark.slow
 def test_a_run_that_is_not_converged_is_never_reported_met(tmp_path):
     """It reported max |dYm| = 9.1e-05 (target 0.001: met); 8, 64, 256 elements disagree by 7e-3."""
@@ -880,7 +850,6 @@ def test_a_checkpoint_only_run_resumes(tmp_path):
 # --- 15. unbounded iterations after the steps; a blocking open ----------------------------
 
 
-@UNBOUNDED
 def test_buckling_of_a_rod_tapering_to_nothing_ends(tmp_path):
     """Thickness 1e-120 m at the free end: the shooting (NaN, RK45 looping) never ended."""
     o = sp.gyrorod(
@@ -894,7 +863,6 @@ def test_buckling_of_a_rod_tapering_to_nothing_ends(tmp_path):
     sp.assert_handled(o, codes=(0, 2, 3), lines=1)
 
 
-@UNBOUNDED
 @pytest.mark.slow
 @pytest.mark.parametrize("inner", ["1e-120", "1e-308"])
 def test_a_run_of_a_rod_tapering_to_nothing_ends(inner, tmp_path):
@@ -907,14 +875,12 @@ def test_a_run_of_a_rod_tapering_to_nothing_ends(inner, tmp_path):
     sp.assert_handled(o, codes=(0, 2, 3), lines=2)
 
 
-@UNBOUNDED
 def test_a_fifo_as_scene_file_is_refused_without_blocking(tmp_path):
     os.mkfifo(tmp_path / "scene.toml")
     o = sp.gyrorod("run", "scene.toml", cwd=tmp_path, timeout=8)
     sp.assert_refused(o, "scene.toml")
 
 
-@UNBOUNDED
 def test_render_does_not_block_on_a_fifo_scene(finished, tmp_path):
     """Found by the fuzz: render read scene.toml with read_text (blocks on a FIFO)."""
     d = sp.copy_run(finished, tmp_path / "D")
@@ -924,7 +890,6 @@ def test_render_does_not_block_on_a_fifo_scene(finished, tmp_path):
     sp.assert_refused(o, "scene.toml")
 
 
-@UNBOUNDED
 def test_a_sweep_does_not_block_on_a_fifo_point_record(tmp_path):
     """Found by the fuzz: PointStore.get read the record with read_text (blocks on a FIFO)."""
     o = sp.gyrorod(*sp.mol_sweep("--out", "S"), cwd=tmp_path, timeout=PYTEST_TIMEOUT)
@@ -1016,7 +981,8 @@ def test_two_sigterms_in_the_onset_summary_stop_the_run(tmp_path):
 def test_ctrl_c_during_render_is_one_line_and_leaves_no_truncated_movie(finished, tmp_path):
     sp.copy_run(finished, tmp_path / "D")
     p = sp.start("render", "D", "--out", "movie.gif", "--size", "320x240", "--quiet", cwd=tmp_path)
-    time.sleep(6.0)  # (VTK set up, frames being written)
+    # (VTK set up, frames being written: the movie's temporary file exists)
+    assert _wait_for(lambda: any(tmp_path.glob(".movie.tmp-*")), 60), "never started the movie"
     p.send_signal(signal.SIGINT)
     o = sp.finish(p, 60)
     sp.assert_handled(o, codes=(130,), lines=1)
@@ -1042,21 +1008,19 @@ def test_the_key_the_user_gave_is_named(override, key, tmp_path):
 # --- 18. user text echoed raw; scene names ---------------------------------------------------
 
 
-@ECHO
 def test_a_huge_value_is_not_echoed_whole(tmp_path):
     (tmp_path / "s.toml").write_text('[geometry]\nlength = "' + "x" * 7_000_000 + '"\n')
     o = sp.gyrorod("run", "s.toml", cwd=tmp_path, timeout=30)
     sp.assert_refused(o, "geometry.length")
 
 
-@ECHO
 def test_a_newline_in_a_key_is_not_echoed_raw(tmp_path):
     (tmp_path / "s.toml").write_text('[solver.petsc]\n"snes\\nrtol" = 1\n')
     o = sp.gyrorod("run", "s.toml", cwd=tmp_path, timeout=30)
     sp.assert_refused(o, "solver.petsc")
 
 
-@ECHO
+@SCENE_NAME
 def test_a_misspelled_scene_name_gets_a_suggestion(tmp_path):
     o = sp.gyrorod("run", "cantilever_straigh", cwd=tmp_path, timeout=30)
     sp.assert_refused(o, "cantilever_straight", "gyrorod scenes")
@@ -1090,7 +1054,6 @@ def test_a_missing_timeseries_on_resume_is_bad_input(interrupted, tmp_path):
     sp.assert_refused(o, "timeseries.csv")
 
 
-@EXITS
 def test_workers_are_not_more_than_the_cores(tmp_path):
     o = sp.gyrorod(*sp.mol_sweep("--workers", "64", "--out", "S"), cwd=tmp_path, timeout=120)
     if o.rc == 2:
@@ -1112,7 +1075,6 @@ RENDER_DAMAGE = {
 }
 
 
-@READER
 @pytest.mark.parametrize("case", list(RENDER_DAMAGE))
 def test_render_refuses_a_damaged_run_file_in_one_line(case, finished, tmp_path):
     """ValueError (genfromtxt) and UnicodeDecodeError (read_text) tracebacks."""

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from fem.problem import SolverError
-from postprocess import io
+from postprocess import io, manifest
 from postprocess.io import read_summary, read_timeseries
 from runs.cli import EXIT_CODES, main
 from runs.run import UNFINISHED, StopState, partial_dir, resume_run, run_scene
@@ -128,6 +128,7 @@ def test_a_rerun_with_fewer_fields_leaves_no_stale_files(finished, tmp_path):
     assert {"frames", "rod.pvd", "Ym.png"} <= set(os.listdir(d))
     run_scene(scene("output.fields=['timeseries']"), "fe", d, quiet=True)
     assert sorted(os.listdir(d)) == [
+        ".gyrorod-manifest.json",
         "scene.toml",
         "summary.json",
         "timeseries.csv",
@@ -249,7 +250,8 @@ def test_a_promotion_cut_short_is_finished_by_the_next_writer(finished, tmp_path
         os.rename(d, rd.replaced)
     else:  # killed before the old one was removed
         shutil.copytree(d, rd.replaced)
-        (rd.replaced / "summary.json").write_text('{"old": true}')
+        (rd.replaced / "summary.json").write_text('{"old": true}')  # (an older run of its own)
+        manifest.write(rd.replaced)
     with RunDirectory(d):
         pass
     assert digest(d) == finished[1]

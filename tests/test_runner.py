@@ -140,6 +140,7 @@ def test_outputs_not_asked_for_are_not_written(tmp_path):
     )
     assert rc == 0
     assert sorted(p.name for p in out.iterdir()) == [
+        ".gyrorod-manifest.json",  # (what the run wrote: postprocess.manifest)
         "scene.toml",
         "summary.json",
         "timeseries.csv",

@@ -19,7 +19,7 @@ from runs.scene import SceneError, load_scene
 from runs.sweep import run_sweep
 from runs.sweep.grid import Axis, grid_points, parse_axis, parse_grid
 from runs.sweep.points import PointStore
-from tests.support.sweeps import fake_eval, marks
+from tests.support.sweeps import control, fake_eval, marks
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -176,8 +176,7 @@ def test_resume_computes_only_what_is_missing(tmp_path):
 
 def test_interrupted_sweep_resumes(tmp_path):
     out = tmp_path / "i"
-    out.mkdir()
-    (out / "interrupt-at").write_text("9")
+    (control(out) / "interrupt-at").write_text("9")
     kw = dict(out=out, evaluate=fake_eval, keep_runs=True)
     with pytest.raises(KeyboardInterrupt):
         run_sweep("cantilever_straight", ["loading.omega=8:11:4"], CHEAP, **kw)
@@ -282,9 +281,11 @@ def test_end_to_end_mol_matches_run_scene_and_two_workers_match_one(tmp_path):
     # --keep-runs kept the run directory with the scene's output.fields
     rec = json.loads((tmp_path / "w1" / "points" / f"{row['point']}.json").read_text())
     assert sorted(p.name for p in Path(rec["run_dir"]).iterdir()) == [
+        ".gyrorod-manifest.json",
         "scene.toml",
         "summary.json",
         "timeseries.csv",
+        "timeseries.csv-metadata.json",
     ]
     # points are named by their resolved scene: kappa0 = 0 (the base value) is the same point
     # whether or not it is a grid axis

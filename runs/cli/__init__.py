@@ -28,7 +28,7 @@ import os
 import sys
 
 from runs.cli.common import os_error
-from runs.errors import SceneError
+from runs.errors import SceneError, one_line
 
 EXIT_CODES = {
     0: "done",
@@ -129,7 +129,7 @@ def _main(argv: list[str] | None = None) -> int:
             ap.error(f"unrecognized arguments: {' '.join(extra)}")
         return _command(args.command, args)
     except SceneError as exc:
-        print(f"gyrorod: error: {exc}", file=sys.stderr)
+        print(f"gyrorod: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:
         if isinstance(exc, BrokenPipeError):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from postprocess.io import atomic_write_text
 from runs.cli.common import petsc_without_signal_handler
 from runs.errors import SceneError
 from runs.scene.files import load_scene, resolve_scene_path
@@ -64,16 +65,30 @@ def cmd(args) -> int:
     for d in deltas:
         if not (0.0 <= d <= 5.0):
             raise SceneError(f"--delta: {d!r} is out of range; allowed [0, 5]")
-    if args.fe_elements < 0 or 0 < args.fe_elements < 2:
-        raise SceneError(f"--fe-elements: {args.fe_elements!r} is out of range; allowed 0 or >= 2")
+    most = _max_elements()
+    if args.fe_elements < 0 or 0 < args.fe_elements < 2 or args.fe_elements > most:
+        raise SceneError(
+            f"--fe-elements: {args.fe_elements!r} is out of range; allowed 0 or 2 to {most} "
+            "(discretization.elements' range)"
+        )
     if args.fe_elements or scenes:
         petsc_without_signal_handler()
     rows = _delta_table(deltas, args.fe_elements) if deltas else []
     if scenes and _scene_rows(scenes, args.fe_elements, rows) != 0:
         return 3
     if args.out:
-        Path(args.out).write_text(json.dumps(rows, indent=2) + "\n")
+        atomic_write_text(Path(args.out), json.dumps(rows, indent=2) + "\n")
     return 0
+
+
+def _max_elements() -> int:
+    """The most FE elements a scene may have (``discretization.elements``' declared range)."""
+    from dataclasses import fields
+
+    from runs.scene.sections import Discretization
+
+    spec = {f.name: f for f in fields(Discretization)}["elements"].metadata["key"]
+    return int(spec.hi)
 
 
 def _scene_rows(scenes, fe_elements: int, rows: list) -> int:

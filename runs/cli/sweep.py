@@ -10,7 +10,7 @@ import argparse
 import sys
 
 from runs.cli.common import SOLVER_CHOICES
-from runs.errors import SceneError
+from runs.errors import SceneError, one_line
 from runs.run.stop import StopState
 
 DESCRIPTION = """\
@@ -134,10 +134,11 @@ def cmd(args) -> int:
     handle = stop_handler(stop)
     previous = {sig: signal.signal(sig, handle) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
+        _note_workers(args, quiet or comm is not None)
         res = _sweep(args, quiet, stop)
     except SceneError as exc:
         if rank == 0:
-            print(f"gyrorod: error: {exc}", file=sys.stderr)
+            print(f"gyrorod: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         if rank == 0:
@@ -155,6 +156,18 @@ def cmd(args) -> int:
     if not args.quiet:
         print(report(res))
     return 1 if res.failed else 0
+
+
+def _note_workers(args, quiet: bool) -> None:
+    """One line when --workers asks for more workers than there are cores to run them."""
+    from runs.sweep.sweep import available_cores
+
+    n = available_cores()
+    if not quiet and isinstance(args.workers, int) and args.workers > n:
+        print(
+            f"gyrorod: note: --workers {args.workers}: {n} cores available, {n} workers run",
+            file=sys.stderr,
+        )
 
 
 def _sweep(args, quiet: bool, stop: StopState):

@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from postprocess.io import atomic_save_npz, json_default, open_nofollow
+from postprocess.io import atomic_save_npz, json_default
+from postprocess.safe_io import DamagedFileError, load_npz, loads_json
 
 CHECKPOINT = "checkpoint.npz"
 """The checkpoint's name in the run directory."""
@@ -81,16 +83,17 @@ class RunCheckpoint:
             scene_sha256=str(meta["scene_sha256"]),
             solver=str(meta["solver"]),
             wall_time=float(meta.get("wall_time", 0.0)),
-            stats=_json(meta.get("stats")),
-            resumed_from=json.loads(str(meta["resumed_from"])),
+            stats=_json(meta.get("stats"), "stats"),
+            resumed_from=_json(meta["resumed_from"], "resumed_from"),
             csv_sha256=meta.get("csv_sha256"),
             centreline_sha256=meta.get("centreline_sha256"),
             columns={c[4:]: v for c, v in meta.items() if c.startswith("col.")},
         )
 
 
-def _json(text) -> dict:
-    return json.loads(str(text)) if text is not None else {}
+def _json(text, what: str):
+    """A JSON entry of the checkpoint (ParseError, a ValueError, if it is not JSON)."""
+    return loads_json(str(text), f"checkpoint entry run.{what}") if text is not None else {}
 
 
 def arrays_digest(arrays: dict) -> str:
@@ -121,16 +124,31 @@ class CheckpointError(ValueError):
     """A checkpoint.npz that is not one gyrorod wrote intact."""
 
 
-def read_checkpoint(path: Path) -> tuple[dict, dict]:
+def checkpoint_bound(elements: int, rows: int, columns: int) -> float:
+    """The most bytes a checkpoint of a run can hold (a larger one is damaged or crafted).
+
+    The solver's state is a few vectors of its ~10 N + 3 unknowns (P2-P2-DG1; Radau's stages:
+    3 each), 64 of them allowed; the time series (when timeseries.csv is not written) ``rows``
+    x ``columns``; the text entries (statistics, digests) 16 MiB.
+    """
+    return 64.0 * (10 * elements + 3) * 8 + 8.0 * rows * columns + 16 * 2**20
+
+
+def read_checkpoint(path: Path, max_bytes: float = math.inf) -> tuple[dict, dict]:
     """(solver state, the ``run.*`` entries) from a checkpoint.npz.
 
+    ``max_bytes``: the most its arrays may hold (:func:`checkpoint_bound`), checked from the
+    archive's headers before any array is read.
+
     Raises:
-        CheckpointError: not a readable .npz, object arrays, or contents that do not match the
-            digest written with them (a checkpoint from before the digest is taken as is).
+        CheckpointError: not a readable .npz, arrays larger than allowed, object arrays, or
+            contents that do not match the digest written with them (a checkpoint from before
+            the digest is taken as is).
     """
     try:
-        with open_nofollow(path, "rb") as fh, np.load(fh, allow_pickle=False) as f:
-            arrays = {k: f[k] for k in f.files}
+        arrays = load_npz(path, max_bytes)
+    except DamagedFileError as exc:
+        raise CheckpointError(str(exc)) from None
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
         raise CheckpointError(f"not a readable checkpoint ({type(exc).__name__}: {exc})") from None
     stored = arrays.pop("digest", None)

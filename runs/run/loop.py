@@ -23,10 +23,17 @@ import tomli_w
 
 from fem.problem import RodState, SolverError
 from postprocess.background import Cadence
-from postprocess.io import DamagedFileError, UnsafePathError, atomic_write_text, write_summary
+from postprocess.io import atomic_write_text, write_summary
+from postprocess.safe_io import DamagedFileError, UnsafePathError
 from runs.errors import SceneError
 from runs.run.accuracy import AccuracyTarget, accuracy_summary, pending_summary
-from runs.run.checkpoint import CHECKPOINT, RunCheckpoint, scene_digest, write_checkpoint
+from runs.run.checkpoint import (
+    CHECKPOINT,
+    RunCheckpoint,
+    checkpoint_bound,
+    scene_digest,
+    write_checkpoint,
+)
 from runs.run.companion_runs import Solvers, companion_step
 from runs.run.outputs import (
     RunFiles,
@@ -181,7 +188,9 @@ def _plan(scene: Scene, kind: str, out: Path | None, resume: bool, acc) -> RunPl
     solver_ck, ck = None, None
     if resume:
         assert out is not None, "a resumed run has its directory"
-        solver_ck, ck = resume_state(out, scene_text, kind, t_out, timeseries_columns(scene))
+        columns = timeseries_columns(scene)
+        bound = checkpoint_bound(scene.discretization.elements or 0, t_out.size, len(columns))
+        solver_ck, ck = resume_state(out, scene_text, kind, t_out, columns, bound)
     elif out is not None:
         note = ""
         if acc and acc.chosen:

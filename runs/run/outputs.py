@@ -18,10 +18,10 @@ from fem.problem import RodState
 from postprocess.io import (
     TIMESERIES_COLUMNS,
     CentrelineWriter,
-    DamagedFileError,
     TimeseriesWriter,
     write_columns_metadata,
 )
+from postprocess.safe_io import DamagedFileError
 from runs.scene.model import Scene
 
 COLLECTION_INTERVAL = 2.0
@@ -37,7 +37,8 @@ def output_schedule(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     t = dt * np.arange(n + 1)
     if dur - t[-1] > 1e-9 * max(dur, 1.0):
         t = np.append(t, dur)
-    every = max(1, int(round(scene.output.frame_interval / dt)))
+    per_frame = scene.output.frame_interval / dt  # (inf past 1e308: the first and last only)
+    every = max(1, int(round(per_frame))) if per_frame < t.size else t.size
     frames = np.zeros(t.size, bool)
     frames[::every] = True
     frames[-1] = True
@@ -62,6 +63,7 @@ class RunFiles:
         problem = scene.rod_problem()
         self.stiff, self.k0 = problem.stiffness, problem.kappa0
         self.t_done = t_done
+        self.frames = int(np.count_nonzero(output_schedule(scene)[1]))
         keep = k_done + 1 if t_done is not None else None
         self.columns = timeseries_columns(scene)
         self.ts = (
@@ -107,7 +109,12 @@ class RunFiles:
         if "centreline" in self.fields and self.out is not None:
             if self.cl is None:
                 self.cl = CentrelineWriter(
-                    self.out, state.S, self.L, self.R, keep_until=self.t_done
+                    self.out,
+                    state.S,
+                    self.L,
+                    self.R,
+                    keep_until=self.t_done,
+                    max_frames=self.frames,
                 )
                 check_kept(self.cl, self.expect.get("centreline_sha256"))
             self.cl.write(row["t"], row["T"], state.X, state.Y, state.theta)

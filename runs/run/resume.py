@@ -7,18 +7,14 @@ SceneError naming it, never a traceback, and nothing of a run that does not matc
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
 import numpy as np
 
-from postprocess.io import (
-    TIMESERIES_COLUMNS,
-    UnsafePathError,
-    open_nofollow,
-    read_summary,
-    read_timeseries,
-)
+from postprocess.io import TIMESERIES_COLUMNS, read_summary, read_timeseries
+from postprocess.safe_io import UnsafePathError, open_nofollow
 from runs.errors import SceneError
 from runs.run.checkpoint import (
     CHECKPOINT,
@@ -35,8 +31,11 @@ def resume_state(
     kind: str,
     t_out: np.ndarray,
     columns: tuple[str, ...] = TIMESERIES_COLUMNS,
+    max_bytes: float = math.inf,
 ) -> tuple[dict, RunCheckpoint]:
     """Check that ``out`` holds an interrupted run of this scene: (solver state, checkpoint).
+
+    ``max_bytes``: the most its checkpoint may hold (``runs.run.checkpoint.checkpoint_bound``).
 
     Raises:
         SceneError: not a gyrorod run, a complete one, no or a damaged checkpoint, another
@@ -52,7 +51,7 @@ def resume_state(
             "again"
         )
     try:
-        solver_ck, meta = read_checkpoint(out / CHECKPOINT)
+        solver_ck, meta = read_checkpoint(out / CHECKPOINT, max_bytes)
     except CheckpointError as exc:
         raise SceneError(f"{where}: its {CHECKPOINT} is {exc}; run it again") from None
     missing = [m for m in RunCheckpoint.REQUIRED if m not in meta]

@@ -1,26 +1,32 @@
-"""Run directories: one writer at a time, and a finished result replaced only by a finished one.
+"""Run directories: one writer at a time, and nothing replaced that gyrorod did not write.
 
 ``gyrorod run --out D`` (and ``run_scene(..., out_dir=D)``) never writes into ``D`` itself::
 
-    D/            the latest finished run: what readers (render, postprocess, sweeps) see
+    D/            the latest finished run: what readers (render, postprocess, sweeps) see;
+                  its .gyrorod-manifest.json lists every file the run (and render) wrote
     D.partial/    the run being written, or an interrupted or failed one; its summary.json
                   says why it stopped; ``gyrorod run --resume D`` continues it here
     D.lock        exists while a run holds D (an exclusive ``flock``; removed when it ends)
     .D.replaced/  for microseconds: the previous D while D.partial is renamed into place
 
 A run writes everything into ``D.partial`` and, once complete (summary written with
-``complete: true``, checkpoint removed), renames it to ``D``; the previous ``D`` is removed only
-then. A failure or a kill at any moment therefore leaves the previous finished ``D`` intact and
-its own files, clearly named, in ``D.partial``; nothing of an earlier run survives a rerun,
-since every run starts from an empty ``D.partial``. The policy for a new run into ``D``
-(:meth:`RunDirectory.fresh`):
+``complete: true``, checkpoint removed), records what it wrote (``postprocess.manifest``) and
+renames it to ``D``; the previous ``D`` is removed only then. A failure or a kill at any moment
+therefore leaves the previous finished ``D`` intact and its own files, clearly named, in
+``D.partial``; nothing of an earlier run survives a rerun, since every run starts from an
+empty ``D.partial``. The policy for a new run into ``D`` (:meth:`RunDirectory.fresh`):
 
-- ``D`` missing, empty or a gyrorod run: the new run replaces it when it completes.
-- ``D`` holds anything a run does not write (``notes.txt``, a thesis chapter): refused, unless
-  ``overwrite`` (then it too is replaced on completion).
+- ``D`` missing, empty, or a run whose manifest lists everything in it as gyrorod wrote it:
+  the new run replaces it when it completes.
+- ``D`` holds anything else (``notes.txt``, ``frames/holiday.jpg``, a ``scene.toml`` edited
+  since, a run written before manifests existed): refused, unless ``overwrite`` (then it too is
+  replaced on completion).
 - ``D.partial`` holds an interrupted run that can be resumed (a checkpoint, stopped by a signal,
   a kill or a full disk rather than by the solver): refused unless ``overwrite``, naming
-  ``--resume``; a failed run's ``D.partial`` (solver error, no checkpoint) is discarded.
+  ``--resume``; a failed run's ``D.partial`` (solver error, no checkpoint) is discarded if it
+  is a staging directory gyrorod made (its manifest says so) holding only run files.
+- A ``.D.replaced`` gyrorod did not leave (no manifest that accounts for it) is never touched:
+  the swap then uses a free name (``.D.replaced-1``, ...).
 
 Every step holds ``D.lock``: a second writer gets :class:`RunDirBusy` (one line, exit 2) or,
 with ``wait``, waits for the first to finish. A promotion cut short by a kill is finished by
@@ -29,19 +35,18 @@ the next run or resume that takes the lock (:meth:`RunDirectory.recover`).
 
 from __future__ import annotations
 
-import errno
-import fcntl
-import json
 import os
+import re
 import shutil
-import socket
 import stat
-import time
 from collections.abc import Callable
 from pathlib import Path
 
-from postprocess.io import UnsafePathError, open_nofollow, real_directory
+from postprocess import manifest
+from postprocess.io import read_summary
+from postprocess.safe_io import UnsafePathError, real_directory
 from runs.errors import SceneError
+from runs.run.filelock import FileLock, RunDirBusy
 
 PARTIAL = ".partial"
 """Suffix of the staging directory beside the run directory."""
@@ -71,115 +76,6 @@ RUN_FILES = frozenset(
 else, apart from our own ``.*.tmp`` files, makes a directory "not a gyrorod run"."""
 
 
-class RunDirBusy(SceneError):
-    """Another process holds the run directory's (or sweep point's) lock."""
-
-
-def _holder(fd: int) -> str:
-    try:
-        text = os.pread(fd, 200, 0).decode(errors="replace").split()
-    except OSError:
-        return ""
-    return f" (pid {text[0]} on {text[1]})" if len(text) >= 2 else ""
-
-
-class FileLock:
-    """An exclusive ``flock`` on ``path``, created on acquiring and removed on release.
-
-    Removing a lock file is safe because a process that locked a file another one has just
-    unlinked notices (the inode at ``path`` is no longer its own) and locks the new file
-    instead. The kernel drops the lock of a process that dies, so a kill leaves no stale lock
-    (at worst a lock file, which the next writer takes over).
-
-    Args:
-        path: the lock file.
-        what: how messages name the locked thing, e.g. ``"--out 'results/x'"``.
-        wait: wait for the holder instead of raising :class:`RunDirBusy`.
-        should_stop: polled while waiting; when it returns True the wait ends with
-            KeyboardInterrupt (a signal asked the waiting command to stop).
-    """
-
-    def __init__(
-        self,
-        path: Path,
-        what: str,
-        wait: bool = False,
-        should_stop: Callable[[], bool] | None = None,
-    ):
-        self.path, self.what, self.wait = Path(path), what, wait
-        self.should_stop = should_stop or (lambda: False)
-        self.fd: int | None = None
-
-    def try_acquire(self) -> bool:
-        """Take the lock without waiting; False if another process holds it."""
-        while True:
-            try:
-                fd = os.open(
-                    self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666
-                )
-            except OSError as exc:
-                if exc.errno == errno.ELOOP:
-                    raise SceneError(
-                        f"{self.what}: its lock file {str(self.path)!r} is a "
-                        "symbolic link; refused (remove it)"
-                    ) from None
-                raise SceneError(
-                    f"{self.what}: cannot create its lock file {str(self.path)!r} ({exc.strerror})"
-                ) from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                self._busy = _holder(fd)
-                os.close(fd)
-                return False
-            try:
-                same = os.stat(self.path, follow_symlinks=False).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if not same:  # unlinked by the holder that just released it: lock the new file
-                os.close(fd)
-                continue
-            os.ftruncate(fd, 0)
-            os.pwrite(
-                fd,
-                f"{os.getpid()} {socket.gethostname()} "
-                f"{time.strftime('%Y-%m-%dT%H:%M:%S')}\n".encode(),
-                0,
-            )
-            self.fd = fd
-            return True
-
-    def acquire(self) -> FileLock:
-        """Take the lock (waiting if ``wait``); raises :class:`RunDirBusy` if held."""
-        while not self.try_acquire():
-            if not self.wait:
-                raise RunDirBusy(
-                    f"{self.what}: another gyrorod process is writing it"
-                    f"{self._busy}; wait for it to finish, or pass --wait"
-                )
-            if self.should_stop():
-                raise KeyboardInterrupt
-            time.sleep(0.2)
-        return self
-
-    def release(self) -> None:
-        """Remove the lock file and drop the lock."""
-        if self.fd is None:
-            return
-        try:
-            os.unlink(self.path)
-        except OSError:
-            pass
-        os.close(self.fd)
-        self.fd = None
-
-    def __enter__(self) -> FileLock:
-        return self.acquire()
-
-    def __exit__(self, *exc) -> None:
-        self.release()
-
-
 def _entries(d: Path) -> list[str]:
     try:
         return os.listdir(d)
@@ -192,12 +88,25 @@ def _temporary(name: str) -> bool:
     return name.endswith(".tmp") and (name.startswith(".") or name[:-4] in RUN_FILES)
 
 
+def looks_like_run(d: Path) -> bool:
+    """Whether a directory's top-level names are a run's, with a summary.json or scene.toml.
+
+    :data:`RUN_FILES` and torn temporary files: what an interrupted run of any version left.
+    """
+    names = _entries(d)
+    return (
+        os.path.isdir(d)
+        and not os.path.islink(d)
+        and all(n in RUN_FILES or _temporary(n) or n == manifest.NAME for n in names)
+        and bool({"summary.json", "scene.toml"} & set(names))
+    )
+
+
 def classify(d: Path) -> str:
     """What a directory is: ``"missing"``, ``"empty"``, ``"run"`` or ``"foreign"``.
 
-    ``"run"``: every entry is one a run writes (:data:`RUN_FILES`, or a ``.*.tmp`` file of an
-    interrupted atomic write) and there is a summary.json or scene.toml. A symbolic link or a
-    file is ``"foreign"``.
+    ``"run"``: a completed run whose manifest lists everything in it as gyrorod wrote it
+    (``postprocess.manifest.verify``). A symbolic link or a file is ``"foreign"``.
     """
     try:
         st = os.lstat(d)
@@ -205,20 +114,55 @@ def classify(d: Path) -> str:
         return "missing"
     if not stat.S_ISDIR(st.st_mode):
         return "foreign"
-    names = _entries(d)
-    if not names:
+    if not _entries(d):
         return "empty"
-    for n in names:
-        if n not in RUN_FILES and not _temporary(n):
-            return "foreign"
-    return "run" if {"summary.json", "scene.toml"} & set(names) else "foreign"
+    return "run" if not manifest.is_staging(d) and not manifest.verify(d) else "foreign"
+
+
+def _not_ours(d: Path) -> str:
+    """Why directory ``d`` is not a run gyrorod may replace (for the refusal)."""
+    if manifest.read(d) is None and looks_like_run(d):
+        return (
+            f"looks like a gyrorod run but has no {manifest.NAME} (the record of what "
+            "gyrorod wrote; runs of older versions have none)"
+        )
+    found = manifest.verify(d)
+    return f"holds files a gyrorod run does not write, or changed since (e.g. {found[0]!r})"
+
+
+STAGED_FILES = re.compile(
+    r"(frames/rod_\d{6}\.vtu|frames_lab/rod_lab_\d{6}\.vtu|(frames|frames_lab)/\..*\.tmp)"
+)
+"""Paths below the top level a run writes in its staging directory."""
+
+
+def _foreign_in_staging(d: Path) -> str | None:
+    """The first path of staging directory ``d`` a run does not write (None: none).
+
+    ``d`` must carry gyrorod's staging manifest; its top-level names are run files, below them
+    only frames (and what ``gyrorod render`` recorded in the manifest).
+    """
+    m = manifest.read(d)
+    if m is None or m.get("staging") is not True:
+        return f"no {manifest.NAME} of a staging directory"
+    recorded = m["entries"]
+    for rel, entry in manifest.scan(d).items():
+        top = rel.split("/")[0]
+        if recorded.get(rel) == entry:
+            continue
+        if "/" not in rel and (top in RUN_FILES or _temporary(top)):
+            if entry["kind"] in ("file", "dir"):
+                continue
+        elif STAGED_FILES.fullmatch(rel) and entry["kind"] == "file":
+            continue
+        return rel
+    return None
 
 
 def read_state(d: Path) -> dict:
-    """A run directory's summary.json as a dict ({} if missing or unreadable)."""
+    """A run directory's summary.json as a dict ({} if missing, unreadable or not a dict)."""
     try:
-        with open_nofollow(d / "summary.json", "r", errors="replace") as f:
-            s = json.loads(f.read(4 * 2**20))
+        s = read_summary(d / "summary.json")
     except (OSError, ValueError):
         return {}
     return s if isinstance(s, dict) else {}
@@ -342,61 +286,79 @@ class RunDirectory:
         self.lock.release()
 
     # -- states --
+    def _leftovers(self) -> list[Path]:
+        """The ``.D.replaced*`` swaps a killed promotion left (only those gyrorod wrote)."""
+        parent = self.target.parent
+        names = [n for n in _entries(parent) if n == self.replaced.name or _swap(n, self)]
+        return [parent / n for n in sorted(names) if not manifest.verify(parent / n)]
+
+    def _free_swap(self) -> Path:
+        """A free name for the previous D during a promotion (``.D.replaced``, ``-1``, ...)."""
+        k, swap = 0, self.replaced
+        while os.path.lexists(swap):
+            k += 1
+            swap = self.replaced.with_name(f"{self.replaced.name}-{k}")
+        return swap
+
     def recover(self) -> None:
         """Finish a promotion a kill cut short, and promote a completed, unpromoted run."""
-        if os.path.lexists(self.replaced):
+        for swap in self._leftovers():
             if os.path.lexists(self.target):
-                _rmtree(self.replaced)  # killed after D.partial became D
-            elif classify(self.partial) == "run" and read_state(self.partial).get("complete"):
+                _rmtree(swap)  # killed after D.partial became D
+            elif looks_like_run(self.partial) and read_state(self.partial).get("complete"):
                 os.rename(self.partial, self.target)
-                _rmtree(self.replaced)
+                _rmtree(swap)
             else:  # (cannot happen) put the old D back
-                os.rename(self.replaced, self.target)
-        if classify(self.partial) == "run" and read_state(self.partial).get("complete"):
+                os.rename(swap, self.target)
+        if looks_like_run(self.partial) and read_state(self.partial).get("complete"):
             self.promote()  # killed between its summary and the rename
 
     def fresh(self, overwrite: bool = False) -> Path:
         """An empty ``D.partial`` for a new run, after the refusal policy (module docstring).
 
         Raises:
-            SceneError: D is a file or holds foreign files, or D.partial holds a resumable
-                run, and not ``overwrite``.
+            SceneError: D is a file or holds what gyrorod did not write, or D.partial holds a
+                resumable run or one gyrorod did not make, and not ``overwrite``.
         """
         kind = classify(self.target)
         if kind == "foreign" and not os.path.isdir(self.target):
             raise SceneError(f"{self.what}: exists and is not a directory")
         if kind == "foreign" and not overwrite:
-            odd = next(
-                (
-                    n
-                    for n in sorted(_entries(self.target))
-                    if n not in RUN_FILES and not _temporary(n)
-                ),
-                "no summary.json",
-            )
             raise SceneError(
-                f"{self.what}: holds files a gyrorod run does not write (e.g. "
-                f"{odd!r}); a run replaces its whole directory when it completes, "
-                "so choose another --out, or pass --overwrite to replace it"
+                f"{self.what}: {_not_ours(self.target)}; a run replaces its whole directory "
+                "when it completes, so choose another --out, or pass --overwrite to replace it"
             )
-        pk = classify(self.partial)
-        if pk != "missing" and not overwrite:
-            if pk == "foreign":
-                raise SceneError(
-                    f"{self.what}: {str(self.partial)!r} exists and is not a "
-                    "gyrorod run; move it away, or pass --overwrite to replace it"
-                )
-            if resumable(self.partial):
-                t = read_state(self.partial).get("t_end")
-                at = f" at t = {t:.6g} s" if isinstance(t, (int, float)) else ""
-                raise SceneError(
-                    f"{self.what}: {str(self.partial)!r} holds an interrupted run "
-                    f"(stopped{at}); continue it with gyrorod run --resume "
-                    f"{self.target}, or pass --overwrite to discard it"
-                )
+        if os.path.lexists(self.partial) and not overwrite:
+            self._check_discardable()
         _rmtree(self.partial)
         self.partial.mkdir()
+        manifest.start(self.partial)
         return self.partial
+
+    def _check_discardable(self) -> None:
+        """Refuse to discard a D.partial that can be resumed, or that gyrorod did not make."""
+        if not _entries(self.partial) and os.path.isdir(self.partial):
+            return
+        if not looks_like_run(self.partial):
+            raise SceneError(
+                f"{self.what}: {str(self.partial)!r} exists and is not a "
+                "gyrorod run; move it away, or pass --overwrite to replace it"
+            )
+        if resumable(self.partial):
+            t = read_state(self.partial).get("t_end")
+            at = f" at t = {t:.6g} s" if isinstance(t, (int, float)) else ""
+            raise SceneError(
+                f"{self.what}: {str(self.partial)!r} holds an interrupted run "
+                f"(stopped{at}); continue it with gyrorod run --resume "
+                f"{self.target}, or pass --overwrite to discard it"
+            )
+        odd = _foreign_in_staging(self.partial)
+        if odd is not None:
+            raise SceneError(
+                f"{self.what}: {str(self.partial)!r} holds a failed run, but also "
+                f"{odd!r}, which a run does not write; move it away, or pass --overwrite "
+                "to discard it all"
+            )
 
     def resume(self) -> Path:
         """The directory of the interrupted run to continue (``D.partial``).
@@ -408,10 +370,10 @@ class RunDirectory:
             SceneError: there is no interrupted run (missing, complete, or not a run).
         """
         where = f"{self.flag} {str(self.target)!r}"
-        if classify(self.partial) == "run":
+        if looks_like_run(self.partial):
             return real_directory(self.partial, create=False)
         kind = classify(self.target)
-        if kind == "run":
+        if looks_like_run(self.target):
             s = read_state(self.target)
             if s.get("complete"):
                 raise SceneError(f"{where}: the run is complete; nothing to resume")
@@ -426,22 +388,28 @@ class RunDirectory:
         )
 
     def promote(self) -> None:
-        """Move the completed ``D.partial`` into ``D``, then remove the previous ``D``."""
+        """Record what ``D.partial`` holds, move it into ``D``, then remove the previous ``D``."""
         for n in _entries(self.partial):  # torn temporary files of atomic writes
             if _temporary(n):
                 try:
                     os.unlink(self.partial / n)
                 except OSError:
                     pass
+        manifest.write(self.partial)
         if os.path.lexists(self.target):
-            _rmtree(self.replaced)
-            os.rename(self.target, self.replaced)
+            swap = self._free_swap()
+            os.rename(self.target, swap)
             os.rename(self.partial, self.target)
             _fsync_dir(self.target.parent)
-            _rmtree(self.replaced)
+            _rmtree(swap)
         else:
             os.rename(self.partial, self.target)
             _fsync_dir(self.target.parent)
+
+
+def _swap(name: str, rd: RunDirectory) -> bool:
+    """Whether ``name`` is one of ``rd``'s numbered swap names (``.D.replaced-3``)."""
+    return re.fullmatch(re.escape(rd.replaced.name) + r"-\d+", name) is not None
 
 
 __all__ = [
@@ -453,6 +421,7 @@ __all__ = [
     "UnsafePathError",
     "check_out_path",
     "classify",
+    "looks_like_run",
     "read_state",
     "resumable",
 ]

@@ -29,7 +29,7 @@ from runs.run.solver import SolverFactory, make_solver
 from runs.run.stop import StopState
 from runs.scene.choice import auto_keys, initial_choice
 from runs.scene.files import load_scene
-from runs.scene.limits import check_disk
+from runs.scene.limits import check_dense_preconditioner, check_disk
 from runs.scene.model import Scene
 from runs.scene.petsc_command_line import check_command_line_options
 from runs.scene.sections import SOLVER_KINDS
@@ -97,14 +97,20 @@ def run_scene(
     auto = () if resume else auto_keys(scene, kind)
     first = scene if resume else initial_choice(scene, kind)  # (also an "auto" integrator)
     # before anything is written: the solver's limits and the run's size, the options
-    check_solver_limits(first, kind, writes=out_dir is not None)
-    check_command_line_options(petsc_options, kind, scene.solver.petsc)
+    _check_before_writing(first, kind, petsc_options, out_dir is not None)
     acc = AccuracyTarget(scene.discretization.accuracy, tuple(auto))
     if out_dir is None:
         if resume:
             raise SceneError("resume: needs the output directory of the interrupted run")
         return _attempts(first, kind, None, quiet, solvers, False, acc)
     return _in_directory(out_dir, first, kind, quiet, solvers, resume, overwrite, wait, acc)
+
+
+def _check_before_writing(scene: Scene, kind: str, petsc_options, writes: bool = True) -> None:
+    """The solver's limits and the run's size, the command line's PETSc options (SceneError)."""
+    check_solver_limits(scene, kind, writes=writes)
+    check_command_line_options(petsc_options, kind, scene.solver.petsc)
+    check_dense_preconditioner(scene, kind, petsc_options or {}, "-rod_pc_type")
 
 
 def _in_directory(out_dir, scene, kind, quiet, solvers, resume, overwrite, wait, acc):
@@ -155,7 +161,7 @@ def _attempts(
         nxt = refine_choice(current, kind, companions.estimate if companions else None, auto)
         if nxt is None:
             break
-        check_solver_limits(nxt, kind, writes=out is not None)
+        _check_before_writing(nxt, kind, solvers.petsc_options, out is not None)
         current = nxt
     return res
 
@@ -197,8 +203,7 @@ def resume_run(
             raise SceneError(
                 f"{where}: its summary.json names solver {kind!r}, not 'fe' or 'mol'; run it again"
             )
-        check_solver_limits(scene, kind)
-        check_command_line_options(petsc_options, kind, scene.solver.petsc)
+        _check_before_writing(scene, kind, petsc_options)
         solvers = Solvers(solver_factory, petsc_options, stop, quiet)
         acc = resumed_target(summ, scene)
         res = run_once(scene, kind, work, quiet, solvers, resume=True, acc=acc)

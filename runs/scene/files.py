@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import difflib
 import os
-import tomllib
+import re
 from pathlib import Path
 from typing import Any
 
-from runs.errors import SceneError
+from postprocess.safe_io import NumberTooLongError, ParseError, loads_toml, read_regular_file
+from runs.errors import SceneError, shown, shown_key
 from runs.scene.model import Scene
 from runs.scene.validate import scene_from_dict
 
@@ -68,22 +69,37 @@ def resolve_scene_path(text: str | Path) -> Path:
 
 
 def parse_value(raw: str):
-    """A value as ``--set`` reads it: TOML, else a bare word (arch, fe, ...)."""
+    """A value as ``--set`` reads it: TOML, else a bare word (arch, fe, ...).
+
+    Raises:
+        NumberTooLongError: a number beyond Python's int-string limit (not a bare word).
+    """
     try:
-        return tomllib.loads(f"v = {raw.strip()}")["v"]
-    except (tomllib.TOMLDecodeError, RecursionError):
+        return loads_toml(f"v = {raw.strip()}", "--set")["v"]
+    except NumberTooLongError:
+        raise
+    except ParseError:
         return raw.strip()
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
     """``section.key=value`` -> (["section", "key"], value), value parsed as TOML."""
     if "=" not in text:
-        raise SceneError(f"--set {text!r}: expected section.key=value")
+        raise SceneError(f"--set {shown(text)}: expected section.key=value")
     path, raw = text.split("=", 1)
     parts = [p.strip() for p in path.strip().split(".")]
     if len(parts) < 2 or not all(parts):
-        raise SceneError(f"--set {text!r}: expected section.key=value, e.g. geometry.length=0.05")
-    return parts, parse_value(raw)
+        raise SceneError(
+            f"--set {shown(text)}: expected section.key=value, e.g. geometry.length=0.05"
+        )
+    try:
+        return parts, parse_value(raw)
+    except NumberTooLongError:
+        raise SceneError(
+            f"{'.'.join(shown_key(p) for p in parts)}: a number of {len(raw.strip())} "
+            "characters, more digits than any number needs; give it in floating point "
+            "(e.g. 1e30)"
+        ) from None
 
 
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
@@ -95,7 +111,7 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
         for p in parts[:-1]:
             nxt = node.setdefault(p, {})
             if not isinstance(nxt, dict):
-                raise SceneError(f"--set {text!r}: {p} is not a section")
+                raise SceneError(f"--set {shown(text)}: {shown_key(p)} is not a section")
             node[p] = nxt = dict(nxt)
             node = nxt
         node[parts[-1]] = value
@@ -109,17 +125,17 @@ MAX_SCENE_BYTES = 8 * 2**20
 def read_scene_data(path: str | Path) -> tuple[dict, str]:
     """The raw (unvalidated) tables of a TOML scene file and the scene's name (the file stem).
 
-    The file must be UTF-8 text (a byte-order mark, as some editors write, is skipped) of at
-    most :data:`MAX_SCENE_BYTES`; anything else is one SceneError, never a decode traceback.
+    The file must be a regular file (a FIFO or a device is refused without blocking) of UTF-8
+    text (a byte-order mark, as some editors write, is skipped) of at most
+    :data:`MAX_SCENE_BYTES`; anything else is one SceneError, never a decode traceback.
     """
     p = Path(path)
-    where = f"scene file {str(p)!r}"
+    where = f"scene file {shown(str(p))}"
     try:
-        with open(p, "rb") as f:
-            raw = f.read(MAX_SCENE_BYTES + 1)
+        raw = read_regular_file(p, MAX_SCENE_BYTES)
     except OSError as exc:
         raise SceneError(f"{where}: cannot read ({exc.strerror or exc})") from None
-    if len(raw) > MAX_SCENE_BYTES:
+    if raw is None:
         raise SceneError(
             f"{where}: larger than {MAX_SCENE_BYTES // 2**20} MB; a scene is a "
             "short TOML text file (is this the right file?)"
@@ -138,11 +154,27 @@ def read_scene_data(path: str | Path) -> tuple[dict, str]:
             f"{exc.start}); save it as UTF-8"
         ) from None
     try:
-        return tomllib.loads(text), p.stem
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{where}: malformed TOML: {exc}") from None
-    except RecursionError:
-        raise SceneError(f"{where}: nested too deeply to be a scene") from None
+        return loads_toml(text, where), p.stem
+    except NumberTooLongError as exc:
+        raise SceneError(_long_number(text, where) or str(exc)) from None
+    except ParseError as exc:
+        raise SceneError(str(exc)) from None
+
+
+def _long_number(text: str, where: str) -> str | None:
+    """The message for the first number too long to read: its line, section and key."""
+    m = re.search(r"\d[\d_]{4000,}", text)
+    if m is None:
+        return None
+    before = text[: m.start()]
+    line = before.count("\n") + 1
+    sections = re.findall(r"^\s*\[+\s*([^\]\n]+?)\s*\]", before, re.M)
+    key = re.search(r"([\w.\"'-]+)\s*=[^=\n]*$", before)
+    name = ".".join(x for x in (sections[-1] if sections else "", key and key.group(1)) if x)
+    return (
+        f"{name or where}: a number of {m.end() - m.start()} digits ({where}, line {line}), "
+        "more than any number needs; give it in floating point (e.g. 1e30)"
+    )
 
 
 def load_scene(path: str | Path | None = None, overrides: list[str] = ()) -> Scene:

@@ -24,12 +24,14 @@ import os
 import shutil
 from dataclasses import dataclass
 
+from postprocess.io import MAX_FRAMES as READER_MAX_FRAMES
 from runs.errors import SceneError
 
 MAX_ROWS = 10**7
 """Output rows (timeseries.csv lines; every one is also a solver output): ~2.5 GB of memory."""
-MAX_FRAMES = 10**5
-"""Frames (centreline / checkpoint) of a run without VTU output."""
+MAX_FRAMES = READER_MAX_FRAMES
+"""Frames (centreline / checkpoint) of a run without VTU output (the readers of its files
+refuse one holding more: ``postprocess.io.MAX_FRAMES``)."""
 MAX_FRAMES_VTU = 2 * 10**4
 """Frames with ``vtu`` or ``vtu_lab``: the PVD is rewritten per frame (~frames^2 x 40 B)."""
 BYTES_PER_ROW = 250
@@ -46,6 +48,12 @@ MAX_LOAD_NUMBER = 1e12
 """Largest centrifugal number C and Euler number |E| a loading may reach. The paper's rods stay
 below 1e3 and the FE still converges far above; beyond 1e12 the squared loads in the residual
 norms approach overflow and no rod is slender."""
+DENSE_PRECONDITIONERS = ("svd", "qr")
+"""PETSc preconditioners that factor the Newton matrix as a dense one: memory n^2, work n^3."""
+MAX_DENSE_UNKNOWNS = 4000
+"""Unknowns a dense preconditioner may factor (~10 N + 3 for N P2-P2-DG1 elements): 128 MB and
+~6e10 flops per factorization, one per Newton iteration; beyond, a run takes hours per second
+simulated (2000 elements with ``svd`` grew at ~200 MB/s)."""
 CSV_BYTES_PER_ROW, VTU_BYTES_PER_NODE, VTU_BYTES_PER_FRAME = 230, 300, 2500
 """Disk per output row (17 digits x 12 columns) and per VTU frame (binary zlib: a fixed part and
 a part per node)."""
@@ -83,13 +91,10 @@ def memory_limit() -> float:
     return MEMORY_FRACTION * float(total)
 
 
-def estimate(scene, kind: str, writes: bool = True) -> RunSize:
-    """Count a run's rows, frames and steps and estimate its memory and disk use.
-
-    ``writes``: the run writes its outputs (frames then go to disk, not memory).
-    """
+def _output_counts(scene) -> tuple[float, float, float]:
+    """The run's duration [s], output rows and frames (inf where beyond any float)."""
     duration = float(scene.program().duration)
-    out, d = scene.output, scene.discretization
+    out = scene.output
     ratio = duration / out.interval
     rows = math.inf
     if math.isfinite(ratio) and ratio < 1e15:  # (as runs.run.output_schedule counts them)
@@ -97,8 +102,18 @@ def estimate(scene, kind: str, writes: bool = True) -> RunSize:
         rows = n + 1.0 + float(duration - out.interval * n > 1e-9 * max(duration, 1.0))
     elif math.isfinite(ratio):
         rows = ratio
-    every = max(1.0, round(out.frame_interval / out.interval))
-    frames = rows / every + 1.0
+    per_frame = out.frame_interval / out.interval  # (rows per frame; inf for 1e308 / 1e-308)
+    every = max(1.0, round(per_frame)) if per_frame < 1e15 else per_frame
+    return duration, rows, rows / every + 1.0
+
+
+def estimate(scene, kind: str, writes: bool = True) -> RunSize:
+    """Count a run's rows, frames and steps and estimate its memory and disk use.
+
+    ``writes``: the run writes its outputs (frames then go to disk, not memory).
+    """
+    out, d = scene.output, scene.discretization
+    duration, rows, frames = _output_counts(scene)
     steps = None
     if kind == "fe" and not d.adaptive:  # equal steps no longer than time_step per output gap
         per_gap = out.interval / d.time_step
@@ -142,6 +157,62 @@ def _longest_part(scene) -> str:
     return f"{key} = {_fmt(parts[key])} s"
 
 
+def check_dense_preconditioner(scene, kind: str, options: dict, where: str) -> None:
+    """Refuse a dense preconditioner (:data:`DENSE_PRECONDITIONERS`) on too large a mesh.
+
+    ``options``: the PETSc options (``pc_type``), ``where``: how the message names them.
+
+    Raises:
+        SceneError: the unknowns beyond :data:`MAX_DENSE_UNKNOWNS`, with the memory and work.
+    """
+    pc = options.get("pc_type")
+    n_el = scene.discretization.elements
+    if kind != "fe" or pc not in DENSE_PRECONDITIONERS or n_el is None:
+        return
+    n = 10 * n_el + 3
+    if n > MAX_DENSE_UNKNOWNS:
+        raise SceneError(
+            f"{where}: {pc!r} factors the Newton matrix as a dense one, {n} x {n} at "
+            f"{n_el} elements (~{8 * n * n / 1e9:.3g} GB, ~{n**3 / 1e9:.3g} Gflop per "
+            f"factorization); allowed with at most {(MAX_DENSE_UNKNOWNS - 3) // 10} elements "
+            "(use pc_type = 'lu')"
+        )
+
+
+def check_output_size(scene, writes: bool = True) -> None:
+    """Refuse a program, output rows or frames beyond the limits (no discretization needed).
+
+    Raises:
+        SceneError: naming the key, the count and its limit.
+    """
+    out = scene.output
+    duration, rows, frames = _output_counts(scene)
+    if not math.isfinite(duration) or duration <= 0:
+        raise SceneError(
+            f"loading: the program lasts {_fmt(duration)} s "
+            f"({_longest_part(scene)}); allowed a finite, positive length"
+        )
+    if rows > MAX_ROWS:
+        need = duration / (MAX_ROWS - 2)
+        raise SceneError(
+            f"output.interval: {out.interval!r} s gives {_fmt(rows)} output "
+            f"rows over the {_fmt(duration)} s run ({_longest_part(scene)}); "
+            f"allowed at most {MAX_ROWS:.0e} rows "
+            f"(~{BYTES_PER_ROW * MAX_ROWS / 1e9:.1g} GB): use output.interval >= "
+            f"{need:.3g} s or a shorter loading"
+        )
+    vtu = bool({"vtu", "vtu_lab"} & set(out.fields)) and writes
+    cap = MAX_FRAMES_VTU if vtu else MAX_FRAMES
+    if frames > cap:
+        why = " with vtu output (rod.pvd is rewritten at every frame)" if vtu else ""
+        need = duration / (cap - 1)
+        raise SceneError(
+            f"output.frame_interval: {out.frame_interval!r} s gives "
+            f"{_fmt(frames)} frames over the {_fmt(duration)} s run; allowed "
+            f"at most {cap:.0e}{why}: use output.frame_interval >= {need:.3g} s"
+        )
+
+
 def check_run_size(scene, kind: str, writes: bool = True, memory: float | None = None) -> RunSize:
     """Refuse a run beyond the limits (module docstring); returns its :class:`RunSize`.
 
@@ -150,32 +221,9 @@ def check_run_size(scene, kind: str, writes: bool = True, memory: float | None =
     Raises:
         SceneError: naming the count, its limit, what makes it large and what to change.
     """
+    check_dense_preconditioner(scene, kind, scene.solver.petsc, "solver.petsc.pc_type")
+    check_output_size(scene, writes)
     s = estimate(scene, kind, writes)
-    out = scene.output
-    if not math.isfinite(s.duration) or s.duration <= 0:
-        raise SceneError(
-            f"loading: the program lasts {_fmt(s.duration)} s "
-            f"({_longest_part(scene)}); allowed a finite, positive length"
-        )
-    if s.rows > MAX_ROWS:
-        need = s.duration / (MAX_ROWS - 2)
-        raise SceneError(
-            f"output.interval: {out.interval!r} s gives {_fmt(s.rows)} output "
-            f"rows over the {_fmt(s.duration)} s run ({_longest_part(scene)}); "
-            f"allowed at most {MAX_ROWS:.0e} rows "
-            f"(~{BYTES_PER_ROW * MAX_ROWS / 1e9:.1g} GB): use output.interval >= "
-            f"{need:.3g} s or a shorter loading"
-        )
-    vtu = bool({"vtu", "vtu_lab"} & set(out.fields)) and writes
-    cap = MAX_FRAMES_VTU if vtu else MAX_FRAMES
-    if s.frames > cap:
-        why = " with vtu output (rod.pvd is rewritten at every frame)" if vtu else ""
-        need = s.duration / (cap - 1)
-        raise SceneError(
-            f"output.frame_interval: {out.frame_interval!r} s gives "
-            f"{_fmt(s.frames)} frames over the {_fmt(s.duration)} s run; allowed "
-            f"at most {cap:.0e}{why}: use output.frame_interval >= {need:.3g} s"
-        )
     d = scene.discretization
     if s.steps is not None and s.steps > d.max_steps:
         raise SceneError(

@@ -29,7 +29,7 @@ import math
 import re
 from collections.abc import Callable
 
-from runs.errors import SceneError
+from runs.errors import SceneError, shown, shown_key
 
 Check = Callable[[object], str | None]
 """A value check: None if the value is allowed, else the allowed range as text."""
@@ -206,7 +206,7 @@ REFUSED: tuple[tuple[str, str], ...] = (
 
 
 def _value_text(v) -> str:
-    return repr(v) if not isinstance(v, bool) else str(v).lower()
+    return shown(v) if not isinstance(v, bool) else str(v).lower()
 
 
 def check_scene_options(options: dict, where: str = "solver.petsc") -> dict:
@@ -223,19 +223,19 @@ def check_scene_options(options: dict, where: str = "solver.petsc") -> dict:
         name = str(raw).lstrip("-")
         if name.startswith("rod_"):
             name = name[4:]
-        path = f"{where}.{raw}"
+        path = f"{where}.{shown_key(raw)}"
         if isinstance(v, str) and re.fullmatch(r"\s*(python|shell)\s*", v, re.IGNORECASE):
             raise SceneError(
-                f"{path}: {v!r} is refused in a scene file: a {v.strip()} type "
+                f"{path}: {shown(v)} is refused in a scene file: a {v.strip()} type "
                 "runs code set from Python; give it on the command line "
-                f"(-rod_{name} {v.strip()}) if you mean it"
+                f"(-rod_{shown_key(name)} {v.strip()}) if you mean it"
             )
         for pattern, why in REFUSED:
             if re.fullmatch(pattern, name):
                 raise SceneError(
                     f"{path}: refused in a scene file: it {why} (scene files are "
                     "shared; give it on the command line as -rod_"
-                    f"{name} if you mean it)"
+                    f"{shown_key(name)} if you mean it)"
                 )
         check = ALLOWED.get(name)
         if check is None:
@@ -244,7 +244,7 @@ def check_scene_options(options: dict, where: str = "solver.petsc") -> dict:
             raise SceneError(
                 f"{path}: not an option a scene file may set{hint} (the allowed "
                 "families are listed in the README; the command line may give "
-                f"any option: -rod_{name} ...)"
+                f"any option: -rod_{shown_key(name)} ...)"
             )
         bad = check(v)
         if bad is not None:

@@ -15,10 +15,11 @@ from typing import Any
 import numpy as np
 
 from fem.steppers.registry import FIXED_STEP_INTEGRATORS, SCENE_INTEGRATORS
-from runs.errors import SceneError
+from postprocess.safe_io import finite_float
+from runs.errors import SceneError, shown, shown_key
 from runs.scene.choice import initial_choice, resolve_integrator
 from runs.scene.keys import AUTO, KeySpec
-from runs.scene.limits import check_groups, check_run_size
+from runs.scene.limits import check_groups, check_output_size, check_run_size
 from runs.scene.model import Scene
 from runs.scene.petsc_options import check_scene_options
 from runs.scene.sections import SECTIONS, SOLVER_KINDS, Geometry
@@ -44,18 +45,22 @@ def _check_number(path: str, v, m: KeySpec, integer: bool = False):
     if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and isinstance(v, float)):
         want = "an integer" if integer else "a number"
         raise SceneError(
-            f"{path}: {v!r} is {type_name(v)}, expected {want} "
+            f"{path}: {shown(v)} is {type_name(v)}, expected {want} "
             f"(allowed {m.range_text()}{m.unit_suffix})"
         )
-    if not math.isfinite(v):
-        raise SceneError(f"{path}: {v!r} is not finite; allowed {m.range_text()}")
+    x = finite_float(v)  # (an integer of any size compared exactly: no OverflowError)
+    if x is None:
+        why = "is not finite" if isinstance(v, float) else "is beyond any floating-point number"
+        raise SceneError(f"{path}: {shown(v)} {why}; allowed {m.range_text()}{m.unit_suffix}")
     lo, hi = m.lo, m.hi
     bad = (lo is not None and (v < lo or (m.lo_open and v == lo))) or (
         hi is not None and (v > hi or (m.hi_open and v == hi))
     )
     if bad:
-        raise SceneError(f"{path}: {v!r} is out of range; allowed {m.range_text()}{m.unit_suffix}")
-    return int(v) if integer else float(v)
+        raise SceneError(
+            f"{path}: {shown(v)} is out of range; allowed {m.range_text()}{m.unit_suffix}"
+        )
+    return int(v) if integer else x
 
 
 def _check_profile(path: str, v, m: KeySpec, length: float | None):
@@ -76,7 +81,7 @@ def _check_profile(path: str, v, m: KeySpec, length: float | None):
     s = [_check_number(f"{path}.s", x, replace(m, lo=0, hi=None, lo_open=False)) for x in s]
     vals = [_check_number(f"{path}.values", x, m) for x in vals]
     if any(b <= a for a, b in zip(s, s[1:], strict=False)):
-        raise SceneError(f"{path}.s: {s!r} must increase strictly")
+        raise SceneError(f"{path}.s: {shown(s)} must increase strictly")
     if length is not None and (abs(s[0]) > 1e-12 or abs(s[-1] - length) > 1e-9 * length):
         raise SceneError(
             f"{path}.s: must run from 0 to geometry.length = {length} m, got {s[0]} to {s[-1]}"
@@ -86,35 +91,39 @@ def _check_profile(path: str, v, m: KeySpec, length: float | None):
 
 def _check_bool(path: str, v, m: KeySpec, length=None):
     if not isinstance(v, bool):
-        raise SceneError(f"{path}: {v!r} is {type_name(v)}, expected true or false")
+        raise SceneError(f"{path}: {shown(v)} is {type_name(v)}, expected true or false")
     return v
 
 
 def _check_choice(path: str, v, m: KeySpec, length=None):
     if not isinstance(v, str) or v not in m.choices:
-        raise SceneError(f"{path}: {v!r} is not allowed; allowed {m.range_text()}")
+        raise SceneError(f"{path}: {shown(v)} is not allowed; allowed {m.range_text()}")
     return v
 
 
 def _check_list(path: str, v, m: KeySpec, length=None):
     if not isinstance(v, list) or any(x not in m.choices for x in v):
-        raise SceneError(f"{path}: {v!r} is not allowed; allowed a list of " + ", ".join(m.choices))
+        raise SceneError(
+            f"{path}: {shown(v)} is not allowed; allowed a list of " + ", ".join(m.choices)
+        )
     return list(dict.fromkeys(v))
 
 
 def _check_floats(path: str, v, m: KeySpec, length=None):
     if not isinstance(v, list):
-        raise SceneError(f"{path}: {v!r} is {type_name(v)}, expected an array of numbers")
+        raise SceneError(f"{path}: {shown(v)} is {type_name(v)}, expected an array of numbers")
     num = replace(m, lo=None, hi=None)
     return [_check_number(f"{path}[{i}]", x, num) for i, x in enumerate(v)]
 
 
 def _check_table(path: str, v, m: KeySpec, length=None):
     if not isinstance(v, dict):
-        raise SceneError(f"{path}: {v!r} is {type_name(v)}, expected a table")
+        raise SceneError(f"{path}: {shown(v)} is {type_name(v)}, expected a table")
     for k, x in v.items():
         if not isinstance(x, (bool, int, float, str)):
-            raise SceneError(f"{path}.{k}: {x!r} must be a boolean, number or string")
+            raise SceneError(
+                f"{path}.{shown_key(k)}: {shown(x)} must be a boolean, number or string"
+            )
     if path == "solver.petsc":  # scene files are shared: an allow-list, no code, no files
         return check_scene_options(v, path)
     return dict(v)
@@ -145,10 +154,9 @@ def check_value(path: str, v, m: KeySpec, length: float | None = None):
 
 def unknown_key(path: str, key: str, known) -> SceneError:
     """The error for an unknown key, with the nearest known one as a suggestion."""
-    near = difflib.get_close_matches(key, list(known), n=1)
+    near = difflib.get_close_matches(key, list(known), n=1) if isinstance(key, str) else []
     hint = f"; did you mean {near[0]!r}?" if near else ""
-    shown = key if key.isprintable() and key.strip() == key and key else repr(key)  # one line
-    return SceneError(f"{path}{shown}: unknown key{hint} (known: {', '.join(known)})")
+    return SceneError(f"{path}{shown_key(key)}: unknown key{hint} (known: {', '.join(known)})")
 
 
 # --- a whole scene -----------------------------------------------------------------------------
@@ -201,10 +209,28 @@ def _check_consistency(scene: Scene) -> None:
     check_solver_limits(scene, scene.solver.kind)
 
 
+MIN_THICKNESS_RATIO = 1e-6
+"""The thinnest section a rod may have, as a fraction of the clamped one's thickness: its
+bending stiffness (h^3) is then 1e-18 of the clamp's, where the FE run and both buckling
+computations still agree (docs: scenes); a taper to 1e-120 underflowed the stiffness to 0."""
+
+MAX_CURVATURE_THICKNESS = 1.0
+"""The largest |kappa0| h: a radius of natural curvature below the thickness is outside any
+rod theory (the inner fibre's length vanishes at |kappa0| h = 2)."""
+
+
 def _check_sections(scene: Scene) -> None:
-    """A slender rod bending about its thin axis: h < b < L, h > 0 everywhere."""
+    """A slender rod bending about its thin axis: h < b < L, h > 0, |kappa0| h <= 1."""
     g = scene.geometry
-    h_all = scene.thickness_at(np.linspace(0.0, g.length, 201))
+    s = _profile_samples(g, 201)
+    with np.errstate(all="ignore"):
+        h_all = np.asarray(scene.thickness_at(s), float)
+        k_all = np.asarray(scene._profile(g.natural_curvature, 1.0)(s / g.length), float)
+    for key, v in (("thickness", h_all), ("natural_curvature", k_all)):
+        if v.shape != s.shape or not np.all(np.isfinite(v)):
+            raise SceneError(
+                f"geometry.{key}: not a finite number everywhere on [0, {g.length:g}] m"
+            )
     h_max = float(np.max(h_all))
     if h_max >= g.width:
         raise SceneError(
@@ -218,6 +244,31 @@ def _check_sections(scene: Scene) -> None:
         )
     if np.any(h_all <= 0):
         raise SceneError("geometry.thickness: must be positive along the whole rod")
+    h_ref, i = float(h_all[-1]), int(np.argmin(h_all))
+    if h_all[i] < MIN_THICKNESS_RATIO * h_ref:
+        raise SceneError(
+            f"geometry.thickness: {h_all[i]:.3g} m at s = {s[i]:.4g} m is "
+            f"{h_all[i] / h_ref:.3g} of the clamped end's {h_ref:.4g} m; allowed at least "
+            f"{MIN_THICKNESS_RATIO:g} of it (the bending stiffness goes as h^3)"
+        )
+    kh = np.abs(k_all) * h_all
+    j = int(np.argmax(kh))
+    if kh[j] > MAX_CURVATURE_THICKNESS:
+        raise SceneError(
+            f"geometry.natural_curvature: {k_all[j]:.4g} 1/m at s = {s[j]:.4g} m is a "
+            f"radius of {1 / abs(k_all[j]):.3g} m on a {h_all[j]:.3g} m thick rod; allowed "
+            f"|kappa0| h <= {MAX_CURVATURE_THICKNESS:g} (a radius of curvature at least "
+            "the thickness: a rod)"
+        )
+
+
+def _profile_samples(g: Geometry, n: int) -> np.ndarray:
+    """Arclengths [m] where profiles are checked: ``n`` even ones and every tabulated node."""
+    s = set(np.linspace(0.0, g.length, n).tolist())
+    for v in (g.thickness, g.natural_curvature):
+        if isinstance(v, dict) and "s" in v:
+            s.update(float(x) for x in v["s"])
+    return np.array(sorted(x for x in s if 0.0 <= x <= g.length))
 
 
 def _check_loading(scene: Scene) -> None:
@@ -260,9 +311,10 @@ def _check_output(scene: Scene) -> None:
             f"output.interval = {out.interval} s"
         )
     # a frame interval between two multiples of the row interval would be rounded; refused
-    # instead (round-off allowed)
+    # instead (round-off allowed). Beyond 1e12 rows per frame (more than a run may have:
+    # runs.scene.limits) a run has its first and last frames only, and no rounding matters.
     ratio = out.frame_interval / out.interval
-    if abs(ratio - round(ratio)) > 1e-9 * ratio:
+    if ratio <= 1e12 and abs(ratio - round(ratio)) > 1e-9 * ratio:
         lo, hi = math.floor(ratio) * out.interval, math.ceil(ratio) * out.interval
         raise SceneError(
             f"output.frame_interval: {out.frame_interval!r} s is not a whole "
@@ -288,6 +340,7 @@ def check_solver_limits(scene: Scene, kind: str, writes: bool = True) -> None:
             "output.fields: 'energy' (the energy balance) needs solver.kind = 'fe' "
             "and physics.inertia = true; allowed there only"
         )
+    check_output_size(scene, writes)  # (before the choice of auto keys counts the rows)
     d = scene.discretization
     if d.elements is None or (kind == "fe" and None in (d.time_step, d.tolerance)):
         scene = initial_choice(scene, kind)  # auto keys: their first choice

@@ -14,12 +14,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from runs.errors import SceneError
+from runs.errors import SceneError, shown
 from runs.scene.files import parse_value
 from runs.sweep.critical import CRITERIA, BisectSpec
 from runs.sweep.points import canonical
 
-__all__ = ["Axis", "parse_axis", "parse_grid", "grid_points", "parse_bisect"]
+__all__ = [
+    "MAX_POINTS",
+    "Axis",
+    "check_points",
+    "grid_points",
+    "parse_axis",
+    "parse_bisect",
+    "parse_grid",
+]
+
+MAX_POINTS = 10**5
+"""Runs a sweep may have (grid points, times a bisection's ``--scan``): a day of one-second
+runs on one core, checked before any point (or its list) is made."""
 
 
 @dataclass(frozen=True)
@@ -100,7 +112,12 @@ def parse_axis(text: str) -> Axis:
         start, stop = _number(bits[0], what, "start"), _number(bits[1], what, "stop")
         num = _toml_value(bits[2])
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-            raise SceneError(f"{what}: num {bits[2].strip()!r} is not a positive integer")
+            raise SceneError(f"{what}: num {shown(bits[2].strip())} is not a positive integer")
+        if num > MAX_POINTS:
+            raise SceneError(
+                f"{what}: num = {shown(num)} points; allowed at most {MAX_POINTS:.0e} points "
+                "in a sweep (each is a run)"
+            )
         vals = np.linspace(float(start), float(stop), num)
         if (
             isinstance(start, int)
@@ -121,14 +138,35 @@ def parse_axis(text: str) -> Axis:
 
 
 def parse_grid(specs: Sequence[str | Axis]) -> list[Axis]:
-    """Parse every ``--grid``; a key given twice is an error."""
+    """Parse every ``--grid``; a key given twice, or too many points in all, is an error.
+
+    At most :data:`MAX_POINTS` points (:func:`check_points`).
+    """
     axes = [s if isinstance(s, Axis) else parse_axis(s) for s in specs]
     seen = set()
     for a in axes:
         if a.key in seen:
             raise SceneError(f"--grid {a.spec!r}: key {a.key} is given twice")
         seen.add(a.key)
+    check_points(axes)
     return axes
+
+
+def check_points(axes: Sequence[Axis], scan: int = 1) -> int:
+    """The runs a sweep of ``axes`` (a bisection scanning ``scan`` points at each) starts with.
+
+    Raises:
+        SceneError: more than :data:`MAX_POINTS`, naming the axes (and ``--scan``).
+    """
+    n = math.prod(len(a.values) for a in axes) * scan
+    if n > MAX_POINTS:
+        sizes = " x ".join(f"{len(a.values)} ({a.key})" for a in axes)
+        sizes += f" x {scan} (--scan)" if scan > 1 else ""
+        raise SceneError(
+            f"--grid: {sizes} = {n:.3g} runs; allowed at most {MAX_POINTS:.0e} in a sweep "
+            "(each point is a run): use fewer values, or sweep in parts"
+        )
+    return n
 
 
 def grid_points(axes: Sequence[Axis]) -> list[dict]:
@@ -161,5 +199,9 @@ def parse_bisect(text: str, criterion: str = "direction", scan: int = 2) -> Bise
     if criterion not in CRITERIA:
         raise SceneError(f"--criterion {criterion!r}: allowed one of {', '.join(CRITERIA)}")
     if isinstance(scan, bool) or not isinstance(scan, int) or scan < 2:
-        raise SceneError(f"--scan {scan!r}: must be an integer >= 2")
+        raise SceneError(f"--scan {shown(scan)}: must be an integer >= 2")
+    if scan > MAX_POINTS:
+        raise SceneError(
+            f"--scan {shown(scan)}: allowed at most {MAX_POINTS:.0e} points (each is a run)"
+        )
     return BisectSpec(key, lo, hi, tol, criterion, scan)

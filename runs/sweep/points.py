@@ -27,19 +27,21 @@ from pathlib import Path
 from typing import Any
 
 from postprocess.io import atomic_write_text, json_default
+from postprocess.safe_io import loads_json, read_regular_file
 from runs.errors import SceneError
 from runs.run.runner import run_scene
 from runs.scene.files import apply_overrides, read_scene_data, resolve_scene_path
 from runs.scene.model import Scene
 from runs.scene.validate import scene_from_dict
 
-STORE_VERSION = 3
+STORE_VERSION = 4
 """Bumped when the meaning of a stored point changes (part of every point's hash).
 
 2: records keep the onset classification (``onset``, ``C_c_buckling``, ...), which
 ``--criterion onset`` needs, and the arch's snap outcome in both readings; points stored by
 version 1 are recomputed.
 3: the snap outcome in both readings and whether it is resolved (the integrator changed too).
+4: records carry their digest (an edited record is computed again, not believed).
 """
 
 METRICS = (
@@ -164,6 +166,20 @@ def point_hash(data: dict, solver: str, evaluator: str = "default") -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+MAX_RECORD_BYTES = 16 * 2**20
+"""A point record is a few kB; a larger file is not one a sweep wrote."""
+
+
+def record_digest(rec: dict) -> str:
+    """sha256 of a point record's canonical JSON without its own ``digest`` entry.
+
+    It detects a record damaged or edited since it was written (anyone can recompute it: it
+    detects damage, not intent).
+    """
+    body = {k: v for k, v in rec.items() if k != "digest"}
+    return hashlib.sha256(canonical(body).encode()).hexdigest()
+
+
 class PointStore:
     """``DIR/points/<hash>.json``: one JSON record per finished point, written atomically."""
 
@@ -180,25 +196,36 @@ class PointStore:
         return self.root / "runs" / h
 
     def get(self, h: str) -> dict | None:
-        """The stored record, or None if absent or unreadable (a torn write is never seen)."""
+        """The stored record, or None if absent, unreadable or not as it was written.
+
+        A torn write is never seen (records are replaced atomically); a record edited since,
+        damaged, nested too deeply or replaced by a link or a FIFO does not match its digest
+        or cannot be read: the point is computed again rather than believed.
+        """
         try:
-            rec = json.loads(self.path(h).read_text())
+            data = read_regular_file(self.path(h), MAX_RECORD_BYTES, follow=False)
+            rec = loads_json(data, self.path(h).name) if data is not None else None
         except (OSError, ValueError):
             return None
-        return rec if isinstance(rec, dict) and rec.get("hash") == h else None
+        if not (isinstance(rec, dict) and rec.get("hash") == h):
+            return None
+        return rec if rec.get("digest") == record_digest(rec) else None
 
     def put(self, rec: dict) -> Path:
-        """Write via a uniquely named temporary file and ``os.replace`` (atomic on POSIX)."""
+        """Write via a uniquely named temporary file and ``os.replace`` (atomic on POSIX).
+
+        The record carries its digest (:func:`record_digest`), which :meth:`get` checks.
+        """
         self.points.mkdir(parents=True, exist_ok=True)
         path = self.path(rec["hash"])
-        atomic_write_text(
-            path, json.dumps(rec, indent=1, sort_keys=True, default=_json_default) + "\n"
-        )
+        rec = json.loads(json.dumps(rec, default=_json_default))  # (as it will read back)
+        rec["digest"] = record_digest(rec)
+        atomic_write_text(path, json.dumps(rec, indent=1, sort_keys=True) + "\n")
         return path
 
     def claim(self, h: str, wait: bool = True):
-        """The lock under which point ``h`` is computed (``runs.run.rundir.FileLock``)."""
-        from runs.run.rundir import FileLock
+        """The lock under which point ``h`` is computed (``runs.run.filelock.FileLock``)."""
+        from runs.run.filelock import FileLock
 
         self.points.mkdir(parents=True, exist_ok=True)
         return FileLock(self.points / f"{h}.claim", f"sweep point {h}", wait=wait)

@@ -6,6 +6,7 @@ See ``runs.sweep`` for what it writes and how it runs in parallel.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -18,7 +19,7 @@ from runs.run.stop import StopState
 from runs.scene.model import Scene
 from runs.scene.sections import SOLVER_KINDS
 from runs.sweep.critical import BisectSpec, CriticalResult
-from runs.sweep.grid import Axis, grid_points, parse_bisect, parse_grid
+from runs.sweep.grid import Axis, check_points, grid_points, parse_bisect, parse_grid
 from runs.sweep.local import run_local
 from runs.sweep.mpi import mpi_comm, run_mpi
 from runs.sweep.plot import plot_sweep
@@ -96,7 +97,9 @@ def run_sweep(
     With ``workers > 1`` a script calling this needs an ``if __name__ == "__main__":`` guard
     (workers re-import the main module); ``evaluate`` must be picklable by reference or a
     ``"module:function"`` string. ``stop``: set by the caller's signal handlers (no new point
-    starts, then KeyboardInterrupt); cleared when the sweep ends.
+    starts, then KeyboardInterrupt); cleared when the sweep ends. ``workers`` beyond the cores
+    this process may use (:func:`available_cores`) are not started: the sweep uses as many
+    as there are cores (``SweepResult.workers``).
 
     Raises:
         SceneError: before anything runs, if the scene, a ``--set``, a ``--grid`` or the
@@ -107,12 +110,11 @@ def run_sweep(
     comm = mpi_comm(mpi)
     rank = 0 if comm is None else comm.Get_rank()
     base, name = base_scene_data(scene, sets)
-    axes = parse_grid(grid)
-    if isinstance(bisect, str):
-        bisect = parse_bisect(bisect, criterion, scan)
+    axes, bisect = _parse(grid, bisect, criterion, scan)
     validate_axes(base, axes, name, bisect)
     kind = solver or base["solver"]["kind"]
-    _check_arguments(kind, workers, mpi_schedule)
+    _check_arguments(kind, workers, mpi_schedule, out)
+    workers = min(workers, available_cores())
     out = Path(out) if out is not None else Path("results") / f"{name}-sweep"
     _check_out(comm, rank, out)
     ctx = SweepContext(base, name, kind, str(out), evaluate, keep_runs, retry_failed)
@@ -130,6 +132,16 @@ def run_sweep(
         write_tables(res, _keys(axes, bisect), bisect, kind, name, sets, grid)
         res.figure = plot_sweep(res, bisect)
     return res
+
+
+def _parse(grid, bisect, criterion: str, scan: int) -> tuple[list[Axis], BisectSpec | None]:
+    """The grid's axes and the bisection, their runs counted before any is made."""
+    axes = parse_grid(grid)
+    if isinstance(bisect, str):
+        bisect = parse_bisect(bisect, criterion, scan)
+    if bisect is not None:
+        check_points(axes, bisect.scan)
+    return axes, bisect
 
 
 def _execute(comm, rank, ctx, total, cached, todo, bisect, quiet, workers, start, schedule, stop):
@@ -152,7 +164,9 @@ def _execute(comm, rank, ctx, total, cached, todo, bisect, quiet, workers, start
             progress.close()
 
 
-def _check_arguments(kind: str, workers, mpi_schedule: str) -> None:
+def _check_arguments(kind: str, workers, mpi_schedule: str, out) -> None:
+    if out is not None and not str(out).strip():
+        raise SceneError(f"--out {str(out)!r}: an empty path; give the sweep's directory")
     if kind not in SOLVER_KINDS:
         raise SceneError(f"--solver {kind!r}: allowed one of 'mol', 'fe'")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -232,7 +246,41 @@ def _tabulate(res: SweepResult, tasks, cached, new, axes, bisect) -> None:
     ]
 
 
+SWEEP_FILES = frozenset(
+    {"sweep.csv", "critical.csv", "sweep.json", "sweep.png", "sweep.pdf", "points", "runs"}
+)
+"""What a sweep writes in its directory (``runs/``: the runs kept with keep_runs)."""
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity; the machine's if unknown)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
 def _check_writable(out: Path) -> None:
+    """``out`` is missing, empty or an earlier sweep's; ``out/points`` can be made.
+
+    A sweep adds its files to the directory (it does not replace it): a folder of the user's
+    files (``--out thesis``, ``--out .``) is refused before anything is written. An earlier
+    sweep's directory (it has ``points/``) is taken as it is: its points are reused.
+    """
+    if os.path.isdir(out):
+        earlier = os.path.isdir(out / "points") and not os.path.islink(out / "points")
+        odd = sorted(
+            n
+            for n in os.listdir(out)
+            if n not in SWEEP_FILES and not (n.startswith(".") and n.endswith(".tmp"))
+        )
+        if odd and not earlier:
+            raise SceneError(
+                f"--out {str(out)!r}: holds files a sweep does not write (e.g. {odd[0]!r}); "
+                "give a new or empty directory, or an earlier sweep's"
+            )
+    elif os.path.lexists(out):
+        raise SceneError(f"--out {str(out)!r}: exists and is not a directory")
     try:
         (out / "points").mkdir(parents=True, exist_ok=True)
     except OSError as exc:

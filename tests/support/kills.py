@@ -108,11 +108,9 @@ SWEEP = [
 
 
 def _marks(out: Path) -> dict:
-    counts: dict = {}
-    d = out / "marks"
-    for p in d.iterdir() if d.exists() else ():
-        counts[p.name.split("-")[0]] = counts.get(p.name.split("-")[0], 0) + 1
-    return counts
+    from tests.support.sweeps import marks
+
+    return marks(out)
 
 
 def killed_sweeps(tally: Tally, trials: int, seed: int = 7) -> None:

@@ -1,7 +1,9 @@
 """Sweep evaluations for the tests, picklable by reference (worker processes import them).
 
 A sweep names them as ``--evaluator tests.support.sweeps:NAME``; each leaves a marker file
-per evaluation (``DIR/marks``), so a test can count how often a point was computed.
+per evaluation (``DIR.control/marks``), so a test can count how often a point was computed,
+and stops (KeyboardInterrupt) at the Omega written in ``DIR.control/interrupt-at``. The control
+folder sits beside the sweep's ``DIR``: a sweep refuses a new ``--out`` holding files of others.
 """
 
 from __future__ import annotations
@@ -17,10 +19,17 @@ from fem.problem import SolverError
 from runs.sweep.points import run_point
 
 
+def control(out) -> Path:
+    """The folder of a sweep into ``out``'s marks and interrupt-at file (made if missing)."""
+    d = Path(out).with_name(Path(out).name + ".control")
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
 def _mark(run_dir):
-    """One marker file per evaluation: DIR/marks/<hash>-<unique>, counted by the tests."""
+    """One marker file per evaluation: DIR.control/marks/<hash>-<unique>, counted by the tests."""
     if run_dir is not None:
-        marks = Path(run_dir).parent.parent / "marks"
+        marks = control(Path(run_dir).parent.parent) / "marks"
         marks.mkdir(exist_ok=True)
         (marks / f"{Path(run_dir).name}-{os.getpid()}-{uuid.uuid4().hex}").write_text("")
 
@@ -32,9 +41,9 @@ def fake_eval(scene, solver, run_dir):
     w, k = scene.loading.omega, scene.geometry.natural_curvature
     if w == 7:
         raise SolverError("synthetic Newton failure", step=3, T=0.25, residual=1.5e3)
-    stop = run_dir is not None and (Path(run_dir).parent.parent / "interrupt-at").exists()
-    if stop and float((Path(run_dir).parent.parent / "interrupt-at").read_text()) == w:
-        (Path(run_dir).parent.parent / "interrupt-at").unlink()
+    at = control(Path(run_dir).parent.parent) / "interrupt-at" if run_dir is not None else None
+    if at is not None and at.exists() and float(at.read_text()) == w:
+        at.unlink()
         raise KeyboardInterrupt
     ym = (w - 9.0) * 0.01 + 0.1 * k
     return {
@@ -52,9 +61,9 @@ def marking_run_point(scene, solver, run_dir):
 
 
 def marks(out: Path) -> dict[str, int]:
-    """Evaluations per point hash, from the marker files under ``out/marks``."""
+    """Evaluations per point hash, from the marker files under ``out.control/marks``."""
     counts: dict[str, int] = {}
-    d = Path(out) / "marks"
+    d = control(out) / "marks"
     for p in d.iterdir() if d.exists() else ():
         h = p.name.split("-")[0]
         counts[h] = counts.get(h, 0) + 1

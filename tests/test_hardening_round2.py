@@ -68,11 +68,9 @@ def xfail(cause: str):
 API = xfail("API objects not revalidated (dataclasses.replace, with_program)")
 RESTORE = xfail("restored checkpoint not checked for physical sense")
 MET = xfail("convergence reported met when not converged")
-AUTO = xfail("auto discretization keys used as numbers by derived commands")
 UNBOUNDED = xfail("iterations without a bound after the steps; a blocking open")
 SIGNALS = xfail("signals outside the step loop")
 BLAME = xfail("wrong key blamed")
-SCENE_NAME = xfail("no suggestion for a misspelled scene name (issue 21's helper fixes it)")
 WARNINGS = xfail("warnings leaking to stderr")
 EXITS = xfail("exit codes")
 
@@ -751,7 +749,6 @@ def test_a_run_that_is_not_converged_is_never_reported_met(tmp_path):
 # --- 13. auto keys used as numbers -----------------------------------------------------------
 
 
-@AUTO
 def test_branch_runs_on_a_shipped_scene_with_auto_elements(tmp_path):
     """The README's own command ended in TypeError: int(None)."""
     o = sp.gyrorod(
@@ -776,7 +773,6 @@ CONVERGENCE = {
 }
 
 
-@AUTO
 @pytest.mark.parametrize("case", list(CONVERGENCE))
 def test_convergence_takes_the_shipped_scenes_auto_keys(case, tmp_path):
     """Refused with a message about a key the user never set (time_step: 'None' is a string)."""
@@ -799,7 +795,6 @@ def test_convergence_takes_the_shipped_scenes_auto_keys(case, tmp_path):
     sp.assert_handled(o, codes=(0, 2), lines=1)
 
 
-@AUTO
 def test_a_convergence_study_of_a_quantity_the_solver_has_not_is_refused(tmp_path):
     """The MoL has no clamp force: --quantity N ended in a ValueError traceback."""
     o = sp.gyrorod(
@@ -1020,7 +1015,6 @@ def test_a_newline_in_a_key_is_not_echoed_raw(tmp_path):
     sp.assert_refused(o, "solver.petsc")
 
 
-@SCENE_NAME
 def test_a_misspelled_scene_name_gets_a_suggestion(tmp_path):
     o = sp.gyrorod("run", "cantilever_straigh", cwd=tmp_path, timeout=30)
     sp.assert_refused(o, "cantilever_straight", "gyrorod scenes")

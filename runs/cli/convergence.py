@@ -74,7 +74,8 @@ def cmd(args) -> int:
     dts = numbers(args.dt, float, "dt") if args.dt else None
     study = convergence_study(scene, els, dts, args.quantity, args.solver, args.reference)
     out = Path(args.out) if args.out else Path("results") / f"{scene.name}-convergence"
-    text, _ = write_report(study, out)
+    text, shown = write_report(study, out)
     print(text)
-    print(f"-> {out}/convergence.csv, convergence.png, convergence.pdf")
+    names = ["convergence.csv"] + [Path(f).name for f in shown["files"]]
+    print(f"-> {out}/" + ", ".join(names))
     return 0

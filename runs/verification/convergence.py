@@ -215,6 +215,11 @@ def convergence_study(
         time_steps = [hd.time_step]
     time_steps = list(time_steps or [hd.time_step])
     interval = _check_ladder(held, elements, time_steps, quantity, reference)
+    if kind == "mol" and quantity == "N":
+        raise SceneError(
+            "--quantity: 'N' (the clamp force) is not computed by the MoL (solver 'mol'); "
+            "allowed with it: Ym, tip or a scalar, or N with --solver fe"
+        )
     levels = []
     for n in elements:
         for dt in time_steps:
@@ -336,7 +341,8 @@ def write_report(study: Study, out: Path) -> tuple[str, dict]:
 
     Returns:
         (the printed table, what the figure shows: ``postprocess.plots.plot_convergence``'s
-        dict, with the legend texts and the files).
+        dict, with the legend texts and the files; no figure, ``files`` empty, when no level
+        has a positive error).
     """
     from postprocess.plots import plot_convergence
 
@@ -352,6 +358,11 @@ def write_report(study: Study, out: Path) -> tuple[str, dict]:
         else f"reference: the finest level ({finest})"
     )
     what = "mesh" if study.spatial else "time-step"
+    if not ok:  # (a quantity every level gives exactly alike: no error on a log axis)
+        for stale in ("convergence.png", "convergence.pdf"):
+            (out / stale).unlink(missing_ok=True)
+        text = _table(study, fit) + "\n(no figure: no level has a positive error to plot)"
+        return text, {"files": []}
     shown = plot_convergence(
         [lv.elements if study.spatial else lv.time_step for lv in ok],
         [lv.error for lv in ok],

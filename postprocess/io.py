@@ -210,8 +210,13 @@ class TimeseriesWriter:
             self._f = open_nofollow(path, "w")
             self._write(",".join(self.columns) + "\n")
         else:
-            with open_nofollow(path, "r", errors="replace") as f:
-                lines = f.read().splitlines()
+            try:
+                with open_nofollow(path, "r", errors="replace") as f:
+                    lines = f.read().splitlines()
+            except FileNotFoundError:  # (the run's own file, gone: the directory is damaged)
+                raise DamagedFileError(
+                    f"{path}: missing; the interrupted run wrote {keep_rows} rows there"
+                ) from None
             if not lines or lines[0] != ",".join(self.columns) or len(lines) - 1 < keep_rows:
                 raise DamagedFileError(f"{path}: expected a header and at least {keep_rows} rows")
             text = "\n".join(lines[: keep_rows + 1]) + "\n"

@@ -72,7 +72,6 @@ UNBOUNDED = xfail("iterations without a bound after the steps; a blocking open")
 SIGNALS = xfail("signals outside the step loop")
 BLAME = xfail("wrong key blamed")
 WARNINGS = xfail("warnings leaking to stderr")
-EXITS = xfail("exit codes")
 
 
 @pytest.fixture(scope="module")
@@ -1039,7 +1038,6 @@ def test_render_prints_nothing_but_its_result(finished, tmp_path):
 # --- 20. exit codes ------------------------------------------------------------------------
 
 
-@EXITS
 def test_a_missing_timeseries_on_resume_is_bad_input(interrupted, tmp_path):
     """It exited 4 (cannot write); the run directory is damaged: 2."""
     d, part = partial_copy(interrupted, tmp_path)

@@ -70,7 +70,6 @@ RESTORE = xfail("restored checkpoint not checked for physical sense")
 MET = xfail("convergence reported met when not converged")
 UNBOUNDED = xfail("iterations without a bound after the steps; a blocking open")
 SIGNALS = xfail("signals outside the step loop")
-BLAME = xfail("wrong key blamed")
 WARNINGS = xfail("warnings leaking to stderr")
 
 
@@ -986,7 +985,6 @@ def test_ctrl_c_during_render_is_one_line_and_leaves_no_truncated_movie(finished
 # --- 17. the wrong key blamed ----------------------------------------------------------------
 
 
-@BLAME
 @pytest.mark.parametrize(
     "override, key",
     [

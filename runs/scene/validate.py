@@ -342,11 +342,35 @@ def check_solver_limits(scene: Scene, kind: str, writes: bool = True) -> None:
         )
     check_output_size(scene, writes)  # (before the choice of auto keys counts the rows)
     d = scene.discretization
+    chosen = [k for k in ("elements", "time_step", "tolerance") if getattr(d, k) is None]
     if d.elements is None or (kind == "fe" and None in (d.time_step, d.tolerance)):
         scene = initial_choice(scene, kind)  # auto keys: their first choice
-    if kind == "mol":
-        _check_mol_elements(scene)
-    check_run_size(scene, kind, writes)
+    try:
+        if kind == "mol":
+            _check_mol_elements(scene)
+        check_run_size(scene, kind, writes)
+    except SceneError as exc:
+        raise _blame_the_given_keys(exc, scene, chosen) from None
+
+
+def _blame_the_given_keys(exc: SceneError, scene: Scene, chosen: list[str]) -> SceneError:
+    """``exc``, saying which given keys an auto-chosen key it names was derived from.
+
+    An auto key is chosen from discretization.accuracy on the rod's time scale t* (set by
+    geometry.length, geometry.thickness and material); the user gave those, not the key.
+    """
+    msg = str(exc)
+    key = next((k for k in chosen if msg.startswith(f"discretization.{k}:")), None)
+    if key is None:
+        return exc
+    g = scene.geometry
+    return SceneError(
+        f"{msg} [discretization.{key} was left auto and chosen for discretization.accuracy = "
+        f"{scene.discretization.accuracy:g} on the rod's time scale t* = "
+        f"{scene.groups().t_star:.3g} s (from geometry.length = {g.length:g} m, "
+        "geometry.thickness and material): check those keys, or set "
+        f"discretization.{key}]"
+    )
 
 
 def _check_mol_elements(scene: Scene) -> None:

@@ -66,7 +66,6 @@ def xfail(cause: str):
 
 
 API = xfail("API objects not revalidated (dataclasses.replace, with_program)")
-RESTORE = xfail("restored checkpoint not checked for physical sense")
 MET = xfail("convergence reported met when not converged")
 UNBOUNDED = xfail("iterations without a bound after the steps; a blocking open")
 SIGNALS = xfail("signals outside the step loop")
@@ -702,7 +701,6 @@ CRAFTED_STEPS = {
 }
 
 
-@RESTORE
 @pytest.mark.parametrize("case", list(CRAFTED_STEPS))
 def test_a_crafted_checkpoint_with_a_digest_is_checked_for_sense(case, interrupted, tmp_path):
     d, part = partial_copy(interrupted, tmp_path)

@@ -190,7 +190,8 @@ def _plan(scene: Scene, kind: str, out: Path | None, resume: bool, acc) -> RunPl
         assert out is not None, "a resumed run has its directory"
         columns = timeseries_columns(scene)
         bound = checkpoint_bound(scene.discretization.elements or 0, t_out.size, len(columns))
-        solver_ck, ck = resume_state(out, scene_text, kind, t_out, columns, bound)
+        t_star = scene.groups().t_star
+        solver_ck, ck = resume_state(out, scene_text, kind, t_out, columns, bound, t_star)
     elif out is not None:
         note = ""
         if acc and acc.chosen:

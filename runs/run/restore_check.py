@@ -1,16 +1,15 @@
 """A restored checkpoint checked for physical sense before the solver continues from it.
 
 ``checkpoint.npz`` carries a digest, an unkeyed sha256: it detects damage, not intent, since
-anyone can recompute it. On issue 25's probe a checkpoint edited and re-digested with a zero
-step size (``alg_h = 0``) ended in a ZeroDivisionError traceback, and one with a negative step
-index (``loop_i = -3``) or a negative time resumed and completed with another answer. So the
+anyone can recompute it. A checkpoint edited and re-digested with a zero step size
+(``alg_h = 0``) ended in a ZeroDivisionError, and one with a negative step index
+(``loop_i = -3``) or a negative time resumed and completed with another answer. So the
 state is checked for sense as well as for integrity: every number finite (NaN only where it
 means "none"), times within the run and in order, step sizes positive and not longer than the
 run, counts not negative, the output index and time consistent with the runner's own record.
 
-Prototype of the fix of issue 25 (cause "restored checkpoint not checked for physical sense"):
-``runs.runner._resume_state`` calls it; the stepper-specific rules belong in each stepper's
-``restore_checkpoint``.
+``runs.run.resume.resume_state`` calls it before any solver is made; a stepper's own
+``restore_checkpoint`` still checks what only it knows.
 """
 
 from __future__ import annotations
@@ -28,10 +27,10 @@ NAN_MEANS_NONE = frozenset({"h_next", "h_accepted"})
 STEP_SIZES = re.compile(r"(alg_h|h_next|h_accepted|h|dt|step_size)")
 """Entries that are a step size (dimensionless time): positive, at most the run's length."""
 
-TIMES = re.compile(r"(T|T_step|T_stepper|end\d+_t|loop_stop|N_step_time|N_prev_time|t0|t)")
+TIMES = re.compile(r"(T|T_step|T_stepper|end\d+_t|loop_stop|loop_seg|N_step_time|N_prev_time|t0|t)")
 """Entries that are a time (dimensionless): in [0, the run's end]."""
 
-COUNTS = re.compile(r"(k|step|steps|loop_i|loop_seg|elements|ndofs)")
+COUNTS = re.compile(r"(k|step|steps|loop_i|elements|ndofs)")
 """Entries that count something: whole numbers, not negative."""
 
 

@@ -23,6 +23,7 @@ from runs.run.checkpoint import (
     read_checkpoint,
     scene_digest,
 )
+from runs.run.restore_check import check_restored
 
 
 def resume_state(
@@ -32,10 +33,13 @@ def resume_state(
     t_out: np.ndarray,
     columns: tuple[str, ...] = TIMESERIES_COLUMNS,
     max_bytes: float = math.inf,
+    t_star: float | None = None,
 ) -> tuple[dict, RunCheckpoint]:
     """Check that ``out`` holds an interrupted run of this scene: (solver state, checkpoint).
 
     ``max_bytes``: the most its checkpoint may hold (``runs.run.checkpoint.checkpoint_bound``).
+    ``t_star``: the scene's t* [s]; given, the solver's state is also checked for physical
+    sense (``runs.run.restore_check``: its digest detects damage, not intent).
 
     Raises:
         SceneError: not a gyrorod run, a complete one, no or a damaged checkpoint, another
@@ -78,7 +82,13 @@ def resume_state(
     k = ck.k
     if not (0 <= k < t_out.size - 1 and abs(t_out[k] - ck.t) <= 1e-12 * max(1.0, t_out[k])):
         raise SceneError(f"{where}: checkpoint time {ck.t} s is not an output time of this scene")
+    if t_star is not None:  # (its digest detects damage, not intent)
+        _check_sense(solver_ck, ck, float(t_out[-1]) / t_star, t_star, f"{where}: its {CHECKPOINT}")
     return solver_ck, ck
+
+
+def _check_sense(solver_ck: dict, ck: RunCheckpoint, T_end: float, t_star: float, where: str):
+    check_restored(solver_ck, {"k": ck.k, "t": ck.t}, T_end, t_star, where)
 
 
 def _check_unfinished(out: Path, where: str) -> None:

@@ -904,7 +904,6 @@ def _wait_for(pred, timeout: float) -> bool:
     return False
 
 
-@SIGNALS
 def test_sigterm_at_start_up_exits_130(tmp_path):
     p = sp.start(*run_args(), cwd=tmp_path)
     time.sleep(0.5)  # (imports: the scene is not yet read)
@@ -913,7 +912,6 @@ def test_sigterm_at_start_up_exits_130(tmp_path):
     sp.assert_handled(o, codes=(130,), lines=2)
 
 
-@SIGNALS
 def test_sigterm_during_the_companions_exits_130(tmp_path):
     """The estimate's companion runs: it promoted the run with exit 0."""
     with_estimate = [x for x in B if "error_estimate" not in x]
@@ -927,7 +925,6 @@ def test_sigterm_during_the_companions_exits_130(tmp_path):
     sp.assert_handled(o, codes=(130,), lines=2)
 
 
-@SIGNALS
 def test_sigterm_after_the_summary_is_not_death_by_signal(tmp_path):
     """The report line is printed after the handlers are restored: -15."""
     o = sp.python(
@@ -945,7 +942,7 @@ def test_sigterm_after_the_summary_is_not_death_by_signal(tmp_path):
         run.report_line = report_then_sigterm
         sys.exit(cli.main(sys.argv[1:]))
         """,
-        *[a for a in run_args() if a != "--quiet"],
+        *run_args(),  # (--quiet hides the progress lines; the report line is still printed)
         cwd=tmp_path,
         timeout=120,
     )

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 from runs.cli.common import os_error
@@ -102,18 +103,31 @@ def _command(name: str, args) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Run ``gyrorod`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code.
 
-    A closed pipe (``gyrorod keys | head``) ends it quietly with 141.
+    A closed pipe (``gyrorod keys | head``) ends it quietly with 141. Ctrl-C and SIGTERM end
+    it with 130 from the start to the end (a run's own handler takes over while it runs):
+    never death by signal, whose -15 a script cannot tell from a crash.
     """
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         rc = _main(argv)
         sys.stdout.flush()  # (inside the try: a pipe closed early fails here, not at exit)
         return rc
+    except KeyboardInterrupt:
+        print("gyrorod: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:
         # Python ignores SIGPIPE, so the write raised; point stdout at /dev/null so that the
         # interpreter's own flush at exit does not raise again, and exit as a killed writer
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 128 + 13
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum, frame):
+    """SIGTERM outside a run: as Ctrl-C (KeyboardInterrupt), so that ``main`` returns 130."""
+    raise KeyboardInterrupt
 
 
 def _main(argv: list[str] | None = None) -> int:

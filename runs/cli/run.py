@@ -197,6 +197,13 @@ def _run_reporting(run, out) -> int:
     s = res.summary
     for w in s.get("warnings") or ():
         print(f"gyrorod: warning: {w}", file=sys.stderr)
+    if stop.requested:  # (after its steps: the run is complete, what came after is not)
+        print(
+            f"gyrorod: interrupted after the run's steps; the run is complete in {out}, its "
+            "error estimate (or outcome check) marked interrupted",
+            file=sys.stderr,
+        )
+        return 130
     print("  " + report_line(s) + f" -> {out}")
     if s.get("onset") == "transient":
         print("  " + transient_note(s))

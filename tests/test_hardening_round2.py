@@ -65,7 +65,6 @@ def xfail(cause: str):
     return pytest.mark.xfail(strict=True, reason=f"issue 25: {cause}")
 
 
-API = xfail("API objects not revalidated (dataclasses.replace, with_program)")
 MET = xfail("convergence reported met when not converged")
 UNBOUNDED = xfail("iterations without a bound after the steps; a blocking open")
 SIGNALS = xfail("signals outside the step loop")
@@ -611,7 +610,7 @@ REPLACED = {
 
 @pytest.mark.parametrize(
     "case",
-    [pytest.param(c, marks=[] if c == "NaN time step" else API) for c in REPLACED],
+    list(REPLACED),
 )
 def test_run_scene_validates_a_scene_edited_with_dataclasses_replace(case):
     from runs.run import run_scene
@@ -656,7 +655,6 @@ WITH_PROGRAM = {
 }
 
 
-@API
 @pytest.mark.parametrize("case", list(WITH_PROGRAM))
 def test_with_program_refuses_what_a_scene_file_would(case):
     import warnings
@@ -667,7 +665,6 @@ def test_with_program_refuses_what_a_scene_file_would(case):
         _refused_by_the_api(lambda: sc.with_program(**WITH_PROGRAM[case]))
 
 
-@API
 def test_a_nan_curvature_callable_is_refused_quickly(tmp_path):
     """It sat in nested quadrature."""
     o = sp.python(

@@ -33,7 +33,7 @@ from runs.scene.limits import check_dense_preconditioner, check_disk
 from runs.scene.model import Scene
 from runs.scene.petsc_command_line import check_command_line_options
 from runs.scene.sections import SOLVER_KINDS
-from runs.scene.validate import check_solver_limits
+from runs.scene.validate import check_scene, check_solver_limits
 
 
 def partial_dir(out_dir: str | Path) -> Path:
@@ -91,6 +91,7 @@ def run_scene(
             ``out_dir.partial`` (the summary marked incomplete, naming the error); OSError
             (e.g. a full disk) and KeyboardInterrupt (a stop request) the same way.
     """
+    scene = check_scene(scene)  # (a scene edited in Python is checked like a scene file)
     kind = solver or scene.solver.kind
     stop = stop if stop is not None else StopState()
     solvers = Solvers(solver_factory, petsc_options, stop, quiet)

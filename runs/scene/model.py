@@ -17,6 +17,7 @@ from fem.problem import RodProblem
 from fem.profile import Profile
 from runs.errors import SceneError
 from runs.scene.keys import AUTO
+from runs.scene.limits import MAX_ROWS
 from runs.scene.loading import AngularVelocityProgram, paper_protocol
 from runs.scene.sections import (
     SECTIONS,
@@ -182,12 +183,18 @@ class Scene:
                 fails the derivative check.
 
         Raises:
-            SceneError: duration out of range, a non-finite value, dOmega not the derivative
-                of Omega (naming the largest mismatch and where), or a program too rough to
-                tabulate.
+            SceneError: duration out of range, a non-finite or complex value, breakpoints
+                outside (0, duration), dOmega not the derivative of Omega (naming the largest
+                mismatch and where), a program too rough to tabulate, or a copy that a scene
+                file would be refused for (e.g. C beyond its limit).
         """
-        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-            raise SceneError(f"duration: {duration!r} is not allowed; allowed (0, inf) s")
+        longest = (MAX_ROWS - 2) * self.output.interval  # (the rows a run may have)
+        number = isinstance(duration, (int, float)) and not isinstance(duration, bool)
+        if not (number and math.isfinite(duration) and 0 < duration <= longest):
+            raise SceneError(
+                f"duration: {duration!r} is not allowed; allowed (0, {longest:.6g}] s (at most "
+                f"{MAX_ROWS:.0e} output rows at output.interval = {self.output.interval:g} s)"
+            )
         try:
             table = tabulate(omega, domega, float(duration), breakpoints)
         except ProgramError as exc:
@@ -199,7 +206,9 @@ class Scene:
             samples_omega=table.w.tolist(),
             samples_domega=table.dw.tolist(),
         )
-        return replace(self, loading=loading, omega_program=None)
+        from runs.scene.validate import check_scene  # (validate imports this module)
+
+        return check_scene(replace(self, loading=loading, omega_program=None))
 
     def to_dict(self) -> dict:
         """The resolved scene as nested TOML-ready tables (defaults filled in, no callables)."""

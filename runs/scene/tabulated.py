@@ -122,20 +122,56 @@ class HermiteTable:
         return base + inside + (float(beyond) if scalar else beyond)
 
 
-def _as_vectorized(f: Callable) -> Callable:
-    """Return f accepting an array of times: f itself if it does, else f on each float."""
+def _as_vectorized(f: Callable, name: str = "omega") -> Callable:
+    """Return f accepting an array of times: f itself if it does, else f on each float.
+
+    A complex value is refused (ProgramError), not cast to its real part.
+    """
+
+    def real(v, t):
+        v = np.asarray(v)
+        if np.iscomplexobj(v) and np.any(np.imag(v) != 0):
+            k = int(np.flatnonzero(np.imag(v).ravel() != 0)[0]) if v.ndim else 0
+            x = float(np.ravel(t)[min(k, np.size(t) - 1)])
+            raise ProgramError(f"{name}({x:.6g} s) = {v.ravel()[k]!r} is complex; allowed real")
+        return np.real(v)
 
     def g(t):
         t = np.asarray(t, dtype=float)
         try:
-            v = np.asarray(f(t), dtype=float)
+            v = np.asarray(real(f(t), t), dtype=float)
             if v.shape != t.shape:
                 v = np.broadcast_to(v, t.shape).astype(float)
         except (TypeError, ValueError):
-            v = np.array([float(f(float(x))) for x in t.ravel()]).reshape(t.shape)
+            v = np.array([float(real(f(float(x)), x)) for x in t.ravel()]).reshape(t.shape)
         return v
 
     return g
+
+
+MAX_BREAKPOINTS = 1000
+"""The most breakpoints a program may declare (each splits the tabulation's grid)."""
+
+KINK_SHIFT = 0.3819660112501051
+"""The second derivative check's grid is the first shifted by this fraction of a cell
+(1 - 1/golden ratio): a jump of dOmega on a node of one grid is inside a cell of the other."""
+
+
+def check_breakpoints(breakpoints, duration: float) -> tuple[float, ...]:
+    """The breakpoints as floats, sorted, or ProgramError: real numbers in (0, duration)."""
+    try:
+        bps = list(breakpoints)
+    except TypeError:
+        raise ProgramError(f"breakpoints: {breakpoints!r} is not a list of times") from None
+    if len(bps) > MAX_BREAKPOINTS:
+        raise ProgramError(f"breakpoints: {len(bps)} given; allowed at most {MAX_BREAKPOINTS}")
+    for b in bps:
+        ok = isinstance(b, (int, float, np.floating, np.integer)) and not isinstance(b, bool)
+        if not (ok and math.isfinite(b) and 0.0 < b < duration):
+            raise ProgramError(
+                f"breakpoints: {b!r} is not allowed; allowed times in (0, {duration:g}) s"
+            )
+    return tuple(sorted(float(b) for b in bps))
 
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(5)
@@ -159,8 +195,14 @@ def check_derivative(
     fails: the quadrature error at a kink of dOmega shrinks with the interval, while a wrong
     factor or sign, or a jump of dOmega not declared in breakpoints, does not.
     """
-    w, dw = _as_vectorized(omega), _as_vectorized(domega)
-    nodes = _segment_grid(duration, breakpoints, cells)
+    w, dw = _as_vectorized(omega, "omega"), _as_vectorized(domega, "domega")
+    for shift in (0.0, KINK_SHIFT):
+        nodes = _segment_grid(duration, breakpoints, cells, shift)
+        _check_derivative_on(nodes, w, dw, duration, rtol, levels)
+
+
+def _check_derivative_on(nodes, w, dw, duration: float, rtol: float, levels: int) -> None:
+    """:func:`check_derivative` on the cells between ``nodes``."""
     a, b = nodes[:-1], nodes[1:]
     scale = None
     for level in range(levels + 1):
@@ -194,13 +236,17 @@ def check_derivative(
     )
 
 
-def _segment_grid(duration: float, breakpoints, cells: int) -> np.ndarray:
-    """About ``cells`` uniform intervals on [0, duration] with every breakpoint a node."""
+def _segment_grid(duration: float, breakpoints, cells: int, shift: float = 0.0) -> np.ndarray:
+    """About ``cells`` uniform intervals on [0, duration] with every breakpoint a node.
+
+    ``shift``: the interior nodes of each segment moved by this fraction of a cell.
+    """
     bps = sorted({0.0, float(duration)} | {float(b) for b in breakpoints if 0.0 < b < duration})
-    parts = [
-        np.linspace(p, q, max(2, math.ceil(cells * (q - p) / duration)) + 1)[:-1]
-        for p, q in zip(bps, bps[1:], strict=False)
-    ]
+    parts = []
+    for p, q in zip(bps, bps[1:], strict=False):
+        n = max(2, math.ceil(cells * ((q - p) / duration)))  # (no overflow at 1e308 s)
+        inner = p + (q - p) * ((np.arange(n) + shift) / n)
+        parts.append(np.concatenate([[p], inner[inner > p]]) if shift else inner)
     return np.concatenate([*parts, [float(duration)]])
 
 
@@ -225,8 +271,9 @@ def tabulate(
     """
     if not (math.isfinite(duration) and duration > 0):
         raise ProgramError(f"duration: {duration!r} is not allowed; allowed (0, inf) s")
+    breakpoints = check_breakpoints(breakpoints, duration)
     check_derivative(omega, domega, duration, breakpoints)
-    w, dw = _as_vectorized(omega), _as_vectorized(domega)
+    w, dw = _as_vectorized(omega, "omega"), _as_vectorized(domega, "domega")
     cells, tol_w, tol_dw = _first_cells(w, dw, duration, breakpoints, rtol)
     done = _refine(cells, w, dw, tol_w, tol_dw, 1e-12 * duration, rtol, max_samples)
     return HermiteTable(*_nodes(done))

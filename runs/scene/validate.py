@@ -193,6 +193,40 @@ def scene_from_dict(data: dict, name: str = "scene") -> Scene:
     return scene
 
 
+def check_scene(scene: Scene) -> Scene:
+    """Validate a :class:`Scene` built or edited in Python as :func:`scene_from_dict` does.
+
+    ``dataclasses.replace`` and the sections' constructors check nothing, so a scene edited
+    in a script (a negative modulus, 0 elements, a NaN curvature callable) is checked here,
+    key by key and then as a whole, before any solve. Returns the scene (its keys as the
+    checks normalise them: integers, lists without repeats).
+
+    Raises:
+        SceneError: the first key out of range, naming it, its value and the allowed range.
+    """
+    if not isinstance(scene, Scene):
+        raise SceneError(f"scene: expected a Scene, got {type_name(scene)}")
+    length = scene.geometry.length
+    length = length if isinstance(length, (int, float)) and not isinstance(length, bool) else None
+    built = {}
+    for sec_name, cls in SECTIONS.items():
+        sec = getattr(scene, sec_name)
+        if not isinstance(sec, cls):
+            raise SceneError(f"{sec_name}: expected a {cls.__name__}, got {type_name(sec)}")
+        kw = {}
+        for f in fields(cls):
+            v, m = getattr(sec, f.name), f.metadata["key"]
+            kw[f.name] = (
+                None
+                if v is None and m.auto
+                else check_value(f"{sec_name}.{f.name}", AUTO if v is None else v, m, length)
+            )
+        built[sec_name] = cls(**kw)
+    checked = replace(scene, **built)
+    _check_consistency(checked)
+    return checked
+
+
 def _check_consistency(scene: Scene) -> None:
     """Checks that involve several keys."""
     _check_sections(scene)

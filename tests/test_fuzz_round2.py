@@ -30,22 +30,16 @@ def run(name: str, default: int) -> fz.Tally:
 
 
 FAMILIES = [
-    ("scene-trees", 60, "numbers parsed without magnitude/digit limits; non-string keys"),
-    ("set-strings", 60, "numbers parsed without magnitude/digit limits"),
-    ("api-replace", 40, "API objects not revalidated (dataclasses.replace)"),
-    ("api-program", 40, "API objects not revalidated (with_program)"),
-    ("cli-set", 3, "numbers parsed without magnitude/digit limits"),
+    ("scene-trees", 60),
+    ("set-strings", 60),
+    ("api-replace", 40),
+    ("api-program", 40),
+    ("cli-set", 3),
 ]
-"""(family, cases in the default suite, the cause its first cases still find)."""
+"""(family, cases in the default suite)."""
 
 
-@pytest.mark.parametrize(
-    "family, cases",
-    [
-        pytest.param(f, n, marks=pytest.mark.xfail(strict=True, reason=f"issue 25: {why}"), id=f)
-        for f, n, why in FAMILIES
-    ],
-)
+@pytest.mark.parametrize("family, cases", [pytest.param(f, n, id=f) for f, n in FAMILIES])
 def test_a_few_dozen_cases(family, cases):
     """In-process families: dozens of cases in seconds; cli-set: three runs of a short scene."""
     check(run(family, cases))

@@ -15,7 +15,8 @@ import numpy as np
 
 from fem.problem import RodProblem
 from fem.profile import Profile
-from runs.errors import SceneError
+from postprocess.safe_io import finite_float
+from runs.errors import SceneError, shown
 from runs.scene.keys import AUTO
 from runs.scene.limits import MAX_ROWS
 from runs.scene.loading import AngularVelocityProgram, paper_protocol
@@ -189,14 +190,15 @@ class Scene:
                 file would be refused for (e.g. C beyond its limit).
         """
         longest = (MAX_ROWS - 2) * self.output.interval  # (the rows a run may have)
-        number = isinstance(duration, (int, float)) and not isinstance(duration, bool)
-        if not (number and math.isfinite(duration) and 0 < duration <= longest):
+        x = finite_float(duration)  # (None for a bool, NaN, inf, an int beyond any float)
+        if x is None or not 0 < x <= longest:
             raise SceneError(
-                f"duration: {duration!r} is not allowed; allowed (0, {longest:.6g}] s (at most "
-                f"{MAX_ROWS:.0e} output rows at output.interval = {self.output.interval:g} s)"
+                f"duration: {shown(duration)} is not allowed; allowed (0, {longest:.6g}] s "
+                f"(at most {MAX_ROWS:.0e} output rows at output.interval = "
+                f"{self.output.interval:g} s)"
             )
         try:
-            table = tabulate(omega, domega, float(duration), breakpoints)
+            table = tabulate(omega, domega, x, breakpoints)
         except ProgramError as exc:
             raise SceneError(f"with_program: {exc}") from None
         loading = replace(

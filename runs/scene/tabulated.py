@@ -128,6 +128,10 @@ def _as_vectorized(f: Callable, name: str = "omega") -> Callable:
     A complex value is refused (ProgramError), not cast to its real part.
     """
 
+    def call(x):
+        with np.errstate(all="ignore"):  # (a non-finite value is refused by the callers)
+            return f(x)
+
     def real(v, t):
         v = np.asarray(v)
         if np.iscomplexobj(v) and np.any(np.imag(v) != 0):
@@ -136,14 +140,22 @@ def _as_vectorized(f: Callable, name: str = "omega") -> Callable:
             raise ProgramError(f"{name}({x:.6g} s) = {v.ravel()[k]!r} is complex; allowed real")
         return np.real(v)
 
+    def one(x: float) -> float:
+        v = real(call(x), x)
+        if np.size(v) != 1:
+            raise ProgramError(
+                f"{name}({x:.6g} s) has shape {np.shape(v)}; allowed one number per time"
+            )
+        return float(np.ravel(v)[0])
+
     def g(t):
         t = np.asarray(t, dtype=float)
         try:
-            v = np.asarray(real(f(t), t), dtype=float)
+            v = np.asarray(real(call(t), t), dtype=float)
             if v.shape != t.shape:
                 v = np.broadcast_to(v, t.shape).astype(float)
         except (TypeError, ValueError):
-            v = np.array([float(real(f(float(x)), x)) for x in t.ravel()]).reshape(t.shape)
+            v = np.array([one(float(x)) for x in t.ravel()]).reshape(t.shape)
         return v
 
     return g
@@ -214,7 +226,15 @@ def _check_derivative_on(nodes, w, dw, duration: float, rtol: float, levels: int
             if bad.any():
                 raise ProgramError(f"{name}({x[bad][0]:.6g} s) is not finite")
         if scale is None:
-            scale = float(np.abs(dwq).max() + max(np.abs(wa).max(), np.abs(wb).max()) / duration)
+            with np.errstate(over="ignore"):
+                scale = float(
+                    np.abs(dwq).max() + max(np.abs(wa).max(), np.abs(wb).max()) / duration
+                )
+            if not math.isfinite(scale):
+                raise ProgramError(
+                    f"omega over {duration:.6g} s: max |omega| / duration is beyond any "
+                    "floating-point number; allowed a finite rate"
+                )
         mean_dw = 0.5 * (dwq * _GAUSS_W[None, :]).sum(axis=1)
         slope = (wb - wa) / h
         mismatch = np.abs(slope - mean_dw)

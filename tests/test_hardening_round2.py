@@ -65,12 +65,6 @@ def xfail(cause: str):
     return pytest.mark.xfail(strict=True, reason=f"issue 25: {cause}")
 
 
-MET = xfail("convergence reported met when not converged")
-UNBOUNDED = xfail("iterations without a bound after the steps; a blocking open")
-SIGNALS = xfail("signals outside the step loop")
-WARNINGS = xfail("warnings leaking to stderr")
-
-
 @pytest.fixture(scope="module")
 def store(tmp_path_factory) -> Path:
     """A directory of this module's shared runs (read-only for the tests: they copy)."""
@@ -946,7 +940,10 @@ def test_sigterm_after_the_summary_is_not_death_by_signal(tmp_path):
     sp.assert_handled(o, codes=(0, 130))
 
 
-@SIGNALS
+@xfail(
+    "the 1e-120 m taper is now refused before its steps (the thinnest-section bound): the case "
+    "needs another scene whose onset summary is slow enough to signal"
+)
 @pytest.mark.slow
 def test_two_sigterms_in_the_onset_summary_stop_the_run(tmp_path):
     """It ignored both while it hung in the shooting of a rod tapering to 1e-120 m."""

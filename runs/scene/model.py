@@ -18,7 +18,7 @@ from fem.profile import Profile
 from postprocess.safe_io import finite_float
 from runs.errors import SceneError, shown
 from runs.scene.keys import AUTO
-from runs.scene.limits import MAX_ROWS
+from runs.scene.limits import MAX_ROWS, check_groups, check_output_size
 from runs.scene.loading import AngularVelocityProgram, paper_protocol
 from runs.scene.sections import (
     SECTIONS,
@@ -208,9 +208,10 @@ class Scene:
             samples_omega=table.w.tolist(),
             samples_domega=table.dw.tolist(),
         )
-        from runs.scene.validate import check_scene  # (validate imports this module)
-
-        return check_scene(replace(self, loading=loading, omega_program=None))
+        copy = replace(self, loading=loading, omega_program=None)
+        check_groups(copy)  # (C and E within the limits a scene file has; run_scene checks all)
+        check_output_size(copy)
+        return copy
 
     def to_dict(self) -> dict:
         """The resolved scene as nested TOML-ready tables (defaults filled in, no callables)."""

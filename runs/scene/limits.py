@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 from postprocess.io import MAX_FRAMES as READER_MAX_FRAMES
 from runs.errors import SceneError
+from runs.scene.choice import initial_choice
+from runs.scene.sections import SOLVER_KINDS
 
 MAX_ROWS = 10**7
 """Output rows (timeseries.csv lines; every one is also a solver output): ~2.5 GB of memory."""
@@ -372,3 +374,70 @@ def getattr_path(scene, key: str):
     """The value of a dotted scene key (``material.damping``)."""
     sec, name = key.split(".")
     return getattr(getattr(scene, sec), name)
+
+
+def check_solver_limits(scene, kind: str, writes: bool = True) -> None:
+    """Check the limits that depend on the solver, and the run's size (raises SceneError).
+
+    The MoL reference is dense (O(N^2) memory, O(N^3) work per step), so it takes 3 <= N <=
+    fem.mol.MAX_ELEMENTS; the FE solver takes the key's range. Then the run's rows, frames,
+    steps and memory (``runs.scene.limits.check_run_size``; ``writes``: the run writes its
+    outputs). Called for ``[solver] kind`` at validation; call it again when a run overrides the
+    kind. Keys left to ``discretization.accuracy`` are checked at their first choice
+    (``runs.scene.choice.initial_choice``; a refined run is checked again before it starts).
+    """
+    if kind not in SOLVER_KINDS:
+        raise SceneError(f"solver.kind: {kind!r} is not allowed; allowed one of 'fe', 'mol'")
+    if "energy" in scene.output.fields and (kind != "fe" or not scene.physics.inertia):
+        raise SceneError(
+            "output.fields: 'energy' (the energy balance) needs solver.kind = 'fe' "
+            "and physics.inertia = true; allowed there only"
+        )
+    check_output_size(scene, writes)  # (before the choice of auto keys counts the rows)
+    d = scene.discretization
+    chosen = [k for k in ("elements", "time_step", "tolerance") if getattr(d, k) is None]
+    if d.elements is None or (kind == "fe" and None in (d.time_step, d.tolerance)):
+        scene = initial_choice(scene, kind)  # auto keys: their first choice
+    try:
+        if kind == "mol":
+            _check_mol_elements(scene)
+        check_run_size(scene, kind, writes)
+    except SceneError as exc:
+        raise _blame_the_given_keys(exc, scene, chosen) from None
+
+
+def _blame_the_given_keys(exc: SceneError, scene, chosen: list[str]) -> SceneError:
+    """``exc``, saying which given keys an auto-chosen key it names was derived from.
+
+    An auto key is chosen from discretization.accuracy on the rod's time scale t* (set by
+    geometry.length, geometry.thickness and material); the user gave those, not the key.
+    """
+    msg = str(exc)
+    key = next((k for k in chosen if msg.startswith(f"discretization.{k}:")), None)
+    if key is None:
+        return exc
+    g = scene.geometry
+    return SceneError(
+        f"{msg} [discretization.{key} was left auto and chosen for discretization.accuracy = "
+        f"{scene.discretization.accuracy:g} on the rod's time scale t* = "
+        f"{scene.groups().t_star:.3g} s (from geometry.length = {g.length:g} m, "
+        "geometry.thickness and material): check those keys, or set "
+        f"discretization.{key}]"
+    )
+
+
+def _check_mol_elements(scene) -> None:
+    from fem.mol import MAX_ELEMENTS, MEMORY_PER_N2
+
+    n = scene.discretization.elements
+    if n is not None and not 3 <= n <= MAX_ELEMENTS:
+        why = (
+            f" (the MoL's matrices are dense: ~{MEMORY_PER_N2 * n**2 / 1e9:.2g} GB and O(N^3) "
+            "work per step; use solver.kind = 'fe' for fine meshes)"
+            if n > MAX_ELEMENTS
+            else ""
+        )
+        raise SceneError(
+            f"discretization.elements: {n!r} is out of range for solver.kind = "
+            f"'mol'; allowed [3, {MAX_ELEMENTS}]{why}"
+        )

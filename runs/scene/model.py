@@ -18,7 +18,7 @@ from fem.profile import Profile
 from postprocess.safe_io import finite_float
 from runs.errors import SceneError, shown
 from runs.scene.keys import AUTO
-from runs.scene.limits import MAX_ROWS, check_groups, check_output_size
+from runs.scene.limits import MAX_ROWS, check_groups, check_solver_limits
 from runs.scene.loading import AngularVelocityProgram, paper_protocol
 from runs.scene.sections import (
     SECTIONS,
@@ -209,8 +209,8 @@ class Scene:
             samples_domega=table.dw.tolist(),
         )
         copy = replace(self, loading=loading, omega_program=None)
-        check_groups(copy)  # (C and E within the limits a scene file has; run_scene checks all)
-        check_output_size(copy)
+        check_groups(copy)  # (C and E within a scene file's limits, as its scene.toml would be)
+        check_solver_limits(copy, copy.solver.kind)
         return copy
 
     def to_dict(self) -> dict:

@@ -59,13 +59,10 @@ def test_the_properties_catch_what_they_are_meant_to():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,  # (a case near its time limit under load can count as slow or as a hang)
-    reason="issue 25: every family still finds cases of its causes (tests/fuzz_round2.py)",
-)
 @pytest.mark.parametrize("family", list(fz.CAMPAIGN))
 def test_the_long_campaign(family):
-    """python tests/fuzz_round2.py: the README's numbers once the causes are fixed."""
+    """python tests/fuzz_round2.py: the numbers of docs/verification.md (under load, a case
+    near its time limit may count as a hang: run it on a quiet machine)."""
     t = fz.Tally(family)
     fz.FAMILIES[family](t, N or fz.CAMPAIGN[family])
     check(t)

@@ -38,8 +38,9 @@ EXIT_CODES = {
     "writer), foreign or damaged; refused before anything is written",
     3: "the solver failed (the run's files up to the last good step are in DIR.partial)",
     4: "results could not be written (disk full, permissions, a read-only file system)",
-    130: "interrupted by Ctrl-C or SIGTERM (a run: resumable with --resume; a sweep: "
-    "finished points are stored)",
+    130: "interrupted by Ctrl-C or SIGTERM (a run: resumable with --resume, or complete if "
+    "its steps were done and only its error estimate was cut; a sweep: finished points are "
+    "stored)",
     141: "stdout was closed early (gyrorod keys | head)",
 }
 """Every exit status of ``gyrorod`` and what it means (the docs' table of exit status)."""

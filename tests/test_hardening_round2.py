@@ -951,7 +951,8 @@ def test_two_sigterms_in_the_onset_summary_stop_the_run(tmp_path):
         *run_args("--set", "geometry.thickness={inner=1e-120,outer=0.00185}"), cwd=tmp_path
     )
     part = tmp_path / "D.partial"
-    assert _wait_for(lambda: (part / "centreline.npz").exists(), 120), "never finished its steps"
+    _wait_for(lambda: (part / "centreline.npz").exists() or p.poll() is not None, 120)
+    assert (part / "centreline.npz").exists(), f"never finished its steps (rc {p.poll()})"
     time.sleep(2.0)
     p.send_signal(signal.SIGTERM)
     time.sleep(0.5)

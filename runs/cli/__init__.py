@@ -25,10 +25,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 from runs.cli.common import os_error
-from runs.errors import SceneError
+from runs.errors import SceneError, one_line
 
 EXIT_CODES = {
     0: "done",
@@ -37,8 +38,9 @@ EXIT_CODES = {
     "writer), foreign or damaged; refused before anything is written",
     3: "the solver failed (the run's files up to the last good step are in DIR.partial)",
     4: "results could not be written (disk full, permissions, a read-only file system)",
-    130: "interrupted by Ctrl-C or SIGTERM (a run: resumable with --resume; a sweep: "
-    "finished points are stored)",
+    130: "interrupted by Ctrl-C or SIGTERM (a run: resumable with --resume, or complete if "
+    "its steps were done and only its error estimate was cut; a sweep: finished points are "
+    "stored)",
     141: "stdout was closed early (gyrorod keys | head)",
 }
 """Every exit status of ``gyrorod`` and what it means (the docs' table of exit status)."""
@@ -102,18 +104,31 @@ def _command(name: str, args) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Run ``gyrorod`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code.
 
-    A closed pipe (``gyrorod keys | head``) ends it quietly with 141.
+    A closed pipe (``gyrorod keys | head``) ends it quietly with 141. Ctrl-C and SIGTERM end
+    it with 130 from the start to the end (a run's own handler takes over while it runs):
+    never death by signal, whose -15 a script cannot tell from a crash.
     """
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         rc = _main(argv)
         sys.stdout.flush()  # (inside the try: a pipe closed early fails here, not at exit)
         return rc
+    except KeyboardInterrupt:
+        print("gyrorod: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:
         # Python ignores SIGPIPE, so the write raised; point stdout at /dev/null so that the
         # interpreter's own flush at exit does not raise again, and exit as a killed writer
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 128 + 13
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum, frame):
+    """SIGTERM outside a run: as Ctrl-C (KeyboardInterrupt), so that ``main`` returns 130."""
+    raise KeyboardInterrupt
 
 
 def _main(argv: list[str] | None = None) -> int:
@@ -129,7 +144,7 @@ def _main(argv: list[str] | None = None) -> int:
             ap.error(f"unrecognized arguments: {' '.join(extra)}")
         return _command(args.command, args)
     except SceneError as exc:
-        print(f"gyrorod: error: {exc}", file=sys.stderr)
+        print(f"gyrorod: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:
         if isinstance(exc, BrokenPipeError):

@@ -15,8 +15,10 @@ import numpy as np
 
 from fem.problem import RodProblem
 from fem.profile import Profile
-from runs.errors import SceneError
+from postprocess.safe_io import finite_float
+from runs.errors import SceneError, shown
 from runs.scene.keys import AUTO
+from runs.scene.limits import MAX_ROWS, check_groups, check_solver_limits
 from runs.scene.loading import AngularVelocityProgram, paper_protocol
 from runs.scene.sections import (
     SECTIONS,
@@ -182,14 +184,21 @@ class Scene:
                 fails the derivative check.
 
         Raises:
-            SceneError: duration out of range, a non-finite value, dOmega not the derivative
-                of Omega (naming the largest mismatch and where), or a program too rough to
-                tabulate.
+            SceneError: duration out of range, a non-finite or complex value, breakpoints
+                outside (0, duration), dOmega not the derivative of Omega (naming the largest
+                mismatch and where), a program too rough to tabulate, or a copy that a scene
+                file would be refused for (e.g. C beyond its limit).
         """
-        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-            raise SceneError(f"duration: {duration!r} is not allowed; allowed (0, inf) s")
+        longest = (MAX_ROWS - 2) * self.output.interval  # (the rows a run may have)
+        x = finite_float(duration)  # (None for a bool, NaN, inf, an int beyond any float)
+        if x is None or not 0 < x <= longest:
+            raise SceneError(
+                f"duration: {shown(duration)} is not allowed; allowed (0, {longest:.6g}] s "
+                f"(at most {MAX_ROWS:.0e} output rows at output.interval = "
+                f"{self.output.interval:g} s)"
+            )
         try:
-            table = tabulate(omega, domega, float(duration), breakpoints)
+            table = tabulate(omega, domega, x, breakpoints)
         except ProgramError as exc:
             raise SceneError(f"with_program: {exc}") from None
         loading = replace(
@@ -199,7 +208,10 @@ class Scene:
             samples_omega=table.w.tolist(),
             samples_domega=table.dw.tolist(),
         )
-        return replace(self, loading=loading, omega_program=None)
+        copy = replace(self, loading=loading, omega_program=None)
+        check_groups(copy)  # (C and E within a scene file's limits, as its scene.toml would be)
+        check_solver_limits(copy, copy.solver.kind)
+        return copy
 
     def to_dict(self) -> dict:
         """The resolved scene as nested TOML-ready tables (defaults filled in, no callables)."""

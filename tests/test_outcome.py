@@ -128,3 +128,56 @@ def test_bisection_refines_unresolved_points(tmp_path):
     )
     assert f.estimate == pytest.approx(20.0, abs=0.25)
     assert math.ceil(math.log2(5e-4 / 1e-4)) == MAX_REFINEMENTS  # it takes all three levels
+
+
+def test_runs_certified_in_the_same_well_are_resolved_whatever_their_paths():
+    """Both certified in the inverted well: resolved, though one detours home first."""
+    sc = _arch_scene()
+    detour = _snap(t_snap=1.2) + 0.26 / (1 + np.exp(-(T - 1.4) / 0.01))
+    detour -= 0.26 / (1 + np.exp(-(T - 1.6) / 0.01))
+    run, fine = {"t": T, "Ym": detour}, {"t": T, "Ym": _snap(t_snap=1.5)}
+    assert outcome_resolved(sc, run, fine)["outcome_resolved"] is False
+    r = outcome_resolved(sc, run, fine, wells=(-1, -1))
+    assert r["outcome_resolved"] is True and r["outcome_check"]["outcome"] == "resolved"
+    assert r["outcome_check"]["certified_well"] == -1
+    other = outcome_resolved(sc, run, fine, wells=(-1, 1))  # certified in different wells
+    assert other["outcome_resolved"] is False
+
+
+def test_a_sensitive_outcome_says_when_the_runs_part_and_how_fast():
+    """Two runs whose separation grows like 1e-7 exp(60 t) part (|dYm| > 0.1 Ym(0)) near
+    t = ln(0.014 / 1e-7) / 60 and the check recovers the growth rate 60 / s."""
+    sc = _arch_scene()
+    y = _snap(t_snap=2.5)
+    sep = np.minimum(1e-7 * np.exp(60.0 * T), 0.3)
+    r = outcome_resolved(sc, {"t": T, "Ym": y}, {"t": T, "Ym": y + sep})
+    c = r["outcome_check"]
+    assert r["outcome_resolved"] is False and c["outcome"] == "sensitive"
+    assert c["t_part"] == pytest.approx(math.log(0.014 / 1e-7) / 60.0, abs=0.004)
+    assert c["separation_growth_rate"] == pytest.approx(60.0, rel=0.03)
+    assert c["doubling_time"] == pytest.approx(math.log(2) / 60.0, rel=0.03)
+
+
+def test_the_report_line_names_certified_and_sensitive_outcomes():
+    from runs.cli.report import outcome_note
+
+    s = {
+        "outcome_certified": {"well": -1, "time": 3.654},
+        "outcome_resolved": True,
+        "outcome_check": {"outcome": "resolved"},
+    }
+    assert outcome_note(s) == "certified at 3.654 s, resolved"
+    s = {
+        "outcome_resolved": False,
+        "outcome_check": {
+            "outcome": "sensitive",
+            "companion": "tolerance 1.25e-06",
+            "t_part": 3.31,
+            "doubling_time": 0.0048,
+        },
+    }
+    assert outcome_note(s) == (
+        "sensitive: the rerun at tolerance 1.25e-06 parts from it at 3.310 s, "
+        "their separation doubling every 4.8 ms"
+    )
+    assert outcome_note({"outcome_resolved": None}) == "unchecked"

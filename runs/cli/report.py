@@ -37,10 +37,7 @@ def report_line(s: dict) -> str:
     e = s.get("estimate") or {}
     parts = []
     if "snapped" in s:
-        res = {True: "resolved", False: "NOT resolved", None: "unchecked"}[
-            s.get("outcome_resolved")
-        ]
-        parts.append(f"snapped: {'yes' if s['snapped'] else 'no'} ({res})")
+        parts.append(f"snapped: {'yes' if s['snapped'] else 'no'} ({outcome_note(s)})")
         if s.get("t_snap") is not None:
             parts.append(f"t_snap = {plus_minus(s['t_snap'], e.get('t_snap'), 's')}")
     elif s.get("C_c") is None:
@@ -69,6 +66,36 @@ def report_line(s: dict) -> str:
     parts.append(f"final Ym = {s['Ym_final']:.4g}")
     parts.append(wall_times(s))
     return ", ".join(parts)
+
+
+def outcome_note(s: dict) -> str:
+    """How an arch's outcome is known: certified (when), resolved, sensitive (where, how fast).
+
+    E.g. ``certified at 3.652 s, resolved`` or ``sensitive: the rerun at tolerance 1.25e-06
+    parts from it at 3.31 s, their separation doubling every 4.8 ms``.
+    """
+    cert = s.get("outcome_certified") or {}
+    check = s.get("outcome_check") or {}
+    out = []
+    if cert.get("well") is not None:
+        out.append(f"certified at {cert['time']:.3f} s")
+    ok = s.get("outcome_resolved")
+    if ok is None:
+        out.append("unchecked")
+    elif ok:
+        out.append("resolved")
+    elif check.get("outcome") == "sensitive":
+        text = f"sensitive: the rerun at {check.get('companion', 'a finer level')}"
+        if check.get("t_part") is not None:
+            text += f" parts from it at {check['t_part']:.3f} s"
+            if check.get("doubling_time") is not None:
+                text += f", their separation doubling every {1e3 * check['doubling_time']:.2g} ms"
+        else:
+            text += " ends in another well"
+        out.append(text)
+    else:
+        out.append("NOT resolved")
+    return ", ".join(out)
 
 
 def wall_times(s: dict) -> str:

@@ -27,6 +27,7 @@ from fem.problem import SolverError
 from postprocess import metrics
 from postprocess.io import TIMESERIES_COLUMNS
 from runs.errors import SceneError
+from runs.run.certify import OutcomeCertifier
 from runs.run.companions import (
     Companion,
     companion_scene,
@@ -94,12 +95,14 @@ def solve_columns(
     solver_factory: SolverFactory = make_solver,
     stop: StopState | None = None,
     progress: Progress | None = None,
+    certifier: OutcomeCertifier | None = None,
 ) -> dict:
     """Run a scene for its time series only (no files, no summary, no companions of its own).
 
     ``t_end`` [s]: stop after the first output at or after it (default: the whole protocol).
     A request on ``stop`` (Ctrl-C, SIGTERM) ends it with KeyboardInterrupt after the current
-    output. ``progress`` is told each output time (and closed at the end).
+    output. ``progress`` is told each output time (and closed at the end). ``certifier``
+    (``runs.run.certify``) watches the outputs and ends the run where it says so.
     """
     g, prog = scene.groups(), scene.program()
     L, R = scene.geometry.length, scene.geometry.radius
@@ -108,7 +111,8 @@ def solve_columns(
         t_out = t_out[: max(int(np.searchsorted(t_out, t_end)) + 1, 2)]
     rows: dict[str, array] = {c: array("d") for c in TIMESERIES_COLUMNS}
     try:
-        solver = solver_factory(scene, kind, petsc_options)
+        built = certifier.solver_scene() if certifier is not None else scene
+        solver = solver_factory(built, kind, petsc_options)
         for k, T, state in solver.solve(t_out / g.t_star):
             t = float(t_out[k])
             check_finite(state, k, float(T), force_bound(g, prog, t))
@@ -119,6 +123,8 @@ def solve_columns(
                 progress.update(t)
             if stop is not None and stop.requested:
                 raise KeyboardInterrupt
+            if certifier is not None and certifier.observe(float(T), state):
+                break
     finally:
         if progress is not None:
             progress.close()
@@ -237,11 +243,13 @@ def _companion_run(
     solvers: Solvers,
     label: str = "companion",
     lean: LeanCompanions | None = None,
+    t_end: float | None = None,
+    certifier: OutcomeCertifier | None = None,
 ) -> CompanionRun:
     """A companion's columns, or why its solver or scene failed.
 
     (E.g. N / 2 below the MoL's minimum.) An interrupt propagates. ``label``: what its
-    progress display calls it.
+    progress display calls it; ``t_end``, ``certifier``: as for :func:`solve_columns`.
     """
     progress = run_progress(float(scene.program().duration), solvers.quiet, f"{label} ({what})")
     try:
@@ -252,9 +260,11 @@ def _companion_run(
                 scene,
                 kind,
                 solvers.petsc_options,
+                t_end,
                 solver_factory=solvers.factory,
                 stop=solvers.stop,
                 progress=progress,
+                certifier=certifier,
             )
         )
     except (SolverError, SceneError) as exc:
@@ -268,6 +278,9 @@ def companion_step(
     scalars: dict,
     solvers: Solvers | None = None,
     run_solver=None,
+    *,
+    certifier: OutcomeCertifier | None = None,
+    stopped: bool = False,
 ) -> CompanionReport:
     """The companion runs of a finished run: its error estimate and (arches) outcome check.
 
@@ -280,9 +293,11 @@ def companion_step(
             stop request).
         run_solver: the run's finished solver: its companions may reuse it
             (:func:`lean_companions`; None: every companion builds its own and runs in full).
+        certifier: the run's outcome certificate (``runs.run.certify``): the outcome check's
+            companion is certified against its barrier (its mesh is the run's).
+        stopped: the run ended at its certificate: the estimate's companions stop there.
     """
-    solvers = solvers or Solvers()
-    d = scene.discretization
+    solvers, d = solvers or Solvers(), scene.discretization
     check = scene.support.kind == "arch" and d.outcome_check
     if not (d.error_estimate or check) or columns["t"].size < 2:
         return CompanionReport()
@@ -290,43 +305,88 @@ def companion_step(
     jobs, i_check = _jobs(scene, kind, comps, check)
     labels = _labels(scene, kind, len(jobs), len(comps), i_check)
     lean = lean_companions(scene, kind, columns, run_solver, solvers) if run_solver else None
+    t_end = float(columns["t"][-1]) if stopped else None  # (else: the whole protocol)
+    watch = (
+        _check_certifier(certifier, jobs[i_check][0], kind, t_end) if i_check is not None else None
+    )
     t0 = time.perf_counter()
     try:
-        results = [
-            _companion_run(sc, kind, what, solvers, labels[i], lean)
-            for i, (sc, what) in enumerate(jobs)
-        ]
+        results = _run_jobs(jobs, i_check, kind, solvers, labels, lean, t_end, watch)
     except KeyboardInterrupt:  # (the run itself is complete and stays so)
-        return CompanionReport(
-            outcome_check=(
-                {"companion": jobs[i_check][1], "error": "interrupted"}
-                if i_check is not None
-                else None
-            ),
-            estimate=interrupted(comps) if d.error_estimate else None,
-        )
-    wall = time.perf_counter() - t0
-    report = CompanionReport()
-    window = None
+        return _interrupted(jobs, i_check, comps, d.error_estimate)
+    wall, report = time.perf_counter() - t0, CompanionReport()
+    window, checked = None, None
     if i_check is not None:
-        window = _outcome(report, scene, columns, results[i_check], jobs[i_check][1], wall)
+        checked = (jobs[i_check][0], results[i_check])
+        wells = (certifier.well if certifier else None, watch.well if watch else None)
+        window = _outcome(report, scene, columns, checked[1], jobs[i_check][1], wall, wells)
+        if watch is not None and report.outcome_check is not None:
+            report.outcome_check["outcome_certified"] = watch.summary()
     if d.error_estimate:
         runs = results[len(results) - len(comps) :]
-        e = _estimate(scene, kind, columns, scalars, comps, runs, window, solvers, labels[-1])
+        e = _estimate(
+            scene, kind, columns, scalars, comps, runs, window, solvers, labels[-1], checked
+        )
         e.wall_time = (e.wall_time or 0.0) + wall
         report.estimate = e
     return report
 
 
+def _interrupted(jobs, i_check, comps, estimated: bool) -> CompanionReport:
+    """The report of companions that a stop request cut short."""
+    return CompanionReport(
+        outcome_check=(
+            {"companion": jobs[i_check][1], "error": "interrupted"} if i_check is not None else None
+        ),
+        estimate=interrupted(comps) if estimated else None,
+    )
+
+
+def _run_jobs(jobs, i_check, kind, solvers: Solvers, labels, lean, t_end, watch) -> list:
+    """Every companion's run; the estimate's stop at ``t_end``, the outcome check's does not."""
+    return [
+        _companion_run(
+            sc,
+            kind,
+            what,
+            solvers,
+            labels[i],
+            lean,
+            None if i == i_check else t_end,
+            watch if i == i_check else None,
+        )
+        for i, (sc, what) in enumerate(jobs)
+    ]
+
+
+def _check_certifier(certifier, scene: Scene, kind: str, t_end: float | None):
+    """The outcome check companion's certifier: the run's barrier, stopping at its certificate.
+
+    Not before the run's own end (``t_end``, when the run stopped at its certificate), so that
+    the estimate, which may read the companion, sees it over the whole run.
+    """
+    if certifier is None or certifier.barrier is None:
+        return None
+    w = OutcomeCertifier(scene, kind, barrier=certifier.barrier)
+    w.stop = bool(scene.discretization.stop_at_certificate)
+    if t_end is not None:
+        w.not_before = t_end / scene.groups().t_star
+    return w
+
+
 def _jobs(scene: Scene, kind: str, comps: list, check: bool) -> tuple[list, int | None]:
-    """([(scene, what)] of the companion runs, the index of the outcome check's or None)."""
+    """([(scene, what)] of the companion runs, the index of the outcome check's or None).
+
+    The outcome check's companion is one level finer in time (``refinement``): an estimate's
+    companion where it is one (a finer temporal companion), else a job of its own, first.
+    """
     jobs = [(companion_scene(scene, c), c.what) for c in comps]
     if not check:
         return jobs, None
-    sets = refinement(scene, kind, -1)
+    sets = refinement(scene, kind, 1)
     i_check = next((i for i, c in enumerate(comps) if c.sets == sets), None)
-    if i_check is None:  # (the MoL's, or without an estimate)
-        jobs.insert(0, refined_scene(scene, kind, -1))
+    if i_check is None:
+        jobs.insert(0, refined_scene(scene, kind, 1))
         i_check = 0
     return jobs, i_check
 
@@ -350,26 +410,39 @@ def _labels(scene: Scene, kind: str, n_jobs: int, n_comps: int, i_check) -> list
     return out
 
 
-def _outcome(report: CompanionReport, scene, columns, run: CompanionRun, what: str, wall):
-    """The outcome check from the coarser rerun into ``report``; returns the decision time."""
+def _outcome(report: CompanionReport, scene, columns, run: CompanionRun, what: str, wall, wells):
+    """The outcome check from the refined rerun into ``report``; returns the decision time.
+
+    ``wells``: the certified wells of the run and of the rerun (None: not certified).
+    """
     if run.error is not None:
         report.outcome_resolved = False
         report.outcome_check = {"companion": what, "error": run.error, "wall_time": wall}
         return None
     assert run.columns is not None
-    res = outcome_resolved(scene, columns, run.columns)
+    res = outcome_resolved(scene, columns, run.columns, wells)
     res["outcome_check"].update(companion=what, wall_time=wall)
     report.outcome_resolved, report.outcome_check = res["outcome_resolved"], res["outcome_check"]
     return res["outcome_check"]["t_decision"]
 
 
 def _estimate(
-    scene, kind, columns, scalars, comps: list[Companion], runs, window, solvers: Solvers, label
+    scene,
+    kind,
+    columns,
+    scalars,
+    comps: list[Companion],
+    runs,
+    window,
+    solvers: Solvers,
+    label,
+    checked=None,
 ) -> Estimate:
     """The estimate from the companions' runs.
 
     For an adaptive FE arch the decision companion is run here too (``label``: what its
-    progress display calls it); the estimate's ``wall_time`` is its wall time.
+    progress display calls it), unless it is the outcome check's rerun (``checked``: its scene
+    and run); the estimate's ``wall_time`` is its wall time.
     """
     for r in runs:
         if r.columns is not None:
@@ -377,6 +450,10 @@ def _estimate(
     decision = None
     fine = decision_companion(scene, kind) if window is not None else None
     t1 = time.perf_counter()
+    if fine is not None and checked is not None and _same(checked[0], scene, fine):
+        decision, fine = (fine, checked[1]), None  # (the outcome check's rerun: run once)
+        if checked[1].columns is not None:
+            checked[1].scalars = _scalars(scene, checked[1].columns)
     if fine is not None:
         try:
             run = _companion_run(companion_scene(scene, fine), kind, fine.what, solvers, label)
@@ -398,3 +475,12 @@ def _estimate(
     )
     e.wall_time = time.perf_counter() - t1 if fine is not None else 0.0
     return e
+
+
+def _same(companion_scene_: Scene, scene: Scene, comp: Companion) -> bool:
+    """Whether a companion's scene is the run's ``scene`` with ``comp``'s overrides."""
+    d, c = companion_scene_.discretization, scene.discretization
+    return (
+        all(getattr(d, k.split(".", 1)[1]) == v for k, v in comp.sets.items())
+        and d.elements == c.elements
+    )

@@ -27,6 +27,7 @@ from postprocess.io import atomic_write_text, write_summary
 from postprocess.safe_io import DamagedFileError, UnsafePathError
 from runs.errors import SceneError
 from runs.run.accuracy import AccuracyTarget, accuracy_summary, pending_summary
+from runs.run.certify import OutcomeCertifier, certifiable
 from runs.run.checkpoint import (
     CHECKPOINT,
     RunCheckpoint,
@@ -106,6 +107,8 @@ class LoopState:
         rows: the time-series columns so far (float64 arrays: 8 bytes a value).
         frames: the frames kept in memory (only when nothing is written).
         solver: the solver object (None until built).
+        certifier: an arch's outcome certificate (``runs.run.certify``; None: no hold).
+        certified_stop: the run ended at its certificate (``stop_at_certificate``).
         error: what ended the run early (None: it completed).
         wall0: ``time.perf_counter()`` when the solve started.
     """
@@ -114,6 +117,8 @@ class LoopState:
     rows: dict[str, array]
     frames: list = field(default_factory=list)
     solver: Any = None
+    certifier: OutcomeCertifier | None = None
+    certified_stop: bool = False
     error: BaseException | None = None
     wall0: float = field(default_factory=time.perf_counter)
 
@@ -256,16 +261,26 @@ def _solve(plan, files: RunFiles, loop: LoopState, record, solvers: Solvers, qui
     due = Cadence(scene.output.checkpoint_interval)
     checkpoints = "checkpoint" in plan.fields
     last = plan.t_out.size - 1
+    cert = loop.certifier = (
+        OutcomeCertifier(scene, plan.kind) if certifiable(scene, plan.kind) else None
+    )
     try:
-        loop.solver = solvers.factory(scene, plan.kind, solvers.petsc_options)
+        built = cert.solver_scene() if cert is not None else scene
+        loop.solver = solvers.factory(built, plan.kind, solvers.petsc_options)
         for k, T, state in loop.solver.solve(plan.t_out / g.t_star, resume=plan.solver_state):
             loop.k = k
             t = float(plan.t_out[k])
             check_finite(state, k, float(T), force_bound(g, prog, t))
             row = output_row(g, prog, L, R, t, T, state, gauge)
+            row = {c: v for c, v in row.items() if c in loop.rows}  # (energy: if written)
             for c, v in row.items():
                 loop.rows[c].append(v)
-            files.write(row, state, bool(plan.is_frame[k]), loop.frames)
+            loop.certified_stop = cert is not None and cert.observe(float(T), state)
+            # (the run's last output is a frame: the final shape)
+            frame = bool(plan.is_frame[k]) or loop.certified_stop
+            files.write(row, state, frame, loop.frames)
+            if loop.certified_stop:
+                break
             if checkpoints and k < last and (stop.requested or (plan.is_frame[k] and due.due())):
                 files.flush()  # (what the checkpoint says is on disk is, and is listed)
                 _checkpoint(plan, files, loop, record, t)
@@ -341,11 +356,18 @@ def _record_end(plan, record: RunSummary, loop: LoopState, columns, solvers: Sol
         stats_after(before.stats, stats, plan.resumed is not None),
         float(before.wall_time) + (time.perf_counter() - loop.wall0),
         loop.error,
-        headline(plan.scene, columns, solvers.factory),
+        headline(plan.scene, columns, solvers.factory, loop.certifier, loop.certified_stop),
     )
     if loop.error is None:  # (the summary on disk says "unfinished" until they are done too)
         record.companions = companion_step(
-            plan.scene, plan.kind, columns, record.metrics, solvers, loop.solver
+            plan.scene,
+            plan.kind,
+            columns,
+            record.metrics,
+            solvers,
+            loop.solver,
+            certifier=loop.certifier,
+            stopped=loop.certified_stop,
         )
     if acc is not None:
         est = record.companions.estimate if record.companions is not None else None

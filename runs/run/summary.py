@@ -68,11 +68,14 @@ def energy_balance(columns: dict) -> dict:
     }
 
 
-def headline(scene: Scene, columns: dict, solver_factory: Callable) -> dict:
+def headline(
+    scene: Scene, columns: dict, solver_factory: Callable, certifier=None, stopped: bool = False
+) -> dict:
     """The headline numbers read off a run's time series (the summary keys after ``t_end``).
 
     ``Ym_final``, ``max_surface_strain`` (over the run, ``runs.run.strain``); for an arch its
-    snap outcome (:func:`runs.run.outcome.snap_summary`), for a
+    snap outcome (:func:`runs.run.outcome.snap_summary`: certified by ``certifier``, a
+    ``runs.run.certify.OutcomeCertifier``, where it could be, the run ``stopped`` there), for a
     cantilever its onset (``postprocess.metrics.onset``) and what kind of onset it was
     (``runs.run.onset.onset_summary``, which solves with ``solver_factory``); empty without
     rows.
@@ -84,7 +87,8 @@ def headline(scene: Scene, columns: dict, solver_factory: Callable) -> dict:
     if strain.size and np.any(np.isfinite(strain)):
         out["max_surface_strain"] = float(np.nanmax(strain))
     if scene.support.kind == "arch":  # (an arch starts beyond |Ym| = 0.15: no onset)
-        out.update(snap_summary(scene, columns))
+        certified = certifier.summary() if certifier is not None else None
+        out.update(snap_summary(scene, columns, certified, stopped))
     else:
         out.update(metrics.onset(columns))
         out.update(onset_summary(scene, columns, solver_factory))

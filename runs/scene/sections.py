@@ -263,11 +263,22 @@ class Discretization:
     outcome_check: bool = key(
         True,
         "-",
-        "arches: rerun one level coarser in time (FE "
-        "adaptive: tolerance x 8; FE fixed: twice the time step; MoL: "
-        "rtol x 10) and report in the summary whether the snap outcome "
-        "is resolved (same outcome along the same path; for the FE the "
-        "rerun is also the error estimate's first companion)",
+        "arches: rerun one level finer in time (FE "
+        "adaptive: tolerance / 8; FE fixed: half the time step; MoL: "
+        "rtol / 10) and report in the summary whether the snap outcome "
+        "is resolved (both certified in the same well, or the same outcome "
+        "along the same path) or sensitive (when and how fast the two "
+        "trajectories part); for an adaptive FE arch the rerun is also the "
+        "error estimate's companion to the snap decision",
+        kind="bool",
+    )
+    stop_at_certificate: bool = key(
+        True,
+        "-",
+        "arches with a final hold: end the run at the first output "
+        "where its outcome is certified (the rotating-frame energy below the "
+        "barrier between the wells: the arch can no longer leave its well; "
+        "summary.json 'outcome_certified'); false: run the whole hold",
         kind="bool",
     )
     max_steps: int = key(

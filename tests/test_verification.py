@@ -72,8 +72,10 @@ RUNS = [
 
 @pytest.mark.parametrize("name", RUNS)
 def test_arch_through_the_whole_run_matches_mol_reference(name, reference_dir):
-    """Both snap readings, the snap time (to 2 ms) and the final hold's mean Ym
-    (POST_MEAN_TOLERANCE) agree with the MoL; an outcome the FE calls resolved is the MoL's."""
+    """The first passage and the snap time (to 2 ms) agree with the MoL, and the final well:
+    the certified one where the reference is cut at its certificate, else the settled reading
+    and the final hold's mean Ym (POST_MEAN_TOLERANCE); a well the FE certifies is the one it
+    settles in."""
     if not (reference_dir / f"{name}.json").exists():
         pytest.skip(
             f"no stored MoL reference for {name} "
@@ -81,11 +83,16 @@ def test_arch_through_the_whole_run_matches_mol_reference(name, reference_dir):
         )
     r = compare_run(name, reference_dir)
     assert r["first_passage_fe"] == r["first_passage_mol"], r
-    assert r["snapped_fe"] == r["snapped_mol"], r
     if r["t_snap_mol"] is not None:
         assert r["t_snap_fe"] == pytest.approx(r["t_snap_mol"], abs=2e-3), r
+    if r["certified_mol"] is not None:  # a reference cut at its energy certificate
+        assert r["certified_fe"] == r["certified_mol"], r
+        return
+    assert r["snapped_fe"] == r["snapped_mol"], r
     assert abs(r["post_mean_fe"] - r["post_mean_mol"]) < POST_MEAN_TOLERANCE, r
     assert r["resolved_fe"] is not None
+    if r["certified_fe"] is not None:  # the well certified in the hold is the one it ends in
+        assert (r["certified_fe"] == -1) == r["snapped_fe"], r
 
 
 def test_arch_run_references_cover_below_and_above_the_threshold(reference_dir):

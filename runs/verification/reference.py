@@ -128,15 +128,28 @@ ARCH_RUN_CASES: dict[str, tuple[str, list[str]]] = {
 }
 CASES.update(ARCH_RUN_CASES)
 
+# --- arches whose reference is the MoL cut at its energy certificate ---------------------------
+# The final well is decided once the rotating-frame energy lies below the MoL's own barrier
+# (``fem.certificate``); the run stops there, so the ringing after the arrest, where the MoL
+# spends most of its steps, is not computed, and the outcome is no final-hold mean but a
+# certified well. Each case's discretization is the one ``python -m runs.studies.
+# arch_references`` shows converged in the outcome; the final hold is 2 s, room for the
+# certificate (the protocol up to the ramp's end is the case's own).
+CERTIFIED_CASES: dict[str, list[str]] = {}
+CERTIFIED_HOLD = ["loading.final_hold=2.0"]
+
 
 def case_scene(name: str, extra: list[str] = ()):
     """The scene of verification case ``name`` with its overrides and then ``extra``."""
     scene, overrides = CASES[name]
-    return load_scene(SCENES_DIR / f"{scene}.toml", [*overrides, *extra])
+    hold = CERTIFIED_HOLD if name in CERTIFIED_CASES else []
+    return load_scene(SCENES_DIR / f"{scene}.toml", [*overrides, *hold, *extra])
 
 
 def reference_discretization(name: str) -> list[str]:
     """The MoL reference's discretization overrides of case ``name`` (arches are coarser)."""
+    if name in CERTIFIED_CASES:
+        return [*CERTIFIED_CASES[name], *ARCH_RUN_OUTPUT]
     if name in ARCH_RUN_CASES:
         return ARCH_RUN_DISCRETIZATION
     return ARCH_DISCRETIZATION if CASES[name][0] == "arch" else REFERENCE_DISCRETIZATION
@@ -150,6 +163,11 @@ def write_reference(name: str, out: Path) -> dict:
     """
     disc = reference_discretization(name)
     scene = case_scene(name, disc)
+    if name in CERTIFIED_CASES:
+        from runs.verification.certified import certified_run
+
+        run = certified_run(scene, "mol", stop_after=0.0)
+        return store_certified(name, run.columns, run.row(), out)
     res = run_scene(scene, solver="mol", out_dir=None, quiet=True)
     c = res.columns
     out.mkdir(parents=True, exist_ok=True)
@@ -175,6 +193,65 @@ def write_reference(name: str, out: Path) -> dict:
     }
     if name in ARCH_RUN_CASES:
         meta["outcome"] = snap_outcome(c["t"], c["Ym"], scene.loading.final_hold)
+    (out / f"{name}.json").write_text(json.dumps(meta, indent=2) + "\n")
+    return meta
+
+
+def store_certified(name: str, columns: dict, row: dict, out: Path) -> dict:
+    """Write the reference of a certified case from its run's columns and scalars.
+
+    Args:
+        name: the case (one of :data:`CERTIFIED_CASES`).
+        columns: t, C, E, Ym, tip_x, tip_y of the run (``runs.certified.CertifiedRun``).
+        row: its scalars (``CertifiedRun.row()``).
+        out: the reference directory.
+
+    Returns:
+        The JSON sidecar: ``outcome`` carries the first passage, the snap time and
+        ``certified`` (well, its time and time after the ramp's end, margin, allowance,
+        barrier height); the settled reading's keys are the certified well's (the final hold
+        is not run to its end, so there is no final-hold mean).
+    """
+    if row.get("certified_well") is None:
+        raise ValueError(f"{name}: the run was not certified by the end of its final hold")
+    out.mkdir(parents=True, exist_ok=True)
+    cols = ("t", "C", "E", "Ym", "tip_x", "tip_y")
+    n = len(columns["t"])
+    write_csv(
+        out / f"{name}.csv",
+        cols,
+        ({k: float(columns[k][i]) for k in cols} for i in range(n)),
+        float_format=".10g",
+    )
+    well = int(row["certified_well"])
+    meta = {
+        "case": name,
+        "scene": CASES[name][0],
+        "overrides": [*CASES[name][1], *CERTIFIED_HOLD],
+        "discretization": reference_discretization(name),
+        "C_c": None,
+        "Omega_c": None,
+        "direction": None,
+        "snapped": well == -1,
+        "Ym_final": float(columns["Ym"][-1]),
+        "wall_time": float(row["wall"]),
+        "outcome": {
+            "first_passage": bool(row["first_passage"]),
+            "t_snap": row["t_snap"],
+            "snapped": well == -1,
+            "final_well": well,
+            "Ym_post_mean": None,
+            "t_last_crossing": None,
+            "certified": {
+                "well": well,
+                "time": row["t_certified"],
+                "after_ramp_end": row["after_hold"],
+                "margin": row["margin"],
+                "allowance": row["allowance"],
+                "barrier_height": row["barrier_height"],
+            },
+        },
+    }
     (out / f"{name}.json").write_text(json.dumps(meta, indent=2) + "\n")
     return meta
 
@@ -246,12 +323,17 @@ statistic of that ringing around the well's equilibrium, reproducible to ~0.01."
 def compare_run(name: str, directory: Path, extra: list[str] = ()) -> dict:
     """An arch through the whole run against the stored MoL reference.
 
-    The FE runs at the arch scene's own settings (plus ``extra``); compared: both snap
-    readings, the snap time and the final hold's mean Ym; the FE's outcome check says whether
-    its outcome is resolved.
+    The FE runs at the arch scene's own settings (plus ``extra``) through the whole final hold;
+    compared: both snap readings, the snap time and the final hold's mean Ym; the FE's outcome
+    check says whether its outcome is resolved, and ``certified_fe`` is the well its energy
+    certificate names (None: not certified).
     """
     ref, meta = read_reference(name, directory)
     sc = case_scene(name, [*ARCH_RUN_OUTPUT, *extra])
+    if "certified" in meta["outcome"]:
+        return _compare_certified(name, sc, meta)
+    # the whole final hold (its mean is compared), certified on the way
+    sc = case_scene(name, [*ARCH_RUN_OUTPUT, "discretization.stop_at_certificate=false", *extra])
     res = run_scene(sc, solver="fe", out_dir=None, quiet=True)
     s, o = res.summary, meta["outcome"]
     return {
@@ -266,9 +348,40 @@ def compare_run(name: str, directory: Path, extra: list[str] = ()) -> dict:
         "post_mean_fe": s["Ym_post_mean"],
         "post_mean_mol": o["Ym_post_mean"],
         "resolved_fe": s.get("outcome_resolved"),
+        "certified_fe": (s.get("outcome_certified") or {}).get("well"),
+        "certified_mol": None,
         "fe_wall_time": s["wall_time"] + (s.get("outcome_check") or {}).get("wall_time", 0),
         "mol_wall_time": meta["wall_time"],
     }
+
+
+def _compare_certified(name: str, sc, meta: dict) -> dict:
+    """A certified case: the FE at the arch scene's settings, also cut at its certificate."""
+    from runs.verification.certified import certified_run
+
+    run = certified_run(sc, "fe", stop_after=0.0)
+    o = meta["outcome"]
+    return {
+        "case": name,
+        "E": float(sc.groups().euler_number(sc.loading.alpha)),
+        "snapped_fe": run.well == -1,
+        "snapped_mol": o["snapped"],
+        "first_passage_fe": run.first_passage,
+        "first_passage_mol": o["first_passage"],
+        "t_snap_fe": run.t_snap,
+        "t_snap_mol": o["t_snap"],
+        "certified_fe": run.well,
+        "certified_mol": o["certified"]["well"],
+        "post_mean_fe": None,
+        "post_mean_mol": None,
+        "resolved_fe": None,
+        "fe_wall_time": run.wall + run.barrier_wall,
+        "mol_wall_time": meta["wall_time"],
+    }
+
+
+def _signed(v, fmt: str = ".3f") -> str:
+    return "-" if v is None else format(v, "+" + fmt)
 
 
 def main(argv=None) -> int:
@@ -329,8 +442,9 @@ def _print_comparison(names: list[str], directory: Path) -> None:
     if runs:
         print(
             "\n| case | E | first passage FE/MoL | settled snap FE/MoL | t_snap FE/MoL [s] "
-            "| final-hold mean Ym FE/MoL | FE resolved | wall FE/MoL [s] |\n"
-            "|---|---|---|---|---|---|---|---|"
+            "| final-hold mean Ym FE/MoL | certified well FE/MoL | FE resolved "
+            "| wall FE/MoL [s] |\n"
+            "|---|---|---|---|---|---|---|---|---|"
         )
     for name in runs:
         r = compare_run(name, directory)
@@ -338,7 +452,8 @@ def _print_comparison(names: list[str], directory: Path) -> None:
             f"| {name} | {r['E']:.1f} | {f(r['first_passage_fe'])}/"
             f"{f(r['first_passage_mol'])} | {f(r['snapped_fe'])}/{f(r['snapped_mol'])} | "
             f"{f(r['t_snap_fe'], 5)}/{f(r['t_snap_mol'], 5)} | "
-            f"{r['post_mean_fe']:+.3f}/{r['post_mean_mol']:+.3f} | "
+            f"{_signed(r['post_mean_fe'])}/{_signed(r['post_mean_mol'])} | "
+            f"{_signed(r.get('certified_fe'), 'd')}/{_signed(r.get('certified_mol'), 'd')} | "
             f"{f(r['resolved_fe'])} | {r['fe_wall_time']:.0f}/{r['mol_wall_time']:.0f} |",
             flush=True,
         )

@@ -96,6 +96,24 @@ class Equilibrium:
     residual: float
     state: RodState = field(repr=False)
 
+    @classmethod
+    def at(cls, name: str, energy, state: RodState, eigenvalues, residual: float):
+        """The equilibrium ``state`` with its Pi, Ym and Morse index.
+
+        ``energy``: the discretization's energy model; ``eigenvalues``: the finite ones,
+        ascending.
+        """
+        lam = np.asarray(eigenvalues, float)
+        return cls(
+            name=name,
+            energy=energy.potential(state),
+            Ym=state.midpoint_deflection(),
+            unstable=int(np.sum(lam < 0.0)),
+            eigenvalues=tuple(float(v) for v in lam[:4]),
+            residual=float(residual),
+            state=state,
+        )
+
 
 @dataclass(frozen=True)
 class Barrier:
@@ -141,6 +159,14 @@ class Barrier:
         """phi: +1 in the home well's equilibrium, -1 in the other's, 0 on both saddles."""
         e = self.energy_model
         return e.inner(state, self.weights) / e.inner(self.home.state, self.weights)
+
+
+# each continued equilibrium's name and its mirror image's
+_LABELS = {
+    "home well": ("home well", "other well"),
+    "asymmetric": ("asymmetric saddle", "mirror saddle"),
+    "symmetric": ("symmetric", "mirror symmetric"),
+}
 
 
 # the unloaded elastica's first modes, as guesses: (theta(S), N_X, N_Y) for amplitude a
@@ -261,16 +287,8 @@ def _fe_modes(sysm, J) -> np.ndarray:
 
 def _fe_equilibrium(sysm, energy: FEEnergy, name: str, q: np.ndarray, C: float) -> Equilibrium:
     lam = _fe_modes(sysm, sysm.jacobian(q, C, 0.0))
-    st = _fe_state(sysm, q)
-    return Equilibrium(
-        name=name,
-        energy=energy.potential(st),
-        Ym=st.midpoint_deflection(),
-        unstable=int(np.sum(lam < 0.0)),
-        eigenvalues=tuple(float(v) for v in lam[:4]),
-        residual=float(np.abs(sysm.residual(q, C, 0.0)).max()),
-        state=st,
-    )
+    residual = float(np.abs(sysm.residual(q, C, 0.0)).max())
+    return Equilibrium.at(name, energy, _fe_state(sysm, q), lam, residual)
 
 
 def fe_barrier(
@@ -303,12 +321,7 @@ def fe_barrier(
     eq, vectors = {}, {}
     for name, q0 in start.items():
         q = _fe_continue(sysm, q0, C)
-        mirror = {
-            "home well": "other well",
-            "asymmetric": "mirror saddle",
-            "symmetric": "mirror symmetric",
-        }[name]
-        label = {"asymmetric": "asymmetric saddle"}.get(name, name)
+        label, mirror = _LABELS[name]
         vectors[label], vectors[mirror] = q, _fe_reflect(sysm, q)
         for n_ in (label, mirror):
             eq[n_] = _fe_equilibrium(sysm, energy, n_, vectors[n_], C)
@@ -423,16 +436,7 @@ def _mol_equilibrium(mol, hold, energy: MoLEnergy, name: str, x: np.ndarray, C: 
     lam = np.sort((-mu).real)  # lambda = omega^2 = -mu; two zeros: the constraints' directions
     scale = np.abs(lam).max()
     finite = lam[np.abs(lam) > 1e-9 * scale]
-    st = _mol_state(mol, x)
-    return Equilibrium(
-        name=name,
-        energy=energy.potential(st),
-        Ym=st.midpoint_deflection(),
-        unstable=int(np.sum(finite < 0)),
-        eigenvalues=tuple(float(v) for v in finite[:4]),
-        residual=res,
-        state=st,
-    )
+    return Equilibrium.at(name, energy, _mol_state(mol, x), finite, res)
 
 
 def mol_barrier(problem: RodProblem, C: float, elements: int = 100) -> Barrier:
@@ -458,12 +462,7 @@ def mol_barrier(problem: RodProblem, C: float, elements: int = 100) -> Barrier:
     for name, x0 in start.items():
         x = _mol_continue(mol, x0, C)
         xm = np.concatenate([-x[:n], [x[n], -x[n + 1]]])
-        mirror = {
-            "home well": "other well",
-            "asymmetric": "mirror saddle",
-            "symmetric": "mirror symmetric",
-        }[name]
-        label = {"asymmetric": "asymmetric saddle"}.get(name, name)
+        label, mirror = _LABELS[name]
         eq[label] = _mol_equilibrium(mol, hold, energy, label, x, C)
         eq[mirror] = _mol_equilibrium(mol, hold, energy, mirror, xm, C)
     if eq["home well"].Ym < 0:

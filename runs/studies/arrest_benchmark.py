@@ -96,7 +96,9 @@ def families(quick: bool) -> list[tuple[str, str, str, list[str]]]:
 
 def measure(solver: str, sets: list[str]) -> dict:
     """One run of the specimen: outcome, snap time, final-hold mean, wall time (check incl.)."""
-    sc = case_scene(CASE, [*ARCH_RUN_OUTPUT, *sets])
+    # (the whole final hold: its mean is compared, and its steps are what this measures)
+    whole = "discretization.stop_at_certificate=false"
+    sc = case_scene(CASE, [*ARCH_RUN_OUTPUT, whole, *sets])
     cpu = time.process_time()
     res = run_scene(sc, solver=solver, out_dir=None, quiet=True)
     cpu = time.process_time() - cpu

@@ -59,6 +59,7 @@ LEAN = [
     *ARCH_RUN_OUTPUT,
     "discretization.outcome_check=false",
     "discretization.error_estimate=false",
+    "discretization.stop_at_certificate=false",  # (the steps of the whole final hold)
 ]
 
 

@@ -51,6 +51,14 @@ COLUMNS = (
 """The energy columns of ``timeseries.csv`` (all in J there), in order."""
 
 
+def _integrand(form: ufl.Form):
+    """The integrand of a form over the cells (its integrals summed)."""
+    parts = form.integrals()
+    if any(i.integral_type() != "cell" for i in parts):
+        raise ValueError("an energy or power form integrates over the cells only")
+    return sum(i.integrand() for i in parts)
+
+
 class EnergyMeter:
     """Assembles K, U and the load powers at a step's end and accumulates the works.
 
@@ -80,8 +88,18 @@ class EnergyMeter:
             powers["W_coriolis"] = coriolis_power(k.m, self.w, v, dx)
         if physics.damping:
             powers["W_damping"] = dissipation(k.Upsilon, v, dx)
-        self._energy = {n: fem.form(f) for n, f in forms.items()}
-        self._power = {n: fem.form(f) for n, f in powers.items()}
+        self._energy = forms
+        self._power = powers
+        # every energy and power in one assembly (a vector on a DG0 space with one component
+        # per quantity, summed over the cells): a step's end costs one call, not six
+        self._names = [*forms, *powers]
+        Q = fem.functionspace(msh, ("DG", 0, (len(self._names),)))
+        q = ufl.TestFunction(Q)
+        integrand = sum(
+            _integrand(f) * q[i] for i, f in enumerate([*forms.values(), *powers.values()])
+        )
+        self._all = fem.form(integrand * dx)
+        self._cells = fem.Function(Q)
         self.work = {n: 0.0 for n in COLUMNS[2:6]}
         self._P: dict[str, float] = {}  # the powers at the latest step end
         self._E0 = 0.0  # K + U at the start
@@ -93,8 +111,13 @@ class EnergyMeter:
         C, E, w = self.disc.problem.loads(T)
         self.C.value, self.E.value, self.w.value = C, E, w
         self.v.x.array[:] = v
-        energy = {n: fem.assemble_scalar(f) for n, f in self._energy.items()}
-        power = {n: fem.assemble_scalar(f) for n, f in self._power.items()}
+        b = self._cells.x.array
+        b[:] = 0.0
+        fem.assemble_vector(b, self._all)
+        totals = b.reshape(-1, len(self._names)).sum(axis=0)
+        values = dict(zip(self._names, (float(t) for t in totals), strict=True))
+        energy = {n: values[n] for n in self._energy}
+        power = {n: values[n] for n in self._power}
         return energy, power
 
     def start(self, T: float, v: np.ndarray) -> None:

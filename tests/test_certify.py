@@ -101,3 +101,38 @@ def test_what_can_be_certified():
     assert certifiable(arch, "fe") and certifiable(arch, "mol")
     assert not certifiable(load_scene(SCENES_DIR / "arch.toml", ["loading.final_hold=0"]), "fe")
     assert not certifiable(load_scene(SCENES_DIR / "cantilever_straight.toml"), "fe")
+
+
+def test_an_arch_interrupted_before_its_certificate_resumes_to_the_same_one(tmp_path):
+    """Stopped in the ramp (t = 3 s) and resumed, the run is certified at the same output in
+    the same well, with the uninterrupted run's rows (its energy balance came back with the
+    checkpoint: the allowance is the same)."""
+    from runs.run import StopState, resume_run
+    from tests.support.runs import stopping_solver
+
+    sets = [
+        *CHEAP,
+        *OWN,
+        "support.end_shortening=0.06",
+        "loading.alpha=60",
+        "output.fields=['timeseries', 'checkpoint']",
+    ]
+    sc = load_scene(SCENES_DIR / "arch.toml", sets)
+    whole = run_scene(sc, quiet=True)
+    stop = StopState()
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(
+            sc,
+            "fe",
+            tmp_path / "r",
+            quiet=True,
+            solver_factory=stopping_solver(stop, 1500),
+            stop=stop,
+        )
+    res = resume_run(tmp_path / "r", quiet=True)
+    a, b = res.summary, whole.summary
+    assert a["resumed_from"] and a["complete"]
+    assert a["outcome_certified"]["time"] == b["outcome_certified"]["time"]
+    assert a["outcome_certified"]["well"] == b["outcome_certified"]["well"] == 1
+    assert a["outcome_certified"]["margin"] == pytest.approx(b["outcome_certified"]["margin"])
+    np.testing.assert_array_equal(res.columns["Ym"], whole.columns["Ym"])

@@ -76,6 +76,7 @@ class OutcomeCertifier:
         self.scene, self.kind = scene, kind
         self.t_star = scene.groups().t_star
         self._problem = scene.rod_problem()
+        self._C_hold = hold_centrifugal_number(scene)
         self._barrier = barrier
         self.certificate: EnergyCertificate | None = None
         self.barrier_wall = 0.0
@@ -113,7 +114,7 @@ class OutcomeCertifier:
         """Take output state at dimensionless T; True when the run may stop here."""
         if self.certificate is None:
             C, E, _ = self._problem.loads(T)
-            if E != 0.0 or abs(C - hold_centrifugal_number(self.scene)) > 1e-9 * max(1.0, C):
+            if E != 0.0 or abs(C - self._C_hold) > 1e-9 * max(1.0, C):
                 return False
         cert = self._start()
         if cert is None:

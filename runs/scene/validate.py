@@ -249,8 +249,8 @@ bending stiffness (h^3) is then 1e-18 of the clamp's, where the FE run and both 
 computations still agree (docs: scenes); a taper to 1e-120 underflowed the stiffness to 0."""
 
 MAX_CURVATURE_THICKNESS = 1.0
-"""The largest |kappa0| h: a radius of natural curvature below the thickness is outside any
-rod theory (the inner fibre's length vanishes at |kappa0| h = 2)."""
+"""The largest ``|kappa0| h``: a radius of natural curvature below the thickness is outside any
+rod theory (the inner fibre's length vanishes at ``|kappa0| h = 2``)."""
 
 
 def _check_sections(scene: Scene) -> None:

@@ -204,6 +204,8 @@ def _shape_from_theta(theta, chi: float):
 # --------------------------------------------------------------------------------------------
 def _fe_vector(sysm, fX, fY, fth, NX: float, NY: float) -> np.ndarray:
     """A mixed dof vector interpolating the given fields (clamps exact)."""
+    from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
+
     from dolfinx import fem
 
     d = sysm.disc
@@ -335,6 +337,8 @@ def fe_barrier(
 
 def _fe_separator(sysm, energy: FEEnergy, eq: dict, vectors: dict, C: float):
     """The separator's weights and g^T H^{-1} g at the saddle (module docstring)."""
+    from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imports it)
+
     import scipy.sparse.linalg as spla
     import ufl
     from dolfinx import fem

@@ -27,7 +27,7 @@
 #    $\alpha = 5$ rad/s², below its snapping threshold, and at the shipped $\alpha = 20$
 #    rad/s², above it, and reads the two snap readings from the summary: `snapped_first_passage`
 #    (the midpoint entered the other well at least once, at `t_snap`) and `snapped` (it is still
-#    there, on average, over the final hold).
+#    there, on average, over the final hold, or certified there).
 
 # %%
 import os
@@ -63,7 +63,9 @@ print(
 # of the arrest. The demo shortens the 2 s hold before the ramp to 0.3 s and the final hold to
 # 0.3 s. Its quick mode holds 0.1 s each, loosens the tolerance to $10^{-4}$ and skips the two
 # kinds of companion runs: the error estimate's and the outcome check's (which reruns the arch
-# one level coarser to say whether the outcome is resolved).
+# one level finer to say whether the outcome is resolved). Each run stops once its outcome is
+# certified: its energy in the rotating frame is below the barrier between the two wells, so
+# the arch can no longer leave the well it is in.
 
 # %%
 if QUICK:
@@ -83,10 +85,17 @@ for alpha in (5.0, 20.0):
     results[alpha] = res = runs.run_scene(scene, quiet=True)
     s = res.summary
     t_snap = "-" if s["t_snap"] is None else f"{s['t_snap']:.4f} s"
+    cert = s["outcome_certified"]
+    # a run cut at its certificate has no whole final hold to average: the certified well
+    # stands for the settled reading (+1 home, -1 the other well)
+    if cert["well"] is None:
+        settled = f"final-hold mean Ym = {s['Ym_post_mean']:+.4f} (not certified)"
+    else:
+        settled = f"certified in well {cert['well']:+d} at {cert['time']:.3f} s"
     print(
         f"alpha = {alpha:4.1f} rad/s^2 (E = {s['groups']['E_alpha']:.1f}): "
         f"snapped (first passage) {s['snapped_first_passage']}, t_snap = {t_snap}, "
-        f"snapped and stayed {s['snapped']}, final-hold mean Ym = {s['Ym_post_mean']:+.4f}, "
+        f"snapped and stayed {s['snapped']}, {settled}, "
         f"outcome resolved: {s.get('outcome_resolved')}, "
         f"{s['solver_stats']['steps']} steps, wall {s['wall_time']:.1f} s"
     )

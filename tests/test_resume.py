@@ -168,31 +168,38 @@ def test_resume_refuses_what_it_cannot_continue(tmp_path):
 
 
 @pytest.mark.parametrize("interval", [0.0, 1e6])
-def test_checkpoints_follow_their_wall_time_cadence(interval, tmp_path, monkeypatch):
+def test_checkpoints_follow_their_wall_time_cadence(interval, tmp_path):
     """At every frame with output.checkpoint_interval = 0; with a long one, at the first frame
     only. Each finds every frame so far on disk and listed in rod.pvd (a resume keeps only the
-    listed ones)."""
-    import runs.run.loop as loop
+    listed ones). Observed through the solver factory: a checkpoint asks the solver for its
+    state."""
+    from runs.run import make_solver
 
     seen = []
-    write = loop.write_checkpoint
 
-    def recording(path, ck, run):
-        seen.append((run.t, [t for t, _ in read_pvd(path.parent)]))
-        write(path, ck, run)
+    def factory(scene, kind, petsc_options):
+        solver = make_solver(scene, kind, petsc_options)
+        state = solver.checkpoint
 
-    monkeypatch.setattr(loop, "write_checkpoint", recording)
+        def recording():
+            staging = next(p for p in (tmp_path / "run.partial", tmp_path / "run") if p.exists())
+            seen.append([t for t, _ in read_pvd(staging)])
+            return state()
+
+        solver.checkpoint = recording  # this test's own solver object, not the library
+        return solver
+
     sc = load_scene(
         ROOT / "runs" / "scenes" / "cantilever_straight.toml",
         [*SHORT, f"output.checkpoint_interval={interval}"],
     )
-    run_scene(sc, "fe", tmp_path / "run", quiet=True)
+    run_scene(sc, "fe", tmp_path / "run", quiet=True, solver_factory=factory)
     frames = [t for t, _ in read_pvd(tmp_path / "run")]
     assert frames == pytest.approx(np.arange(0.0, 0.3 + 1e-9, 0.05))
     expected = frames[:-1] if interval == 0.0 else frames[:1]
-    assert [t for t, _ in seen] == pytest.approx(expected)
-    for t, listed in seen:
-        assert listed == pytest.approx([f for f in frames if f <= t + 1e-12])
+    assert [listed[-1] for listed in seen] == pytest.approx(expected)
+    for listed in seen:
+        assert listed == pytest.approx([f for f in frames if f <= listed[-1] + 1e-12])
 
 
 def test_sigterm_then_resume_on_the_command_line(tmp_path):

@@ -27,7 +27,7 @@ phase active at each moment (so the phases add up to the child's total):
 ``--processes``: each variant as a whole process (``/usr/bin/time``'s measure: spawn to exit)
 and its CPU time (user + system of the child, ``getrusage``: what a loaded machine blurs
 least), alternated, median and min over ``--repeats``, with the 1-minute load average; and
-``python -c "import dolfinx_solver, dolfinx, fem.fe, runs.cli"`` (``import``), the issue's
+``python -c "import fem.petsc_init, dolfinx, fem.fe, runs.cli"`` (``import``), the issue's
 yardstick of "the import alone". ``--same-process``: the scene run ``--repeats`` times in one
 process (``run_scene``): what a second run in one process (a sweep's worker) no longer pays.
 
@@ -73,7 +73,7 @@ BASE_VARIANTS = {"ga_old": []}
 defaults are its defaults)."""
 
 ROOT = Path(__file__).resolve().parents[2]
-IMPORT = "import dolfinx_solver, dolfinx, fem.fe, runs.cli"
+IMPORT = "import fem.petsc_init, dolfinx, fem.fe, runs.cli"
 
 
 def gyrorod_exe() -> str:

@@ -116,7 +116,7 @@ def test_fig3ab_quick(out):
     assert d[(2.0, 1.5)] == 1 and d[(2.0, -1.5)] == -1
 
 
-def test_fig2d_marks_transient_onsets_apart(tmp_path, monkeypatch):
+def test_fig2d_marks_transient_onsets_apart(tmp_path):
     """A transient first crossing is drawn as its own marker and the curve takes the buckling
     onset (no runs: records as the point store gives them)."""
     from runs.figures import _common as common
@@ -133,16 +133,17 @@ def test_fig2d_marks_transient_onsets_apart(tmp_path, monkeypatch):
         "quasistatic": [rec(20.0, C_c=5.33, onset="buckling", C_c_buckling=5.33)],
         "no_euler": [],
     }
-    marked = []
-    real = common.mark_transient
-    monkeypatch.setattr(
-        common,
-        "mark_transient",
-        lambda ax, x, y, ms=10: (marked.append((x, y)), real(ax, x, y, ms)),
-    )
-    monkeypatch.setattr(fig2d, "c_star", lambda delta: 7.96)
-    rows = fig2d.write(recs, 0.0789, 0.114, tmp_path)
-    assert marked == [(pytest.approx(0.0789 * 20.0), 3.50)]
+    rows = fig2d.onset_rows(recs, 0.0789)
+    fig, ax = common.pyplot().subplots()
+    fig2d.plot_model(ax, "full", "full", rows)
+    marks = [ln for ln in ax.lines if ln.get_marker() == "x"]
+    assert [(m.get_xdata()[0], m.get_ydata()[0]) for m in marks] == [
+        (pytest.approx(0.0789 * 20.0), 3.50)
+    ]
+    assert marks[0].get_label() == common.TRANSIENT_LABEL
+    curve = next(ln for ln in ax.lines if ln.get_marker() != "x")
+    assert list(curve.get_ydata()) == [7.91, 7.33]  # the buckling onsets, not the crossing
+    rows = fig2d.write(recs, 0.0789, 0.114, tmp_path, cs=7.96)
     cols, csv_rows = read(tmp_path / "fig2d.csv")
     assert {"onset", "C_c_buckling", "C_c_quasistatic"} <= set(cols)
     t = next(r for r in csv_rows if r["model"] == "full" and r["onset"] == "transient")

@@ -146,14 +146,17 @@ def plot_model(ax, m: str, label: str, rows: list[dict]) -> None:
         common.mark_transient(ax, r["E"], r["C_c"], ms=7)
 
 
-def write(recs, k, delta, out: Path) -> list[dict]:
+def write(recs, k, delta, out: Path, cs: float | None = None) -> list[dict]:
     """Draw ``fig2d.png/.pdf`` from the three models' records and write ``fig2d.csv``.
+
+    ``cs`` is the C*(delta) guide line's value; None: computed from ``delta`` (a continuation
+    of a few seconds).
 
     Returns:
         The rows of ``fig2d.csv``.
     """
     rows = onset_rows(recs, k)
-    cs = c_star(delta)
+    cs = c_star(delta) if cs is None else cs
     plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 5.0), layout="constrained")
     for m, (_, lab) in MODELS.items():

@@ -208,6 +208,9 @@ def test_sigterm_then_resume_on_the_command_line(tmp_path):
     sets = [
         *SHORT,
         "loading.duration=3.0",
+        # 6000 steps (several seconds): the kill must land in the steps, not in the error
+        # estimate that follows them (a complete run, which --resume does not take)
+        "discretization.time_step=5e-4",
         "output.interval=0.005",
         "output.frame_interval=0.005",
         "output.fields=['timeseries', 'checkpoint']",

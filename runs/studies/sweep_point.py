@@ -18,36 +18,35 @@ import time
 from pathlib import Path
 
 import runs
+from runs.scene import apply_overrides
+from runs.sweep.grid import grid_points, parse_grid
+from runs.sweep.points import base_scene_data, point_data
 
 
-def _values(grid: str) -> tuple[str, list[str]]:
-    key, values = grid.split("=", 1)
-    return key, values.split(",")
-
-
-def _runs(scene: str, sets: list[str], key: str, values: list[str], extra: list[str]) -> float:
-    """Wall time [s] of every grid point run alone with ``extra`` overrides."""
+def _runs(points: list[dict], name: str, extra: list[str]) -> float:
+    """Wall time [s] of every point's scene dict run alone with ``extra`` overrides."""
     t0 = time.perf_counter()
-    for v in values:
-        runs.run_scene(runs.load_scene(scene, [*sets, f"{key}={v}", *extra]), quiet=True)
+    for data in points:
+        runs.run_scene(runs.scene_from_dict(apply_overrides(data, extra), name=name), quiet=True)
     return time.perf_counter() - t0
 
 
 def measure(scene: str, grid: str, sets: list[str], rounds: int) -> list[dict]:
     """One row per round: per-point wall times [s] of the solve, the run and the sweep."""
-    key, values = _values(grid)
-    runs.run_scene(
-        runs.load_scene(scene, [*sets, "discretization.error_estimate=false"]), quiet=True
-    )
+    # the sweep's own points: its grid parser and point scenes (runs.sweep)
+    base, name = base_scene_data(scene, sets)
+    points = [point_data(base, p) for p in grid_points(parse_grid([grid]))]
+    no_estimate = ["discretization.error_estimate=false"]
+    _runs(points[:1], name, no_estimate)  # warm-up: imports, JIT
     rows = []
     for _ in range(rounds):
-        solve = _runs(scene, sets, key, values, ["discretization.error_estimate=false"])
-        run = _runs(scene, sets, key, values, [])
+        solve = _runs(points, name, no_estimate)
+        run = _runs(points, name, [])
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             runs.run_sweep(scene, grid=[grid], sets=sets, workers=1, out=Path(tmp) / "sweep")
             sweep = time.perf_counter() - t0
-        n = len(values)
+        n = len(points)
         rows.append({"solve": solve / n, "run": run / n, "sweep": sweep / n})
     return rows
 

@@ -182,8 +182,7 @@ def test_checkpoints_follow_their_wall_time_cadence(interval, tmp_path):
         state = solver.checkpoint
 
         def recording():
-            staging = next(p for p in (tmp_path / "run.partial", tmp_path / "run") if p.exists())
-            seen.append([t for t, _ in read_pvd(staging)])
+            seen.append([t for t, _ in read_pvd(partial_dir(tmp_path / "run"))])
             return state()
 
         solver.checkpoint = recording  # this test's own solver object, not the library

@@ -58,6 +58,11 @@ def report_line(s: dict) -> str:
                 f", the step outside its asymptotic range: observed order "
                 f"{e['time_order_observed']:.1f}"
             )
+        if e.get("space_in_range") is False:
+            met += (
+                f", the mesh short of the natural curvature: {e['coarsest_elements']} elements "
+                f"on {e['natural_turns']:.3g} turns"
+            )
         parts.append(f"{what} = {err:.2g} (target {acc['target']:g}: {met})")
     elif e.get("note"):
         parts.append(f"no error estimate ({e['note']})")

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 
 from runs.run.companions import space_order
 from runs.run.estimate import Estimate
-from runs.scene.choice import TIME_ORDER, _mult4
+from runs.scene.choice import TIME_ORDER, _mult4, curvature_elements
 from runs.scene.model import Scene
 
 MAX_ATTEMPTS = 4
@@ -86,13 +86,14 @@ def target_error(est: Estimate | None, scene: Scene) -> float | None:
 def target_met(est: Estimate | None, scene: Scene, target: float) -> bool | None:
     """Whether the estimate says the run meets ``target`` (None: no estimate).
 
-    Not met where the run is outside the asymptotic range in time (``time_in_range``): its
-    estimate may then be optimistic, whatever it says.
+    Not met where the run is outside the asymptotic range in time (``time_in_range``) or in
+    space (``space_in_range``: the natural curvature unresolved): its estimate may then be
+    optimistic, whatever it says.
     """
     err = target_error(est, scene)
     if est is None or err is None:
         return None
-    return bool(err <= target and est.time_in_range)
+    return bool(err <= target and est.time_in_range and est.space_in_range)
 
 
 def refine_choice(
@@ -124,6 +125,9 @@ def refine_choice(
     if "elements" in auto and e_s > share_s:
         f = min((share_s / e_s) ** (1.0 / q), MIN_REFINEMENT)
         sets["elements"] = _mult4(d.elements / f)
+    if "elements" in auto and not est.space_in_range:  # (its e_s says nothing: resolve first)
+        more = max(curvature_elements(scene), _mult4(d.elements + 1))
+        sets["elements"] = max(int(sets.get("elements", 0)), more)
     if kind == "fe":
         p = TIME_ORDER[d.integrator]
         out_of_range = not est.time_in_range

@@ -33,12 +33,14 @@ parts cancel in the run but not in the companions.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from runs.run.companions import ORDER_SLACK, Companion
+from runs.scene.choice import MIN_ELEMENTS_PER_TURN, natural_turns
 from runs.scene.model import Scene
 
 
@@ -64,6 +66,34 @@ class OrderCheck:
 
     time_order_observed: float | None  # None where a difference vanishes
     time_in_range: bool
+
+
+@dataclass(frozen=True)
+class CurvatureCheck:
+    """Whether the estimate's coarsest mesh resolves the rod's natural curvature.
+
+    Attributes:
+        natural_turns: the turns of kappa0 along the rod (``runs.scene.choice.natural_turns``).
+        coarsest_elements: the fewest elements of the run and its companions.
+        space_in_range: at least ``MIN_ELEMENTS_PER_TURN`` of them per turn; else the spatial
+            error is outside its asymptotic range and the target is not met, whatever the
+            estimate says.
+    """
+
+    natural_turns: float
+    coarsest_elements: int
+    space_in_range: bool
+
+
+def curvature_check(scene: Scene, comps: list[Companion]) -> CurvatureCheck | None:
+    """The :class:`CurvatureCheck` of a run and its companions (None: a straight rod)."""
+    turns = natural_turns(scene)
+    if turns <= 0.0:
+        return None
+    n = scene.discretization.elements
+    assert n is not None, "an estimate of a scene with its keys chosen"
+    coarsest = min([n, *(int(c.sets.get("discretization.elements", n)) for c in comps)])
+    return CurvatureCheck(turns, coarsest, coarsest >= MIN_ELEMENTS_PER_TURN * turns)
 
 
 @dataclass
@@ -116,6 +146,7 @@ class Estimate:
             t_snap; None: not resolved).
         sampling: the part of each crossing time's error that is the sampling between rows.
         resolved: False where a companion disagrees on the direction, onset kind or snap.
+        curvature: whether the coarsest mesh resolves the natural curvature (None: straight).
         note: what the estimate leaves out, or why there is none.
         wall_time: the companions' wall time [s].
     """
@@ -131,6 +162,7 @@ class Estimate:
     headline: dict = field(default_factory=dict)
     sampling: dict | None = None
     resolved: bool | None = None
+    curvature: CurvatureCheck | None = None
     note: str | None = None
     wall_time: float | None = None
 
@@ -150,6 +182,8 @@ class Estimate:
         if self.decision is not None:
             out.update(self.decision.entries())
         out.update(self.headline)
+        if self.curvature is not None:
+            out.update(dataclasses.asdict(self.curvature))
         for k in ("sampling", "resolved", "note", "wall_time"):
             if getattr(self, k) is not None:
                 out[k] = getattr(self, k)
@@ -164,6 +198,11 @@ class Estimate:
     def time_in_range(self) -> bool:
         """False where the observed temporal order says the run is outside its range."""
         return True if self.order is None else self.order.time_in_range
+
+    @property
+    def space_in_range(self) -> bool:
+        """False where the coarsest mesh does not resolve the natural curvature."""
+        return True if self.curvature is None else self.curvature.space_in_range
 
 
 def interrupted(comps: list[Companion]) -> Estimate:
@@ -293,6 +332,7 @@ def estimate(
             before the run's end leaves the whole run's value to the coarser pair.
     """
     out = Estimate([c.what for c in comps], kind="finer" if finer else "coarser")
+    out.curvature = curvature_check(scene, comps)
     failed = [r.error for r in runs if r.error is not None]
     if failed:
         out.resolved, out.note = False, "a companion run failed: " + failed[0]

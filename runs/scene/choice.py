@@ -8,13 +8,16 @@ cheapest that meets the target); anywhere else "auto" is generalized-alpha (arch
 needs its adaptive steps) and the first guesses are those calibrated on the shipped scenes. It
 imports nothing of the scene model (which imports it), so it takes any scene-like object with
 ``discretization``, ``support.kind``, ``physics.inertia``, ``loading``, ``output.interval``,
-``groups().t_star`` and ``program().duration``.
+``groups().t_star``, ``program().duration``, ``geometry.length`` and
+``natural_curvature_at(s)``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import replace
+
+import numpy as np
 
 from fem.steppers.registry import INTEGRATORS
 from runs.scene import cost_model
@@ -113,6 +116,29 @@ def _mult4(n: float) -> int:
     return max(4, 4 * int(math.ceil(n / 4.0 - 1e-9)))
 
 
+MIN_ELEMENTS_PER_TURN = 2.0
+"""Elements per turn of the natural curvature that the estimate's coarsest mesh (the run's
+N / 2 companion) needs for its spatial error to be in the asymptotic range. Below it the
+companions do not resolve the coil the rod is made as, and their differences say nothing of
+the run's error: a rod of h = 0.15 mm coiled 31.8 times in 40 mm (kappa0 = 5000 1/m) had its
+max |dYm| underestimated 2.7 times at 64 elements (companion: 1 per turn) and 4.4 times at 48,
+and overestimated at 128 (2 per turn); at 12.7 turns (h = 0.4 mm, kappa0 = 2000 1/m) 40
+elements (1.6 per turn) were already safe."""
+
+
+def natural_turns(scene) -> float:
+    """The turns of the rod's natural curvature, the integral of |kappa0| ds over 2 pi."""
+    length = scene.geometry.length
+    s = np.linspace(0.0, length, 2001)
+    k = np.abs(np.asarray(scene.natural_curvature_at(s), float))
+    return float(np.sum(0.5 * (k[1:] + k[:-1]) * np.diff(s))) / (2.0 * math.pi)
+
+
+def curvature_elements(scene) -> int:
+    """The fewest elements (a multiple of 4) whose N / 2 companion resolves the curvature."""
+    return _mult4(2.0 * MIN_ELEMENTS_PER_TURN * natural_turns(scene))
+
+
 def initial_choice(scene, kind: str):
     """The scene with its auto keys filled in from the target (the scene itself if none).
 
@@ -145,7 +171,7 @@ def initial_choice(scene, kind: str):
     sets = {}
     if d.elements is None:
         q = MOL_SPACE_ORDER if kind == "mol" else SPACE_ORDER_VERTEX
-        sets["elements"] = _mult4(n1 * (1e-3 / A) ** (1.0 / q))
+        sets["elements"] = max(_mult4(n1 * (1e-3 / A) ** (1.0 / q)), curvature_elements(scene))
     if kind == "mol":  # (time_step and tolerance are the FE's: they stay auto)
         pass
     elif d.time_step is None:
@@ -182,7 +208,7 @@ def _modelled(scene):
             rows,
             cost_model.excitation(g.t_star, scene.loading),
             fams,
-            cost_model.ELEMENTS if d.elements is None else (d.elements,),
+            _meshes(scene) if d.elements is None else (d.elements,),
         )
     except ValueError:
         return None
@@ -192,3 +218,14 @@ def _modelled(scene):
     if d.tolerance is None:
         sets["tolerance"] = TOLERANCE_AT_1E3 * (d.accuracy / 1e-3) ** 1.5
     return replace(scene, discretization=replace(d, **sets))
+
+
+def _meshes(scene) -> tuple[int, ...]:
+    """The cost model's meshes that resolve the natural curvature (:func:`curvature_elements`).
+
+    A rod coiled beyond the model's largest mesh gets the fifteen meshes from the fewest it
+    needs.
+    """
+    floor = curvature_elements(scene)
+    meshes = tuple(n for n in cost_model.ELEMENTS if n >= floor)
+    return meshes or tuple(range(floor, floor + 60, 4))

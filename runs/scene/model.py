@@ -99,6 +99,11 @@ class Scene:
         """h(s) in m at arclength s in m from the inner end."""
         return self._profile(self.geometry.thickness, 1.0)(np.asarray(s) / self.geometry.length)
 
+    def natural_curvature_at(self, s) -> np.ndarray:
+        """kappa0(s) in 1/m at arclength s in m from the inner end."""
+        g = self.geometry
+        return self._profile(g.natural_curvature, 1.0)(np.asarray(s) / g.length)
+
     @property
     def reference_thickness(self) -> float:
         """H at the clamped outer end, the section that sets B, rhoA, t*, C and E."""

@@ -733,6 +733,41 @@ def test_a_run_that_is_not_converged_is_never_reported_met(tmp_path):
         assert acc["met"] is not True, f"reported met: {acc['estimated_error']}"
 
 
+COIL = [
+    "geometry.thickness=0.00015",
+    "geometry.natural_curvature=5000",  # (|kappa0| h = 0.75: legal; 31.8 turns in 40 mm)
+    "loading.hold_time=0.2",
+    "discretization.time_step=0.005",
+    "output.fields=['timeseries']",
+]
+"""A legal coil: at 64 elements its estimate said 1.5e-4 against a true 4.0e-4 (256 elements)
+and 48 elements' said 1.7e-5 against 7.4e-5 (the N / 2 companion, at a turn per element or
+less, does not resolve it)."""
+
+
+def test_an_unresolved_coil_is_never_reported_met(tmp_path):
+    """Its estimate is out of its asymptotic range: the target is not met, and says why."""
+    o = sp.gyrorod("run", "cantilever_straight", *sets([*COIL, "discretization.elements=64"]),
+                   "--out", "D", "--quiet", cwd=tmp_path, timeout=120)  # fmt: skip
+    sp.assert_handled(o, codes=(0,))
+    s = sp.read_json(tmp_path / "D" / "summary.json")
+    assert s["accuracy"]["met"] is False
+    assert s["estimate"]["space_in_range"] is False
+    assert s["estimate"]["coarsest_elements"] == 32
+    assert "short of the natural curvature" in o.out
+
+
+def test_accuracy_on_demand_resolves_the_coil_first(tmp_path):
+    """Left auto, the mesh has at least two elements per turn in the N / 2 companion."""
+    from runs.scene.choice import curvature_elements, initial_choice, natural_turns
+
+    scene = sp.scene(*[c for c in COIL if "time_step" not in c])
+    turns = natural_turns(scene)
+    assert turns == pytest.approx(5000 * 0.04 / (2 * np.pi), rel=1e-6)
+    chosen = initial_choice(scene, "fe").discretization.elements
+    assert chosen >= curvature_elements(scene) >= 4 * turns
+
+
 # --- 13. auto keys used as numbers -----------------------------------------------------------
 
 
@@ -940,25 +975,37 @@ def test_sigterm_after_the_summary_is_not_death_by_signal(tmp_path):
     sp.assert_handled(o, codes=(0, 130))
 
 
-@xfail(
-    "the 1e-120 m taper is now refused before its steps (the thinnest-section bound): the case "
-    "needs another scene whose onset summary is slow enough to signal"
-)
-@pytest.mark.slow
 def test_two_sigterms_in_the_onset_summary_stop_the_run(tmp_path):
-    """It ignored both while it hung in the shooting of a rod tapering to 1e-120 m."""
-    p = sp.start(
-        *run_args("--set", "geometry.thickness={inner=1e-120,outer=0.00185}"), cwd=tmp_path
+    """It ignored both while it hung in the shooting of a rod tapering to 1e-120 m.
+
+    That taper is now refused before its steps, and the shooting is bounded; the hang is
+    injected here (the onset summary signals itself twice, then blocks) so that any slow
+    computation after the steps stays stoppable.
+    """
+    o = sp.python(
+        """
+        import os, signal, sys, time
+        from runs import cli
+        from runs.run import summary
+
+        def hung_onset(*args, **kwargs):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.2)
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(60.0)  # (a hang: only the second signal ends it)
+
+        summary.onset_summary = hung_onset
+        sys.exit(cli.main(sys.argv[1:]))
+        """,
+        *run_args("--set", "loading.alpha=20"),
+        cwd=tmp_path,
+        timeout=40,
     )
-    part = tmp_path / "D.partial"
-    _wait_for(lambda: (part / "centreline.npz").exists() or p.poll() is not None, 120)
-    assert (part / "centreline.npz").exists(), f"never finished its steps (rc {p.poll()})"
-    time.sleep(2.0)
-    p.send_signal(signal.SIGTERM)
-    time.sleep(0.5)
-    p.send_signal(signal.SIGTERM)
-    o = sp.finish(p, 20)
     sp.assert_handled(o, codes=(130,), lines=2)
+    assert o.wall < 30.0, f"the second signal did not end the hang ({o.wall:.0f} s)"
+    done = [d for d in (tmp_path / "D", tmp_path / "D.partial") if (d / "summary.json").exists()]
+    s = sp.read_json(done[0] / "summary.json")
+    assert s["onset_interrupted"] is True and s["C_star"] is None
 
 
 def test_ctrl_c_during_render_is_one_line_and_leaves_no_truncated_movie(finished, tmp_path):

@@ -356,7 +356,14 @@ def _record_end(plan, record: RunSummary, loop: LoopState, columns, solvers: Sol
         stats_after(before.stats, stats, plan.resumed is not None),
         float(before.wall_time) + (time.perf_counter() - loop.wall0),
         loop.error,
-        headline(plan.scene, columns, solvers.factory, loop.certifier, loop.certified_stop),
+        headline(
+            plan.scene,
+            columns,
+            solvers.factory,
+            loop.certifier,
+            loop.certified_stop,
+            solvers.stop,
+        ),
     )
     if loop.error is None:  # (the summary on disk says "unfinished" until they are done too)
         record.companions = companion_step(

@@ -15,6 +15,7 @@ import numpy as np
 from postprocess import metrics
 from runs.run.checkpoint import merge_stats
 from runs.run.companion_runs import CompanionReport
+from runs.run.onset import KEYS as ONSET_KEYS
 from runs.run.onset import onset_summary
 from runs.run.outcome import snap_summary
 from runs.run.strain import strain_warnings
@@ -69,7 +70,12 @@ def energy_balance(columns: dict) -> dict:
 
 
 def headline(
-    scene: Scene, columns: dict, solver_factory: Callable, certifier=None, stopped: bool = False
+    scene: Scene,
+    columns: dict,
+    solver_factory: Callable,
+    certifier=None,
+    stopped: bool = False,
+    stop=None,
 ) -> dict:
     """The headline numbers read off a run's time series (the summary keys after ``t_end``).
 
@@ -77,7 +83,8 @@ def headline(
     snap outcome (:func:`runs.run.outcome.snap_summary`: certified by ``certifier``, a
     ``runs.run.certify.OutcomeCertifier``, where it could be, the run ``stopped`` there), for a
     cantilever its onset (``postprocess.metrics.onset``) and what kind of onset it was
-    (``runs.run.onset.onset_summary``, which solves with ``solver_factory``); empty without
+    (``runs.run.onset.onset_summary``, which solves with ``solver_factory`` and which a
+    second signal on ``stop``, a ``runs.run.stop.StopState``, cuts short); empty without
     rows.
     """
     if not columns["t"].size:
@@ -91,8 +98,23 @@ def headline(
         out.update(snap_summary(scene, columns, certified, stopped))
     else:
         out.update(metrics.onset(columns))
-        out.update(onset_summary(scene, columns, solver_factory))
+        out.update(_onset(scene, columns, solver_factory, stop))
     return out
+
+
+def _onset(scene: Scene, columns: dict, solver_factory: Callable, stop) -> dict:
+    """The onset summary, which a second Ctrl-C or SIGTERM cuts short (``onset_interrupted``).
+
+    It follows the steps, where a run otherwise ignores a second signal while it records its
+    end; a shooting or a static solve that takes long must still be stoppable.
+    """
+    if stop is None:
+        return onset_summary(scene, columns, solver_factory)
+    try:
+        with stop.interruptible():
+            return onset_summary(scene, columns, solver_factory)
+    except KeyboardInterrupt:
+        return {**dict.fromkeys(ONSET_KEYS), "onset_interrupted": True}
 
 
 @dataclass

@@ -108,6 +108,21 @@ def main(argv: list[str] | None = None) -> int:
     it with 130 from the start to the end (a run's own handler takes over while it runs):
     never death by signal, whose -15 a script cannot tell from a crash.
     """
+    return _guarded(argv, exiting=False)
+
+
+def console() -> None:
+    """The ``gyrorod`` command: :func:`main`, then the exit with SIGTERM and Ctrl-C ignored.
+
+    The interpreter's finalization (PETSc, DOLFINx) takes a few hundred ms after the exit
+    code is known; a signal then (the second of two SIGTERMs) must not turn that code into
+    death by signal.
+    """
+    sys.exit(_guarded(None, exiting=True))
+
+
+def _guarded(argv: list[str] | None, exiting: bool) -> int:
+    """:func:`main`'s body; ``exiting``: leave SIGTERM and SIGINT ignored afterwards."""
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         rc = _main(argv)
@@ -123,7 +138,9 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return 128 + 13
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if exiting:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN if exiting else previous)
 
 
 def _interrupt(signum, frame):

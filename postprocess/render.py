@@ -24,11 +24,8 @@ result files only (``postprocess.rundata``: ``DIR`` or ``DIR.partial``); never i
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import signal
-import threading
 import time
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -37,6 +34,7 @@ import numpy as np
 
 from postprocess import manifest
 from postprocess.render_scene import RodScene
+from postprocess.render_stop import FrameStop, frame_stop
 from postprocess.render_view import ViewMapping, strip_points  # noqa: F401 (the public API)
 from postprocess.rundata import FIELDS, RunData, RunDataError, load_run, run_directory
 from postprocess.safe_io import real_directory
@@ -311,19 +309,23 @@ def _render(run_dir, out, o: RenderOptions) -> RenderResult:
         if p is not None:
             _output_folder(p.parent, run_dir)
     wall0 = time.perf_counter()
-    scene = RodScene(run, o)
-    written: list[Path] = []
-    try:
-        if movie_path is not None:
-            _write_movie(scene, movie_path, indices, o)
-            written.append(movie_path)
-        for k, path in zip(snap_frames, snap_paths, strict=True):
-            _write_snapshot(scene, k, path, o.overwrite)
-            written.append(path)
-        captions = [c.box(o.size[1]) for c in scene.captions]
-    finally:
-        scene.plotter.close()
-        _record(run_dir, written)
+    with frame_stop() as stop:
+        scene = RodScene(run, o)
+        written: list[Path] = []
+        try:
+            stop.check()
+            if movie_path is not None:
+                _write_movie(scene, movie_path, indices, o, stop)
+                written.append(movie_path)
+            for k, path in zip(snap_frames, snap_paths, strict=True):
+                stop.check()
+                _write_snapshot(scene, k, path, o.overwrite)
+                written.append(path)
+            captions = [c.box(o.size[1]) for c in scene.captions]
+        finally:
+            stop.stopping = True  # (the clean-up below must not be cut short)
+            scene.plotter.close()
+            _record(run_dir, written)
     return RenderResult(
         movie=movie_path,
         snapshots=snap_paths,
@@ -397,35 +399,11 @@ def _publish(tmp: Path, path: Path, overwrite: bool) -> None:
     os.unlink(tmp)
 
 
-@contextlib.contextmanager
-def _whole_frame():
-    """A Ctrl-C while a frame goes to the encoder is delivered after it.
-
-    The encoder reads frames from a pipe; one cut in two makes it print errors about a corrupt
-    packet, where an interrupted render says one line.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list = []
-
-    def later(*_):
-        if caught:  # (a second Ctrl-C: the encoder may be stuck, do not wait for it)
-            raise KeyboardInterrupt
-        caught.append(True)
-
-    previous = signal.signal(signal.SIGINT, later)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if caught:
-            signal.raise_signal(signal.SIGINT)  # (to the handler it would have reached)
-
-
-def _write_movie(scene: RodScene, path: Path, indices, o: RenderOptions) -> None:
+def _write_movie(
+    scene: RodScene, path: Path, indices, o: RenderOptions, stop: FrameStop | None = None
+) -> None:
     """Every frame of ``indices`` into ``path``, through a temporary file."""
-    tmp, pl = _temporary(path), scene.plotter
+    tmp, pl, stop = _temporary(path), scene.plotter, stop or FrameStop()
     try:
         if path.suffix.lower() == ".gif":
             pl.open_gif(str(tmp), fps=o.fps, subrectangles=True)
@@ -437,10 +415,11 @@ def _write_movie(scene: RodScene, path: Path, indices, o: RenderOptions) -> None
             indices, disable=o.quiet, delay=1.0, leave=False, unit="frame", desc="render"
         ):
             scene.draw(k)
-            with _whole_frame():
-                pl.write_frame()
+            pl.write_frame()
+            stop.check()
         pl.mwriter.close()
         pl.mwriter = None
+        stop.check()
         _publish(tmp, path, o.overwrite)
     finally:
         if getattr(pl, "mwriter", None) is not None:

@@ -24,7 +24,11 @@ Families (each a hypothesis strategy, derandomized: the same cases every time):
 - ``run-files``: one file of an interrupted or finished run damaged (bytes, truncation, edits of
   JSON or npz entries with the digest recomputed, links, FIFOs, deep JSON), then ``gyrorod run
   --resume`` or ``gyrorod render``;
-- ``sweep-points``: a stored sweep point damaged, then the sweep rerun.
+- ``sweep-points``: a stored sweep point damaged, then the sweep rerun;
+- ``signals-companions``, ``signals-render``: SIGTERM, SIGINT, two SIGTERMs or SIGKILL at a
+  random moment of a run's companion runs (into a directory holding the same finished run) or
+  of ``gyrorod render``; then the run must resume to the uninterrupted data, and the render
+  must leave the run's files as they were and no partial movie under the requested name.
 """
 
 from __future__ import annotations
@@ -474,7 +478,9 @@ class _Invalid(Exception):
 # --- command-line families ------------------------------------------------------------------
 
 
-def _judge(o: sp.Outcome, where: Path, before: dict, skip=()) -> tuple[str, str]:
+def _judge(
+    o: sp.Outcome, where: Path, before: dict, skip=(), codes=sp.DOCUMENTED
+) -> tuple[str, str]:
     """Classify a command-line outcome; ``before``: the tree outside the run beforehand."""
     after = sp.tree(where, skip=skip)
     changed = sp.differences(before, after)
@@ -482,7 +488,7 @@ def _judge(o: sp.Outcome, where: Path, before: dict, skip=()) -> tuple[str, str]
         return "lost", f"outside the run: {changed[:3]} <- {o}"
     if o.timed_out:
         return "hang", str(o)
-    bad = sp.problems_of(o, lines=2)
+    bad = sp.problems_of(o, codes=codes, lines=2)
     if bad:
         return "traceback", "; ".join(bad) + f" <- {o}"
     return "handled", ""
@@ -722,6 +728,168 @@ def fuzz_sweep_points(t: Tally, cases: int, seed: int = 7, timeout: float = 90.0
                 t.add(outcome, f"#{i} {how} of {p.name}: {note}")
 
 
+SIGNALS = ("SIGTERM", "SIGINT", "SIGTERM twice", "SIGKILL")
+"""How a process is stopped at a random moment (two SIGTERMs 0-0.3 s apart)."""
+
+WITH_ESTIMATE = tuple(x for x in sp.B if "error_estimate" not in x)
+"""The base case with its error estimate (its companions run after the steps)."""
+
+
+def _signal(p, how: str, rng: random.Random) -> None:
+    import contextlib
+    import subprocess
+
+    with contextlib.suppress(ProcessLookupError):
+        if how == "SIGKILL":
+            p.send_signal(signal.SIGKILL)
+            return
+        p.send_signal(signal.SIGINT if how == "SIGINT" else signal.SIGTERM)
+        if how == "SIGTERM twice":
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.wait(rng.uniform(0.0, 0.3))
+            p.send_signal(signal.SIGTERM)
+
+
+def _wait(cond: Callable[[], bool], p, timeout: float) -> bool:
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        if cond():
+            return True
+        if p.poll() is not None:
+            return cond()
+        time.sleep(0.02)
+    return False
+
+
+def _data(d: Path) -> tuple[bytes, bytes] | None:
+    try:
+        with np.load(d / "centreline.npz") as f:
+            cl = b"".join(np.ascontiguousarray(f[k]).tobytes() for k in sorted(f.files))
+        return (d / "timeseries.csv").read_bytes(), cl
+    except OSError:
+        return None
+
+
+def fuzz_signals_companions(t: Tally, cases: int, seed: int = 16, timeout: float = 90.0) -> None:
+    """A signal at a random moment of the estimate's companion runs (after the steps).
+
+    Into a directory holding the same finished run. Afterwards: no traceback, a documented
+    exit code, at most two lines; the finished run unchanged or replaced by a complete one
+    with the same data; whatever the signal left resumes (or reruns) to that data.
+    """
+    rng = random.Random(seed)
+    args = ["run", "cantilever_straight", *sp.sets(WITH_ESTIMATE), "--out", "D", "--quiet"]
+    with tempfile.TemporaryDirectory(prefix="gyrorod-fuzz-sig-") as store:
+        ref = Path(store) / "ref"
+        ref.mkdir()
+        o = sp.gyrorod(*args, cwd=ref, timeout=timeout)
+        assert o.rc == 0, f"the reference run failed: {o}"
+        want = _data(ref / "D")
+        est_wall = float(sp.read_json(ref / "D" / "summary.json")["estimate"]["wall_time"])
+        for i in range(cases):
+            how, frac = rng.choice(SIGNALS), rng.uniform(0.0, 1.2)
+            note = f"#{i} {how} at {frac:.2f} of the companions' {est_wall:.2f} s: "
+            with tempfile.TemporaryDirectory(prefix="gyrorod-fuzz-sig-") as tmp:
+                tmp = Path(tmp)
+                sp.copy_run(ref / "D", tmp / "D")
+                (tmp / "victim").mkdir()
+                (tmp / "victim" / "keep.txt").write_text("the user's\n")
+                before = sp.tree(tmp, skip=("D", "D.partial", "D.lock", ".D.replaced"))
+                t0 = time.perf_counter()
+                p = sp.start(*args, cwd=tmp)
+                # centreline.npz is written when the steps are done, before the companions
+                done = tmp / "D.partial" / "centreline.npz"
+                if not _wait(done.exists, p, 60):
+                    t.add("hang", note + f"never finished its steps: {sp.finish(p, 5)}")
+                    continue
+                time.sleep(frac * est_wall)
+                _signal(p, how, rng)
+                o = sp.finish(p, timeout, t0)
+                codes = (0, -9) if how == "SIGKILL" else sp.DOCUMENTED  # (0: done before it)
+                # (.D.replaced: the finished run while the new one is promoted, for the next
+                # run into D to remove; a SIGKILL right then leaves it)
+                own = ("D", "D.partial", "D.lock", ".D.replaced")
+                outcome, why = _judge(o, tmp, before, own, codes)
+                if outcome == "handled":
+                    outcome, why = _signalled_run_outcome(tmp, args, want, o, timeout)
+                t.add(outcome, note + why)
+
+
+def _signalled_run_outcome(tmp: Path, args, want, o: sp.Outcome, timeout: float):
+    from runs.run.rundir import read_state, resumable
+
+    if o.rc not in (0, 130, -9):
+        return "traceback", f"exit {o.rc}: {o}"
+    part = tmp / "D.partial"
+    if resumable(part):
+        r = sp.gyrorod("run", "--resume", "D", "--quiet", cwd=tmp, timeout=timeout)
+        if r.rc != 0:
+            return "lost", f"resume failed: {r}"
+    elif os.path.lexists(part):
+        r = sp.gyrorod(*args, "--overwrite", cwd=tmp, timeout=timeout)
+        if r.rc != 0:
+            return "lost", f"a fresh run failed: {r}"
+    if not read_state(tmp / "D").get("complete") or _data(tmp / "D") != want:
+        return "lost", f"D is not the uninterrupted run's data (exit {o.rc})"
+    return "handled", ""
+
+
+def fuzz_signals_render(t: Tally, cases: int, seed: int = 19, timeout: float = 120.0) -> None:
+    """A signal at a random moment of ``gyrorod render`` (a GIF of a finished run).
+
+    Afterwards: no traceback, a documented exit code, at most two lines; the run's files
+    unchanged; no movie under the requested name unless the render ended well and the movie is
+    whole; a second render then succeeds.
+    """
+    rng = random.Random(seed)
+    render = ["render", "D", "--out", "movie.gif", "--size", "320x240", "--quiet"]
+    with tempfile.TemporaryDirectory(prefix="gyrorod-fuzz-rsig-") as store:
+        ref = sp.finished_run(Path(store) / "D")
+        t0 = time.perf_counter()
+        o = sp.gyrorod(*render, cwd=Path(store), timeout=timeout)
+        assert o.rc == 0, f"the reference render failed: {o}"
+        wall = time.perf_counter() - t0
+        run_files = sp.tree(ref, skip=("render",))
+        for i in range(cases):
+            how, delay = rng.choice(SIGNALS), rng.uniform(0.0, 1.1 * wall)
+            note = f"#{i} {how} after {delay:.2f} s of a {wall:.1f} s render: "
+            with tempfile.TemporaryDirectory(prefix="gyrorod-fuzz-rsig-") as tmp:
+                tmp = Path(tmp)
+                sp.copy_run(ref, tmp / "D")
+                shutil.rmtree(tmp / "D" / "render", ignore_errors=True)
+                before = sp.tree(tmp, skip=("D",))
+                t0 = time.perf_counter()
+                p = sp.start(*render, cwd=tmp)
+                time.sleep(delay)
+                _signal(p, how, rng)
+                o = sp.finish(p, timeout, t0)
+                # (the movie, its end snapshot movie_t*.png; a SIGKILL leaves the movie's
+                # temporary file: litter, not a loss)
+                skip = ("D", *(q.name for q in tmp.glob("*movie*")))
+                codes = (0, -9) if how == "SIGKILL" else sp.DOCUMENTED  # (0: done before it)
+                outcome, why = _judge(o, tmp, before, skip, codes)
+                if outcome == "handled":
+                    outcome, why = _rendered_outcome(tmp, render, run_files, o, timeout)
+                t.add(outcome, note + why)
+
+
+def _rendered_outcome(tmp: Path, render, run_files: dict, o: sp.Outcome, timeout: float):
+    if o.rc not in (0, 130, -9):
+        return "traceback", f"exit {o.rc}: {o}"
+    changed = sp.differences(run_files, sp.tree(tmp / "D", skip=("render",)))
+    if changed:
+        return "lost", f"the run's files changed: {changed[:3]}"
+    movie = tmp / "movie.gif"  # (whole if it is there at all: a stop after it was published)
+    if movie.exists() and not movie.read_bytes().endswith(b"\x3b"):
+        return "lost", f"a truncated movie under the requested name after exit {o.rc}"
+    if o.rc == 0 and not movie.exists():
+        return "lost", "exit 0 and no movie"
+    r = sp.gyrorod(*render, "--overwrite", cwd=tmp, timeout=timeout)
+    if r.rc != 0 or not movie.read_bytes().endswith(b"\x3b"):
+        return "lost", f"the render after it failed: {r}"
+    return "handled", ""
+
+
 FAMILIES: dict[str, Callable] = {
     "scene-trees": fuzz_scene_trees,
     "set-strings": fuzz_set_strings,
@@ -730,6 +898,8 @@ FAMILIES: dict[str, Callable] = {
     "cli-set": fuzz_cli_set,
     "run-files": fuzz_run_files,
     "sweep-points": fuzz_sweep_points,
+    "signals-companions": fuzz_signals_companions,
+    "signals-render": fuzz_signals_render,
 }
 CAMPAIGN = {
     "scene-trees": 2000,
@@ -739,6 +909,8 @@ CAMPAIGN = {
     "cli-set": 60,
     "run-files": 120,
     "sweep-points": 30,
+    "signals-companions": 24,
+    "signals-render": 16,
 }
 """Cases per family of the long campaign (python tests/fuzz_round2.py)."""
 

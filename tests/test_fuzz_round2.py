@@ -35,13 +35,16 @@ FAMILIES = [
     ("api-replace", 40),
     ("api-program", 40),
     ("cli-set", 3),
+    ("signals-companions", 2),
+    ("signals-render", 1),
 ]
 """(family, cases in the default suite)."""
 
 
 @pytest.mark.parametrize("family, cases", [pytest.param(f, n, id=f) for f, n in FAMILIES])
 def test_a_few_dozen_cases(family, cases):
-    """In-process families: dozens of cases in seconds; cli-set: three runs of a short scene."""
+    """In-process families: dozens of cases in seconds; cli-set: three runs of a short scene;
+    the signal families: a run's companions and a render, each stopped at a random moment."""
     check(run(family, cases))
 
 

@@ -85,12 +85,17 @@ def outcome_note(s: dict) -> str:
     if cert.get("well") is not None:
         out.append(f"certified at {cert['time']:.3f} s")
     ok = s.get("outcome_resolved")
+    levels = check.get("levels") or ()
     if ok is None:
         out.append("unchecked")
+    elif ok and len(levels) > 1:
+        out.append(f"resolved at level {len(levels)}, {check['companion']}")
     elif ok:
         out.append("resolved")
     elif check.get("outcome") == "sensitive":
         text = f"sensitive: the rerun at {check.get('companion', 'a finer level')}"
+        if len(levels) > 1:
+            text = f"sensitive to level {len(levels)}: {check['companion']}"
         if check.get("t_part") is not None:
             text += f" parts from it at {check['t_part']:.3f} s"
             if check.get("doubling_time") is not None:
@@ -100,6 +105,9 @@ def outcome_note(s: dict) -> str:
         out.append(text)
     else:
         out.append("NOT resolved")
+    run = s.get("run_outcome")
+    if run is not None and run.get("snapped") != s.get("snapped"):
+        out.append(f"the run itself ends {'snapped' if run.get('snapped') else 'home'}")
     return ", ".join(out)
 
 
@@ -121,6 +129,11 @@ def wall_times(s: dict) -> str:
     elif check.get("wall_time") is not None:
         companions = float(check["wall_time"])
         extras.append(f"+{companions:.2f} s outcome check")
+    levels = check.get("levels") or ()
+    if len(levels) > 1:  # (the outcome check's finer levels, beyond its first rerun)
+        more = sum(float(lv.get("wall_time") or 0.0) for lv in levels[1:])
+        companions += more
+        extras.append(f"+{more:.2f} s outcome levels")
     if total is not None:
         rest = float(total) - float(s.get("wall_time") or 0.0) - companions
         n = len((s.get("accuracy") or {}).get("attempts") or ())

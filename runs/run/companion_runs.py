@@ -39,6 +39,7 @@ from runs.run.companions import (
 )
 from runs.run.estimate import CompanionRun, Estimate, estimate, interrupted
 from runs.run.outcome import outcome_resolved, snap_summary
+from runs.run.outcome_levels import Level, level_runner, refine
 from runs.run.outputs import output_row, output_schedule
 from runs.run.progress import Progress, run_progress
 from runs.run.sanity import check_finite, force_bound
@@ -306,9 +307,7 @@ def companion_step(
     labels = _labels(scene, kind, len(jobs), len(comps), i_check)
     lean = lean_companions(scene, kind, columns, run_solver, solvers) if run_solver else None
     t_end = float(columns["t"][-1]) if stopped else None  # (else: the whole protocol)
-    watch = (
-        _check_certifier(certifier, jobs[i_check][0], kind, t_end) if i_check is not None else None
-    )
+    watch = _check_certifier(certifier, jobs, i_check, kind, t_end)
     t0 = time.perf_counter()
     try:
         results = _run_jobs(jobs, i_check, kind, solvers, labels, lean, t_end, watch)
@@ -317,7 +316,7 @@ def companion_step(
     wall, report = time.perf_counter() - t0, CompanionReport()
     window, checked = None, None
     if i_check is not None:
-        checked = (jobs[i_check][0], results[i_check])
+        checked = (jobs[i_check][0], results[i_check], jobs[i_check][1])
         wells = (certifier.well if certifier else None, watch.well if watch else None)
         window = _outcome(report, scene, columns, checked[1], jobs[i_check][1], wall, wells)
         if watch is not None and report.outcome_check is not None:
@@ -329,6 +328,9 @@ def companion_step(
         )
         e.wall_time = (e.wall_time or 0.0) + wall
         report.estimate = e
+    if checked is not None:  # (a sensitive outcome: finer levels, up to the budget)
+        first = Level(checked[2], checked[1], watch.well if watch else None, wall)
+        refine(report, scene, kind, first, level_runner(kind, solvers, certifier, _companion_run))
     return report
 
 
@@ -359,14 +361,17 @@ def _run_jobs(jobs, i_check, kind, solvers: Solvers, labels, lean, t_end, watch)
     ]
 
 
-def _check_certifier(certifier, scene: Scene, kind: str, t_end: float | None):
+def _check_certifier(certifier, jobs, i_check: int | None, kind: str, t_end: float | None):
     """The outcome check companion's certifier: the run's barrier, stopping at its certificate.
+
+    None without an outcome check (``i_check``, the index of its job in ``jobs``, is None).
 
     Not before the run's own end (``t_end``, when the run stopped at its certificate), so that
     the estimate, which may read the companion, sees it over the whole run.
     """
-    if certifier is None or certifier.barrier is None:
+    if i_check is None or certifier is None or certifier.barrier is None:
         return None
+    scene = jobs[i_check][0]
     w = OutcomeCertifier(scene, kind, barrier=certifier.barrier)
     w.stop = bool(scene.discretization.stop_at_certificate)
     if t_end is not None:

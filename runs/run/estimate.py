@@ -107,6 +107,7 @@ class DecisionError:
         max_dYm_to_decision_coarse: the coarser pair's value, when the finer one replaced it.
         max_dYm_coarse, max_dYm_after_decision: the coarser pair's whole-run value and the
             finer companion's after the decision, when it reached the run's end.
+        max_dYm_space_to_decision: the spatial part up to the decision (None: not estimated).
     """
 
     max_dYm_to_decision: float | None
@@ -115,6 +116,7 @@ class DecisionError:
     max_dYm_to_decision_coarse: float | None = None
     max_dYm_coarse: float | None = None
     max_dYm_after_decision: float | None = None
+    max_dYm_space_to_decision: float | None = None
 
     def entries(self) -> dict:
         """The summary keys (the optional ones only where they apply)."""
@@ -124,6 +126,7 @@ class DecisionError:
             "max_dYm_to_decision_coarse",
             "max_dYm_coarse",
             "max_dYm_after_decision",
+            "max_dYm_space_to_decision",
         ):
             if getattr(self, k) is not None:
                 out[k] = getattr(self, k)
@@ -403,6 +406,8 @@ def _decision_error(out: Estimate, t, y, e, e_s, window: float, decision) -> boo
     """
     m = t <= window + 1e-12
     d = out.decision = DecisionError(_max_abs(e[m]), window)
+    if e_s is not None:
+        d.max_dYm_space_to_decision = _max_abs(e_s[m])
     if decision is None:
         return True
     comp, run = decision

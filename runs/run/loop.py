@@ -36,6 +36,7 @@ from runs.run.checkpoint import (
     write_checkpoint,
 )
 from runs.run.companion_runs import Solvers, companion_step
+from runs.run.outcome_levels import finest_outcome
 from runs.run.outputs import (
     RunFiles,
     check_kept,
@@ -376,6 +377,7 @@ def _record_end(plan, record: RunSummary, loop: LoopState, columns, solvers: Sol
             certifier=loop.certifier,
             stopped=loop.certified_stop,
         )
+        record.metrics.update(finest_outcome(record.metrics, record.companions.outcome_check))
     if acc is not None:
         est = record.companions.estimate if record.companions is not None else None
         record.accuracy = accuracy_summary(est, record.wall_time, plan.scene, plan.kind, acc)

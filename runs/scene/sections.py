@@ -272,6 +272,18 @@ class Discretization:
         "error estimate's companion to the snap decision",
         kind="bool",
     )
+    outcome_levels: int = key(
+        2,
+        "-",
+        "arches: the finest level the outcome check may refine to (1: one rerun, "
+        "one level finer; each further level is one level finer again in time, "
+        "and doubles the mesh where the estimate's space part is at least half "
+        "its error to the snap decision); it stops at the first two successive "
+        "levels that agree, and the summary's outcome is the finest level's",
+        kind="int",
+        lo=1,
+        hi=4,
+    )
     stop_at_certificate: bool = key(
         True,
         "-",

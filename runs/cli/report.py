@@ -37,7 +37,8 @@ def report_line(s: dict) -> str:
     e = s.get("estimate") or {}
     parts = []
     if "snapped" in s:
-        parts.append(f"snapped: {'yes' if s['snapped'] else 'no'} ({outcome_note(s)})")
+        where = ", in neither well at the end" if s.get("final_well") == 0 else ""
+        parts.append(f"snapped: {'yes' if s['snapped'] else 'no'}{where} ({outcome_note(s)})")
         if s.get("t_snap") is not None:
             parts.append(f"t_snap = {plus_minus(s['t_snap'], e.get('t_snap'), 's')}")
     elif s.get("C_c") is None:

@@ -147,9 +147,8 @@ def outcome_resolved(
         t_dec = max(x["t_snap"] for x in (a, b) if x["t_snap"] is not None)
     else:  # no snap: the moment the midpoint came closest to the other well
         t_dec = float(t[np.argmax(-np.sign(y[0]) * y)])
-    m = t <= t_dec + 1e-12
     dy = np.abs(y - y_fine)
-    d_dec = float(np.max(dy[m]))
+    d_dec = float(np.max(dy[t <= t_dec + 1e-12]))
     same = a["snapped"] == b["snapped"] and a["first_passage"] == b["first_passage"]
     if same and a["t_snap"] is not None:
         same = abs(a["t_snap"] - b["t_snap"]) <= 1e-3
@@ -160,6 +159,7 @@ def outcome_resolved(
         "snapped": b["snapped"],
         "snapped_first_passage": b["first_passage"],
         "t_snap": b["t_snap"],
+        "final_well": b["final_well"],
         "Ym_post_mean": b["Ym_post_mean"] if wells[1] is None else None,
         "certified_well": wells[1],
         "t_decision": t_dec,

@@ -112,21 +112,23 @@ def refine(
 def finest_outcome(metrics: dict, check: dict | None) -> dict:
     """The summary's outcome keys from the finest level, where the check refined past level 1.
 
-    ``snapped``, ``snapped_first_passage`` and ``t_snap`` become the finest level's (the
-    ``outcome_check``'s rerun), ``outcome_from`` says which; ``run_outcome`` keeps the run's own.
+    :data:`OUTCOME_KEYS` become the finest level's (the ``outcome_check``'s rerun),
+    ``outcome_from`` says which; ``run_outcome`` keeps the run's own.
     Empty where the check stopped at level 1 (its rerun and the run then agree, or the budget
     was one level).
     """
     if not check or "levels" not in check or "snapped" not in check:
         return {}
-    own = {k: metrics.get(k) for k in ("snapped", "snapped_first_passage", "t_snap")}
+    own = {k: metrics.get(k) for k in OUTCOME_KEYS}
     return {
-        "snapped": check["snapped"],
-        "snapped_first_passage": check["snapped_first_passage"],
-        "t_snap": check["t_snap"],
+        **{k: check.get(k) for k in OUTCOME_KEYS},
         "outcome_from": check["companion"],
         "run_outcome": own,
     }
+
+
+OUTCOME_KEYS = ("snapped", "snapped_first_passage", "t_snap", "final_well", "Ym_post_mean")
+"""The summary keys :func:`finest_outcome` takes from the finest level."""
 
 
 def run_level(sc: Scene, kind: str, what: str, k: int, certifier, companion_run) -> Level:

@@ -1,8 +1,9 @@
 """The outcome check refined level by level (runs.run.outcome_levels), on made-up trajectories.
 
 Each level's run is a synthetic Ym(t) (snapping at a given time, or staying home), so that what
-the refinement does with agreeing and disagreeing levels is checked without solving; a real
-sensitive arch is in tests/test_certify.py's slow cases and docs/verification.md.
+the refinement does with agreeing and disagreeing levels is checked without solving; the slow
+case runs a real sensitive arch (archB_alpha137 at the arch scene's settings, ~11 minutes; see
+docs/verification.md).
 """
 
 from __future__ import annotations
@@ -105,3 +106,59 @@ def test_the_mesh_doubles_where_the_estimate_says_space_matters():
     assert level_scene(scene, "fe", 2, 1)[0].discretization.elements == n
     report.estimate.decision.max_dYm_space_to_decision = 4e-4
     assert not space_matters(report.estimate)
+
+
+def test_the_report_line_says_where_the_finest_level_ends():
+    """archB_alpha137's shape: the run snapped, levels 1 and 2 end in neither well."""
+    from runs.cli.report import outcome_note, report_line
+
+    check = {
+        "outcome": "resolved",
+        "snapped": False,
+        "snapped_first_passage": True,
+        "t_snap": 2.1018,
+        "final_well": 0,
+        "Ym_post_mean": -0.0765,
+        "companion": "tolerance 1.56e-07, elements 64",
+        "levels": [{"wall_time": 172.0}, {"wall_time": 440.0}],
+    }
+    own = {"snapped": True, "snapped_first_passage": True, "t_snap": 2.1018, "final_well": -1}
+    s = {**own, "outcome_resolved": True, "outcome_check": check, "Ym_final": -0.12}
+    s.update(finest_outcome(own, check), wall_time=41.0)
+    assert s["final_well"] == 0 and s["run_outcome"]["final_well"] == -1
+    note = outcome_note(s)
+    assert "resolved at level 2, tolerance 1.56e-07, elements 64" in note
+    assert "the run itself ends snapped" in note
+    line = report_line(s)
+    assert (
+        line.startswith("snapped: no, in neither well at the end (")
+        and "+440.00 s outcome levels" in line
+    )
+
+
+ARCH_B137 = [
+    "geometry.thickness=0.00193",
+    "geometry.length=0.0937",
+    "geometry.radius=0.608",
+    "support.end_shortening=0.07",
+    "loading.alpha=137",
+    "loading.hold_time=1.0",
+    "loading.final_hold=0.6",
+    "loading.jerk_time=0.05",
+    "output.fields=['timeseries']",
+]
+
+
+@pytest.mark.slow
+def test_archB_alpha137_is_resolved_at_level_2_in_neither_well():
+    """The run snaps and its tol / 8 rerun parts from it in the ringing; tol / 64 on 64 elements
+    agrees with tol / 8: in neither well at the end of the 0.6 s hold, as the MoL at N = 100."""
+    from runs.run import run_scene
+
+    res = run_scene(load_scene(SCENES_DIR / "arch.toml", ARCH_B137), "fe", None, quiet=True)
+    s = res.summary
+    assert s["outcome_resolved"] is True
+    assert len(s["outcome_check"]["levels"]) == 2
+    assert s["outcome_check"]["run_vs_level_1"]["outcome"] == "sensitive"
+    assert s["snapped_first_passage"] is True and s["snapped"] is False and s["final_well"] == 0
+    assert s["run_outcome"]["snapped"] is True

@@ -20,7 +20,9 @@ For the two snap criteria a run whose outcome is not resolved (``outcome_resolve
 record: the coarser rerun of the outcome check disagrees, ``runs.run.outcome.outcome_resolved``) is
 rerun one level finer (``runs.run.companions.refinement``), up to ``MAX_REFINEMENTS`` times, and the
 first resolved label is taken; a label still unresolved then is used and counted in the result's
-``unresolved``.
+``unresolved``. Its runs check one level each (``discretization.outcome_levels = 1`` unless the
+overrides say otherwise): the bisection's reruns are the level-by-level refinement that a single
+run does in its check (``runs.run.outcome_levels``), kept as points of their own.
 ``onset``
     whether the rod *buckled* within the run: |Ym| reached 0.15 and stayed above it while the
     load did not fall (``postprocess.metrics.classify_onset``; e.g. the smallest constant
@@ -112,6 +114,8 @@ CRITERIA: dict[str, Callable[[dict], Any]] = {
 }
 
 SNAP_CRITERIA = ("snapped", "first-passage")
+OUTCOME_LEVELS = "discretization.outcome_levels"
+"""Set to 1 on a snap bisection's points (unless given): :data:`MAX_REFINEMENTS` is its budget."""
 MAX_REFINEMENTS = 3
 """Reruns, each one level finer, of a point whose snap outcome is not resolved."""
 
@@ -232,8 +236,11 @@ def find_critical(ev, overrides: dict, spec) -> tuple[CriticalResult, list[dict]
 
     unresolved = []
 
+    # (snap criteria: the bisection refines level by level itself, so its runs check one level)
+    one_level = {OUTCOME_LEVELS: 1} if spec.criterion in SNAP_CRITERIA else {}
+
     def label_at(x):
-        point = {**overrides, spec.key: x}
+        point = {**one_level, **overrides, spec.key: x}
         for level in range(MAX_REFINEMENTS + 1):
             rec, _ = ev.point(point)
             records.append(rec)

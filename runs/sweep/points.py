@@ -63,6 +63,7 @@ METRICS = (
     "C_c_quasistatic",
     "C_star",
     "outcome_resolved",
+    "outcome_from",
 )
 """What the default evaluation keeps from a run's summary (the snap outcome: arches only; the
 onset classification of ``runs.run.onset``: cantilevers only)."""

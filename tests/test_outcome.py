@@ -181,3 +181,17 @@ def test_the_report_line_names_certified_and_sensitive_outcomes():
         "their separation doubling every 4.8 ms"
     )
     assert outcome_note({"outcome_resolved": None}) == "unchecked"
+
+
+def test_the_check_budget_of_a_bisection_point_is_no_refinement_in_sweep_csv():
+    """sweep.csv's ``refined`` names a rerun's finer discretization, not outcome_levels = 1."""
+    from runs.sweep.sweep import _rows
+    from runs.sweep.tasks import TaskResult
+
+    def rec(h, **ov):
+        return {"hash": h, "overrides": {"loading.alpha": 20.0, **ov}, "result": {}}
+
+    first = rec("a", **{"discretization.outcome_levels": 1})
+    rerun = rec("b", **{"discretization.outcome_levels": 1, "discretization.tolerance": 1.25e-6})
+    rows = _rows([TaskResult(0, [first, rerun], 2, 0)], ["loading.alpha"], None)
+    assert [r["refined"] for r in rows] == ["", "discretization.tolerance = 1.25e-06"]

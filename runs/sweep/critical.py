@@ -115,7 +115,8 @@ CRITERIA: dict[str, Callable[[dict], Any]] = {
 
 SNAP_CRITERIA = ("snapped", "first-passage")
 OUTCOME_LEVELS = "discretization.outcome_levels"
-"""Set to 1 on a snap bisection's points (unless given): :data:`MAX_REFINEMENTS` is its budget."""
+"""Set to 1 on a snap bisection's points (unless given): :data:`MAX_REFINEMENTS` is its budget.
+(The budget of the check, not a refinement: ``sweep.csv``'s ``refined`` leaves it out.)"""
 MAX_REFINEMENTS = 3
 """Reruns, each one level finer, of a point whose snap outcome is not resolved."""
 

@@ -18,7 +18,7 @@ from runs.errors import SceneError
 from runs.run.stop import StopState
 from runs.scene.model import Scene
 from runs.scene.sections import SOLVER_KINDS
-from runs.sweep.critical import BisectSpec, CriticalResult
+from runs.sweep.critical import OUTCOME_LEVELS, BisectSpec, CriticalResult
 from runs.sweep.grid import Axis, check_points, grid_points, parse_bisect, parse_grid
 from runs.sweep.local import run_local
 from runs.sweep.mpi import mpi_comm, run_mpi
@@ -304,7 +304,7 @@ def _rows(results: list[TaskResult], keys: list[str], bisect: BisectSpec | None)
             row["refined"] = "; ".join(
                 f"{k} = {v}"
                 for k, v in ov.items()
-                if k.startswith("discretization.") and k not in keys
+                if k.startswith("discretization.") and k not in (*keys, OUTCOME_LEVELS)
             )
             row.update(status=rec.get("status"), error=rec.get("error"), point=rec["hash"])
             row["_order"] = (r.index, ov.get(bisect.key) if bisect is not None else 0)

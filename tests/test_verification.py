@@ -130,3 +130,13 @@ def test_stored_reference_is_what_the_command_produces(tmp_path, reference_dir):
     fresh, _ = read_reference(name, tmp_path)
     stored, _ = read_reference(name, reference_dir)
     assert np.max(np.abs(fresh["Ym"] - stored["Ym"])) < 1e-8
+
+
+@pytest.mark.parametrize("name", [*CANTILEVERS, *ARCHES])
+def test_stored_references_were_computed_at_the_commands_discretization(name, reference_dir):
+    """A change of the reference's N or tolerances without regenerating the files fails here."""
+    from runs.verification.reference import reference_discretization
+
+    meta = read_reference(name, reference_dir)[1]
+    assert meta["discretization"] == reference_discretization(name)
+

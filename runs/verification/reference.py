@@ -6,11 +6,12 @@
 Each verification case is a shipped scene plus overrides. For each, the MoL reference runs at N =
 100, rtol = 1e-8 (cantilevers; the paper used N = 100) and the time series (t, C, E, Ym, tip_x,
 tip_y) is stored as a small CSV with a JSON sidecar holding the onset C_c, the buckling direction
-and, for arches, the snapping outcome. The arch cases use shortened holds (0.3 s) and N = 60, rtol =
-1e-7: after a snap the MoL needs ~1e5 Radau steps (steps ~1e-5 t*) and the full protocol at N = 100
-did not finish in 30 minutes; what is compared for them is the pre-snap curve, the snap time and the
-outcome. The test suite compares the FE solver against these files; regenerate them with this
-command after any change to the MoL reference or the scenes.
+and, for arches, the snapping outcome. The short arch cases use shortened holds (0.3 s) and N = 200,
+rtol = 1e-7, the level ``python -m runs.studies.arch_references`` shows converged against N = 400
+and rtol / 2 (at N = 60 the pre-snap Ym is 6e-4 off N = 400's, most of the FE's 1e-3 tolerance);
+what is compared for them is the pre-snap curve, the snap time and the outcome. The test suite
+compares the FE solver against these files; regenerate them with this command after any change
+to the MoL reference or the scenes.
 
 Where the files live: ``tests/data/reference`` of a source checkout (:func:`source_data_dir`),
 which is not part of the installed package; the tests find it through their ``reference_dir``
@@ -48,7 +49,7 @@ REFERENCE_DISCRETIZATION = [
 
 ARCH_SHORT = ["loading.hold_time=0.3", "loading.final_hold=0.0"]
 ARCH_DISCRETIZATION = [
-    "discretization.elements=60",
+    "discretization.elements=200",
     "discretization.rtol=1e-7",
     "discretization.atol=1e-9",
     "output.interval=0.005",
@@ -155,6 +156,12 @@ def reference_discretization(name: str) -> list[str]:
     return ARCH_DISCRETIZATION if CASES[name][0] == "arch" else REFERENCE_DISCRETIZATION
 
 
+NO_COMPANIONS = ["discretization.error_estimate=false", "discretization.outcome_check=false"]
+"""A reference is its own run: no error estimate or outcome check, whose finer levels would cost
+several times the run and replace its readings by theirs (the reference's convergence is shown
+by ``runs.studies.arch_references`` instead)."""
+
+
 def write_reference(name: str, out: Path) -> dict:
     """Run the MoL reference of case ``name`` and write ``out/<name>.csv`` and ``.json``.
 
@@ -162,7 +169,7 @@ def write_reference(name: str, out: Path) -> dict:
         The JSON sidecar's contents (onset, direction, snapping, wall time).
     """
     disc = reference_discretization(name)
-    scene = case_scene(name, disc)
+    scene = case_scene(name, [*disc, *NO_COMPANIONS])
     if name in CERTIFIED_CASES:
         from runs.verification.certified import certified_run
 

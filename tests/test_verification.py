@@ -140,3 +140,13 @@ def test_stored_references_were_computed_at_the_commands_discretization(name, re
     meta = read_reference(name, reference_dir)[1]
     assert meta["discretization"] == reference_discretization(name)
 
+
+def test_arch_references_study_refuses_a_bad_specimen_before_any_run(tmp_path, capsys):
+    from runs.studies.arch_references import main
+
+    out = tmp_path / "refs"
+    with pytest.raises(SystemExit) as e:
+        main(["--specimen", "mine", "--set", "loading.alpha=-3", "--out", str(out)])
+    assert e.value.code == 2
+    assert "loading.alpha: -3" in capsys.readouterr().err
+    assert not out.exists()

@@ -3,6 +3,7 @@
     python -m runs.studies.arch_references [--case NAME ...] [--levels 100 200 400]
                                            [--rtol 1e-7] [--halve] [--fe]
                                            [--out results/arch_references] [--table]
+    python -m runs.studies.arch_references --specimen NAME --set KEY=VALUE ... [...]
 
 Every arch case of ``runs.verification.reference`` (the verification table's, the benchmark's
 ``arch_snap``; each with a 2 s final hold, which leaves the protocol up to the ramp's end as it
@@ -16,7 +17,8 @@ written to ``--out`` as ``<case>_<level>.json`` and ``.npz`` (t, Ym) and skipped
 exists, so the study can be resumed and run case by case. ``--table`` prints, per case and
 level: first passage, snap time, certified well and when (after the ramp's end), the pre-snap
 difference max |dYm| to the finest MoL (t < t_snap - 0.05 s) and the wall time; then, per case,
-the levels that agree with the finest on the outcome.
+the levels that agree with the finest on the outcome. ``--specimen NAME --set KEY=VALUE ...``
+runs a specimen of one's own instead: the arch scene with those overrides, stored as ``NAME``.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from runs.errors import SceneError
+from runs.scene import SCENES_DIR, load_scene
 from runs.verification.certified import certified_run
 from runs.verification.reference import (
     CASES,
@@ -42,7 +46,15 @@ FINAL_HOLD = ["loading.final_hold=2.0"]  # room for the certificate (the run sto
 MOL_OUTPUT = ["output.interval=0.002", "output.frame_interval=0.02"]
 
 
+SPECIMENS: dict[str, list[str]] = {}
+"""Specimens of the user's own (``--specimen NAME --set ...``): the arch scene's overrides."""
+
+
 def _scene(case: str, sets: list[str]):
+    if case in SPECIMENS:
+        return load_scene(
+            SCENES_DIR / "arch.toml", [*SPECIMENS[case], *FINAL_HOLD, *MOL_OUTPUT, *sets]
+        )
     return case_scene(case, [*FINAL_HOLD, *MOL_OUTPUT, *sets])
 
 
@@ -188,6 +200,17 @@ def main(argv=None) -> int:
         prog="python -m runs.studies.arch_references", description=__doc__.split("\n\n")[0]
     )
     ap.add_argument("--case", action="append", choices=ARCH_CASES)
+    ap.add_argument(
+        "--specimen", metavar="NAME", help="a specimen of one's own: the arch scene with --set"
+    )
+    ap.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an override of the arch scene for --specimen (repeatable)",
+    )
     ap.add_argument("--levels", type=int, nargs="*", default=[100, 200, 400])
     ap.add_argument("--rtol", type=float, default=1e-7)
     ap.add_argument("--halve", action="store_true", help="also rtol / 2 on the middle level")
@@ -204,7 +227,17 @@ def main(argv=None) -> int:
     )
     args = ap.parse_args(argv)
     out = Path(args.out)
-    cases = args.case or ARCH_CASES
+    if args.sets and not args.specimen:
+        ap.error("--set needs --specimen NAME")
+    if args.specimen:
+        if args.case or not args.specimen.replace("_", "").replace(".", "").isalnum():
+            ap.error("--specimen NAME (letters, digits, '_', '.') replaces --case")
+        SPECIMENS[args.specimen] = args.sets
+        try:  # a bad override is refused before any run
+            _scene(args.specimen, [])
+        except SceneError as e:
+            ap.error(str(e))
+    cases = [args.specimen] if args.specimen else args.case or ARCH_CASES
     lv = levels(args)
     if args.table:
         print(table(out, cases))

@@ -51,12 +51,14 @@ def test_arch_matches_mol_reference(name, reference_dir):
 # the arrest plus the outcome check's companion), so they run with -m slow.
 CHEAP_RUNS = ("archA_alpha11", "archB_alpha19")
 # archB_alpha137 (5.4x): both solvers snap at 2.1018 s and the arch rings across the chord; the
-# final hold's mean sits at the edge of a well (the band is half the rest deflection, 0.082):
-# FE -0.082 (just inside the inverted one: settled snap), MoL +0.071 (in neither). A 0.6 s mean
-# is no converged statistic there; the FE's outcome check calls it unresolved.
+# final hold's mean sits at the edge of a well (the band is half the rest deflection, 0.082).
+# The run at the scene's settings ends just inside the inverted well (-0.0825); its outcome
+# levels resolve it at level 2 in neither well (-0.0765), the stored MoL's (N = 100) reading
+# too, but on the other side of the chord (+0.071): the outcomes agree, the means differ by
+# 0.15, and a 0.6 s mean is no converged statistic there. The MoL at N = 200 was not computed.
 UNSETTLED = {
-    "archB_alpha137": "final-hold mean FE -0.082 (settled snap, unresolved) vs MoL "
-    "+0.071 (neither well)"
+    "archB_alpha137": "final-hold mean FE -0.0765 (neither well, level 2) vs MoL "
+    "+0.071 (neither well): outcomes agree, means do not"
 }
 RUNS = [
     n

@@ -152,3 +152,27 @@ def test_arch_references_study_refuses_a_bad_specimen_before_any_run(tmp_path, c
     assert e.value.code == 2
     assert "loading.alpha: -3" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_arch_references_table_orders_levels_from_coarse_to_fine(tmp_path):
+    """N = 60 sorts before N = 400 (not as text), and the finest level is the reference."""
+    import json
+
+    from runs.studies.arch_references import table
+
+    t = np.linspace(0.0, 1.0, 11)
+    for n, well, offset in ((400, -1, 0.0), (60, 1, 3e-4), (100, -1, 1e-4)):
+        label = f"mol_N{n}_rtol1e-07"
+        row = {"first_passage": True, "t_snap": 2.0, "certified_well": well}
+        row |= {"after_hold": 0.1, "wall": 1.0}
+        (tmp_path / f"mine_{label}.json").write_text(json.dumps(row))
+        np.savez(tmp_path / f"mine_{label}.npz", t=t, Ym=0.1 + offset + 0 * t)
+    text = table(tmp_path, ["mine"])
+    rows = [line for line in text.splitlines() if line.startswith("| mine")]
+    assert [r.split("|")[2].strip() for r in rows] == [
+        "mol_N60_rtol1e-07",
+        "mol_N100_rtol1e-07",
+        "mol_N400_rtol1e-07",
+    ]
+    assert "3.0e-04" in rows[0] and "0.0e+00" in rows[2]
+    assert text.endswith("the same: mol_N100_rtol1e-07, mol_N400_rtol1e-07")

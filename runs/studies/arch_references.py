@@ -113,9 +113,14 @@ def _read(out: Path, case: str, label: str):
     return json.loads(j.read_text()), z
 
 
+def _fineness(label: str) -> tuple[int, float]:
+    """A MoL level's order from coarse to fine: N, then the smaller rtol."""
+    return int(label.split("_")[1][1:]), -float(label.split("rtol")[1])
+
+
 def _finest(mols: list[str]) -> str:
     """The finest MoL level: largest N, then smallest rtol."""
-    return max(mols, key=lambda lb: (int(lb.split("_")[1][1:]), -float(lb.split("rtol")[1])))
+    return max(mols, key=_fineness)
 
 
 def table(out: Path, cases) -> str:
@@ -134,7 +139,7 @@ def table(out: Path, cases) -> str:
     for case in cases:
         labels = sorted(p.stem[len(case) + 1 :] for p in out.glob(f"{case}_*.json"))
         runs = {lb: _read(out, case, lb) for lb in labels}
-        mols = [lb for lb in runs if lb.startswith("mol_N")]
+        mols = sorted((lb for lb in runs if lb.startswith("mol_N")), key=_fineness)
         if not mols:
             continue
         finest = _finest(mols)
@@ -145,7 +150,7 @@ def table(out: Path, cases) -> str:
             m = (t < t_cut) & (t <= ref["t"][-1])
             return float(np.max(np.abs(y[m] - np.interp(t[m], ref["t"], ref["Ym"]))))
 
-        for lb in sorted(runs, key=lambda lb: (lb[:3], len(lb), lb)):
+        for lb in [*mols, *sorted(lb for lb in runs if lb not in mols)]:
             row, z = runs[lb]
             w = row["certified_well"]
             cw = "-" if w is None else f"{_well(w)} ({row['after_hold']:.3f} s)"

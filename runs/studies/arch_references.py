@@ -199,8 +199,7 @@ def _yes(v) -> str:
     return "-" if v is None else ("yes" if v else "no")
 
 
-def main(argv=None) -> int:
-    """Run the levels not yet stored, or print the table."""
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="python -m runs.studies.arch_references", description=__doc__.split("\n\n")[0]
     )
@@ -230,6 +229,12 @@ def main(argv=None) -> int:
         help="write the stored run of each case's reference discretization "
         "(runs.reference.CERTIFIED_CASES) as its reference in tests/data/reference",
     )
+    return ap
+
+
+def main(argv=None) -> int:
+    """Run the levels not yet stored, or print the table."""
+    ap = _parser()
     args = ap.parse_args(argv)
     out = Path(args.out)
     if args.sets and not args.specimen:

@@ -26,9 +26,9 @@ arch
     Ym = 0 at 1.57 s). After the arrest neither solver is converged at affordable cost (README,
     known limitations), so the window ends there. Error: max |Ym - Ym_ref| every 5 ms against
     FE 64 elements, dt = 2.5e-5 s, rho_inf = 0.5 (a MoL at N = 60, the stored reference's
-    former level, is itself ~1e-3 off during the snap, where Ym changes by 3 per second). Families: FE fixed (32 P2
-    elements, several dt, and 16 elements; rho_inf = 0.5, and 0.8), FE adaptive, MoL (N = 30,
-    60, 120; rtol 1e-6, and N = 60 at 1e-8).
+    former level, is itself ~1e-3 off during the snap, where Ym changes by 3 per second).
+    Families: FE fixed (32 P2 elements, several dt, and 16 elements; rho_inf = 0.5, and 0.8),
+    FE adaptive, MoL (N = 30, 60, 120; rtol 1e-6, and N = 60 at 1e-8).
 
 Work: wall time of the run, setup included, in one process, one run at a time.
 

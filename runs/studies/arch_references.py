@@ -167,7 +167,7 @@ def table(out: Path, cases) -> str:
             lines.append(
                 f"| {case} | stored reference ({', '.join(meta['discretization'][:2])}) | "
                 f"{_yes(fp)} | {f(o.get('t_snap'), '.4f')} | "
-                f"settled reading {settled if settled is not None else meta.get('snapped')} | "
+                f"settled reading: {_well(settled) if settled is not None else _side(meta)} | "
                 f"{dy(cols['t'], cols['Ym']):.1e} | {meta['wall_time']:.0f} |"
             )
         agree = [lb for lb in mols if runs[lb][0]["certified_well"] == ref_row["certified_well"]]
@@ -193,6 +193,11 @@ def store(out: Path, case: str) -> str:
 
 def _well(w) -> str:
     return {1: "home", -1: "snapped", None: "none"}[w]
+
+
+def _side(meta: dict) -> str:
+    """A short reference's reading (no certificate): snapped or home."""
+    return "-" if meta.get("snapped") is None else ("snapped" if meta["snapped"] else "home")
 
 
 def _yes(v) -> str:

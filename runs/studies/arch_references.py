@@ -46,15 +46,10 @@ FINAL_HOLD = ["loading.final_hold=2.0"]  # room for the certificate (the run sto
 MOL_OUTPUT = ["output.interval=0.002", "output.frame_interval=0.02"]
 
 
-SPECIMENS: dict[str, list[str]] = {}
-"""Specimens of the user's own (``--specimen NAME --set ...``): the arch scene's overrides."""
-
-
-def _scene(case: str, sets: list[str]):
-    if case in SPECIMENS:
-        return load_scene(
-            SCENES_DIR / "arch.toml", [*SPECIMENS[case], *FINAL_HOLD, *MOL_OUTPUT, *sets]
-        )
+def _scene(case: str, sets: list[str], own: list[str] | None = None):
+    """The case's scene, or with ``own`` (``--specimen``'s overrides) the arch scene's."""
+    if own is not None:
+        return load_scene(SCENES_DIR / "arch.toml", [*own, *FINAL_HOLD, *MOL_OUTPUT, *sets])
     return case_scene(case, [*FINAL_HOLD, *MOL_OUTPUT, *sets])
 
 
@@ -95,9 +90,11 @@ def levels(args) -> list[tuple[str, str, list[str]]]:
     return out
 
 
-def run_level(case: str, label: str, kind: str, sets: list[str], out: Path) -> dict:
+def run_level(
+    case: str, label: str, kind: str, sets: list[str], out: Path, own: list[str] | None = None
+) -> dict:
     """Run one level of one case (cut at its certificate) and write its JSON and npz."""
-    r = certified_run(_scene(case, sets), kind, stop_after=0.0, label=label)
+    r = certified_run(_scene(case, sets, own), kind, stop_after=0.0, label=label)
     row = {"case": case, **r.row(), "overrides": sets}
     out.mkdir(parents=True, exist_ok=True)
     np.savez(out / f"{case}_{label}.npz", **r.columns, history=r.history)
@@ -164,10 +161,12 @@ def table(out: Path, cases) -> str:
             o = meta.get("outcome") or {}
             fp = o.get("first_passage", meta.get("snapped"))
             settled = o.get("final_well")
+            if settled is None and meta.get("snapped") is not None:  # a short reference
+                settled = -1 if meta["snapped"] else 1
             lines.append(
                 f"| {case} | stored reference ({', '.join(meta['discretization'][:2])}) | "
                 f"{_yes(fp)} | {f(o.get('t_snap'), '.4f')} | "
-                f"settled reading: {_well(settled) if settled is not None else _side(meta)} | "
+                f"settled reading: {_well(settled)} | "
                 f"{dy(cols['t'], cols['Ym']):.1e} | {meta['wall_time']:.0f} |"
             )
         agree = [lb for lb in mols if runs[lb][0]["certified_well"] == ref_row["certified_well"]]
@@ -193,11 +192,6 @@ def store(out: Path, case: str) -> str:
 
 def _well(w) -> str:
     return {1: "home", -1: "snapped", None: "none"}[w]
-
-
-def _side(meta: dict) -> str:
-    """A short reference's reading (no certificate): snapped or home."""
-    return "-" if meta.get("snapped") is None else ("snapped" if meta["snapped"] else "home")
 
 
 def _yes(v) -> str:
@@ -247,12 +241,12 @@ def main(argv=None) -> int:
     if args.specimen:
         if args.case or not args.specimen.replace("_", "").replace(".", "").isalnum():
             ap.error("--specimen NAME (letters, digits, '_', '.') replaces --case")
-        SPECIMENS[args.specimen] = args.sets
         try:  # a bad override is refused before any run
-            _scene(args.specimen, [])
+            _scene(args.specimen, [], args.sets)
         except SceneError as e:
             ap.error(str(e))
     cases = [args.specimen] if args.specimen else args.case or ARCH_CASES
+    own = args.sets if args.specimen else None
     lv = levels(args)
     if args.table:
         print(table(out, cases))
@@ -265,7 +259,7 @@ def main(argv=None) -> int:
         for label, kind, sets in lv:
             if (out / f"{case}_{label}.json").exists():
                 continue
-            row = run_level(case, label, kind, sets, out)
+            row = run_level(case, label, kind, sets, out, own)
             print(
                 f"{case:18s} {label:22s} fp={row['first_passage']!s:5s} "
                 f"t_snap={row['t_snap']} well={row['certified_well']} "

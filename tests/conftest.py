@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from runs.scene import SCENES_DIR, load_scene
+from tests.support.runs import MOL_QUICK
 
 REFERENCE_DIR = Path(__file__).resolve().parent / "data" / "reference"
 
@@ -114,6 +115,6 @@ def short_mol_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("short_mol_run")
     # (no estimate: its readers need the files, and the MoL's companions of this sudden start
     # cost several times the run)
-    sets = [*SHORT_CANTILEVER, "discretization.error_estimate=false"]
+    sets = [*SHORT_CANTILEVER, *MOL_QUICK, "discretization.error_estimate=false"]
     scene = load_scene(SCENES_DIR / "cantilever_straight.toml", sets)
     return out, run_scene(scene, solver="mol", out_dir=out, quiet=True)

@@ -63,6 +63,7 @@ CASES = {
     "mol": (
         [
             *SHORT,
+            "discretization.elements=8",  # (16 costs 3x as much: the sudden start's modes)
             "discretization.rtol=1e-8",
             "discretization.atol=1e-10",
             "discretization.error_estimate=false",

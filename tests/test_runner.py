@@ -11,6 +11,7 @@ from postprocess.vtu import read_pvd
 from runs.cli import main
 from runs.run import run_scene
 from runs.scene import load_scene
+from tests.support.runs import MOL_QUICK
 
 # A short run: constant Omega just above the Greenhill threshold, a curved beam so it moves.
 SHORT = [
@@ -37,7 +38,7 @@ def test_run_writes_every_output_and_vtu_matches_centreline(solver, tmp_path):
             "--out",
             str(out),
             "--quiet",
-            *sum((["--set", s] for s in SHORT), []),
+            *sum((["--set", s] for s in [*SHORT, *(MOL_QUICK if solver == "mol" else [])]), []),
         ]
     )
     assert rc == 0

@@ -75,8 +75,11 @@ def test_a_time_step_ladder_alone_holds_the_auto_elements():
 
 
 def test_the_mol_ladder_is_elements_with_its_rtol_held(tmp_path):
-    scene = load_scene("cantilever_straight", CONSTANT)
-    study = convergence_study(scene, [8, 16], solver="mol")
+    # (a loose rtol: the ladder's shape is tested, not its accuracy; see MOL_QUICK)
+    scene = load_scene(
+        "cantilever_straight", [*CONSTANT, "discretization.rtol=1e-6", "discretization.atol=1e-8"]
+    )
+    study = convergence_study(scene, [6, 12], solver="mol")
     assert [lv.time_step for lv in study.levels] == [None, None]
     assert "rtol" in study.resolved and study.levels[0].error > 0
     with pytest.raises(Exception, match="the MoL has no time step"):

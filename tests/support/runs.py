@@ -27,6 +27,15 @@ S = [
 SHORT = S + ["output.interval=0.01", "output.frame_interval=0.05"]
 """The same with fewer rows and frames."""
 
+MOL_QUICK = [
+    "discretization.elements=8",
+    "discretization.rtol=1e-6",
+    "discretization.atol=1e-8",
+]
+"""The MoL of tests of what a run writes, not of its accuracy: a constant-Omega run starts
+suddenly, which excites every mode of the mesh above atol; N = 16 at rtol 1e-8 costs ~7x as
+much for the same files."""
+
 
 def digest(d: Path) -> dict:
     """{relative path: sha256} of every file under ``d`` (summary.json: without wall times)."""

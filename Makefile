@@ -4,6 +4,9 @@ VENV    := .venv
 PY      := $(VENV)/bin/python
 STAMP   := $(VENV)/.gyrorod-installed
 PYTEST_ARGS ?=
+# parallel test workers (pytest-xdist): one per core, each test file on one worker (in order,
+# with its module fixtures); 0 runs the tests in this process
+PYTEST_WORKERS ?= auto
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
@@ -42,14 +45,14 @@ lint: $(STAMP)
 	$(PY) -m mypy
 
 test: $(STAMP)
-	$(PY) -m pytest -q $(PYTEST_ARGS)
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 # unit tests without whole runs (tests/conftest.py FAST_MODULES), in well under a minute
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "fast and not slow" $(PYTEST_ARGS)
 
 test-slow: $(STAMP)
-	$(PY) -m pytest -q -m slow $(PYTEST_ARGS)
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile -m slow $(PYTEST_ARGS)
 
 clean:
 	rm -rf $(VENV) results .pytest_cache docs/_build docs/api/generated docs/demos/generated

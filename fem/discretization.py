@@ -105,6 +105,9 @@ class RodDiscretization:
 
         self.bcs, self.bcs_zero = self._boundary_conditions()
         self._nodal_expr = None
+        # (the sorted nodes' entries of the mixed vector, one fancy index per field and output)
+        self._sorted_X, self._sorted_Y = self.idx_X[self.order], self.idx_Y[self.order]
+        self._sorted_t = None if self.order_t is None else self.idx_t[self.order_t]
 
     # -- boundary conditions --
     def _boundary_conditions(self, W=None, blocks=((0, 1),)):
@@ -254,19 +257,14 @@ class RodDiscretization:
     def state(self, T: float, n_scale: float = 1.0, extra: dict | None = None) -> RodState:
         """The current unknown as a RodState at time T, with N = N~ / n_scale."""
         a = self.w.x.array
-        X = a[self.idx_X][self.order]
-        Y = a[self.idx_Y][self.order]
-        if self.order_t is not None:
-            theta = a[self.idx_t][self.order_t]
-        else:
-            theta = self._theta_at_nodes()
+        theta = a[self._sorted_t] if self._sorted_t is not None else self._theta_at_nodes()
         NX, NY, kappa = self.nodal_fields()
         return RodState(
             T=float(T),
             S=self.S.copy(),
-            X=X.copy(),
-            Y=Y.copy(),
-            theta=theta.copy(),
+            X=a[self._sorted_X],  # (fancy indexing copies)
+            Y=a[self._sorted_Y],
+            theta=theta,
             NX=NX / n_scale,
             NY=NY / n_scale,
             kappa=kappa,

@@ -321,7 +321,7 @@ class RadauIIA(Stepper):
         """The collocation polynomial of the latest step at T (class docstring).
 
         Its coefficients in x = (T - t_n) / h are computed once per step (a Vandermonde solve
-        on the s + 1 nodes), then each output is a Horner evaluation.
+        on the s + 1 nodes), then each output is their product with the powers of x.
         """
         hist = self._stage_hist
         assert hist is not None
@@ -329,16 +329,11 @@ class RadauIIA(Stepper):
             self._dense = self._dense_coefficients(hist)
         cr, cth, cN = self._dense
         x = (T - hist.t) / hist.h
-        r, th, N = cr[-1].copy(), cth[-1].copy(), cN[-1].copy()
-        v = (len(cr) - 1) * cr[-1]
-        for k in range(len(cr) - 2, -1, -1):
-            r = r * x + cr[k]
-            th = th * x + cth[k]
-            if k >= 1:
-                v = v * x + k * cr[k]
-        for k in range(len(cN) - 2, -1, -1):
-            N = N * x + cN[k]
-        return r, v / hist.h, th, N
+        # (one product per field: an output costs a few numpy calls, not a Horner loop's dozen)
+        p = x ** np.arange(len(cr))
+        dp = np.arange(1, len(cr)) * p[:-1]
+        r, th = p @ cr, p @ cth
+        return r, (dp @ cr[1:]) / hist.h, th, p[: len(cN)] @ cN
 
     @override
     def step_polynomial(self, dofs):

@@ -196,3 +196,53 @@ def test_a_huge_scene_file_is_refused_by_its_size(tmp_path):
         f.truncate(50 * 2**20)
     with pytest.raises(SceneError, match="larger than 8 MB"):
         load_scene(p)
+
+
+@pytest.mark.parametrize(
+    "sets",
+    [
+        [],  # the paper's protocol
+        ["loading.kind='constant'", "loading.omega=11.0", "loading.duration=0.3"],
+        [
+            "loading.kind='samples'",
+            "loading.samples_t=[0.0, 0.4, 1.0]",
+            "loading.samples_omega=[0.0, 6.0, 9.0]",
+            "loading.samples_domega=[0.0, 10.0, 0.0]",
+        ],
+    ],
+    ids=["protocol", "constant", "samples"],
+)
+def test_loading_rows_computed_before_the_run_are_the_outputs_own(sets):
+    """A run reads Omega, dOmega, C, E, phi and the force bound of every output from arrays
+    computed once (``LoadingRows``); they are what each output's own time gives."""
+    from runs.run.outputs import LoadingRows
+    from runs.run.sanity import force_bound
+
+    sc = scene(*sets)
+    g, prog = sc.groups(), sc.program()
+    t_out, _ = output_schedule(sc)
+    rows = LoadingRows.of(g, prog, t_out)
+    for k in range(0, t_out.size, 7):
+        t = float(t_out[k])
+        w, dw = float(prog.omega(t)), float(prog.domega(t))
+        want = (w, dw, float(g.centrifugal_number(w)), float(g.euler_number(dw)), prog.phi(t))
+        assert rows.at(k) == pytest.approx(want, rel=1e-14, abs=1e-14)
+        assert rows.force_bound[k] == pytest.approx(force_bound(g, prog, t), rel=1e-14)
+
+
+def test_the_finite_check_names_the_field_and_lets_an_overflowing_sum_through():
+    """The check sums each field once; a NaN is named by field, while finite values whose sum
+    overflows are no NaN (the reach check refuses them instead)."""
+    from runs.run.sanity import check_finite
+
+    S_ = np.linspace(0.0, 1.0, 5)
+    ok = dict(T=0.1, S=S_, X=S_.copy(), Y=0 * S_, theta=0 * S_, NX=0 * S_, NY=0 * S_)
+    check_finite(RodState(**ok, kappa=0 * S_), 3, 0.1, 1.0)
+    bad = 0 * S_
+    bad[2] = np.nan
+    with pytest.raises(SolverError, match="NaN/Inf in kappa at output 3"):
+        check_finite(RodState(**ok, kappa=bad), 3, 0.1, 1.0)
+    huge = {**ok, "X": np.full(5, 1e308), "Y": np.full(5, 1e308)}
+    with pytest.raises(SolverError, match="absurd state") as info:
+        check_finite(RodState(**huge, kappa=0 * S_), 3, 0.1, 1.0)
+    assert "NaN" not in str(info.value)

@@ -40,9 +40,9 @@ from runs.run.companions import (
 from runs.run.estimate import CompanionRun, Estimate, estimate, interrupted
 from runs.run.outcome import outcome_resolved, snap_summary
 from runs.run.outcome_levels import Level, level_runner, refine
-from runs.run.outputs import output_row, output_schedule
+from runs.run.outputs import LoadingRows, output_row, output_schedule
 from runs.run.progress import Progress, run_progress
-from runs.run.sanity import check_finite, force_bound
+from runs.run.sanity import check_finite
 from runs.run.solver import SolverFactory, make_solver
 from runs.run.stop import StopState
 from runs.scene.model import Scene
@@ -111,13 +111,14 @@ def solve_columns(
     if t_end is not None:
         t_out = t_out[: max(int(np.searchsorted(t_out, t_end)) + 1, 2)]
     rows: dict[str, array] = {c: array("d") for c in TIMESERIES_COLUMNS}
+    loading = LoadingRows.of(g, prog, t_out)
     try:
         built = certifier.solver_scene() if certifier is not None else scene
         solver = solver_factory(built, kind, petsc_options)
         for k, T, state in solver.solve(t_out / g.t_star):
             t = float(t_out[k])
-            check_finite(state, k, float(T), force_bound(g, prog, t))
-            for c, v in output_row(g, prog, L, R, t, T, state).items():
+            check_finite(state, k, float(T), loading.force_bound[k])
+            for c, v in output_row(g, prog, L, R, t, T, state, None, loading.at(k)).items():
                 if c in rows:
                     rows[c].append(v)
             if progress is not None:

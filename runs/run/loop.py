@@ -38,6 +38,7 @@ from runs.run.checkpoint import (
 from runs.run.companion_runs import Solvers, companion_step
 from runs.run.outcome_levels import finest_outcome
 from runs.run.outputs import (
+    LoadingRows,
     RunFiles,
     check_kept,
     output_row,
@@ -46,7 +47,7 @@ from runs.run.outputs import (
 )
 from runs.run.progress import run_progress
 from runs.run.resume import resume_state, resumed_columns
-from runs.run.sanity import check_finite, force_bound
+from runs.run.sanity import check_finite
 from runs.run.stop import StopState
 from runs.run.strain import StrainGauge
 from runs.run.summary import RunSummary, groups_summary, headline, stats_after
@@ -256,6 +257,7 @@ def _solve(plan, files: RunFiles, loop: LoopState, record, solvers: Solvers, qui
     g, prog = scene.groups(), scene.program()
     L, R = scene.geometry.length, scene.geometry.radius
     gauge = StrainGauge.of(scene)
+    loading = LoadingRows.of(g, prog, plan.t_out)
     bar = run_progress(float(plan.t_out[-1]), quiet, initial=plan.t_done)
     stop.reset()
     loop.wall0 = time.perf_counter()
@@ -271,8 +273,8 @@ def _solve(plan, files: RunFiles, loop: LoopState, record, solvers: Solvers, qui
         for k, T, state in loop.solver.solve(plan.t_out / g.t_star, resume=plan.solver_state):
             loop.k = k
             t = float(plan.t_out[k])
-            check_finite(state, k, float(T), force_bound(g, prog, t))
-            row = output_row(g, prog, L, R, t, T, state, gauge)
+            check_finite(state, k, float(T), loading.force_bound[k])
+            row = output_row(g, prog, L, R, t, T, state, gauge, loading.at(k))
             row = {c: v for c, v in row.items() if c in loop.rows}  # (energy: if written)
             for c, v in row.items():
                 loop.rows[c].append(v)

@@ -10,6 +10,7 @@ writers keep what is on disk up to the checkpoint and append after it.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,7 @@ from postprocess.io import (
     write_columns_metadata,
 )
 from postprocess.safe_io import DamagedFileError
+from runs.run.sanity import force_bound
 from runs.scene.model import Scene
 
 COLLECTION_INTERVAL = 2.0
@@ -174,32 +176,83 @@ def timeseries_columns(scene: Scene) -> tuple[str, ...]:
     return (*TIMESERIES_COLUMNS, *COLUMNS)
 
 
+@dataclass(frozen=True)
+class LoadingRows:
+    """What the rows of a run's outputs read off its program alone, for every output at once.
+
+    Omega, dOmega/dt, C, E and phi at each output time, and the force bound of the sanity
+    check (``runs.run.sanity.force_bound``), computed as arrays before the run: an output then
+    costs only what its rod's state does. Lists of floats (``at`` indexes them).
+    """
+
+    omega: list[float]
+    domega: list[float]
+    C: list[float]
+    E: list[float]
+    phi: list[float]
+    force_bound: list[float]
+
+    @classmethod
+    def of(cls, g, prog, t_out: np.ndarray) -> LoadingRows:
+        """The rows of the outputs at times ``t_out`` [s] of the program ``prog``."""
+        t = np.asarray(t_out, float)
+        w = np.broadcast_to(np.asarray(prog.omega(t), float), t.shape)
+        dw = np.broadcast_to(np.asarray(prog.domega(t), float), t.shape)
+        phi = np.broadcast_to(np.asarray(prog.phi(t), float), t.shape)
+        bound = np.broadcast_to(np.asarray(force_bound(g, prog, t), float), t.shape)
+        return cls(
+            w.tolist(),
+            dw.tolist(),
+            np.asarray(g.centrifugal_number(w), float).tolist(),
+            np.asarray(g.euler_number(dw), float).tolist(),
+            phi.tolist(),
+            bound.tolist(),
+        )
+
+    def at(self, k: int) -> tuple[float, float, float, float, float]:
+        """(Omega, dOmega, C, E, phi) of output k."""
+        return self.omega[k], self.domega[k], self.C[k], self.E[k], self.phi[k]
+
+
 def output_row(
-    g, prog, L: float, R: float, t: float, T: float, state: RodState, gauge=None
+    g,
+    prog,
+    L: float,
+    R: float,
+    t: float,
+    T: float,
+    state: RodState,
+    gauge=None,
+    loading: tuple[float, float, float, float, float] | None = None,
 ) -> dict:
     """The SI time-series row of one output (see :func:`timeseries_columns`).
 
     ``g``, ``prog``: the scene's groups and Omega(t) program; L, R: length and radius in m.
     Energies (``state.extra["energy"]``, dimensionless, in units of B/L) become J. ``gauge``
     (a ``runs.run.strain.StrainGauge``) gives ``max_surface_strain`` (nan without one).
+    ``loading``: (Omega, dOmega, C, E, phi) at t when computed before (:class:`LoadingRows`).
     """
     force = g.EI / L**2
-    w, dw = float(prog.omega(t)), float(prog.domega(t))
+    if loading is None:
+        w, dw = float(prog.omega(t)), float(prog.domega(t))
+        C, E = float(g.centrifugal_number(w)), float(g.euler_number(dw))
+        loading = (w, dw, C, E, float(prog.phi(t)))
+    w, dw, C, E, phi = loading
     tip_X, tip_Y = state.tip()
     return {
         "t": t,
         "T": float(T),
         "Omega": w,
         "dOmega": dw,
-        "C": float(g.centrifugal_number(w)),
-        "E": float(g.euler_number(dw)),
+        "C": C,
+        "E": E,
         "Ym": state.midpoint_deflection(),
         "tip_x": R - L + L * tip_X,
         "tip_y": L * tip_Y,
         # reaction at the clamp (the internal force at S = 1), N
         "N_clamp_x": np.nan if state.NX is None else force * float(state.NX[-1]),
         "N_clamp_y": np.nan if state.NY is None else force * float(state.NY[-1]),
-        "phi": float(prog.phi(t)),
+        "phi": phi,
         "max_surface_strain": np.nan if gauge is None else gauge.largest(state),
         **{k: v * g.EI / L for k, v in state.extra.get("energy", {}).items()},
     }

@@ -26,11 +26,19 @@ order ten; 1e4 leaves room for snap-through transients (a resolved arrest of the
 peaks far below the bound, ``tests/test_limits.py``)."""
 
 
-def force_bound(g, prog, t: float) -> float:
-    """The force beyond which a state is absurd at time t (see :data:`FORCE_FACTOR`)."""
-    C = abs(float(g.centrifugal_number(prog.omega(t))))
-    E = abs(float(g.euler_number(prog.domega(t))))
-    return FORCE_FACTOR * (10.0 + (C + E) * (1.0 + g.delta))
+def force_bound(g, prog, t):
+    """The force beyond which a state is absurd at time t [s] (see :data:`FORCE_FACTOR`).
+
+    ``t`` a float gives a float; an array of times (a run's outputs, computed once) an array.
+    """
+    C = np.abs(g.centrifugal_number(prog.omega(t)))
+    E = np.abs(g.euler_number(prog.domega(t)))
+    bound = FORCE_FACTOR * (10.0 + (C + E) * (1.0 + g.delta))
+    return float(bound) if np.ndim(bound) == 0 else bound
+
+
+FIELDS = ("X", "Y", "theta", "NX", "NY", "kappa")
+"""The RodState arrays :func:`check_finite` checks (those the solver has)."""
 
 
 def check_finite(state: RodState, k: int, T: float, force_bound: float = math.inf) -> None:
@@ -39,13 +47,18 @@ def check_finite(state: RodState, k: int, T: float, force_bound: float = math.in
     Absurd: a point further from the clamp than the rod is long (:data:`REACH_SLACK`), or an
     internal force beyond ``force_bound``.
     """
-    for name in ("X", "Y", "theta", "NX", "NY", "kappa"):
-        v = getattr(state, name)
-        if v is not None and not np.all(np.isfinite(v)):
-            raise SolverError(
-                "non-finite state", step=k, T=T, reason=f"NaN/Inf in {name} at output {k}"
-            )
-    reach = float(np.max(np.hypot(np.asarray(state.X) - 1.0, np.asarray(state.Y))))
+    fields = [(n, np.asarray(v)) for n in FIELDS if (v := getattr(state, n)) is not None]
+    # (a NaN or Inf anywhere makes the sum non-finite: one test per field instead of a scan;
+    # only then, or when finite values overflow the sum, is each field scanned)
+    with np.errstate(over="ignore", invalid="ignore"):  # (an absurd state is refused below)
+        total = sum(float(v.sum()) for _, v in fields)
+    if not math.isfinite(total):
+        for name, v in fields:
+            if not np.isfinite(v).all():
+                raise SolverError(
+                    "non-finite state", step=k, T=T, reason=f"NaN/Inf in {name} at output {k}"
+                )
+    reach = float(np.hypot(np.asarray(state.X) - 1.0, np.asarray(state.Y)).max())
     if reach > 1.0 + REACH_SLACK:
         raise SolverError(
             "absurd state",
@@ -54,7 +67,7 @@ def check_finite(state: RodState, k: int, T: float, force_bound: float = math.in
             reason=f"a point lies {reach:.6g} rod lengths from the clamp (at most 1) at output {k}",
         )
     if state.NX is not None and state.NY is not None:
-        n = float(np.max(np.hypot(state.NX, state.NY)))
+        n = float(np.hypot(state.NX, state.NY).max())
         if n > force_bound:
             raise SolverError(
                 "absurd state",

@@ -10,7 +10,7 @@ command line prints them on stderr).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,6 +37,9 @@ class StrainGauge:
     length: float
     thickness: Callable[[np.ndarray], np.ndarray]
     kappa0: Callable[[np.ndarray], np.ndarray]
+    _nodes: dict = field(default_factory=dict, compare=False, repr=False)
+    """(S, h(L S), kappa0(S)) of the latest nodes: a run's outputs share them, and evaluating
+    the profiles was most of a row's strain."""
 
     @classmethod
     def of(cls, scene: Scene) -> StrainGauge:
@@ -48,8 +51,11 @@ class StrainGauge:
         if state.kappa is None:
             return None
         L, S = self.length, np.asarray(state.S, float)
-        change = (np.asarray(state.kappa, float) - self.kappa0(S)) / L
-        return surface_strain(change, self.thickness(L * S))
+        cached = self._nodes.get("S")
+        if cached is None or cached.shape != S.shape or not np.array_equal(cached, S):
+            self._nodes.update(S=S.copy(), h=self.thickness(L * S), kappa0=self.kappa0(S))
+        change = (np.asarray(state.kappa, float) - self._nodes["kappa0"]) / L
+        return surface_strain(change, self._nodes["h"])
 
     def largest(self, state: RodState) -> float:
         """The largest surface strain along the rod (nan without kappa)."""

@@ -39,6 +39,13 @@ on a ``matplotlib.figure.Figure`` with the Agg canvas, without importing ``pyplo
 
 ``--paraview``: the lean frames and their PVD opened with ParaView's own readers (``pvpython``,
 when installed): the arrays, the field data and the time values it reports.
+
+``--rows``: what an output costs beyond the steps, in layers, on one solver in this process
+(``--repeats`` rounds, medians): ``steps`` (the run's steps alone, Ym from their dense output:
+``fem.midpoint``), ``states`` (the solver's RodState at every output), ``rows`` (and each
+output's sanity check and time-series row: ``solve_columns``), ``files`` (and the run's files
+and summary: ``run_scene`` with the error estimate off). Run by path with ``PYTHONPATH`` set to
+another source tree, the script times that tree's code.
 """
 
 from __future__ import annotations
@@ -298,6 +305,36 @@ def paraview_check(scene, frames, work: Path) -> str | None:
     return (p.stdout.strip().splitlines() or [p.stderr.strip()[-500:]])[-1]
 
 
+def rows_study(scene_name: str, repeats: int, work: Path) -> dict[str, float]:
+    """Median wall [s] of each layer of ``--rows`` (module docstring), alternated."""
+    from fem.midpoint import midpoint_deflections
+    from runs.run import make_solver, output_schedule, run_scene, solve_columns
+    from runs.scene import load_scene, resolve_scene_path
+    from runs.scene.choice import initial_choice
+
+    base = load_scene(resolve_scene_path(scene_name), ["discretization.error_estimate=false"])
+    sc = initial_choice(base, "fe")
+    solver = make_solver(sc, "fe")
+    g, d = sc.groups(), sc.discretization
+    T = output_schedule(sc)[0] / g.t_star
+    layers = {
+        "steps": lambda i: midpoint_deflections(solver, T, d.time_step / g.t_star),
+        "states": lambda i: sum(1 for _ in solver.solve(T)),
+        "rows": lambda i: solve_columns(sc, "fe", solver_factory=lambda *a: solver),
+        "files": lambda i: run_scene(
+            base, "fe", work / f"rows{i}", quiet=True, solver_factory=lambda *a: solver
+        ),
+    }
+    walls: dict[str, list[float]] = {k: [] for k in layers}
+    for i in range(repeats + 1):  # (the first round warms up)
+        for name, run in layers.items():
+            t0 = time.perf_counter()
+            run(i)
+            if i:
+                walls[name].append(time.perf_counter() - t0)
+    return {k: statistics.median(v) for k, v in walls.items()}
+
+
 def main(argv=None):
     """Run the study (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -307,10 +344,17 @@ def main(argv=None):
     ap.add_argument("--runs", action="store_true", help="also whole runs in this process")
     ap.add_argument("--paraview", action="store_true", help="open the frames with pvpython")
     ap.add_argument("--plots", action="store_true", help="Ym.png: pyplot against Figure")
+    ap.add_argument("--rows", action="store_true", help="only the layers of an output's cost")
     args = ap.parse_args(argv)
     import os
 
     print(f"load average at start: {os.getloadavg()[0]:.2f} (2 cores)")
+    if args.rows:
+        with tempfile.TemporaryDirectory(prefix="gyrorod-output-rows-") as tmp:
+            layers = rows_study(args.scene, args.repeats, Path(tmp))
+        for name, w in layers.items():
+            print(f"  {name:7s} {w:.3f} s (median of {args.repeats})")
+        return layers
     scene, frames, cks = frame_states(args.scene)
     with tempfile.TemporaryDirectory(prefix="gyrorod-output-cost-") as tmp:
         work = Path(tmp)

@@ -335,8 +335,15 @@ def rows_study(scene_name: str, repeats: int, work: Path) -> dict[str, float]:
     return {k: statistics.median(v) for k, v in walls.items()}
 
 
-def main(argv=None):
-    """Run the study (module docstring)."""
+def _print_rows(scene_name: str, repeats: int) -> dict[str, float]:
+    with tempfile.TemporaryDirectory(prefix="gyrorod-output-rows-") as tmp:
+        layers = rows_study(scene_name, repeats, Path(tmp))
+    for name, w in layers.items():
+        print(f"  {name:7s} {w:.3f} s (median of {repeats})")
+    return layers
+
+
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="cantilever_straight")
     ap.add_argument("--repeats", type=int, default=3)
@@ -345,16 +352,17 @@ def main(argv=None):
     ap.add_argument("--paraview", action="store_true", help="open the frames with pvpython")
     ap.add_argument("--plots", action="store_true", help="Ym.png: pyplot against Figure")
     ap.add_argument("--rows", action="store_true", help="only the layers of an output's cost")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None):
+    """Run the study (module docstring)."""
+    args = _parser().parse_args(argv)
     import os
 
     print(f"load average at start: {os.getloadavg()[0]:.2f} (2 cores)")
     if args.rows:
-        with tempfile.TemporaryDirectory(prefix="gyrorod-output-rows-") as tmp:
-            layers = rows_study(args.scene, args.repeats, Path(tmp))
-        for name, w in layers.items():
-            print(f"  {name:7s} {w:.3f} s (median of {args.repeats})")
-        return layers
+        return _print_rows(args.scene, args.repeats)
     scene, frames, cks = frame_states(args.scene)
     with tempfile.TemporaryDirectory(prefix="gyrorod-output-cost-") as tmp:
         work = Path(tmp)

@@ -234,9 +234,7 @@ def output_row(
     """
     force = g.EI / L**2
     if loading is None:
-        w, dw = float(prog.omega(t)), float(prog.domega(t))
-        C, E = float(g.centrifugal_number(w)), float(g.euler_number(dw))
-        loading = (w, dw, C, E, float(prog.phi(t)))
+        loading = LoadingRows.of(g, prog, np.array([t])).at(0)
     w, dw, C, E, phi = loading
     tip_X, tip_Y = state.tip()
     return {

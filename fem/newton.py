@@ -209,17 +209,23 @@ def lean_callbacks(prob, w, bcs) -> None:
     form with the Dirichlet rows set to x - g; results agree with the generic callbacks to
     round-off. The callbacks' cost matters at the small meshes of the rod (see docs: performance).
     """
-    from dolfinx.fem.petsc import assemble_matrix, assemble_vector, set_bc
+    from dolfinx.fem import assemble_vector
+    from dolfinx.fem.petsc import assemble_matrix
 
     F, J, A, b = prob.F, prob.J, prob.A, prob.b
     arr = w.x.array
 
     def residual(snes, x, b_):
-        arr[:] = x.getArray(readonly=True)
+        xa = x.getArray(readonly=True)
+        arr[:] = xa
+        # one local view for the zeroing, the assembly and the Dirichlet rows: DOLFINx's
+        # PETSc wrappers each open their own (half of a residual's cost at these sizes)
         with b_.localForm() as loc:
-            loc.set(0.0)
-        assemble_vector(b_, F)
-        set_bc(b_, bcs, x, -1.0)
+            a = loc.array_w
+            a[:] = 0.0
+            assemble_vector(a, F)
+            for bc in bcs:
+                bc.set(a, xa, -1.0)  # (x - g on the clamp's rows, as set_bc(b, bcs, x, -1))
 
     # prob.jacobian_policy.reuse: assemble at the first Newton iteration of a solve only and
     # reuse that matrix after it (an unassembled matrix keeps its PETSc state, so its LU

@@ -281,10 +281,11 @@ class RadauIIA(Stepper):
                 z[it] = end.theta
                 z[iN] = end.N * self.n_scale
             return
-        # the previous step's collocation polynomial, extrapolated to the new stage times
-        for ci, (ir, it, iN) in zip(self.c, self.idx, strict=True):
-            r, _, th, N = self.interpolate(t0 + ci * h)
-            z[ir], z[it], z[iN] = r, th, N * self.n_scale
+        # the previous step's collocation polynomial, extrapolated to the new stage times (one
+        # product per field for all stages: the predictor is a per-step cost of every run)
+        r, th, N = self._extrapolated(t0 + self.c * h)
+        for i, (ir, it, iN) in enumerate(self.idx):
+            z[ir], z[it], z[iN] = r[i], th[i], N[i] * self.n_scale
 
     @override
     def set_n_scale(self, scale):
@@ -323,17 +324,19 @@ class RadauIIA(Stepper):
         Its coefficients in x = (T - t_n) / h are computed once per step (a Vandermonde solve
         on the s + 1 nodes), then each output is their product with the powers of x.
         """
-        hist = self._stage_hist
-        assert hist is not None
-        if self._dense is None:
-            self._dense = self._dense_coefficients(hist)
-        cr, cth, cN = self._dense
+        hist, (cr, cth, cN) = self._coefficients()
         x = (T - hist.t) / hist.h
         # (one product per field: an output costs a few numpy calls, not a Horner loop's dozen)
         p = x ** np.arange(len(cr))
         dp = np.arange(1, len(cr)) * p[:-1]
         r, th = p @ cr, p @ cth
         return r, (dp @ cr[1:]) / hist.h, th, p[: len(cN)] @ cN
+
+    def _extrapolated(self, T: np.ndarray):
+        """r, theta and N of the latest step's collocation polynomial at the times T (rows)."""
+        hist, (cr, cth, cN) = self._coefficients()
+        p = ((T - hist.t) / hist.h)[:, None] ** np.arange(len(cr))
+        return p @ cr, p @ cth, p[:, : len(cN)] @ cN
 
     @override
     def step_polynomial(self, dofs):
@@ -342,6 +345,14 @@ class RadauIIA(Stepper):
         assert hist is not None
         c = self._vander_inv[0] @ np.array([hist.r[dofs], *[R[dofs] for R in hist.R]])
         return hist.t, hist.h, c
+
+    def _coefficients(self) -> tuple[StageHistory, tuple]:
+        """The latest step's history and its dense output's coefficients (computed once)."""
+        hist = self._stage_hist
+        assert hist is not None
+        if self._dense is None:
+            self._dense = self._dense_coefficients(hist)
+        return hist, self._dense
 
     def _dense_coefficients(self, hist: StageHistory):
         """Monomial coefficients (in x = (T - t_n) / h, lowest first) of r, theta, N."""

@@ -7,6 +7,10 @@ PYTEST_ARGS ?=
 # parallel test workers (pytest-xdist): one per core, each test file on one worker (in order,
 # with its module fixtures); 0 runs the tests in this process
 PYTEST_WORKERS ?= auto
+# the package's bytecode, written once rather than compiled again by every process: an editable
+# install writes none, and environments that set PYTHONDONTWRITEBYTECODE (CI images) never
+# cache it (~0.3 s of each gyrorod process; up to date, the step is a few stat calls)
+BYTECODE = $(PY) -m compileall -q -j 0 fem forms runs postprocess
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
@@ -24,9 +28,11 @@ $(STAMP): requirements.lock pyproject.toml
 	fi
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.lock
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@$(BYTECODE)
 	@touch $(STAMP)
 
 demo: $(STAMP)
+	@$(BYTECODE)
 	$(VENV)/bin/gyrorod run runs/scenes/cantilever_straight.toml --out results/demo
 
 # The documentation site (docs/_build/html/index.html), rebuilt from scratch so that every
@@ -45,6 +51,7 @@ lint: $(STAMP)
 	$(PY) -m mypy
 
 test: $(STAMP)
+	@$(BYTECODE)
 	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 # unit tests without whole runs (tests/conftest.py FAST_MODULES), in well under a minute
@@ -52,6 +59,7 @@ test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "fast and not slow" $(PYTEST_ARGS)
 
 test-slow: $(STAMP)
+	@$(BYTECODE)
 	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile -m slow $(PYTEST_ARGS)
 
 clean:

@@ -136,6 +136,24 @@ class RodDiscretization:
                     zero.append(fem.dirichletbc(PETSc.ScalarType(0.0), dofs, sub))
         return bcs, zero
 
+    def rebind(self, problem: RodProblem) -> None:
+        """Discretize ``problem`` from now on with these forms, matrices and JIT modules.
+
+        For problems with the same :meth:`fem.problem.RodProblem.forms_key` (another loading
+        program, delta or Upsilon, which are read at every step or are ``fem.Constant``
+        values): a sweep's points build their forms once per process
+        (``runs.run.solver.SolverPool``). A solver's next run starts from rest as any run does.
+
+        Raises:
+            ValueError: the problem needs other forms (another section, support or physics).
+        """
+        key = problem.forms_key()
+        if key is None or key != self.problem.forms_key():
+            raise ValueError("rebind: the problem needs other forms than this discretization's")
+        self.problem = problem
+        self.coeffs.delta.value = problem.delta
+        self.coeffs.Upsilon.value = problem.damping_number
+
     def set_loads(self, T: float):
         """Set the load coefficients C, E and Omega t* to their values at dimensionless T."""
         C, E, w = self.problem.loads(T)

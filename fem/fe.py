@@ -47,11 +47,9 @@ Quasi-static (inertia off)
     8 levels, before SolverError is raised).
 
 Output (``RodState``)
-    S: sorted coordinates of the position dofs (vertices and, for P2, midpoints); X, Y, theta:
-    their nodal values. NX, NY and kappa = theta' are discontinuous for P2-P2-DG1: each is
-    evaluated in every cell at the position nodes and averaged over the cells sharing a node
-    (the two one-sided values at a vertex, the single value at a midpoint). ``extra`` holds
-    ``velocity_X``, ``velocity_Y`` (dynamic runs) on the same nodes.
+    X, Y, theta at the sorted position dofs S (vertices and, for P2, midpoints); NX, NY and
+    kappa = theta', discontinuous for P2-P2-DG1, averaged over the cells sharing a node; ``extra``
+    holds ``velocity_X``, ``velocity_Y`` (dynamic runs) on the same nodes.
 
 PETSc options: prefix ``rod_`` (``fem.newton``).
 """
@@ -77,12 +75,7 @@ from fem.spaces import ElementPair, recommended_pair
 from fem.stats import FE_STATS, initial_stats, reset_run_stats
 from fem.steppers.base import Stepper
 from fem.steppers.control import AcousticFilter, ControllerState, ErrorNorm, StepController
-from fem.steppers.registry import (
-    ACOUSTIC_MAX_ELEMENTS,
-    ERROR_MODES,
-    INTEGRATORS,
-    Integrator,
-)
+from fem.steppers.registry import ACOUSTIC_MAX_ELEMENTS, ERROR_MODES, INTEGRATORS, Integrator
 from fem.steppers.registry import integrator as registry_entry
 
 __all__ = ["DEFAULT_PETSC_OPTIONS", "FESolver"]
@@ -174,7 +167,6 @@ class FESolver:
             elements, time_step, rho_inf, integrator, error_modes, tolerance, adaptive
         )
         t0 = time.perf_counter()
-        self.problem = problem
         self.elements = int(elements)
         self.time_step = float(time_step)
         self.rho_inf = float(rho_inf)
@@ -225,6 +217,11 @@ class FESolver:
             filt = AcousticFilter(self.disc)
             self.stepper.angle_filter = filt  # type: ignore[union-attr]
             self.stats["angle_error_modes"] = filt.modes
+
+    @property
+    def problem(self) -> RodProblem:
+        """The problem solved: the discretization's (:meth:`RodDiscretization.rebind`)."""
+        return self.disc.problem
 
     @property
     def static_forms(self):

@@ -94,6 +94,21 @@ class RodProblem(Physics):
         """True if the section does not vary along the rod (b = m = 1)."""
         return self.thickness_ratio.is_constant
 
+    def forms_key(self) -> tuple | None:
+        """What a solver's compiled forms and clamps fix of this problem (None: not comparable).
+
+        Two problems with equal keys are solved by the same forms: they differ at most in
+        their loading program (C, E, Omega t* of T, duration, breakpoints), which a solver
+        reads at every step, and in delta and Upsilon, which are ``fem.Constant`` values
+        (``RodDiscretization.rebind``). A section given by a callable has no key: two
+        callables cannot be told equal.
+        """
+        profiles = (self.kappa0, self.thickness_ratio)
+        if any(p.kind == "callable" for p in profiles):
+            return None
+        shape = tuple((p.kind, p.values, p.nodes) for p in profiles)
+        return (self.support, float(self.end_shortening), shape, Physics.of(self))
+
     def loads(self, T: float) -> tuple[float, float, float]:
         """(C, E, Omega t*) at time T with the switched-off terms set to zero."""
         C = self.centrifugal_number(T) if self.centrifugal else 0.0

@@ -7,7 +7,10 @@ Per round, alternated in one process after a warm-up run (imports, JIT): each gr
 alone with ``discretization.error_estimate = false`` (the *solve*), each run with the scene's
 defaults (the run a user gets, its error estimate included), and the same points as a fresh
 one-worker sweep (``runs.run_sweep``: a point is the run with its estimate, stored with its
-error bars). Prints the per-point wall times and the ratios sweep / solve and sweep / run.
+error bars), once with the worker's solvers kept from point to point (the default:
+``runs.sweep.points.SOLVERS``) and once without (a pool of size 0: every point builds its
+solvers, as before the pool). Prints the per-point wall times and the ratios sweep / solve and
+sweep / run.
 """
 
 from __future__ import annotations
@@ -18,7 +21,9 @@ import time
 from pathlib import Path
 
 import runs
+from runs.run.solver import SolverPool
 from runs.scene import apply_overrides
+from runs.sweep import points as sweep_points
 from runs.sweep.grid import grid_points, parse_grid
 from runs.sweep.points import base_scene_data, point_data
 
@@ -42,12 +47,15 @@ def measure(scene: str, grid: str, sets: list[str], rounds: int) -> list[dict]:
     for _ in range(rounds):
         solve = _runs(points, name, no_estimate)
         run = _runs(points, name, [])
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            runs.run_sweep(scene, grid=[grid], sets=sets, workers=1, out=Path(tmp) / "sweep")
-            sweep = time.perf_counter() - t0
-        n = len(points)
-        rows.append({"solve": solve / n, "run": run / n, "sweep": sweep / n})
+        per_point = {"solve": solve / len(points), "run": run / len(points)}
+        # a fresh pool per sweep: its first point builds the solvers, as in a new worker
+        for label, size in (("sweep_unpooled", 0), ("sweep", SolverPool().size)):
+            sweep_points.SOLVERS = SolverPool(size)
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                runs.run_sweep(scene, grid=[grid], sets=sets, workers=1, out=Path(tmp) / "s")
+                per_point[label] = (time.perf_counter() - t0) / len(points)
+        rows.append(per_point)
     return rows
 
 
@@ -63,7 +71,8 @@ def main(argv=None) -> list[dict]:
     for i, r in enumerate(rows):
         print(
             f"round {i}: per point: solve {r['solve']:.2f} s, run {r['run']:.2f} s, "
-            f"sweep point {r['sweep']:.2f} s; sweep / solve {r['sweep'] / r['solve']:.2f}, "
+            f"sweep point {r['sweep']:.2f} s ({r['sweep_unpooled']:.2f} s without kept "
+            f"solvers); sweep / solve {r['sweep'] / r['solve']:.2f}, "
             f"sweep / run {r['sweep'] / r['run']:.2f}"
         )
     return rows

@@ -30,6 +30,7 @@ from postprocess.io import atomic_write_text, json_default
 from postprocess.safe_io import loads_json, read_regular_file
 from runs.errors import SceneError
 from runs.run.runner import run_scene
+from runs.run.solver import SolverPool
 from runs.scene.files import apply_overrides, read_scene_data, resolve_scene_path
 from runs.scene.model import Scene
 from runs.scene.validate import scene_from_dict
@@ -251,9 +252,18 @@ def done(rec: dict | None, retry_failed: bool = False) -> bool:
     return rec is not None and (rec.get("status") == "ok" or not retry_failed)
 
 
+SOLVERS = SolverPool()
+"""This process's solvers, kept from point to point (:class:`runs.run.solver.SolverPool`)."""
+
+
 def run_point(scene: Scene, solver: str, run_dir: Path | None) -> dict:
-    """The default evaluation: :func:`runs.run.run_scene`, then :func:`point_metrics`."""
-    res = run_scene(scene, solver=solver, out_dir=run_dir, quiet=True)
+    """The default evaluation: :func:`runs.run.run_scene`, then :func:`point_metrics`.
+
+    The points of a process share their solvers' forms (:data:`SOLVERS`).
+    """
+    res = run_scene(
+        scene, solver=solver, out_dir=run_dir, quiet=True, solver_factory=SOLVERS.factory()
+    )
     return point_metrics(scene, res.columns, res.summary)
 
 

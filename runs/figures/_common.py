@@ -36,6 +36,7 @@ from postprocess.io import write_csv as _write_csv
 from runs.run import make_solver, partial_dir, run_scene
 from runs.run.onset import onset_summary
 from runs.scene import load_scene, resolve_scene_path
+from runs.sweep import points as sweep_module
 from runs.sweep import run_sweep
 from runs.sweep.grid import grid_points, parse_grid
 from runs.sweep.points import PointEvaluator, SweepContext, base_scene_data, point_metrics
@@ -79,13 +80,21 @@ L_STRAIGHT = 0.04
 def timeseries_point(scene, solver, run_dir) -> dict:
     """Sweep evaluator: :func:`runs.points.point_metrics` + a subsampled time series.
 
+    The points of a worker share their solvers' forms (``runs.sweep.points.SOLVERS``).
+
     A run that fails part-way (SolverError) keeps its series and onset up to the failure, with
     ``complete = False`` and the error text (the figures say which runs stopped early).
     """
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(run_dir) if run_dir is not None else Path(tmp) / "run"
         try:
-            res = run_scene(scene, solver=solver, out_dir=d, quiet=True)
+            res = run_scene(
+                scene,
+                solver=solver,
+                out_dir=d,
+                quiet=True,
+                solver_factory=sweep_module.SOLVERS.factory(),
+            )
             cols, s = res.columns, res.summary
         except SolverError as exc:
             # keep the series up to the failure: an onset before it is still valid (a failed

@@ -8,9 +8,10 @@ and MUMPS side by side:
 
 - LU: PETSc's own log (events MatLUFactorSym, MatLUFactorNum, MatSolve) of the run;
 - assembly: DOLFINx's assemble calls as the lean SNES callbacks make them (``fem.newton``;
-  Jacobian: zero, assemble_matrix, finalise; residual: zero, assemble_vector, set_bc), timed
-  on their own, repeated at the final state (the compiled kernels and their thin Python
-  wrappers), times the number of Jacobian and residual evaluations;
+  Jacobian: zero, assemble_matrix, finalise; residual: zero, assemble_vector and the clamp
+  rows in one local view of the vector), timed on their own, repeated at the final state (the
+  compiled kernels and their thin Python wrappers), times the number of Jacobian and residual
+  evaluations; the residual callback as SNES calls it is timed alone too;
 - callbacks (Python): the time PETSc logs for the residual and Jacobian callbacks
   (SNESFunctionEval, SNESJacobianEval) minus the assembly: DOLFINx's callback glue (copying
   the iterate into the Function, ghost updates) and gyrorod's timers;
@@ -61,12 +62,20 @@ def _run(solver, times) -> float:
     return time.perf_counter() - t0
 
 
-def _kernel_times(solver, repeat: int = 200) -> tuple[float, float]:
-    """(Jacobian, residual) assembly time per call, as the lean SNES callbacks assemble them."""
-    from dolfinx.fem.petsc import assemble_matrix, assemble_vector, set_bc
+def _kernel_times(solver, repeat: int = 200) -> tuple[float, float, float]:
+    """Per call: (Jacobian assembly, residual assembly, the residual callback as SNES calls it).
+
+    The assemblies as the lean SNES callbacks make them (``fem.newton.lean_callbacks``); the
+    callback is the stepper's SNES function itself (its Python glue included), so that the
+    study run by path against an older tree times that tree's callback.
+    """
+    from dolfinx.fem import assemble_vector
+    from dolfinx.fem.petsc import assemble_matrix
 
     prob, bcs = solver.stepper.problem, solver.disc.bcs
     A, b, x = prob.A, prob.b, prob.x
+    snes = prob.solver
+    _, (callback, _, _) = snes.getFunction()
 
     def jacobian():
         A.zeroEntries()
@@ -74,19 +83,22 @@ def _kernel_times(solver, repeat: int = 200) -> tuple[float, float]:
         A.assemble()
 
     def residual():
+        xa = x.getArray(readonly=True)
         with b.localForm() as loc:
-            loc.set(0.0)
-        assemble_vector(b, prob.F)
-        set_bc(b, bcs, x, -1.0)
+            a = loc.array_w
+            a[:] = 0.0
+            assemble_vector(a, prob.F)
+            for bc in bcs:
+                bc.set(a, xa, -1.0)
 
     out = []
-    for f in (jacobian, residual):
+    for f in (jacobian, residual, lambda: callback(snes, x, b)):
         f()
         t0 = time.perf_counter()
         for _ in range(repeat):
             f()
         out.append((time.perf_counter() - t0) / repeat)
-    return out[0], out[1]
+    return out[0], out[1], out[2]
 
 
 EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatSolve")
@@ -126,7 +138,7 @@ def profile(elements: int, steps: int) -> list[dict]:
         d = {n: e1[n][0] - e0[n][0] for n in EVENTS}
         cnt = {n: e1[n][1] - e0[n][1] for n in EVENTS}
         its = solver.stats["newton_iterations"]
-        t_jac, t_res = _kernel_times(solver)
+        t_jac, t_res, t_callback = _kernel_times(solver)
         assembly = cnt["SNESJacobianEval"] * t_jac + cnt["SNESFunctionEval"] * t_res
         lu_time = d["MatLUFactorSym"] + d["MatLUFactorNum"] + d["MatSolve"]
         callbacks = d["SNESFunctionEval"] + d["SNESJacobianEval"]
@@ -148,6 +160,7 @@ def profile(elements: int, steps: int) -> list[dict]:
                 "python_share": python / wall,
                 "residuals_per_iteration": cnt["SNESFunctionEval"] / its,
                 "jacobians_per_iteration": cnt["SNESJacobianEval"] / its,
+                "residual_callback_us": 1e6 * t_callback,
             }
         )
     return rows
@@ -246,6 +259,7 @@ def main(argv=None):
         "stepping: gyrorod outside SNES, Python. Python share = (callbacks + stepping) / total)"
     )
     a, b = rows[0], rows[1]
+    print(f"one residual callback as SNES calls it: {a['residual_callback_us']:.1f} us")
     print(
         f"MUMPS / PETSc LU time per iteration: {b['per_iteration_ms'] / a['per_iteration_ms']:.2f}"
     )

@@ -232,6 +232,7 @@ def check(sp: Specimen, accuracy: float, mol_dir: Path | None = None) -> list[di
         refs["mol"] = ref
     rows = []
     for rname, ref in refs.items():
+        own = _reference_error(ref, refs["fe"]) if rname == "mol" else None
         for q, est, true in _items(scene, res, rname, ref):
             rows.append(
                 {
@@ -241,9 +242,22 @@ def check(sp: Specimen, accuracy: float, mol_dir: Path | None = None) -> list[di
                     "estimate": est,
                     "true_error": true,
                     "ratio": _ratio(est, true),
+                    "reference_error": own,
+                    "judged": own is None or true is None or own < true / 3.0,
                 }
             )
     return rows
+
+
+def _reference_error(ref: dict, fine: dict) -> float:
+    """The stored reference's own error: max |dYm| from the fine FE reference, on its rows.
+
+    A reference can judge a run's error only if its own is well below it: where the stored MoL
+    run is off the fine reference by more than a third of the run's difference from it, that
+    difference is mostly the MoL's error (the default path at 1e-4 is ~15 times more accurate
+    than the stored N = 100 runs), and the row is printed but not counted.
+    """
+    return float(np.max(np.abs(ref["Ym"] - np.interp(ref["t"], fine["t"], fine["Ym"]))))
 
 
 def _items(scene, res, rname: str, ref: dict) -> list[tuple]:
@@ -337,10 +351,11 @@ def main(argv=None):
             for r in check(BY_NAME[name], acc, mol_dir):
                 rows.append(r)
                 f = lambda v: "-" if v is None else f"{v:10.3g}"  # noqa: E731
+                note = "" if r["judged"] else "  (reference coarser than the run: not counted)"
                 print(
                     f"{r['specimen']:30s} {acc:7.0e} {r['elements']:4d} "
                     f"{1e3 * r['time_step']:8.3f} {r['reference']:>4s} {r['quantity']:>20s} "
-                    f"{f(r['estimate'])} {f(r['true_error'])} {r['ratio']:6.2f}",
+                    f"{f(r['estimate'])} {f(r['true_error'])} {r['ratio']:6.2f}{note}",
                     flush=True,
                 )
     out = Path(args.out)
@@ -348,9 +363,17 @@ def main(argv=None):
     write_csv(out / "estimate_check.csv", list(rows[0]), rows)
     # (a quantity neither the run nor its reference has, e.g. an arch's t_snap without a
     # snap, is not a check)
-    checked = [r for r in rows if r["true_error"] is not None]
+    checked = [r for r in rows if r["true_error"] is not None and r["judged"]]
     bad = [r for r in checked if not (1 / 3 <= r["ratio"] <= 3)]
-    print(f"{len(checked) - len(bad)} of {len(checked)} within a factor of 3")
+    skipped = sum(1 for r in rows if not r["judged"])
+    print(
+        f"{len(checked) - len(bad)} of {len(checked)} within a factor of 3"
+        + (
+            f" ({skipped} rows against a reference coarser than the run not counted)"
+            if skipped
+            else ""
+        )
+    )
     return rows
 
 

@@ -312,6 +312,18 @@ def sampling_check(sp: Specimen, accuracy: float = 1e-3, dense: float = 1e-4) ->
     }
 
 
+def _print_row(r, acc):
+    """One row of the table as it comes."""
+    f = lambda v: "-" if v is None else f"{v:10.3g}"  # noqa: E731
+    note = "" if r["judged"] else "  (reference coarser than the run: not counted)"
+    print(
+        f"{r['specimen']:30s} {acc:7.0e} {r['elements']:4d} "
+        f"{1e3 * r['time_step']:8.3f} {r['reference']:>4s} {r['quantity']:>20s} "
+        f"{f(r['estimate'])} {f(r['true_error'])} {r['ratio']:6.2f}{note}",
+        flush=True,
+    )
+
+
 def main(argv=None):
     """Run the check (module docstring); returns the rows."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -350,14 +362,7 @@ def main(argv=None):
         for acc in accs:
             for r in check(BY_NAME[name], acc, mol_dir):
                 rows.append(r)
-                f = lambda v: "-" if v is None else f"{v:10.3g}"  # noqa: E731
-                note = "" if r["judged"] else "  (reference coarser than the run: not counted)"
-                print(
-                    f"{r['specimen']:30s} {acc:7.0e} {r['elements']:4d} "
-                    f"{1e3 * r['time_step']:8.3f} {r['reference']:>4s} {r['quantity']:>20s} "
-                    f"{f(r['estimate'])} {f(r['true_error'])} {r['ratio']:6.2f}{note}",
-                    flush=True,
-                )
+                _print_row(r, acc)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "estimate_check.csv", list(rows[0]), rows)

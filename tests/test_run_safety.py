@@ -386,3 +386,55 @@ def test_a_second_signal_turned_into_a_library_error_is_still_an_interruption(tm
             scene(), "fe", tmp_path / "D", quiet=True, solver_factory=stand_in(Second(0)), stop=stop
         )
     assert "KeyboardInterrupt" in read_summary(partial_dir(tmp_path / "D"))["error"]
+
+
+def test_a_second_signal_during_the_checkpoint_waits_for_its_end(tmp_path, monkeypatch):
+    """A second SIGTERM that arrives while the stop's checkpoint is written does not cut the
+    write short (in one rehearsal it left numpy's half-closed zip archive, whose clean-up
+    printed a traceback): the checkpoint of the stop's output is on disk, the run stops right
+    after it, and resuming from it gives the uninterrupted run's files."""
+    import runs.run.loop as loop_module
+    from runs.cli.run import stop_handler
+    from runs.run.checkpoint import read_checkpoint
+
+    stop = StopState()
+    handle = stop_handler(stop)
+    written = []
+    real = loop_module.write_checkpoint
+
+    def second_signal_then_write(path, solver_ck, run):
+        if stop.requested:
+            handle(15, None)  # (as the CLI's handler is called by the second SIGTERM)
+        real(path, solver_ck, run)
+        written.append(run.k)
+
+    monkeypatch.setattr(loop_module, "write_checkpoint", second_signal_then_write)
+    d = tmp_path / "D"
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(scene(), "fe", d, quiet=True, solver_factory=stopping_solver(stop, 12), stop=stop)
+    _, meta = read_checkpoint(partial_dir(d) / "checkpoint.npz")
+    assert written[-1] == 13 and int(meta["k"]) == 13  # (the stop's output, not before)
+    assert not list(partial_dir(d).rglob("*.tmp"))
+    s = read_summary(partial_dir(d))
+    assert s["complete"] is False and "KeyboardInterrupt" in s["error"]
+    monkeypatch.undo()
+    resume_run(d, quiet=True)
+    fresh = tmp_path / "F"
+    run_scene(scene(), "fe", fresh, quiet=True)
+    assert data_files(d) == data_files(fresh)
+
+
+def test_a_deferred_block_holds_a_second_signal_until_its_end():
+    stop = StopState()
+    stop.request()
+    with pytest.raises(KeyboardInterrupt):
+        stop.interrupt()
+    with pytest.raises(KeyboardInterrupt):
+        with stop.deferred():
+            stop.interrupt()
+            reached = True  # (the block runs to its end)
+    assert reached and not stop.pending and not stop.deferring
+    with pytest.raises(ValueError):  # (the block's own error wins over the held signal)
+        with stop.deferred():
+            stop.interrupt()
+            raise ValueError

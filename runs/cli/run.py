@@ -140,13 +140,14 @@ def stop_handler(stop: StopState):
     second signal stops at once (KeyboardInterrupt, which the run handles the same way, minus
     the last output), except while the run writes how it ended: cutting that short would
     leave a summary that does not say (the signal is then ignored; the run is about to end
-    anyway).
+    anyway), and held while a checkpoint is written (it stops the run right after).
     """
 
     def handle(signum, frame):
         if stop.requested and not stop.finishing:
-            raise KeyboardInterrupt
-        stop.request()
+            stop.interrupt()
+        else:
+            stop.request()
 
     return handle
 

@@ -285,8 +285,9 @@ def _solve(plan, files: RunFiles, loop: LoopState, record, solvers: Solvers, qui
             if loop.certified_stop:
                 break
             if checkpoints and k < last and (stop.requested or (plan.is_frame[k] and due.due())):
-                files.flush()  # (what the checkpoint says is on disk is, and is listed)
-                _checkpoint(plan, files, loop, record, t)
+                with stop.deferred():  # (a second signal: right after the checkpoint)
+                    files.flush()  # (what the checkpoint says is on disk is, and is listed)
+                    _checkpoint(plan, files, loop, record, t)
                 due.done()
             if bar is not None:
                 bar.update(t)

@@ -930,6 +930,15 @@ def _wait_for(pred, timeout: float) -> bool:
     return False
 
 
+def test_the_command_s_signal_handler_comes_before_the_heavy_imports(tmp_path):
+    """``gyrorod`` installs its SIGTERM handler once ``runs.cli`` is imported; that import
+    must stay light (numpy and the scene model took ~0.35 s, over 0.5 s on a slow machine,
+    and a SIGTERM then killed the command by signal: -15)."""
+    code = "import sys, runs.cli; print(sorted({'numpy', 'runs.scene'} & set(sys.modules)))"
+    o = sp.python(code, cwd=tmp_path)
+    assert o.rc == 0 and o.out.strip() == "[]", o
+
+
 def test_sigterm_at_start_up_exits_130(tmp_path):
     p = sp.start(*run_args(), cwd=tmp_path)
     time.sleep(0.5)  # (imports: the scene is not yet read)

@@ -28,7 +28,6 @@ import os
 import signal
 import sys
 
-from runs.cli.common import os_error
 from runs.errors import SceneError, one_line
 
 EXIT_CODES = {
@@ -166,5 +165,7 @@ def _main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         if isinstance(exc, BrokenPipeError):
             raise
+        from runs.cli.common import os_error
+
         print(f"gyrorod: error: cannot write: {os_error(exc)}", file=sys.stderr)
         return 4

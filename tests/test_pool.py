@@ -99,3 +99,30 @@ def test_a_sweeps_points_are_the_points_run_alone(tmp_path):
         assert rec["status"] == "ok"
         assert rec["Ym_final"] == alone.summary["Ym_final"]
         assert rec["max_dYm"] == alone.summary["estimate"]["max_dYm"] > 0
+
+
+@pytest.mark.parametrize("integrator", list(INTEGRATORS))
+def test_a_solver_kept_after_a_failed_run_computes_what_a_new_one_does(integrator):
+    """A sweep's point that fails mid-run (a solver error, the sanity check) hands its solver,
+    stopped where the failure left it, to the next point: whose results must not show it."""
+    from fem.problem import SolverError
+
+    pool = SolverPool()
+    factory = pool.factory()
+
+    def failing(*a, **kw):  # (the kept solver itself, failing after 40 outputs)
+        solver = factory(*a, **kw)
+        for k, _T, _state in solver.solve(np.linspace(0.0, 2.0, 400)):
+            if k == 40:
+                raise SolverError("stand-in failure mid-run")
+        raise AssertionError("never failed")
+
+    with pytest.raises(SolverError, match="stand-in"):
+        solve_columns(_scene(integrator, ["loading.alpha=2.0"]), "fe", solver_factory=failing)
+    kept = next(iter(pool._kept.values()))
+    passing = _scene(integrator)
+    got = solve_columns(passing, "fe", solver_factory=pool.factory())
+    assert next(iter(pool._kept.values())) is kept
+    fresh = solve_columns(passing, "fe", solver_factory=make_solver)
+    for column in ("Ym", "tip_x", "tip_y", "N_clamp_x"):
+        np.testing.assert_array_equal(got[column], fresh[column], err_msg=column)

@@ -11,6 +11,8 @@ their forms on it; their SNES are set up by ``fem.newton``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from fem.petsc_init import PETSc
 
 import numpy as np
@@ -104,7 +106,7 @@ class RodDiscretization:
         self.order_r = np.argsort(xr, kind="stable")
 
         self.bcs, self.bcs_zero = self._boundary_conditions()
-        self._nodal_expr = None
+        self._nodal_expr: SparseRows | None = None
         # (the sorted nodes' entries of the mixed vector, one fancy index per field and output)
         self._sorted_X, self._sorted_Y = self.idx_X[self.order], self.idx_Y[self.order]
         self._sorted_t = None if self.order_t is None else self.idx_t[self.order_t]
@@ -289,6 +291,45 @@ class RodDiscretization:
             extra=extra or {},
         )
 
+    def states(
+        self, times: Sequence[float], rows: np.ndarray, n_scale: float, velocities: np.ndarray
+    ) -> list[RodState]:
+        """RodStates of several unknowns at once: row i of ``rows`` at ``times[i]``.
+
+        The values :meth:`state` gives for each row held in ``w`` (bit for bit: the same fancy
+        indices, and one sparse product whose sums run in the same order), with ``extra`` the
+        velocity at the sorted position nodes as :meth:`fem.steppers.base.Stepper.state_with`
+        gives it. A run's outputs within one step then cost one product, not one each.
+        Only where theta has its own nodes (:meth:`batch_states`).
+        """
+        assert self._sorted_t is not None, "batched states need theta on the position nodes"
+        if self._nodal_expr is None:
+            self._nodal_expr = self._nodal_matrix()
+        X, Y, theta = rows[:, self._sorted_X], rows[:, self._sorted_Y], rows[:, self._sorted_t]
+        nodal = self._nodal_expr.times_rows(rows)
+        n = nodal.shape[1] // 3
+        NX, NY, kappa = nodal[:, :n] / n_scale, nodal[:, n : 2 * n] / n_scale, nodal[:, 2 * n :]
+        v = velocities.reshape(len(times), -1, 2)[:, self.order_r]
+        return [
+            RodState(
+                T=float(T),
+                S=self.S.copy(),
+                X=X[i],
+                Y=Y[i],
+                theta=theta[i],
+                NX=NX[i],
+                NY=NY[i],
+                kappa=kappa[i],
+                extra={"velocity_X": v[i, :, 0].copy(), "velocity_Y": v[i, :, 1].copy()},
+            )
+            for i, T in enumerate(times)
+        ]
+
+    @property
+    def batch_states(self) -> bool:
+        """Whether :meth:`states` applies (theta on the position nodes)."""
+        return self._sorted_t is not None
+
     def _theta_at_nodes(self):
         th = fem.Function(self.V_X)
         th.interpolate(self.w.sub(1))
@@ -307,3 +348,14 @@ class SparseRows:
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         return np.bincount(self.rows, weights=self.vals * x[self.cols], minlength=self.n_rows)
+
+    def times_rows(self, xs: np.ndarray) -> np.ndarray:
+        """``M @ x`` for every row x of ``xs``, as rows, in one bincount.
+
+        Each row's sums run in the order of :meth:`__matmul__`: each result is that product's,
+        bit for bit.
+        """
+        m = xs.shape[0]
+        bins = (self.rows[None, :] + self.n_rows * np.arange(m)[:, None]).ravel()
+        weights = (self.vals[None, :] * xs[:, self.cols]).ravel()
+        return np.bincount(bins, weights=weights, minlength=m * self.n_rows).reshape(m, self.n_rows)

@@ -70,7 +70,7 @@ from fem.energy import EnergyMeter
 from fem.fe_loop import AdaptiveSteps, FixedLoop, FixedSteps, OutputMark, StepLimits, stops
 from fem.fe_static import StaticSolve
 from fem.newton import DEFAULT_PETSC_OPTIONS, NewtonPolicy, NewtonSolve
-from fem.problem import RodProblem, RodState, SolverError, check_resume
+from fem.problem import RodProblem, RodState, check_resume
 from fem.spaces import ElementPair, recommended_pair
 from fem.stats import FE_STATS, initial_stats, reset_run_stats
 from fem.steppers.base import Stepper
@@ -318,12 +318,9 @@ class FESolver:
         else:
             k_out, T, step = self._restore_checkpoint(resume)
         if not self.adaptive:
-            self._check_budget(end, T, step)
+            self._fixed.check_budget(self.problem.breakpoints, end, T, step, self.limits)
         # (after a resume: the outputs left in the latest step come first)
-        while k_out < len(outs) and outs[k_out] <= T + tol:
-            T_out = outs[k_out]
-            yield from self._emit(OutputMark(k_out, T_out, T, step), T_out, self._output(T_out))
-            k_out += 1
+        k_out = yield from self._emit_to(outs, k_out, T, step, tol)
         for stop in stops(self.problem.breakpoints, end):
             if stop <= T * (1.0 + 1e-12):
                 continue
@@ -333,13 +330,24 @@ class FESolver:
                 else self._fixed.run(stop, T, step)
             )
             for T, step in steps:
-                while k_out < len(outs) and outs[k_out] <= T + tol:
-                    T_out = outs[k_out]
-                    yield from self._emit(
-                        OutputMark(k_out, T_out, T, step), T_out, self._output(T_out)
-                    )
-                    k_out += 1
+                k_out = yield from self._emit_to(outs, k_out, T, step, tol)
             T = stop
+
+    def _emit_to(self, outs, k_out: int, T: float, step: int, tol: float):
+        """Yield the outputs from ``k_out`` up to T, the latest step's end; the next index.
+
+        At once (``Stepper.states_at``) but with the energy balance, assembled at each output.
+        """
+        ks = []
+        while k_out < len(outs) and outs[k_out] <= T + tol:
+            ks.append(k_out)
+            k_out += 1
+        times = [outs[k] for k in ks]
+        batch = ks and self.energy is None and self.disc.batch_states
+        states = self._dynamic().states_at(times) if batch else [self._output(t) for t in times]
+        for k, t, state in zip(ks, times, states, strict=True):
+            yield from self._emit(OutputMark(k, t, T, step), t, state)
+        return k_out
 
     def _dynamic(self) -> Stepper:
         """The stepper (dynamic runs have one)."""
@@ -382,18 +390,6 @@ class FESolver:
             if self.energy is not None:
                 state.extra["energy"] = self.energy.values_at(T, v)
         return state
-
-    def _check_budget(self, end, T, step) -> None:
-        """Fixed steps: refuse, before the first step, a run that needs more than max_steps."""
-        need = self._fixed.budget(self.problem.breakpoints, end, T, step)
-        if self.limits.max_steps is not None and need > self.limits.max_steps:
-            raise SolverError(
-                f"the run needs {need} steps of {self.time_step:.3g} t*, more "
-                f"than discretization.max_steps = {self.limits.max_steps}",
-                step=step,
-                T=T,
-                reason="MAX_STEPS",
-            )
 
     def _attempt(self, h, T_new, step) -> None:
         """One step of size h to T_new: predictor, SNES solve, commit (raises SolverError)."""

@@ -130,6 +130,18 @@ class FixedSteps:
                 T = stop
         return need
 
+    def check_budget(self, breakpoints, end: float, T: float, step: int, limits) -> None:
+        """Refuse, before the first step, a run that needs more than ``limits.max_steps``."""
+        need = self.budget(breakpoints, end, T, step)
+        if limits.max_steps is not None and need > limits.max_steps:
+            raise SolverError(
+                f"the run needs {need} steps of {self.solver.time_step:.3g} t*, more "
+                f"than discretization.max_steps = {limits.max_steps}",
+                step=step,
+                T=T,
+                reason="MAX_STEPS",
+            )
+
     def run(self, stop: float, T: float, step: int) -> Iterator[tuple[float, int]]:
         """Steps from T to ``stop``; yields (T, step) after every accepted (sub)step.
 

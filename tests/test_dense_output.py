@@ -97,3 +97,48 @@ def test_ym_alone_is_the_full_outputs_ym(integrator, elements, dt):
         assert np.abs(full).max() > 1e-3  # (the rod moved)
         assert np.abs(lean - full).max() <= 1e-13
         assert s.time_step == dt  # (restored)
+
+
+def test_dense_output_of_many_times_is_each_time_s_bit_for_bit():
+    """dense_output at an array of times gives, row by row, its value at each time alone."""
+    ends = [_end(0.2), _end(0.3), _end(0.37)]
+    times = np.array([0.3, 0.31, 0.333, 0.36999, 0.37])
+    many = dense_output(ends, times)
+    for i, T in enumerate(times):
+        for got, one in zip(many, dense_output(ends, float(T)), strict=True):
+            assert np.array_equal(got[i], one)
+
+
+FIELDS = ("X", "Y", "theta", "NX", "NY", "kappa")
+
+
+def _one_by_one(solver, T):
+    """The rod at each time alone: a step's outputs through ``_output``, one by one."""
+    solver.stepper.states_at = lambda times: [solver._output(t) for t in times]
+    try:
+        return [st for _, _, st in solver.solve(T)]
+    finally:
+        del solver.stepper.states_at
+
+
+@pytest.mark.parametrize(
+    "integrator, elements, dt",
+    [("generalized-alpha", 12, 0.02), ("radau5", 8, 0.15), ("radau3", 7, 0.08)],
+)
+def test_a_step_s_outputs_at_once_are_each_output_alone(integrator, elements, dt):
+    """The FE solver builds the outputs within a step at once (``Stepper.states_at``): each
+    RodState, velocities included, is the one the output alone gives, bit for bit, at outputs
+    inside steps and on step ends."""
+    s = FESolver(ramp_problem(), elements=elements, time_step=dt, integrator=integrator)
+    T = np.union1d(np.linspace(0.0, 2.0, 161), dt * np.arange(0, int(2.0 / dt) + 1))
+    batched = [st for _, _, st in s.solve(T)]
+    alone = _one_by_one(s, T)
+    assert len(batched) == len(alone) == T.size
+    assert np.abs(batched[-1].Y).max() > 1e-3  # (the rod moved)
+    for a, b in zip(batched, alone, strict=True):
+        assert a.T == b.T
+        for name in FIELDS:
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert a.extra.keys() == b.extra.keys()  # (the rest state at T = 0 has none)
+        for name in a.extra:
+            assert np.array_equal(a.extra[name], b.extra[name]), name

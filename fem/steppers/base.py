@@ -59,8 +59,10 @@ class StepEnd:
     N: np.ndarray
 
 
-def dense_output(ends: Sequence[StepEnd], T: float):
+def dense_output(ends: Sequence[StepEnd], T: float | np.ndarray):
     """(r, v, theta, N) at T in [t_n, t_{n+1}], the latest step of ``ends`` (oldest first).
+
+    ``T`` an array of m times: each field an (m, dofs) array, row i that at T[i] alone.
 
     Positions: the cubic Hermite interpolant of r and v at both ends of the step (interpolation
     error O(h^4), its derivative the velocity, O(h^3)); both end values are the scheme's, so
@@ -72,6 +74,10 @@ def dense_output(ends: Sequence[StepEnd], T: float):
     """
     e0, e1 = ends[-2], ends[-1]
     h = e1.t - e0.t
+    # (T an array of m times: every coefficient a column, every field an (m, dofs) array,
+    # each element from the same operations in the same order as for one time)
+    if np.ndim(T) != 0:
+        T = np.asarray(T, float)[:, None]
     s = (T - e0.t) / h
     s2, s3 = s * s, s * s * s
     r = (
@@ -82,7 +88,7 @@ def dense_output(ends: Sequence[StepEnd], T: float):
     )
     v = (6 * s2 - 6 * s) * (e0.r - e1.r) / h + (3 * s2 - 4 * s + 1) * e0.v + (3 * s2 - 2 * s) * e1.v
     pts = ends[-3:]
-    theta = np.zeros_like(e1.theta)
+    theta = np.zeros(np.broadcast_shapes(np.shape(T), e1.theta.shape))
     for j, pj in enumerate(pts):
         w = 1.0
         for m, pm in enumerate(pts):
@@ -285,6 +291,29 @@ class Stepper(ABC):
             T, self.n_scale, extra={"velocity_X": v[:, 0].copy(), "velocity_Y": v[:, 1].copy()}
         )
 
+    def states_at(self, times: Sequence[float]) -> list[RodState]:
+        """The rod at several times of the latest step at once (its end for T >= t_end).
+
+        Each the state :meth:`state` or :meth:`state_with` within :meth:`interpolated` gives,
+        bit for bit (``fem.discretization.RodDiscretization.states``), built from one copy of
+        the unknown per output and one product for them all. The unknown is not touched.
+        """
+        d = self.disc
+        rows = np.repeat(self._end_unknown()[None, :], len(times), axis=0)
+        velocities = np.repeat(self.velocity()[None, :], len(times), axis=0)
+        inner = [i for i, T in enumerate(times) if T < self.t_end]
+        if inner:
+            r, v, theta, N = self.interpolate_many([times[i] for i in inner])
+            sel = np.asarray(inner)[:, None]
+            rows[sel, d.idx_r], rows[sel, d.idx_t] = r, theta
+            rows[sel, d.idx_N] = N * self.n_scale
+            velocities[inner] = v
+        return d.states(times, rows, self.n_scale, velocities)
+
+    def _end_unknown(self) -> np.ndarray:
+        """A copy of the unknown as :meth:`state` reads it at the latest step's end."""
+        return self.disc.w.x.array.copy()
+
     # -- dense output: the rod between step ends --
     def _end_multiplier(self) -> np.ndarray:
         """N (physical) at the end of the latest step, as the output gives it."""
@@ -312,6 +341,13 @@ class Stepper(ABC):
     def interpolate(self, T: float):
         """(r, v, theta, N physical) at T within the latest step (:func:`dense_output`)."""
         return dense_output(self.ends, T)
+
+    def interpolate_many(self, times: Sequence[float]):
+        """:meth:`interpolate` at several times: (m, dofs) arrays.
+
+        Row i is the value at times[i] alone, bit for bit (:func:`dense_output`).
+        """
+        return dense_output(self.ends, np.asarray(times, float))
 
     def step_polynomial(self, dofs: np.ndarray) -> tuple[float, float, np.ndarray]:
         """The positions ``dofs`` over the latest step as a polynomial (``fem.midpoint``).

@@ -294,6 +294,12 @@ class GeneralizedAlpha(Stepper):
             a[d.idx_N] = N_step
 
     @override
+    def _end_unknown(self) -> np.ndarray:
+        a = self.disc.w.x.array.copy()
+        a[self.disc.idx_N] = self.multiplier_end() * self.n_scale  # (as :meth:`state`)
+        return a
+
+    @override
     def _checkpoint_fields(self) -> Checkpoint:
         assert self.algebraic is not None
         ck: Checkpoint = {

@@ -95,6 +95,14 @@ class RadauSaved(Saved):
     T: float
 
 
+def _horner(c: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """sum_k c[k] x^k for a column x of m values: (m, dofs), c monomial (lowest first)."""
+    y = np.repeat(c[-1][None, :], x.shape[0], axis=0)
+    for k in range(c.shape[0] - 2, -1, -1):
+        y = y * x + c[k]
+    return y
+
+
 class RadauIIA(Stepper):
     """Radau IIA with s stages for the constrained rod (module docstring).
 
@@ -324,13 +332,21 @@ class RadauIIA(Stepper):
         Its coefficients in x = (T - t_n) / h are computed once per step (a Vandermonde solve
         on the s + 1 nodes), then each output is their product with the powers of x.
         """
+        r, v, th, N = self.interpolate_many([T])
+        return r[0], v[0], th[0], N[0]
+
+    @override
+    def interpolate_many(self, times):
+        """:meth:`interpolate` at several times of the latest step, as (m, dofs) arrays.
+
+        Horner's scheme on all of them at once, element by element (no BLAS product, whose
+        summation order may depend on how many rows there are): row i is the value at
+        times[i] whatever the other times are, so a resumed run's outputs are the run's.
+        """
         hist, (cr, cth, cN) = self._coefficients()
-        x = (T - hist.t) / hist.h
-        # (one product per field: an output costs a few numpy calls, not a Horner loop's dozen)
-        p = x ** np.arange(len(cr))
-        dp = np.arange(1, len(cr)) * p[:-1]
-        r, th = p @ cr, p @ cth
-        return r, (dp @ cr[1:]) / hist.h, th, p[: len(cN)] @ cN
+        x = ((np.asarray(times, float) - hist.t) / hist.h)[:, None]
+        dcr = cr[1:] * np.arange(1.0, len(cr))[:, None]  # (the velocity's, times h)
+        return _horner(cr, x), _horner(dcr, x) / hist.h, _horner(cth, x), _horner(cN, x)
 
     def _extrapolated(self, T: np.ndarray):
         """r, theta and N of the latest step's collocation polynomial at the times T (rows)."""

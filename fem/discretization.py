@@ -20,6 +20,7 @@ import ufl
 from dolfinx import fem
 from dolfinx.fem.petsc import NonlinearProblem
 
+from fem.constants import ScalarConstants
 from fem.newton import OPTIONS_PREFIX, configure_snes, lean_callbacks
 from fem.problem import RodProblem, RodState, rest_guess
 from fem.profile import Profile
@@ -88,6 +89,7 @@ class RodDiscretization:
             kappa0=_profile_coefficient(problem.kappa0, S, msh, 1),
         )
         self.chi = c(problem.end_shortening)
+        self._loads = ScalarConstants(self.coeffs.C, self.coeffs.E, self.coeffs.w)
 
         # sub-space index maps into the mixed vector
         self.V_r, self.idx_r = subspace_map(W, 0)
@@ -158,10 +160,7 @@ class RodDiscretization:
 
     def set_loads(self, T: float):
         """Set the load coefficients C, E and Omega t* to their values at dimensionless T."""
-        C, E, w = self.problem.loads(T)
-        self.coeffs.C.value = C
-        self.coeffs.E.value = E
-        self.coeffs.w.value = w
+        self._loads.set(*self.problem.loads(T))
 
     def forms(self, physics: Physics, n_scale=None, r_t=None, r_tt=None, w=None):
         """The rod forms with unknown ``w`` (default self.w); N = N~ / n_scale if given."""

@@ -28,6 +28,7 @@ import numpy as np
 import ufl
 from dolfinx import fem
 
+from fem.constants import ScalarConstants
 from fem.discretization import RodDiscretization
 from forms.physics import Physics
 from forms.rod import (
@@ -73,6 +74,7 @@ class EnergyMeter:
         self.v = fem.Function(disc.V_r, name="velocity")
         k = disc.coeffs
         self.C, self.E, self.w = (fem.Constant(msh, 0.0) for _ in range(3))
+        self._loads = ScalarConstants(self.C, self.E, self.w)
         r, th, _ = ufl.split(disc.w)
         v, dx = self.v, disc.dx
         forms = {
@@ -108,8 +110,7 @@ class EnergyMeter:
         self._prev: tuple[float, dict, dict] | None = None  # (T, works, powers) the end before
 
     def _evaluate(self, T: float, v: np.ndarray) -> tuple[dict, dict]:
-        C, E, w = self.disc.problem.loads(T)
-        self.C.value, self.E.value, self.w.value = C, E, w
+        self._loads.set(*self.disc.problem.loads(T))
         self.v.x.array[:] = v
         b = self._cells.x.array
         b[:] = 0.0

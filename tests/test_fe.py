@@ -554,3 +554,24 @@ def test_a_checkpoint_without_a_scheme_tag_is_refused():
     del ck["scheme"]
     with pytest.raises(ValueError, match="is from scheme None, this solver's is 'one-leg-1'"):
         list(FESolver(p, elements=4, time_step=0.05).solve(times, resume=ck))
+
+
+def test_scalar_constants_set_what_the_forms_assemble():
+    """fem.constants.ScalarConstants writes into the Constants' own values: an assembled form
+    sees each new value, Constant.value reads it back, and a non-scalar is refused."""
+    from mpi4py import MPI
+
+    from dolfinx import mesh
+
+    from fem.constants import ScalarConstants
+
+    msh = mesh.create_unit_interval(MPI.COMM_WORLD, 4)
+    a, b = fem.Constant(msh, 0.0), fem.Constant(msh, 0.0)
+    form = fem.form((a + 10.0 * b) * ufl.dx(domain=msh))
+    both = ScalarConstants(a, b)
+    for x, y in ((1.5, 0.25), (-3.0, 7.0)):
+        both.set(x, y)
+        assert fem.assemble_scalar(form) == pytest.approx(x + 10.0 * y, rel=1e-15)
+        assert (float(a.value), float(b.value)) == (x, y) == (both.get(0), both.get(1))
+    with pytest.raises(ValueError, match="scalar"):
+        ScalarConstants(fem.Constant(msh, np.zeros(2)))

@@ -28,6 +28,7 @@ from fem.petsc_init import PETSc  # noqa: F401  (starts PETSc before dolfinx imp
 import numpy as np
 from dolfinx import fem
 
+from fem.constants import ScalarConstants
 from fem.discretization import RodDiscretization
 from fem.newton import NewtonPolicy, Timed
 from fem.problem import RodState
@@ -199,6 +200,7 @@ class Stepper(ABC):
         self.newton = newton or NewtonPolicy()
         self.n_scale = 1.0
         self.s = fem.Constant(disc.mesh, 1.0)  # row and multiplier scale of the current step
+        self._s = ScalarConstants(self.s)
         self.ends: tuple[StepEnd, ...] = ()  # the latest step ends, oldest first (at most 4)
         self.forms: Any = None
         self.problem: Any = None
@@ -219,8 +221,8 @@ class Stepper(ABC):
             self.n_scale = scale
 
     def _set_scale(self, s: float) -> None:
-        if s != self.s.value:
-            self.s.value = s
+        if s != self._s.get():
+            self._s.set(s)
         self.set_n_scale(s)
 
     def _algebraic(self) -> Algebraic:

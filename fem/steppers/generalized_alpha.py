@@ -22,6 +22,7 @@ import numpy as np
 import ufl
 from dolfinx import fem
 
+from fem.constants import ScalarConstants
 from fem.discretization import RodDiscretization
 from fem.newton import NewtonPolicy
 from fem.problem import RodState
@@ -94,6 +95,7 @@ class GeneralizedAlpha(Stepper):
         msh = disc.mesh
         self.cb = fem.Constant(msh, 0.0)  # 1 / (beta h^2): a_{n+1} = cb r + a_hist
         self.cg = fem.Constant(msh, 0.0)  # gamma / (beta h): v_{n+1} = cg r + v_hist
+        self._newmark = ScalarConstants(self.cb, self.cg)
         f = lambda V, n: fem.Function(V, name=n)  # noqa: E731
         self.r_n, self.v_n, self.a_n = f(disc.V_r, "r_n"), f(disc.V_r, "v_n"), f(disc.V_r, "a_n")
         self.a_hist, self.v_hist = f(disc.V_r, "a_hist"), f(disc.V_r, "v_hist")
@@ -155,7 +157,7 @@ class GeneralizedAlpha(Stepper):
     def prepare(self, h, T_new):
         sc, d = self.scheme, self.disc
         if h != self.h:
-            self.cb.value, self.cg.value = sc.newmark_coefficients(h)
+            self._newmark.set(*sc.newmark_coefficients(h))
             self.h = h
         self._set_scale(sc.one_leg_row_scale(h))
         r_n, v_n, a_n = self.r_n.x.array, self.v_n.x.array, self.a_n.x.array
@@ -177,8 +179,8 @@ class GeneralizedAlpha(Stepper):
         a = d.w.x.array
         r1 = a[d.idx_r].copy()
         self._a_prev = self.a_n.x.array.copy()
-        a1 = sc.new_acceleration(self.cb.value, r1, self.a_hist.x.array)
-        v1 = sc.new_velocity(self.cg.value, r1, self.v_hist.x.array)
+        a1 = sc.new_acceleration(self._newmark.get(0), r1, self.a_hist.x.array)
+        v1 = sc.new_velocity(self._newmark.get(1), r1, self.v_hist.x.array)
         if self.projection is not None:
             a1, v1 = sc.projected(h, a1, v1, self.projection(v1, a))
         self.a_n.x.array[:] = a1

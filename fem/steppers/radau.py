@@ -19,6 +19,7 @@ import numpy as np
 import ufl
 from dolfinx import fem
 
+from fem.constants import ScalarConstants
 from fem.discretization import RodDiscretization
 from fem.newton import NewtonPolicy, Timed
 from fem.steppers.base import Checkpoint, Saved, Stepper, scaled_integrals
@@ -147,6 +148,7 @@ class RadauIIA(Stepper):
         self.r_n, self.v_n = f(disc.V_r, "r_n"), f(disc.V_r, "v_n")
         self.cw = [[fem.Constant(disc.mesh, 0.0) for _ in range(s)] for _ in range(s)]  # W_ij/h
         self.loads = [tuple(fem.Constant(disc.mesh, 0.0) for _ in range(3)) for _ in range(s)]
+        self._stage_loads = [ScalarConstants(*ld) for ld in self.loads]
         F = self._stage_forms()
         bcs, _ = disc._boundary_conditions(self.Ws, [(3 * i, 3 * i + 1) for i in range(s)])
         self.problem = disc.nonlinear_problem(
@@ -266,8 +268,8 @@ class RadauIIA(Stepper):
         self._record_end(0.0)
 
     def _loads_at(self, t0, h):
-        for (C, E, w), ci in zip(self.loads, self.c, strict=True):
-            C.value, E.value, w.value = self.disc.problem.loads(t0 + ci * h)
+        for stage, ci in zip(self._stage_loads, self.c, strict=True):
+            stage.set(*self.disc.problem.loads(t0 + ci * h))
 
     @override
     def prepare(self, h, T_new):

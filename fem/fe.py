@@ -336,14 +336,16 @@ class FESolver:
     def _emit_to(self, outs, k_out: int, T: float, step: int, tol: float):
         """Yield the outputs from ``k_out`` up to T, the latest step's end; the next index.
 
-        At once (``Stepper.states_at``) but with the energy balance, assembled at each output.
+        Three or more at once (``Stepper.states_at``; for fewer its array set-up costs more
+        than it saves), the others and those with the energy balance (assembled at each
+        output) by :meth:`_output`: the same states, bit for bit.
         """
         ks = []
         while k_out < len(outs) and outs[k_out] <= T + tol:
             ks.append(k_out)
             k_out += 1
         times = [outs[k] for k in ks]
-        batch = ks and self.energy is None and self.disc.batch_states
+        batch = len(ks) > 2 and self.energy is None and self.disc.batch_states
         states = self._dynamic().states_at(times) if batch else [self._output(t) for t in times]
         for k, t, state in zip(ks, times, states, strict=True):
             yield from self._emit(OutputMark(k, t, T, step), t, state)

@@ -131,7 +131,11 @@ def test_a_step_s_outputs_at_once_are_each_output_alone(integrator, elements, dt
     inside steps and on step ends."""
     s = FESolver(ramp_problem(), elements=elements, time_step=dt, integrator=integrator)
     T = np.union1d(np.linspace(0.0, 2.0, 161), dt * np.arange(0, int(2.0 / dt) + 1))
+    sizes, batch = [], s.stepper.states_at
+    s.stepper.states_at = lambda times: sizes.append(len(times)) or batch(times)
     batched = [st for _, _, st in s.solve(T)]
+    del s.stepper.states_at
+    assert sizes and min(sizes) >= 3  # (a step's outputs at once where there are three)
     alone = _one_by_one(s, T)
     assert len(batched) == len(alone) == T.size
     assert np.abs(batched[-1].Y).max() > 1e-3  # (the rod moved)

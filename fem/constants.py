@@ -1,10 +1,11 @@
 """Scalar ``fem.Constant`` values set at a step's cost, not at the setter's.
 
 dolfinx's ``Constant.value`` setter makes a new numpy view of the C++ value and an
-``np.asarray`` of the new value at every call, about 10 microseconds; a time step sets a dozen
-(the loads at every stage, the row scale), a tenth of a radau5 step on the default mesh.
-:class:`ScalarConstants` makes the views once and writes into them (a fraction of a
-microsecond); assembly reads the same memory, so the forms see the values as before.
+``np.asarray`` of the new value at every call, about 10 microseconds; a radau5 step sets
+thirteen (the loads at every stage and at the step's end, the row scale), a few percent of its
+cost on the default mesh. :class:`ScalarConstants` makes the views once and writes into them
+(a fraction of a microsecond); assembly reads the same memory, so the forms see the values as
+before.
 """
 
 from __future__ import annotations
